@@ -1,0 +1,1050 @@
+//! One direction of the network impairment model: pure, seeded, in simulated time.
+//!
+//! Both the in-process simulator and the `teleop-channel-emulator` process drive an
+//! [`Impairment`] per direction (`channel.to_slave`, `channel.to_master`). Nothing here
+//! reads a clock: every call takes `now_ns`, integer nanoseconds since the run's common
+//! start, and every random draw comes from [`Rng`] streams derived from the seed given to
+//! [`Impairment::new`], so a seed reproduces the exact delivery sequence.
+//!
+//! Each pushed message goes through
+//!
+//! 1. the **rate limiter** ([`ChannelConfig::rate_hz`], [`RateMode`]), which decides
+//!    whether and when the message *departs*;
+//! 2. **loss** ([`LossConfig`]), drawn once per departing message;
+//! 3. **delay** (`delay_ms` plus [`JitterConfig`], or a [`DelayTrace`]), drawn once per
+//!    departing message, lost or not, so that changing the loss settings does not shift
+//!    the delays of the messages that get through;
+//! 4. **order** ([`Order`]), which decides whether later messages may overtake;
+//! 5. the delivery queue, emptied by [`Impairment::poll`].
+//!
+//! Calls must come with non-decreasing `now_ns`; an earlier time is treated as the latest
+//! time already seen. Calls at the same `now_ns` take effect in call order.
+
+use std::cmp::Ordering;
+use std::collections::{BinaryHeap, VecDeque};
+use std::fmt;
+
+use serde::{Deserialize, Serialize};
+
+use crate::rng::Rng;
+
+/// Stream numbers for [`Rng::derive`]; 0 is left unused on purpose.
+const JITTER_STREAM: u64 = 1;
+const LOSS_STREAM: u64 = 2;
+
+/// Largest accepted `rate_hz`: the slot period must stay at least 1 ns.
+const MAX_RATE_HZ: f64 = 1e9;
+
+/// Settings of one direction of the channel, as found under `channel.to_slave` and
+/// `channel.to_master` in a scenario. Every field has a default: an empty table is a
+/// perfect channel (no delay, no jitter, no rate limit, no loss, in order).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChannelConfig {
+    /// Constant base delay in milliseconds, finite and `>= 0`. Default 0.
+    pub delay_ms: f64,
+    /// Random extra delay added to `delay_ms` per message. Default none.
+    pub jitter: JitterConfig,
+    /// At most this many messages per second leave the sender; `0` (the default) means
+    /// unlimited. Finite, in `[0, 1e9]`. The slot period is `round(1e9 / rate_hz)` ns.
+    pub rate_hz: f64,
+    /// What the rate limiter does with messages that exceed `rate_hz`. Default `latest`.
+    pub rate_mode: RateMode,
+    /// Message loss. Default none.
+    pub loss: LossConfig,
+    /// Whether a message may overtake an earlier one. Default `fifo`.
+    pub order: Order,
+    /// Path of a CSV file of delays (see [`DelayTrace::parse`] for the format). When set
+    /// the trace replaces `delay_ms` and `jitter` entirely. The file is read by the
+    /// caller, which passes the parsed trace to [`Impairment::new`]; a relative path is
+    /// resolved by the caller too (typically against the scenario file's directory).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub delay_trace: Option<String>,
+}
+
+/// Distribution of the per-message jitter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JitterKind {
+    /// No jitter: every message gets exactly `delay_ms`.
+    #[default]
+    None,
+    /// Uniform on `[−ms, +ms]`.
+    Uniform,
+    /// Normal with mean 0 and standard deviation `ms`.
+    Normal,
+    /// Laplace with mean 0 and standard deviation `ms` (scale `ms / √2`).
+    Laplace,
+    /// Heavy-tailed, non-negative: Pareto type I with `x_m = ms` and the given `shape`,
+    /// shifted to start at 0, i.e. `ms · (U^(−1/shape) − 1)`. Its mean is
+    /// `ms / (shape − 1)`, so it *adds* to the average delay.
+    Pareto,
+}
+
+/// Per-message jitter added to the base delay.
+///
+/// The delay of a message is `max(0, delay_ms + j_k)` (never negative), where
+/// `j_k = c · j_{k−1} + √(1 − c²) · fresh_k` is an AR(1) process over the departing
+/// messages with `c = correlation` and `fresh_k` drawn from `kind` (the first message
+/// gets `j_0 = fresh_0`). For the zero-mean kinds this keeps the standard deviation at
+/// `ms` whatever `c` is; for `pareto` the mean of `j` grows to `√((1+c)/(1−c))` times the
+/// uncorrelated mean.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JitterConfig {
+    /// Distribution of the fresh draws (`none`, `uniform`, `normal`, `laplace`,
+    /// `pareto`). Default `none`.
+    pub kind: JitterKind,
+    /// Size in milliseconds, finite and `>= 0`: half-width for `uniform`, standard
+    /// deviation for `normal` and `laplace`, `x_m` for `pareto`. Default 0.
+    pub ms: f64,
+    /// AR(1) coefficient between successive jitter values, in `[0, 1)`. Default 0
+    /// (independent draws).
+    pub correlation: f64,
+    /// Pareto shape `a > 0` (only used by `pareto`; the variance is finite for `a > 2`).
+    /// Default 3.
+    pub shape: f64,
+}
+
+impl Default for JitterConfig {
+    fn default() -> Self {
+        Self {
+            kind: JitterKind::None,
+            ms: 0.0,
+            correlation: 0.0,
+            shape: 3.0,
+        }
+    }
+}
+
+/// Loss model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LossKind {
+    /// Nothing is lost.
+    #[default]
+    None,
+    /// Each departing message is lost independently with probability `p`.
+    Bernoulli,
+    /// Two-state Markov chain (Good/Bad), netem's `gemodel` convention.
+    GilbertElliott,
+}
+
+/// Message loss, applied to every message that leaves the rate limiter.
+///
+/// `gilbert_elliott` follows netem's `gemodel`: the chain starts in Good; each departing
+/// message is lost with probability `1 − k` in Good or `1 − h` in Bad (the state the
+/// chain is in when the message departs), then the chain moves Good→Bad with probability
+/// `p` or Bad→Good with probability `r`. The long-run loss rate is
+/// `π_B (1 − h) + π_G (1 − k)` with `π_B = p / (p + r)`. With the defaults `h = 0`,
+/// `k = 1` every message sent in Bad is lost and none in Good (the Gilbert model).
+///
+/// All four probabilities are validated to lie in `[0, 1]` whatever `kind` is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LossConfig {
+    /// `none` (default), `bernoulli` or `gilbert_elliott`.
+    pub kind: LossKind,
+    /// Bernoulli: loss probability. Gilbert–Elliott: P(Good→Bad). Default 0.
+    pub p: f64,
+    /// Gilbert–Elliott: P(Bad→Good). Default 1.
+    pub r: f64,
+    /// Gilbert–Elliott: probability that a message sent in Bad gets through. Default 0.
+    pub h: f64,
+    /// Gilbert–Elliott: probability that a message sent in Good gets through. Default 1.
+    pub k: f64,
+}
+
+impl Default for LossConfig {
+    fn default() -> Self {
+        Self {
+            kind: LossKind::None,
+            p: 0.0,
+            r: 1.0,
+            h: 0.0,
+            k: 1.0,
+        }
+    }
+}
+
+/// What the rate limiter does when messages come faster than `rate_hz`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RateMode {
+    /// Sample and hold, the space-link behaviour. Slot boundaries lie at `n · period`
+    /// (`n >= 0`) since the run's start; at each boundary `T` the newest message pushed
+    /// at a time `<= T` that has not departed yet departs at `T`. Older pending messages
+    /// are superseded and counted in [`ChannelStats::dropped_rate`]; if nothing new was
+    /// pushed, nothing departs. A message pushed at exactly `T` makes that slot unless
+    /// the slot was already processed by a [`Impairment::poll`] at `T` before the push.
+    #[default]
+    Latest,
+    /// A message departs at once if at least one period has passed since the last
+    /// departure (the first always departs); otherwise it is dropped and counted in
+    /// [`ChannelStats::dropped_rate`].
+    Drop,
+}
+
+/// Whether messages may overtake each other.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Order {
+    /// Never reorder: a message is delivered no earlier than the one that departed
+    /// before it, `deliver = max(departure + delay, previous deliver)`.
+    #[default]
+    Fifo,
+    /// Deliver by `departure + delay` (ties by sequence number), so a message with a
+    /// short delay can overtake one with a long delay.
+    Reorder,
+}
+
+/// What went wrong building a channel or reading a delay trace.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ChannelError {
+    /// A setting is out of range. `field` is the key relative to the direction's table
+    /// (for example `loss.p`).
+    #[error("channel setting `{field}`: expected {expected}, got {got}")]
+    Invalid {
+        field: &'static str,
+        expected: &'static str,
+        got: String,
+    },
+    /// A delay-trace line could not be used. Lines count from 1.
+    #[error("delay trace line {line}: expected {expected}, got {got:?}")]
+    Trace {
+        line: usize,
+        expected: &'static str,
+        got: String,
+    },
+    /// The delay trace holds no data row.
+    #[error("delay trace: expected at least one row of `delay_ms` or `t_s,delay_ms`, got none")]
+    TraceEmpty,
+    /// `delay_trace` is set but no parsed trace was handed to [`Impairment::new`].
+    #[error("channel setting `delay_trace`: the file {path:?} must be read and parsed by the caller (DelayTrace::parse) and passed to Impairment::new")]
+    TraceNotLoaded { path: String },
+}
+
+fn invalid(field: &'static str, expected: &'static str, got: f64) -> ChannelError {
+    ChannelError::Invalid {
+        field,
+        expected,
+        got: got.to_string(),
+    }
+}
+
+fn check(ok: bool, field: &'static str, expected: &'static str, got: f64) -> Result<(), ChannelError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(invalid(field, expected, got))
+    }
+}
+
+impl ChannelConfig {
+    /// Checks every numeric setting; the error names the first offending field.
+    ///
+    /// Everything is checked whether or not the current `kind`s use it, so a typo in an
+    /// unused field does not wait to bite until the kind changes.
+    pub fn validate(&self) -> Result<(), ChannelError> {
+        const NON_NEG_MS: &str = "a finite number of milliseconds >= 0";
+        const PROB: &str = "a probability in [0, 1]";
+        check(self.delay_ms.is_finite() && self.delay_ms >= 0.0, "delay_ms", NON_NEG_MS, self.delay_ms)?;
+        let j = &self.jitter;
+        check(j.ms.is_finite() && j.ms >= 0.0, "jitter.ms", NON_NEG_MS, j.ms)?;
+        check(
+            (0.0..1.0).contains(&j.correlation),
+            "jitter.correlation",
+            "a number in [0, 1)",
+            j.correlation,
+        )?;
+        check(j.shape.is_finite() && j.shape > 0.0, "jitter.shape", "a finite number > 0", j.shape)?;
+        check(
+            (0.0..=MAX_RATE_HZ).contains(&self.rate_hz),
+            "rate_hz",
+            "a rate in Hz in [0, 1e9] (0 = unlimited)",
+            self.rate_hz,
+        )?;
+        let l = &self.loss;
+        check((0.0..=1.0).contains(&l.p), "loss.p", PROB, l.p)?;
+        check((0.0..=1.0).contains(&l.r), "loss.r", PROB, l.r)?;
+        check((0.0..=1.0).contains(&l.h), "loss.h", PROB, l.h)?;
+        check((0.0..=1.0).contains(&l.k), "loss.k", PROB, l.k)?;
+        Ok(())
+    }
+}
+
+/// Milliseconds to nanoseconds, rounded; negative or NaN gives 0, huge saturates.
+fn ms_to_ns(ms: f64) -> u64 {
+    // `as` from f64 saturates and maps NaN to 0, which is exactly what is wanted here.
+    (ms * 1e6).round() as u64
+}
+
+/// Delays read from a CSV file, replacing `delay_ms` + jitter when given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DelayTrace {
+    kind: TraceKind,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum TraceKind {
+    /// Delays in ns, used cyclically, one per departing message.
+    PerMessage(Vec<u64>),
+    /// Piecewise constant: `delay_ns[i]` from `t_ns[i]` on; `t_ns` non-decreasing.
+    ByTime { t_ns: Vec<u64>, delay_ns: Vec<u64> },
+}
+
+impl DelayTrace {
+    /// Parses a delay trace.
+    ///
+    /// Format: comma-separated, fields trimmed, blank lines and lines starting with `#`
+    /// ignored. The first remaining line is a header if any of its fields is not a
+    /// number (its content is free, its column count must match the data). Then either
+    ///
+    /// - one column `delay_ms`: the delays of successive departing messages, reused
+    ///   cyclically (message `k` gets row `k mod n`); or
+    /// - two columns `t_s,delay_ms`: a piecewise-constant delay over the departure time
+    ///   (seconds since the run's start, non-decreasing, `>= 0`): a message gets the value
+    ///   of the last row with `t_s <= departure time`, or the first row's before it.
+    ///
+    /// The departure time is the push time unless `rate_mode = "latest"` holds the
+    /// message to a slot boundary. Delays must be finite and `>= 0`; they are rounded to
+    /// whole nanoseconds.
+    pub fn parse(text: &str) -> Result<Self, ChannelError> {
+        const NUMBER: &str = "a number";
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let mut header_cols: Option<usize> = None;
+        let mut seen_row = false;
+        let mut columns: Option<usize> = None;
+        let mut t_ns: Vec<u64> = Vec::new();
+        let mut delay_ns: Vec<u64> = Vec::new();
+        let mut last_t_s = f64::NEG_INFINITY;
+
+        for (i, raw) in text.lines().enumerate() {
+            let line = i + 1;
+            let trimmed = raw.trim();
+            if trimmed.is_empty() || trimmed.starts_with('#') {
+                continue;
+            }
+            let fields: Vec<&str> = trimmed.split(',').map(str::trim).collect();
+            let first_row = !seen_row;
+            seen_row = true;
+            let parsed: Vec<Option<f64>> = fields.iter().map(|f| f.parse::<f64>().ok()).collect();
+            if first_row && parsed.iter().any(Option::is_none) {
+                header_cols = Some(fields.len());
+                continue;
+            }
+            if let Some(bad) = fields.iter().zip(&parsed).find(|(_, p)| p.is_none()) {
+                return Err(ChannelError::Trace {
+                    line,
+                    expected: NUMBER,
+                    got: (*bad.0).to_string(),
+                });
+            }
+            let values: Vec<f64> = parsed.into_iter().flatten().collect();
+            match columns {
+                None => {
+                    if values.len() > 2 {
+                        return Err(ChannelError::Trace {
+                            line,
+                            expected: "one column (delay_ms) or two columns (t_s,delay_ms)",
+                            got: trimmed.to_string(),
+                        });
+                    }
+                    if header_cols.is_some_and(|h| h != values.len()) {
+                        return Err(ChannelError::Trace {
+                            line,
+                            expected: "as many columns as the header",
+                            got: trimmed.to_string(),
+                        });
+                    }
+                    columns = Some(values.len());
+                }
+                Some(1) if values.len() != 1 => {
+                    return Err(ChannelError::Trace {
+                        line,
+                        expected: "one column (delay_ms), like the first data row",
+                        got: trimmed.to_string(),
+                    });
+                }
+                Some(2) if values.len() != 2 => {
+                    return Err(ChannelError::Trace {
+                        line,
+                        expected: "two columns (t_s,delay_ms), like the first data row",
+                        got: trimmed.to_string(),
+                    });
+                }
+                Some(_) => {}
+            }
+            let d = values[values.len() - 1];
+            if !(d.is_finite() && d >= 0.0) {
+                return Err(ChannelError::Trace {
+                    line,
+                    expected: "a finite delay_ms >= 0",
+                    got: fields[fields.len() - 1].to_string(),
+                });
+            }
+            if values.len() == 2 {
+                let t = values[0];
+                if !(t.is_finite() && t >= 0.0) {
+                    return Err(ChannelError::Trace {
+                        line,
+                        expected: "a finite t_s >= 0",
+                        got: fields[0].to_string(),
+                    });
+                }
+                if t < last_t_s {
+                    return Err(ChannelError::Trace {
+                        line,
+                        expected: "t_s not less than the previous row's",
+                        got: fields[0].to_string(),
+                    });
+                }
+                last_t_s = t;
+                t_ns.push((t * 1e9).round() as u64);
+            }
+            delay_ns.push(ms_to_ns(d));
+        }
+
+        match columns {
+            None => Err(ChannelError::TraceEmpty),
+            Some(1) => Ok(Self {
+                kind: TraceKind::PerMessage(delay_ns),
+            }),
+            Some(_) => Ok(Self {
+                kind: TraceKind::ByTime { t_ns, delay_ns },
+            }),
+        }
+    }
+
+    /// Number of data rows.
+    pub fn len(&self) -> usize {
+        match &self.kind {
+            TraceKind::PerMessage(d) => d.len(),
+            TraceKind::ByTime { delay_ns, .. } => delay_ns.len(),
+        }
+    }
+
+    /// Always false for a parsed trace (parsing rejects empty ones).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Delay in ns for the `index`-th departing message, departing at `depart_ns`.
+    fn delay_ns(&self, index: u64, depart_ns: u64) -> u64 {
+        match &self.kind {
+            TraceKind::PerMessage(d) => {
+                let n = d.len() as u64;
+                if n == 0 {
+                    0
+                } else {
+                    d[(index % n) as usize]
+                }
+            }
+            TraceKind::ByTime { t_ns, delay_ns } => {
+                let after = t_ns.partition_point(|&t| t <= depart_ns);
+                delay_ns.get(after.saturating_sub(1)).copied().unwrap_or(0)
+            }
+        }
+    }
+}
+
+/// A message handed back by [`Impairment::poll`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Delivery<T> {
+    /// Sequence number given to [`Impairment::push`].
+    pub seq: u64,
+    /// Time of the push, ns.
+    pub sent_ns: u64,
+    /// Time the message arrives, ns (`<=` the `now_ns` of the poll that returned it).
+    pub deliver_ns: u64,
+    pub payload: T,
+}
+
+/// Counters of one direction. `sent = delivered + lost + dropped_rate + in_flight`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ChannelStats {
+    /// Messages pushed.
+    pub sent: u64,
+    /// Messages returned by `poll`.
+    pub delivered: u64,
+    /// Messages removed by the loss model.
+    pub lost: u64,
+    /// Messages removed by the rate limiter (superseded in `latest`, refused in `drop`).
+    pub dropped_rate: u64,
+    /// Deliveries whose seq is lower than the highest seq delivered before them.
+    pub reordered: u64,
+    /// Messages held by the rate limiter or on their way.
+    pub in_flight: u64,
+    /// Achieved delay of the delivered messages.
+    pub delay_ms: DelayStats,
+}
+
+/// Achieved delay `deliver_ns − sent_ns` (from the push, so it includes any wait in the
+/// rate limiter and any fifo hold-back), in milliseconds.
+///
+/// `count`, `mean`, `min` and `max` are exact (to the nanosecond). `p50` and `p99` are
+/// nearest-rank percentiles read from a log-linear histogram: within 0.4 % of the exact
+/// value (exact below 256 ns, and always clamped to `[min, max]`, so a constant delay
+/// reports exactly). With no delivery every field is 0.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DelayStats {
+    pub count: u64,
+    pub mean: f64,
+    pub min: f64,
+    pub p50: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+/// Fixed-size log-linear histogram of delays in ns: bounded memory whatever the run
+/// length (the emulator may run for hours), O(1) per sample.
+///
+/// Values below 256 have a bucket each; above, every octave `[2^e, 2^(e+1))` is split into
+/// 128 equal buckets, so a bucket is at most 1/128 of its values wide.
+#[derive(Clone)]
+struct DelayHistogram {
+    counts: Vec<u64>,
+    count: u64,
+    sum_ns: u128,
+    min_ns: u64,
+    max_ns: u64,
+}
+
+const HIST_LINEAR: u64 = 256;
+const HIST_SUB_BITS: u32 = 7;
+const HIST_SUB: usize = 1 << HIST_SUB_BITS;
+const HIST_BUCKETS: usize = HIST_LINEAR as usize + (64 - 8) * HIST_SUB;
+
+impl DelayHistogram {
+    fn new() -> Self {
+        Self {
+            counts: vec![0; HIST_BUCKETS],
+            count: 0,
+            sum_ns: 0,
+            min_ns: u64::MAX,
+            max_ns: 0,
+        }
+    }
+
+    fn bucket(v: u64) -> usize {
+        if v < HIST_LINEAR {
+            return v as usize;
+        }
+        let e = 63 - v.leading_zeros(); // >= 8
+        let m = (v >> (e - HIST_SUB_BITS)) as usize; // top 8 bits, in [128, 255]
+        HIST_LINEAR as usize + (e as usize - 8) * HIST_SUB + (m - HIST_SUB)
+    }
+
+    /// Midpoint of the integer values falling into bucket `i`.
+    fn representative(i: usize) -> f64 {
+        if i < HIST_LINEAR as usize {
+            return i as f64;
+        }
+        let k = i - HIST_LINEAR as usize;
+        let e = 8 + (k / HIST_SUB) as u32;
+        let m = (HIST_SUB + k % HIST_SUB) as u64;
+        let shift = e - HIST_SUB_BITS;
+        let lo = m << shift;
+        let width = 1u64 << shift;
+        lo as f64 + (width - 1) as f64 / 2.0
+    }
+
+    fn record(&mut self, v: u64) {
+        self.counts[Self::bucket(v)] += 1;
+        self.count += 1;
+        self.sum_ns += u128::from(v);
+        self.min_ns = self.min_ns.min(v);
+        self.max_ns = self.max_ns.max(v);
+    }
+
+    /// Nearest-rank percentile `q` in `(0, 1]`, in ns.
+    fn percentile_ns(&self, q: f64) -> f64 {
+        let rank = ((q * self.count as f64).ceil() as u64).clamp(1, self.count);
+        let mut seen = 0u64;
+        for (i, &c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen >= rank {
+                return Self::representative(i).clamp(self.min_ns as f64, self.max_ns as f64);
+            }
+        }
+        self.max_ns as f64
+    }
+
+    fn stats(&self) -> DelayStats {
+        if self.count == 0 {
+            return DelayStats::default();
+        }
+        const MS: f64 = 1e6;
+        DelayStats {
+            count: self.count,
+            mean: (self.sum_ns as f64 / self.count as f64) / MS,
+            min: self.min_ns as f64 / MS,
+            p50: self.percentile_ns(0.50) / MS,
+            p99: self.percentile_ns(0.99) / MS,
+            max: self.max_ns as f64 / MS,
+        }
+    }
+}
+
+impl fmt::Debug for DelayHistogram {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("DelayHistogram")
+            .field("count", &self.count)
+            .field("min_ns", &self.min_ns)
+            .field("max_ns", &self.max_ns)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A message between push and departure.
+#[derive(Debug)]
+struct Msg<T> {
+    seq: u64,
+    sent_ns: u64,
+    payload: T,
+}
+
+/// A message on its way, ordered for the reorder heap (earliest first).
+#[derive(Debug)]
+struct Flight<T> {
+    deliver_ns: u64,
+    seq: u64,
+    /// Departure counter, so equal (deliver, seq) pairs still pop deterministically.
+    tie: u64,
+    sent_ns: u64,
+    payload: T,
+}
+
+impl<T> Flight<T> {
+    fn key(&self) -> (u64, u64, u64) {
+        (self.deliver_ns, self.seq, self.tie)
+    }
+}
+
+impl<T> PartialEq for Flight<T> {
+    fn eq(&self, other: &Self) -> bool {
+        self.key() == other.key()
+    }
+}
+
+impl<T> Eq for Flight<T> {}
+
+impl<T> PartialOrd for Flight<T> {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl<T> Ord for Flight<T> {
+    // Reversed so that `BinaryHeap` (a max-heap) pops the earliest delivery.
+    fn cmp(&self, other: &Self) -> Ordering {
+        other.key().cmp(&self.key())
+    }
+}
+
+#[derive(Debug)]
+enum Queue<T> {
+    /// Non-decreasing `deliver_ns` by construction.
+    Fifo(VecDeque<Flight<T>>),
+    Reorder(BinaryHeap<Flight<T>>),
+}
+
+impl<T> Queue<T> {
+    fn len(&self) -> usize {
+        match self {
+            Queue::Fifo(q) => q.len(),
+            Queue::Reorder(h) => h.len(),
+        }
+    }
+
+    fn next_ns(&self) -> Option<u64> {
+        match self {
+            Queue::Fifo(q) => q.front().map(|f| f.deliver_ns),
+            Queue::Reorder(h) => h.peek().map(|f| f.deliver_ns),
+        }
+    }
+
+    fn pop_due(&mut self, now_ns: u64) -> Option<Flight<T>> {
+        if self.next_ns()? > now_ns {
+            return None;
+        }
+        match self {
+            Queue::Fifo(q) => q.pop_front(),
+            Queue::Reorder(h) => h.pop(),
+        }
+    }
+}
+
+#[derive(Debug)]
+enum RateLimiter<T> {
+    Unlimited,
+    Latest {
+        period_ns: u64,
+        /// The earliest slot boundary not processed yet.
+        next_slot_ns: u64,
+        /// The newest message not forwarded yet, with the boundary it departs at.
+        pending: Option<(u64, Msg<T>)>,
+    },
+    Drop {
+        period_ns: u64,
+        last_departure_ns: Option<u64>,
+    },
+}
+
+/// Which slot boundaries a call processes: a push at `t` processes those before `t` (so
+/// its own message can still make the slot at `t`), a poll at `t` those up to `t`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Through {
+    Before,
+    Including,
+}
+
+#[derive(Debug)]
+enum DelayModel {
+    Jitter {
+        base_ms: f64,
+        kind: JitterKind,
+        ms: f64,
+        correlation: f64,
+        innovation_gain: f64,
+        shape: f64,
+        previous: Option<f64>,
+        rng: Rng,
+    },
+    Trace(DelayTrace),
+}
+
+#[derive(Debug)]
+enum LossModel {
+    None,
+    Bernoulli {
+        p: f64,
+        rng: Rng,
+    },
+    GilbertElliott {
+        p: f64,
+        r: f64,
+        loss_good: f64,
+        loss_bad: f64,
+        bad: bool,
+        rng: Rng,
+    },
+}
+
+impl LossModel {
+    fn is_lost(&mut self) -> bool {
+        match self {
+            LossModel::None => false,
+            LossModel::Bernoulli { p, rng } => rng.bernoulli(*p),
+            LossModel::GilbertElliott {
+                p,
+                r,
+                loss_good,
+                loss_bad,
+                bad,
+                rng,
+            } => {
+                // Two draws per message whatever happens (see `Rng`), netem's order: the
+                // loss depends on the state the message finds, then the chain moves.
+                let lost = rng.bernoulli(if *bad { *loss_bad } else { *loss_good });
+                let flip = rng.bernoulli(if *bad { *r } else { *p });
+                if flip {
+                    *bad = !*bad;
+                }
+                lost
+            }
+        }
+    }
+}
+
+/// One direction of the channel carrying payloads of type `T`. See the module docs.
+#[derive(Debug)]
+pub struct Impairment<T> {
+    rate: RateLimiter<T>,
+    loss: LossModel,
+    delay: DelayModel,
+    queue: Queue<T>,
+    /// Latest time seen, ns.
+    now_ns: u64,
+    /// Number of departures so far (trace index, heap tie-break).
+    departures: u64,
+    /// Fifo: `deliver_ns` of the last message queued.
+    last_deliver_ns: u64,
+    max_seq_delivered: Option<u64>,
+    sent: u64,
+    delivered: u64,
+    lost: u64,
+    dropped_rate: u64,
+    reordered: u64,
+    delays: DelayHistogram,
+}
+
+impl<T> Impairment<T> {
+    /// Builds one direction from its settings, the parsed trace if `cfg.delay_trace` is
+    /// set, and a seed.
+    ///
+    /// Jitter and loss draw from `Rng::derive(seed, 1)` and `Rng::derive(seed, 2)`; give
+    /// the two directions different seeds, or they impair in lockstep. A `trace` passed
+    /// while `cfg.delay_trace` is `None` is used all the same.
+    pub fn new(cfg: &ChannelConfig, trace: Option<DelayTrace>, seed: u64) -> Result<Self, ChannelError> {
+        cfg.validate()?;
+        let delay = match (trace, &cfg.delay_trace) {
+            (Some(t), _) => DelayModel::Trace(t),
+            (None, Some(path)) => return Err(ChannelError::TraceNotLoaded { path: path.clone() }),
+            (None, None) => {
+                let c = cfg.jitter.correlation;
+                DelayModel::Jitter {
+                    base_ms: cfg.delay_ms,
+                    kind: cfg.jitter.kind,
+                    ms: cfg.jitter.ms,
+                    correlation: c,
+                    innovation_gain: (1.0 - c * c).sqrt(),
+                    shape: cfg.jitter.shape,
+                    previous: None,
+                    rng: Rng::derive(seed, JITTER_STREAM),
+                }
+            }
+        };
+        let l = &cfg.loss;
+        let loss = match l.kind {
+            LossKind::None => LossModel::None,
+            LossKind::Bernoulli => LossModel::Bernoulli {
+                p: l.p,
+                rng: Rng::derive(seed, LOSS_STREAM),
+            },
+            LossKind::GilbertElliott => LossModel::GilbertElliott {
+                p: l.p,
+                r: l.r,
+                loss_good: 1.0 - l.k,
+                loss_bad: 1.0 - l.h,
+                bad: false,
+                rng: Rng::derive(seed, LOSS_STREAM),
+            },
+        };
+        let rate = if cfg.rate_hz > 0.0 {
+            // rate_hz <= 1e9 (validated), so the period is at least 1 ns.
+            let period_ns = ((1e9 / cfg.rate_hz).round() as u64).max(1);
+            match cfg.rate_mode {
+                RateMode::Latest => RateLimiter::Latest {
+                    period_ns,
+                    next_slot_ns: 0,
+                    pending: None,
+                },
+                RateMode::Drop => RateLimiter::Drop {
+                    period_ns,
+                    last_departure_ns: None,
+                },
+            }
+        } else {
+            RateLimiter::Unlimited
+        };
+        let queue = match cfg.order {
+            Order::Fifo => Queue::Fifo(VecDeque::new()),
+            Order::Reorder => Queue::Reorder(BinaryHeap::new()),
+        };
+        Ok(Self {
+            rate,
+            loss,
+            delay,
+            queue,
+            now_ns: 0,
+            departures: 0,
+            last_deliver_ns: 0,
+            max_seq_delivered: None,
+            sent: 0,
+            delivered: 0,
+            lost: 0,
+            dropped_rate: 0,
+            reordered: 0,
+            delays: DelayHistogram::new(),
+        })
+    }
+
+    /// The sender hands message `seq` to the channel at `now_ns`.
+    pub fn push(&mut self, now_ns: u64, seq: u64, payload: T) {
+        let now = self.advance(now_ns);
+        self.sent += 1;
+        let msg = Msg {
+            seq,
+            sent_ns: now,
+            payload,
+        };
+        self.run_slots(now, Through::Before);
+        let departing = match &mut self.rate {
+            RateLimiter::Unlimited => Some(msg),
+            RateLimiter::Drop {
+                period_ns,
+                last_departure_ns,
+            } => {
+                if last_departure_ns.is_none_or(|last| now >= last.saturating_add(*period_ns)) {
+                    *last_departure_ns = Some(now);
+                    Some(msg)
+                } else {
+                    self.dropped_rate += 1;
+                    None
+                }
+            }
+            RateLimiter::Latest {
+                next_slot_ns,
+                pending,
+                ..
+            } => {
+                // `run_slots` left next_slot_ns at the first boundary >= now.
+                if pending.replace((*next_slot_ns, msg)).is_some() {
+                    self.dropped_rate += 1;
+                }
+                None
+            }
+        };
+        if let Some(msg) = departing {
+            self.depart(now, msg);
+        }
+    }
+
+    /// Processes the rate slots up to `now_ns`, then appends every message with
+    /// `deliver_ns <= now_ns` to `out`, in delivery order.
+    pub fn poll(&mut self, now_ns: u64, out: &mut Vec<Delivery<T>>) {
+        let now = self.advance(now_ns);
+        self.run_slots(now, Through::Including);
+        while let Some(f) = self.queue.pop_due(now) {
+            match self.max_seq_delivered {
+                Some(max) if f.seq < max => self.reordered += 1,
+                Some(max) if f.seq == max => {}
+                _ => self.max_seq_delivered = Some(f.seq),
+            }
+            self.delivered += 1;
+            self.delays.record(f.deliver_ns - f.sent_ns);
+            out.push(Delivery {
+                seq: f.seq,
+                sent_ns: f.sent_ns,
+                deliver_ns: f.deliver_ns,
+                payload: f.payload,
+            });
+        }
+    }
+
+    /// The earliest time at which a `poll` would do something: the next delivery, or the
+    /// slot at which a held message departs. `None` when nothing is in flight.
+    pub fn next_event_ns(&self) -> Option<u64> {
+        let slot = match &self.rate {
+            RateLimiter::Latest {
+                pending: Some((at, _)),
+                ..
+            } => Some(*at),
+            _ => None,
+        };
+        match (slot, self.queue.next_ns()) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
+    /// Counters so far, and the achieved-delay summary.
+    pub fn stats(&self) -> ChannelStats {
+        let held = matches!(self.rate, RateLimiter::Latest { pending: Some(_), .. });
+        ChannelStats {
+            sent: self.sent,
+            delivered: self.delivered,
+            lost: self.lost,
+            dropped_rate: self.dropped_rate,
+            reordered: self.reordered,
+            in_flight: self.queue.len() as u64 + u64::from(held),
+            delay_ms: self.delays.stats(),
+        }
+    }
+
+    fn advance(&mut self, now_ns: u64) -> u64 {
+        self.now_ns = self.now_ns.max(now_ns);
+        self.now_ns
+    }
+
+    /// `latest` mode: lets the held message depart if its slot is due, and moves the
+    /// slot cursor past the boundaries `through` covers.
+    fn run_slots(&mut self, now: u64, through: Through) {
+        let departing = match &mut self.rate {
+            RateLimiter::Latest {
+                period_ns,
+                next_slot_ns,
+                pending,
+            } => {
+                let p = *period_ns;
+                let due = |at: u64| match through {
+                    Through::Before => at < now,
+                    Through::Including => at <= now,
+                };
+                let departing = match pending {
+                    Some((at, _)) if due(*at) => pending.take(),
+                    _ => None,
+                };
+                let first_unprocessed = match through {
+                    Through::Before => now.div_ceil(p).saturating_mul(p),
+                    Through::Including => (now / p).saturating_mul(p).saturating_add(p),
+                };
+                *next_slot_ns = (*next_slot_ns).max(first_unprocessed);
+                departing
+            }
+            RateLimiter::Unlimited | RateLimiter::Drop { .. } => None,
+        };
+        if let Some((at, msg)) = departing {
+            self.depart(at, msg);
+        }
+    }
+
+    /// Loss, delay and order for a message leaving the rate limiter at `at_ns`.
+    fn depart(&mut self, at_ns: u64, msg: Msg<T>) {
+        let index = self.departures;
+        self.departures += 1;
+        let delay_ns = self.draw_delay_ns(index, at_ns);
+        if self.loss.is_lost() {
+            self.lost += 1;
+            return;
+        }
+        let mut deliver_ns = at_ns.saturating_add(delay_ns);
+        let flight = |deliver_ns| Flight {
+            deliver_ns,
+            seq: msg.seq,
+            tie: index,
+            sent_ns: msg.sent_ns,
+            payload: msg.payload,
+        };
+        match &mut self.queue {
+            Queue::Fifo(q) => {
+                deliver_ns = deliver_ns.max(self.last_deliver_ns);
+                self.last_deliver_ns = deliver_ns;
+                q.push_back(flight(deliver_ns));
+            }
+            Queue::Reorder(h) => h.push(flight(deliver_ns)),
+        }
+    }
+
+    fn draw_delay_ns(&mut self, index: u64, at_ns: u64) -> u64 {
+        match &mut self.delay {
+            DelayModel::Trace(trace) => trace.delay_ns(index, at_ns),
+            DelayModel::Jitter {
+                base_ms,
+                kind,
+                ms,
+                correlation,
+                innovation_gain,
+                shape,
+                previous,
+                rng,
+            } => {
+                let fresh = match kind {
+                    JitterKind::None => return ms_to_ns(*base_ms),
+                    JitterKind::Uniform => (2.0 * rng.uniform() - 1.0) * *ms,
+                    JitterKind::Normal => rng.normal() * *ms,
+                    JitterKind::Laplace => rng.laplace(*ms / std::f64::consts::SQRT_2),
+                    JitterKind::Pareto => rng.pareto(*ms, *shape),
+                };
+                let j = match previous {
+                    Some(prev) => *correlation * *prev + *innovation_gain * fresh,
+                    None => fresh,
+                };
+                *previous = Some(j);
+                // ms_to_ns maps negative totals to 0: a delay is never negative.
+                ms_to_ns(*base_ms + j)
+            }
+        }
+    }
+}

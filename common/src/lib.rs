@@ -1,0 +1,30 @@
+//! teleop-common: the pure, synchronous core of teleop.
+//!
+//! Nothing here reads a clock, spawns a task or touches the network: time is always an
+//! argument. The async processes (`teleop-master`, `teleop-slave`,
+//! `teleop-channel-emulator`) and the in-process simulator (`teleop sim`) are thin shells
+//! around the same per-tick functions in [`sim`].
+//!
+//! - [`model`]: the robot-model trait and the paper's two-link arm (Table I, eq. 51 with the
+//!   Christoffel-form Coriolis matrix), regressor `Y(q, q̇, v, a)`.
+//! - [`plant`]: fixed-step RK4 integration with the torque held over the step.
+//! - [`world`]: the human operator model (master) and the wall with its force sensor (slave).
+//! - [`control`]: ACGT (eq. 10, 14–16, 41–42), AC (Nuño 2010), CAC, P+d.
+//! - [`rng`]: the seeded random generator every random draw comes from.
+//! - [`channel`]: the network impairment model (delay, jitter, rate limit, loss, order).
+//! - [`scenario`]: typed TOML scenarios with `--set key=value` overrides.
+//! - [`log`]: CSV recording; [`metrics`]: settle times and parameter errors.
+//! - [`sim`]: the per-tick step of one side and the in-process run of both.
+
+pub mod channel;
+pub mod rng;
+pub mod control;
+pub mod linalg;
+pub mod log;
+pub mod metrics;
+pub mod model;
+pub mod msg;
+pub mod plant;
+pub mod scenario;
+pub mod sim;
+pub mod world;

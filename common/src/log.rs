@@ -1,0 +1,192 @@
+//! Run logs: one row per control step, SI units, CSV with a header row.
+//!
+//! Columns (DESIGN §6): `t,q1,q2,dq1,dq2,ddq1,ddq2,tau1,tau2,tau_ext1,tau_ext2,tr,qr1,qr2,
+//! dqr1,dqr2,theta1,theta2,theta3`, then `x,y,fx,fy`: the end effector (m) and the
+//! external force on it (N): the wall's on the slave, the hand's on the master.
+//! Floats are written in shortest round-trip form, so equal runs give equal bytes.
+
+use std::io::Write;
+
+/// Column names, in order.
+pub const COLUMNS: [&str; 23] = [
+    "t", "q1", "q2", "dq1", "dq2", "ddq1", "ddq2", "tau1", "tau2", "tau_ext1", "tau_ext2", "tr",
+    "qr1", "qr2", "dqr1", "dqr2", "theta1", "theta2", "theta3", "x", "y", "fx", "fy",
+];
+
+/// Errors reading a log back.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// I/O.
+    #[error("{path}: {source}")]
+    Io {
+        /// File.
+        path: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// Malformed content.
+    #[error("{path}:{line}: {message}")]
+    Parse {
+        /// File.
+        path: String,
+        /// 1-based line.
+        line: usize,
+        /// What was wrong.
+        message: String,
+    },
+    /// A required column is absent.
+    #[error("{path}: no column `{column}`")]
+    MissingColumn {
+        /// File.
+        path: String,
+        /// Column.
+        column: String,
+    },
+}
+
+/// A column-named table of f64 rows, stored row-major.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Log {
+    header: Vec<String>,
+    data: Vec<f64>,
+}
+
+impl Log {
+    /// An empty log with the standard columns, room for `rows` rows.
+    pub fn standard(rows: usize) -> Self {
+        Self {
+            header: COLUMNS.iter().map(|s| s.to_string()).collect(),
+            data: Vec::with_capacity(rows * COLUMNS.len()),
+        }
+    }
+
+    /// Column names.
+    pub fn header(&self) -> &[String] {
+        &self.header
+    }
+
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        self.data.len() / self.header.len().max(1)
+    }
+
+    /// Appends a row; it must have one value per column.
+    pub fn push(&mut self, row: &[f64]) {
+        debug_assert_eq!(row.len(), self.header.len());
+        self.data.extend_from_slice(row);
+    }
+
+    /// Row `i`.
+    pub fn row(&self, i: usize) -> &[f64] {
+        let w = self.header.len();
+        &self.data[i * w..(i + 1) * w]
+    }
+
+    /// Index of a column.
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.header.iter().position(|h| h == name)
+    }
+
+    /// A whole column by name.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let j = self.index(name)?;
+        let w = self.header.len();
+        Some(self.data.iter().skip(j).step_by(w).copied().collect())
+    }
+
+    /// The CSV text.
+    pub fn to_csv(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.data.len() * 12 + 256);
+        out.extend_from_slice(self.header.join(",").as_bytes());
+        out.push(b'\n');
+        let mut buf = ryu::Buffer::new();
+        let w = self.header.len().max(1);
+        for row in self.data.chunks_exact(w) {
+            for (j, v) in row.iter().enumerate() {
+                if j > 0 {
+                    out.push(b',');
+                }
+                if v.is_finite() {
+                    out.extend_from_slice(buf.format_finite(*v).as_bytes());
+                } else if v.is_nan() {
+                    out.extend_from_slice(b"NaN");
+                } else if *v > 0.0 {
+                    out.extend_from_slice(b"inf");
+                } else {
+                    out.extend_from_slice(b"-inf");
+                }
+            }
+            out.push(b'\n');
+        }
+        out
+    }
+
+    /// Writes the CSV to `w`.
+    pub fn write_csv<W: Write>(&self, mut w: W) -> std::io::Result<()> {
+        w.write_all(&self.to_csv())
+    }
+
+    /// Parses CSV text written by [`Log::to_csv`] (or any numeric CSV with a header).
+    pub fn parse_csv(text: &str, path: &str) -> Result<Self, LogError> {
+        let mut lines = text.lines();
+        let header: Vec<String> = lines
+            .next()
+            .ok_or_else(|| LogError::Parse { path: path.into(), line: 1, message: "empty file".into() })?
+            .split(',')
+            .map(|s| s.trim().to_string())
+            .collect();
+        let mut data = Vec::new();
+        for (i, line) in lines.enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let before = data.len();
+            for field in line.split(',') {
+                let v: f64 = field.trim().parse().map_err(|_| LogError::Parse {
+                    path: path.into(),
+                    line: i + 2,
+                    message: format!("`{field}` is not a number"),
+                })?;
+                data.push(v);
+            }
+            if data.len() - before != header.len() {
+                return Err(LogError::Parse {
+                    path: path.into(),
+                    line: i + 2,
+                    message: format!("expected {} fields, got {}", header.len(), data.len() - before),
+                });
+            }
+        }
+        Ok(Self { header, data })
+    }
+
+    /// Reads a CSV file.
+    pub fn read(path: &std::path::Path) -> Result<Self, LogError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| LogError::Io { path: p.clone(), source })?;
+        Self::parse_csv(&text, &p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_round_trips_exactly() {
+        let mut log = Log::standard(2);
+        let row: Vec<f64> = (0..23).map(|i| (i as f64).sin() * 1e-3 + 1.0 / 3.0).collect();
+        log.push(&row);
+        let mut r2 = row.clone();
+        r2[11] = f64::NAN;
+        log.push(&r2);
+        let text = String::from_utf8(log.to_csv()).expect("utf8");
+        assert!(text.starts_with("t,q1,q2,dq1,dq2,ddq1,ddq2,tau1,tau2,tau_ext1,tau_ext2,tr,qr1,qr2,dqr1,dqr2,theta1,theta2,theta3"));
+        let back = Log::parse_csv(&text, "mem").expect("parse");
+        assert_eq!(back.rows(), 2);
+        assert_eq!(back.row(0), &row[..]);
+        assert!(back.row(1)[11].is_nan());
+        assert!(Log::parse_csv("a,b\n1,x\n", "mem").is_err());
+        assert!(Log::parse_csv("a,b\n1\n", "mem").is_err());
+    }
+}

@@ -1,0 +1,391 @@
+//! Typed scenarios: TOML files with `--set KEY=VALUE` overrides.
+//!
+//! Unknown keys and bad values are errors that name the dotted key and what was expected.
+//! Defaults live in the `Default` impls of the embedded types (one place each).
+
+use crate::channel::ChannelConfig;
+use crate::control::ControllerConfig;
+use crate::model::TwoLinkParams;
+use crate::world::{Operator, Wall};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The paper's free-motion run (Figs 1–4), the default of every command.
+pub const DEFAULT_SCENARIO: &str = include_str!("../../deploy/scenarios/paper-free.toml");
+
+/// Everything wrong with a scenario, said so a user can fix it.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Not TOML at all.
+    #[error("scenario is not valid TOML: {0}")]
+    Syntax(String),
+    /// A `--set` argument without `=`.
+    #[error("--set {arg:?}: expected KEY=VALUE (dotted key, value parsed as TOML)")]
+    SetSyntax {
+        /// The argument as given.
+        arg: String,
+    },
+    /// A `--set` through something that is not a table.
+    #[error("--set {key}: `{prefix}` is a value, not a table")]
+    SetPath {
+        /// The full key.
+        key: String,
+        /// The part of it that is not a table.
+        prefix: String,
+    },
+    /// A key or value the schema rejects.
+    #[error("scenario key `{key}`: {message}")]
+    Key {
+        /// Dotted key path.
+        key: String,
+        /// What was expected.
+        message: String,
+    },
+}
+
+/// One arm's starting state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MasterConfig {
+    /// Initial joint angles, degrees.
+    pub q0_deg: [f64; 2],
+    /// Initial joint speeds, degrees/s.
+    pub dq0_deg_s: [f64; 2],
+    /// The human hand on the master.
+    pub operator: Operator,
+}
+
+impl Default for MasterConfig {
+    fn default() -> Self {
+        Self { q0_deg: [0.0; 2], dq0_deg_s: [0.0; 2], operator: Operator::default() }
+    }
+}
+
+/// The slave arm's starting state and environment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlaveConfig {
+    /// Initial joint angles, degrees.
+    pub q0_deg: [f64; 2],
+    /// Initial joint speeds, degrees/s.
+    pub dq0_deg_s: [f64; 2],
+    /// The wall the slave may touch.
+    pub wall: Wall,
+}
+
+impl Default for SlaveConfig {
+    fn default() -> Self {
+        Self { q0_deg: [0.0; 2], dq0_deg_s: [0.0; 2], wall: Wall::default() }
+    }
+}
+
+/// Both directions of the network.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Channels {
+    /// Master → slave.
+    pub to_slave: ChannelConfig,
+    /// Slave → master.
+    pub to_master: ChannelConfig,
+}
+
+/// What a controller uses before the first remote sample arrives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BeforeFirstSample {
+    /// e = ė = 0: the arm only damps its own motion (logged `tr`, `qr`, `dqr` are NaN).
+    #[default]
+    Hold,
+    /// The remote's configured initial state, stamped t = 0, known from the shared
+    /// scenario (a start-up handshake).
+    InitialState,
+}
+
+/// A complete experiment description.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name (defaults to the file stem).
+    #[serde(default)]
+    pub name: String,
+    /// What the scenario reproduces.
+    #[serde(default)]
+    pub description: String,
+    /// Length of the run, s.
+    pub duration_s: f64,
+    /// Control period, s (1 kHz: 0.001).
+    pub dt_s: f64,
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// RK4 substeps per control step.
+    #[serde(default = "one")]
+    pub substeps: u32,
+    /// What the controller does before the first remote sample.
+    #[serde(default)]
+    pub before_first_sample: BeforeFirstSample,
+    /// The true arm (both sides use the same one).
+    #[serde(default)]
+    pub robot: TwoLinkParams,
+    /// Controller and gains.
+    #[serde(default)]
+    pub controller: ControllerConfig,
+    /// Master side.
+    #[serde(default)]
+    pub master: MasterConfig,
+    /// Slave side.
+    #[serde(default)]
+    pub slave: SlaveConfig,
+    /// The network.
+    #[serde(default)]
+    pub channel: Channels,
+    /// Directory the scenario came from (for relative paths such as delay traces).
+    #[serde(skip)]
+    pub base_dir: Option<PathBuf>,
+}
+
+fn one() -> u32 {
+    1
+}
+
+impl Scenario {
+    /// Loads `path` (or the embedded default when `None`) and applies `--set` overrides.
+    pub fn load(path: Option<&Path>, sets: &[String]) -> Result<Self, ScenarioError> {
+        match path {
+            None => Self::from_toml(DEFAULT_SCENARIO, sets, "paper-free", None),
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .map_err(|source| ScenarioError::Io { path: p.to_path_buf(), source })?;
+                let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("scenario");
+                Self::from_toml(&text, sets, stem, p.parent().map(Path::to_path_buf))
+            }
+        }
+    }
+
+    /// Parses TOML text, applies overrides, deserialises and validates.
+    pub fn from_toml(
+        text: &str,
+        sets: &[String],
+        default_name: &str,
+        base_dir: Option<PathBuf>,
+    ) -> Result<Self, ScenarioError> {
+        let mut doc: toml::Table =
+            text.parse().map_err(|e: toml::de::Error| ScenarioError::Syntax(e.to_string()))?;
+        for arg in sets {
+            apply_set(&mut doc, arg)?;
+        }
+        let value = toml::Value::Table(doc);
+        let mut scn: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
+            let key = e.path().to_string();
+            ScenarioError::Key { key, message: e.into_inner().to_string() }
+        })?;
+        if scn.name.is_empty() {
+            scn.name = default_name.to_string();
+        }
+        scn.base_dir = base_dir;
+        scn.validate()?;
+        Ok(scn)
+    }
+
+    /// Number of control steps.
+    pub fn steps(&self) -> u64 {
+        (self.duration_s / self.dt_s).round() as u64
+    }
+
+    /// Control period in integer nanoseconds.
+    pub fn dt_ns(&self) -> u64 {
+        (self.dt_s * 1e9).round() as u64
+    }
+
+    /// Checks ranges the types cannot express.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let bad = |key: &str, message: String| Err(ScenarioError::Key { key: key.into(), message });
+        if !(self.dt_s.is_finite() && self.dt_s >= 1e-6 && self.dt_s <= 0.1) {
+            return bad("dt_s", format!("expected a period in [1e-6, 0.1] s, got {}", self.dt_s));
+        }
+        let ns = self.dt_s * 1e9;
+        if (ns - ns.round()).abs() > 1e-6 {
+            return bad("dt_s", format!("expected a whole number of nanoseconds, got {}", self.dt_s));
+        }
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
+            return bad("duration_s", format!("expected a positive duration, got {}", self.duration_s));
+        }
+        if self.steps() > 100_000_000 {
+            return bad("duration_s", "more than 1e8 control steps".into());
+        }
+        if self.substeps == 0 || self.substeps > 1000 {
+            return bad("substeps", format!("expected 1..=1000, got {}", self.substeps));
+        }
+        let c = &self.controller;
+        for (key, v) in [("controller.k", c.k), ("controller.lambda", c.lambda), ("controller.lambda_f", c.lambda_f)] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(key, format!("expected a positive number, got {v}"));
+            }
+        }
+        if !(c.beta.is_finite() && c.beta >= 0.0) {
+            return bad("controller.beta", format!("expected a non-negative number, got {}", c.beta));
+        }
+        for (key, arr) in [
+            ("controller.theta0", c.theta0),
+            ("controller.ac_gamma", c.ac_gamma),
+            ("controller.cac_gamma", c.cac_gamma),
+            ("controller.acgt.gamma_a", c.acgt.gamma_a),
+            ("controller.acgt.gamma_b", c.acgt.gamma_b),
+            ("controller.acgt.gamma_f", c.acgt.gamma_f),
+        ] {
+            if arr.iter().any(|v| !v.is_finite() || *v < 0.0) {
+                return bad(key, format!("expected finite non-negative numbers, got {arr:?}"));
+            }
+        }
+        if c.acgt.gamma_b.iter().any(|v| *v <= 0.0) {
+            return bad("controller.acgt.gamma_b", "expected positive numbers (Γ(t) > 0)".into());
+        }
+        let a = &c.acgt;
+        for (key, v) in [("controller.acgt.mu", a.mu), ("controller.acgt.eta", a.eta), ("controller.acgt.delta", a.delta)] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(key, format!("expected a positive number, got {v}"));
+            }
+        }
+        for (key, v) in [
+            ("controller.acgt.xi2", a.xi2),
+            ("controller.acgt.alpha", a.alpha),
+            ("controller.acgt.rho_nm", a.rho_nm),
+            ("controller.acgt.v_min_rad_s", a.v_min_rad_s),
+            ("controller.cac_kappa", c.cac_kappa),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(key, format!("expected a non-negative number, got {v}"));
+            }
+        }
+        for (key, arr) in [
+            ("master.q0_deg", self.master.q0_deg),
+            ("master.dq0_deg_s", self.master.dq0_deg_s),
+            ("slave.q0_deg", self.slave.q0_deg),
+            ("slave.dq0_deg_s", self.slave.dq0_deg_s),
+        ] {
+            if arr.iter().any(|v| !v.is_finite()) {
+                return bad(key, format!("expected finite numbers, got {arr:?}"));
+            }
+        }
+        let path = &self.master.operator.path;
+        if path.iter().any(|w| !(w.t_s.is_finite() && w.x_m.is_finite() && w.y_m.is_finite()))
+            || path.windows(2).any(|w| w[1].t_s <= w[0].t_s)
+        {
+            return bad("master.operator.path", "expected finite waypoints with increasing t_s".into());
+        }
+        let r = &self.robot;
+        if [r.l1_m, r.le_m, r.m1_kg, r.me_kg, r.lc1_m, r.lce_m, r.i1_kg_m2, r.ie_kg_m2]
+            .iter()
+            .any(|v| !(v.is_finite() && *v > 0.0))
+        {
+            return bad("robot", "expected positive lengths, masses and inertias".into());
+        }
+        if r.friction_nms_per_rad.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+            return bad("robot.friction_nms_per_rad", "expected non-negative numbers".into());
+        }
+        Ok(())
+    }
+
+    /// The scenario as TOML (what was actually run, after overrides).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+}
+
+/// Applies one `KEY=VALUE` override to a TOML table. The value is parsed as TOML; a bare
+/// word that is not valid TOML (`ac`, `filtered`) is taken as a string.
+pub fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
+    let Some((key, raw)) = arg.split_once('=') else {
+        return Err(ScenarioError::SetSyntax { arg: arg.to_string() });
+    };
+    let key = key.trim();
+    let raw = raw.trim();
+    if key.is_empty() || key.split('.').any(str::is_empty) {
+        return Err(ScenarioError::SetSyntax { arg: arg.to_string() });
+    }
+    let value = match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.to_string())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut table = doc;
+    for (i, part) in parts[..parts.len() - 1].iter().enumerate() {
+        let entry = table
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        table = match entry {
+            toml::Value::Table(t) => t,
+            _ => {
+                return Err(ScenarioError::SetPath {
+                    key: key.to_string(),
+                    prefix: parts[..=i].join("."),
+                })
+            }
+        };
+    }
+    table.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_scenario_loads() {
+        let s = Scenario::load(None, &[]).expect("default");
+        assert_eq!(s.master.q0_deg, [45.0, 60.0]);
+        assert_eq!(s.steps(), 10_000);
+    }
+
+    #[test]
+    fn set_overrides_and_bare_words() {
+        let s = Scenario::load(
+            None,
+            &["controller.kind=ac".into(), "channel.to_slave.delay_ms=250".into()],
+        )
+        .expect("overrides");
+        assert_eq!(s.controller.kind, crate::control::ControllerKind::Ac);
+        assert_eq!(s.channel.to_slave.delay_ms, 250.0);
+        let s = Scenario::load(None, &["controller.kind=\"cac\"".into()]).expect("quoted");
+        assert_eq!(s.controller.kind, crate::control::ControllerKind::Cac);
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_name_the_key() {
+        let err = Scenario::load(None, &["controller.gain=3".into()]).expect_err("unknown");
+        let msg = err.to_string();
+        assert!(msg.contains("controller") && msg.contains("gain"), "{msg}");
+        let err = Scenario::load(None, &["controller.kind=fuzzy".into()]).expect_err("variant");
+        let msg = err.to_string();
+        assert!(msg.contains("controller.kind") && msg.contains("acgt"), "{msg}");
+        let err = Scenario::load(None, &["dt_s=-1".into()]).expect_err("range");
+        assert!(err.to_string().contains("dt_s"));
+        let err = Scenario::load(None, &["channel.to_master.jitter.kind=gaussian".into()])
+            .expect_err("jitter kind");
+        assert!(err.to_string().contains("channel.to_master.jitter.kind"), "{err}");
+        let err = Scenario::load(None, &["seed".into()]).expect_err("no =");
+        assert!(matches!(err, ScenarioError::SetSyntax { .. }));
+        let err = Scenario::load(None, &["seed.x=1".into()]).expect_err("through a value");
+        assert!(matches!(err, ScenarioError::SetPath { .. }), "{err}");
+        let err = Scenario::load(None, &["controller.k=nan".into()]).expect_err("nan");
+        assert!(err.to_string().contains("controller.k"), "{err}");
+    }
+
+    #[test]
+    fn shipped_scenarios_load() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios");
+        for f in ["paper-free", "paper-contact", "paper-contact-delay", "space-link"] {
+            let p = dir.join(format!("{f}.toml"));
+            let s = Scenario::load(Some(&p), &[]).unwrap_or_else(|e| panic!("{f}: {e}"));
+            assert_eq!(s.name, f);
+        }
+    }
+}

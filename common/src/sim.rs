@@ -1,0 +1,432 @@
+//! The per-tick step of one side, and the in-process run of both sides and both channel
+//! directions. The processes call exactly these functions, so a distributed lockstep run
+//! and an in-process run produce the same bytes.
+//!
+//! One control step k (t_k = k·dt) goes, for the whole system:
+//! 1. each side publishes its sample (seq k, t_k, q_k, q̇_k) into its outgoing channel;
+//! 2. each channel delivers everything due at t_k; a side keeps the newest by sequence;
+//! 3. each side measures τ_ext, runs its controller on the newest remote sample, logs the
+//!    row and integrates its plant to t_{k+1}.
+//!
+//! With zero delay a sample is used in the same step it is sent. Before the first remote
+//! sample the controller follows [`BeforeFirstSample`] (default: e = ė = 0).
+
+use crate::channel::{ChannelStats, Delivery, Impairment};
+use crate::control::Bilateral;
+use crate::log::Log;
+use crate::metrics::Metrics;
+use crate::model::{RobotModel, TwoLink};
+use crate::msg::StateSample;
+use crate::plant::{integrate, ArmState};
+use crate::scenario::{BeforeFirstSample, Scenario, ScenarioError};
+use crate::world::Surroundings;
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Which arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    /// The operator's arm.
+    Master,
+    /// The remote arm.
+    Slave,
+}
+
+impl Role {
+    /// The other side.
+    pub fn peer(self) -> Self {
+        match self {
+            Self::Master => Self::Slave,
+            Self::Slave => Self::Master,
+        }
+    }
+}
+
+/// What happened to a received sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reception {
+    /// Newer than anything before: now the remote sample.
+    Accepted,
+    /// Older or equal sequence number than the current one: dropped.
+    Stale,
+    /// Non-finite q, q̇ or t: dropped.
+    NonFinite,
+}
+
+/// Counters of what a side received.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RxStats {
+    /// Samples that became the current remote sample.
+    pub accepted: u64,
+    /// Samples dropped because a newer one was already held.
+    pub stale: u64,
+    /// Samples dropped for non-finite values.
+    pub non_finite: u64,
+    /// Messages that failed to decode (filled in by the process shells).
+    pub undecodable: u64,
+}
+
+/// Errors while running.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// Bad scenario.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// Bad channel configuration.
+    #[error("channel {direction}: {source}")]
+    Channel {
+        /// Which direction.
+        direction: &'static str,
+        /// Cause.
+        source: crate::channel::ChannelError,
+    },
+}
+
+/// One side: its plant, controller, surroundings and log.
+#[derive(Debug, Clone)]
+pub struct Side {
+    /// Master or slave.
+    pub role: Role,
+    model: TwoLink,
+    x: ArmState<2>,
+    ctrl: Bilateral<2, 3>,
+    world: Surroundings,
+    remote: Option<StateSample>,
+    ddq_prev: Option<Vector2<f64>>,
+    k: u64,
+    dt: f64,
+    substeps: u32,
+    /// Time of the first non-finite state, if the plant diverged.
+    pub diverged_at: Option<f64>,
+    /// Reception counters.
+    pub rx: RxStats,
+    /// One row per step.
+    pub log: Log,
+}
+
+fn deg2(v: [f64; 2]) -> Vector2<f64> {
+    Vector2::new(v[0].to_radians(), v[1].to_radians())
+}
+
+impl Side {
+    /// Builds `role`'s side of `scn`.
+    pub fn new(scn: &Scenario, role: Role) -> Self {
+        let model = TwoLink::new(scn.robot.clone());
+        let (q0, dq0, world) = match role {
+            Role::Master => (
+                scn.master.q0_deg,
+                scn.master.dq0_deg_s,
+                Surroundings::Hand(scn.master.operator.clone()),
+            ),
+            Role::Slave => {
+                (scn.slave.q0_deg, scn.slave.dq0_deg_s, Surroundings::Wall(scn.slave.wall.clone()))
+            }
+        };
+        let th = scn.controller.theta0;
+        let ctrl = Bilateral::new(
+            &scn.controller,
+            Vector3::new(th[0], th[1], th[2]),
+            scn.dt_s,
+            role == Role::Slave,
+        );
+        let remote = match scn.before_first_sample {
+            BeforeFirstSample::Hold => None,
+            BeforeFirstSample::InitialState => {
+                let (q, dq) = match role {
+                    Role::Master => (scn.slave.q0_deg, scn.slave.dq0_deg_s),
+                    Role::Slave => (scn.master.q0_deg, scn.master.dq0_deg_s),
+                };
+                let (q, dq) = (deg2(q), deg2(dq));
+                Some(StateSample { seq: 0, t_s: 0.0, q: [q[0], q[1]], dq: [dq[0], dq[1]] })
+            }
+        };
+        Self {
+            role,
+            x: ArmState { q: deg2(q0), dq: deg2(dq0) },
+            model,
+            ctrl,
+            world,
+            remote,
+            ddq_prev: None,
+            k: 0,
+            dt: scn.dt_s,
+            substeps: scn.substeps,
+            diverged_at: None,
+            rx: RxStats::default(),
+            log: Log::standard(scn.steps() as usize),
+        }
+    }
+
+    /// Steps taken so far.
+    pub fn step_index(&self) -> u64 {
+        self.k
+    }
+
+    /// Time of the next step, s.
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.dt
+    }
+
+    /// This side's current state as a sample for the peer.
+    pub fn sample(&self) -> StateSample {
+        StateSample {
+            seq: self.k,
+            t_s: self.time(),
+            q: [self.x.q[0], self.x.q[1]],
+            dq: [self.x.dq[0], self.x.dq[1]],
+        }
+    }
+
+    /// Offers a received remote sample; keeps it when it is finite and newer.
+    pub fn receive(&mut self, s: &StateSample) -> Reception {
+        if !s.is_finite() {
+            self.rx.non_finite += 1;
+            return Reception::NonFinite;
+        }
+        // A start-up prior (InitialState) is stamped seq 0 like the first real sample:
+        // the real sample 0 replaces it.
+        let newer = match &self.remote {
+            None => true,
+            Some(r) => s.seq > r.seq || (self.rx.accepted == 0 && s.seq == r.seq),
+        };
+        if newer {
+            self.remote = Some(*s);
+            self.rx.accepted += 1;
+            Reception::Accepted
+        } else {
+            self.rx.stale += 1;
+            Reception::Stale
+        }
+    }
+
+    /// The newest remote sample, if any.
+    pub fn remote(&self) -> Option<&StateSample> {
+        self.remote.as_ref()
+    }
+
+    /// Runs one control step: measure, control, log, integrate.
+    pub fn step(&mut self) {
+        let t = self.time();
+        let (q, dq) = (self.x.q, self.x.dq);
+        let model = &self.model;
+        let world = &self.world;
+        let force = world.force(model, t, &q, &dq);
+        let tau_ext = if matches!(world, Surroundings::Free) {
+            Vector2::zeros()
+        } else {
+            model.jacobian(&q).transpose() * force
+        };
+        let remote = self.remote.map(|r| (Vector2::from(r.q), Vector2::from(r.dq)));
+        let tau = self.ctrl.step(
+            model,
+            &crate::control::Input { t, q, dq, tau_ext, ddq_prev: self.ddq_prev, remote },
+        );
+        let ddq = model.forward_dynamics(&q, &dq, &(tau + tau_ext));
+        let th = self.ctrl.theta_hat();
+        let p = model.end_effector(&q);
+        let (tr, qr, dqr) = match &self.remote {
+            Some(r) => (r.t_s, r.q, r.dq),
+            None => (f64::NAN, [f64::NAN; 2], [f64::NAN; 2]),
+        };
+        self.log.push(&[
+            t, q[0], q[1], dq[0], dq[1], ddq[0], ddq[1], tau[0], tau[1], tau_ext[0], tau_ext[1], tr,
+            qr[0], qr[1], dqr[0], dqr[1], th[0], th[1], th[2], p.x, p.y, force.x, force.y,
+        ]);
+        let ext = |t: f64, q: &Vector2<f64>, dq: &Vector2<f64>| world.torque(model, t, q, dq);
+        let next = integrate(model, &self.x, t, self.dt, self.substeps, &tau, &ext);
+        if self.diverged_at.is_none()
+            && !(next.q.iter().chain(next.dq.iter()).all(|v| v.is_finite()))
+        {
+            self.diverged_at = Some(t);
+        }
+        self.x = next;
+        self.ddq_prev = Some(ddq);
+        self.k += 1;
+    }
+
+    /// The true parameters of this side's arm.
+    pub fn theta(&self) -> [f64; 3] {
+        let t = self.model.theta();
+        [t[0], t[1], t[2]]
+    }
+}
+
+/// Statistics of a run, written to `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Controller kind.
+    pub controller: crate::control::ControllerKind,
+    /// Regressor variant.
+    pub regressor: crate::control::RegressorKind,
+    /// Seed.
+    pub seed: u64,
+    /// Control steps run.
+    pub steps: u64,
+    /// True θ.
+    pub theta: [f64; 3],
+    /// Metrics from the logs.
+    pub metrics: Metrics,
+    /// Master → slave channel statistics.
+    pub channel_to_slave: ChannelStats,
+    /// Slave → master channel statistics.
+    pub channel_to_master: ChannelStats,
+    /// What the master received.
+    pub master_rx: RxStats,
+    /// What the slave received.
+    pub slave_rx: RxStats,
+    /// First time a plant state was not finite, per side.
+    pub diverged_at_s: Option<f64>,
+}
+
+/// Both channel directions of a scenario.
+#[derive(Debug)]
+pub struct Network {
+    /// Master → slave.
+    pub to_slave: Impairment<StateSample>,
+    /// Slave → master.
+    pub to_master: Impairment<StateSample>,
+}
+
+/// Stream ids for the two directions' random draws.
+const STREAM_TO_SLAVE: u64 = 0x6d32_7300;
+const STREAM_TO_MASTER: u64 = 0x7332_6d00;
+
+impl Network {
+    /// Builds both directions, seeded from the scenario.
+    pub fn new(scn: &Scenario) -> Result<Self, SimError> {
+        let seed_of = |stream: u64| scn.seed ^ stream.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        let load_trace = |cfg: &crate::channel::ChannelConfig, direction: &'static str| {
+            cfg.delay_trace
+                .as_ref()
+                .map(|p| {
+                    let path = match &scn.base_dir {
+                        Some(d) => d.join(p),
+                        None => std::path::PathBuf::from(p),
+                    };
+                    let text = std::fs::read_to_string(&path).map_err(|e| SimError::Channel {
+                        direction,
+                        source: crate::channel::ChannelError::Invalid {
+                            field: "delay_trace",
+                            expected: "a readable CSV file",
+                            got: format!("{}: {e}", path.display()),
+                        },
+                    })?;
+                    crate::channel::DelayTrace::parse(&text)
+                        .map_err(|source| SimError::Channel { direction, source })
+                })
+                .transpose()
+        };
+        let to_slave = Impairment::new(
+            &scn.channel.to_slave,
+            load_trace(&scn.channel.to_slave, "to_slave")?,
+            seed_of(STREAM_TO_SLAVE),
+        )
+        .map_err(|source| SimError::Channel { direction: "to_slave", source })?;
+        let to_master = Impairment::new(
+            &scn.channel.to_master,
+            load_trace(&scn.channel.to_master, "to_master")?,
+            seed_of(STREAM_TO_MASTER),
+        )
+        .map_err(|source| SimError::Channel { direction: "to_master", source })?;
+        Ok(Self { to_slave, to_master })
+    }
+}
+
+/// A finished in-process run.
+#[derive(Debug)]
+pub struct RunOutput {
+    /// Master side (with its log).
+    pub master: Side,
+    /// Slave side (with its log).
+    pub slave: Side,
+    /// Summary for `summary.json`.
+    pub summary: Summary,
+}
+
+/// Builds the summary of a run from its sides and channel statistics.
+pub fn summarize(
+    scn: &Scenario,
+    master: &Side,
+    slave: &Side,
+    to_slave: ChannelStats,
+    to_master: ChannelStats,
+) -> Summary {
+    let theta = slave.theta();
+    Summary {
+        scenario: scn.name.clone(),
+        controller: scn.controller.kind,
+        regressor: scn.controller.regressor,
+        seed: scn.seed,
+        steps: slave.step_index(),
+        theta,
+        metrics: Metrics::from_logs(&master.log, &slave.log, theta).unwrap_or_default(),
+        channel_to_slave: to_slave,
+        channel_to_master: to_master,
+        master_rx: master.rx,
+        slave_rx: slave.rx,
+        diverged_at_s: match (master.diverged_at, slave.diverged_at) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        },
+    }
+}
+
+/// One lockstep step of the whole system, shared by the in-process run and the emulator:
+/// publish both samples at t_k, deliver what is due at t_k.
+pub fn exchange(
+    now_ns: u64,
+    net: &mut Network,
+    master: &StateSample,
+    slave: &StateSample,
+    to_slave: &mut Vec<Delivery<StateSample>>,
+    to_master: &mut Vec<Delivery<StateSample>>,
+) {
+    net.to_slave.push(now_ns, master.seq, *master);
+    net.to_master.push(now_ns, slave.seq, *slave);
+    net.to_slave.poll(now_ns, to_slave);
+    net.to_master.poll(now_ns, to_master);
+}
+
+/// Runs the whole scenario in this process.
+pub fn run(scn: &Scenario) -> Result<RunOutput, SimError> {
+    let mut net = Network::new(scn)?;
+    let mut master = Side::new(scn, Role::Master);
+    let mut slave = Side::new(scn, Role::Slave);
+    let dt_ns = scn.dt_ns();
+    let (mut to_s, mut to_m) = (Vec::new(), Vec::new());
+    for k in 0..scn.steps() {
+        to_s.clear();
+        to_m.clear();
+        exchange(k * dt_ns, &mut net, &master.sample(), &slave.sample(), &mut to_s, &mut to_m);
+        for d in &to_s {
+            slave.receive(&d.payload);
+        }
+        for d in &to_m {
+            master.receive(&d.payload);
+        }
+        master.step();
+        slave.step();
+    }
+    let summary = summarize(scn, &master, &slave, net.to_slave.stats(), net.to_master.stats());
+    Ok(RunOutput { master, slave, summary })
+}
+
+/// Writes `master.csv`, `slave.csv`, `summary.json` and `scenario.toml` into `dir`.
+pub fn write_run(dir: &std::path::Path, scn: &Scenario, out: &RunOutput) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    // The two CSVs are independent: format them on two threads.
+    let (m, s) = std::thread::scope(|sc| {
+        let h = sc.spawn(|| out.master.log.to_csv());
+        let s = out.slave.log.to_csv();
+        (h.join().unwrap_or_default(), s)
+    });
+    std::fs::write(dir.join("master.csv"), m)?;
+    std::fs::write(dir.join("slave.csv"), s)?;
+    let json = serde_json::to_vec_pretty(&out.summary).map_err(std::io::Error::other)?;
+    std::fs::write(dir.join("summary.json"), json)?;
+    std::fs::write(dir.join("scenario.toml"), scn.to_toml())?;
+    Ok(())
+}

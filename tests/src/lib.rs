@@ -1,0 +1,1 @@
+//! Integration tests for teleop live in tests/tests/.
