@@ -232,7 +232,12 @@ fn invalid(field: &'static str, expected: &'static str, got: f64) -> ChannelErro
     }
 }
 
-fn check(ok: bool, field: &'static str, expected: &'static str, got: f64) -> Result<(), ChannelError> {
+fn check(
+    ok: bool,
+    field: &'static str,
+    expected: &'static str,
+    got: f64,
+) -> Result<(), ChannelError> {
     if ok {
         Ok(())
     } else {
@@ -248,16 +253,31 @@ impl ChannelConfig {
     pub fn validate(&self) -> Result<(), ChannelError> {
         const NON_NEG_MS: &str = "a finite number of milliseconds >= 0";
         const PROB: &str = "a probability in [0, 1]";
-        check(self.delay_ms.is_finite() && self.delay_ms >= 0.0, "delay_ms", NON_NEG_MS, self.delay_ms)?;
+        check(
+            self.delay_ms.is_finite() && self.delay_ms >= 0.0,
+            "delay_ms",
+            NON_NEG_MS,
+            self.delay_ms,
+        )?;
         let j = &self.jitter;
-        check(j.ms.is_finite() && j.ms >= 0.0, "jitter.ms", NON_NEG_MS, j.ms)?;
+        check(
+            j.ms.is_finite() && j.ms >= 0.0,
+            "jitter.ms",
+            NON_NEG_MS,
+            j.ms,
+        )?;
         check(
             (0.0..1.0).contains(&j.correlation),
             "jitter.correlation",
             "a number in [0, 1)",
             j.correlation,
         )?;
-        check(j.shape.is_finite() && j.shape > 0.0, "jitter.shape", "a finite number > 0", j.shape)?;
+        check(
+            j.shape.is_finite() && j.shape > 0.0,
+            "jitter.shape",
+            "a finite number > 0",
+            j.shape,
+        )?;
         check(
             (0.0..=MAX_RATE_HZ).contains(&self.rate_hz),
             "rate_hz",
@@ -786,7 +806,11 @@ impl<T> Impairment<T> {
     /// Jitter and loss draw from `Rng::derive(seed, 1)` and `Rng::derive(seed, 2)`; give
     /// the two directions different seeds, or they impair in lockstep. A `trace` passed
     /// while `cfg.delay_trace` is `None` is used all the same.
-    pub fn new(cfg: &ChannelConfig, trace: Option<DelayTrace>, seed: u64) -> Result<Self, ChannelError> {
+    pub fn new(
+        cfg: &ChannelConfig,
+        trace: Option<DelayTrace>,
+        seed: u64,
+    ) -> Result<Self, ChannelError> {
         cfg.validate()?;
         let delay = match (trace, &cfg.delay_trace) {
             (Some(t), _) => DelayModel::Trace(t),
@@ -941,7 +965,13 @@ impl<T> Impairment<T> {
 
     /// Counters so far, and the achieved-delay summary.
     pub fn stats(&self) -> ChannelStats {
-        let held = matches!(self.rate, RateLimiter::Latest { pending: Some(_), .. });
+        let held = matches!(
+            self.rate,
+            RateLimiter::Latest {
+                pending: Some(_),
+                ..
+            }
+        );
         ChannelStats {
             sent: self.sent,
             delivered: self.delivered,
@@ -1044,6 +1074,831 @@ impl<T> Impairment<T> {
                 *previous = Some(j);
                 // ms_to_ns maps negative totals to 0: a delay is never negative.
                 ms_to_ns(*base_ms + j)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use proptest::prelude::*;
+
+    const MS: u64 = 1_000_000;
+
+    fn cfg(toml_text: &str) -> ChannelConfig {
+        toml::from_str(toml_text).expect("valid channel TOML")
+    }
+
+    fn channel(c: &ChannelConfig, seed: u64) -> Impairment<u64> {
+        Impairment::new(c, None, seed).expect("valid channel")
+    }
+
+    /// Pushes `n` messages (seq = payload = k) every `dt_ns` and polls after each push,
+    /// then polls once more at `u64::MAX`. Checks that every poll returns exactly the
+    /// messages that became due since the previous poll.
+    fn drive(ch: &mut Impairment<u64>, n: u64, dt_ns: u64) -> Vec<Delivery<u64>> {
+        let mut all = Vec::new();
+        let mut out = Vec::new();
+        let mut previous_poll: Option<u64> = None;
+        let mut check = |out: &mut Vec<Delivery<u64>>, now: u64, previous: Option<u64>| {
+            for d in out.iter() {
+                assert!(
+                    d.deliver_ns <= now,
+                    "delivered early: {} > {now}",
+                    d.deliver_ns
+                );
+                if let Some(p) = previous {
+                    assert!(d.deliver_ns > p, "delivered late: {} <= {p}", d.deliver_ns);
+                }
+                assert!(d.deliver_ns >= d.sent_ns);
+                assert_eq!(d.seq, d.payload);
+            }
+            all.append(out);
+        };
+        for k in 0..n {
+            let t = k * dt_ns;
+            ch.push(t, k, k);
+            ch.poll(t, &mut out);
+            check(&mut out, t, previous_poll);
+            previous_poll = Some(t);
+        }
+        ch.poll(u64::MAX, &mut out);
+        check(&mut out, u64::MAX, previous_poll);
+        all
+    }
+
+    fn assert_stats_add_up(s: &ChannelStats) {
+        assert_eq!(
+            s.sent,
+            s.delivered + s.lost + s.dropped_rate + s.in_flight,
+            "{s:?}"
+        );
+        assert_eq!(s.delay_ms.count, s.delivered);
+    }
+
+    fn count_reordered(ds: &[Delivery<u64>]) -> u64 {
+        let mut max = None;
+        let mut n = 0;
+        for d in ds {
+            match max {
+                Some(m) if d.seq < m => n += 1,
+                _ => max = Some(d.seq.max(max.unwrap_or(0))),
+            }
+        }
+        n
+    }
+
+    #[test]
+    fn an_empty_table_is_a_perfect_channel() {
+        let c = cfg("");
+        assert_eq!(c, ChannelConfig::default());
+        assert_eq!(c.jitter.shape, 3.0);
+        assert_eq!((c.loss.r, c.loss.h, c.loss.k), (1.0, 0.0, 1.0));
+        let mut ch = channel(&c, 1);
+        let ds = drive(&mut ch, 100, MS);
+        assert_eq!(ds.len(), 100);
+        assert!(ds.iter().all(|d| d.deliver_ns == d.sent_ns));
+    }
+
+    #[test]
+    fn every_key_parses_from_toml() {
+        let c = cfg(r#"
+            delay_ms = 20.5
+            rate_hz = 100
+            rate_mode = "drop"
+            order = "reorder"
+            delay_trace = "trace.csv"
+            [jitter]
+            kind = "pareto"
+            ms = 2.0
+            correlation = 0.5
+            shape = 2.5
+            [loss]
+            kind = "gilbert_elliott"
+            p = 0.01
+            r = 0.3
+            h = 0.1
+            k = 0.99
+        "#);
+        assert_eq!(c.delay_ms, 20.5);
+        assert_eq!(c.rate_hz, 100.0);
+        assert_eq!(c.rate_mode, RateMode::Drop);
+        assert_eq!(c.order, Order::Reorder);
+        assert_eq!(c.delay_trace.as_deref(), Some("trace.csv"));
+        assert_eq!(c.jitter.kind, JitterKind::Pareto);
+        assert_eq!(
+            (c.jitter.ms, c.jitter.correlation, c.jitter.shape),
+            (2.0, 0.5, 2.5)
+        );
+        assert_eq!(c.loss.kind, LossKind::GilbertElliott);
+        assert_eq!(
+            (c.loss.p, c.loss.r, c.loss.h, c.loss.k),
+            (0.01, 0.3, 0.1, 0.99)
+        );
+        for kind in ["none", "uniform", "normal", "laplace", "pareto"] {
+            cfg(&format!("jitter.kind = \"{kind}\""));
+        }
+        for kind in ["none", "bernoulli", "gilbert_elliott"] {
+            cfg(&format!("loss.kind = \"{kind}\""));
+        }
+        // Round trip through TOML, the form a run directory may record.
+        let text = toml::to_string(&c).expect("serialises");
+        assert_eq!(cfg(&text), c);
+        assert_eq!(
+            cfg(&toml::to_string(&ChannelConfig::default()).expect("ok")),
+            ChannelConfig::default()
+        );
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_kinds_are_rejected() {
+        for bad in [
+            "delay = 3",
+            "jitter.sigma = 3",
+            "loss.q = 0.1",
+            "jitter.kind = \"Gaussian\"",
+            "loss.kind = \"gilbert-elliott\"",
+            "order = \"lifo\"",
+            "rate_mode = \"newest\"",
+        ] {
+            assert!(
+                toml::from_str::<ChannelConfig>(bad).is_err(),
+                "{bad} accepted"
+            );
+        }
+    }
+
+    #[test]
+    fn invalid_settings_name_the_field() {
+        let err = |text: &str| {
+            Impairment::<()>::new(&cfg(text), None, 0)
+                .map(|_| ())
+                .unwrap_err()
+        };
+        assert_eq!(
+            err("loss.p = 1.5"),
+            ChannelError::Invalid {
+                field: "loss.p",
+                expected: "a probability in [0, 1]",
+                got: "1.5".into()
+            }
+        );
+        let field = |text: &str| match err(text) {
+            ChannelError::Invalid { field, .. } => field,
+            other => panic!("unexpected {other:?}"),
+        };
+        assert_eq!(field("delay_ms = -1"), "delay_ms");
+        assert_eq!(field("delay_ms = nan"), "delay_ms");
+        assert_eq!(field("delay_ms = inf"), "delay_ms");
+        assert_eq!(field("jitter.ms = -0.5"), "jitter.ms");
+        assert_eq!(field("jitter.correlation = 1.0"), "jitter.correlation");
+        assert_eq!(field("jitter.correlation = -0.1"), "jitter.correlation");
+        assert_eq!(field("jitter.shape = 0"), "jitter.shape");
+        assert_eq!(field("rate_hz = -10"), "rate_hz");
+        assert_eq!(field("rate_hz = 2e9"), "rate_hz");
+        assert_eq!(field("loss.r = -0.1"), "loss.r");
+        assert_eq!(field("loss.h = 2"), "loss.h");
+        assert_eq!(field("loss.k = nan"), "loss.k");
+        let msg = err("loss.p = 1.5").to_string();
+        assert!(msg.contains("loss.p") && msg.contains("1.5"), "{msg}");
+        assert_eq!(
+            err("delay_trace = \"x.csv\""),
+            ChannelError::TraceNotLoaded {
+                path: "x.csv".into()
+            }
+        );
+    }
+
+    #[test]
+    fn constant_delay_is_exact() {
+        let mut ch = channel(&cfg("delay_ms = 20"), 1);
+        let ds = drive(&mut ch, 1000, MS / 2);
+        assert_eq!(ds.len(), 1000);
+        assert!(ds.iter().all(|d| d.deliver_ns == d.sent_ns + 20 * MS));
+        let s = ch.stats();
+        assert_stats_add_up(&s);
+        let d = &s.delay_ms;
+        assert_eq!(
+            (d.count, d.mean, d.min, d.p50, d.p99, d.max),
+            (1000, 20.0, 20.0, 20.0, 20.0, 20.0)
+        );
+    }
+
+    #[test]
+    fn delays_are_never_negative_and_jitter_varies_them() {
+        let c = cfg("delay_ms = 1\norder = \"reorder\"\njitter = { kind = \"uniform\", ms = 10 }");
+        let mut ch = channel(&c, 3);
+        let ds = drive(&mut ch, 5000, MS);
+        assert_eq!(ds.len(), 5000);
+        // About 45 % of U(−10, 10) lies below −1 and is clamped to a zero delay.
+        let zero = ds.iter().filter(|d| d.deliver_ns == d.sent_ns).count();
+        assert!((2000..2500).contains(&zero), "{zero}");
+        assert!(ds.iter().all(|d| d.deliver_ns - d.sent_ns <= 11 * MS));
+        assert!(ds.iter().any(|d| d.deliver_ns - d.sent_ns > 10 * MS));
+    }
+
+    /// Sample standard deviation and lag-1 autocorrelation of the achieved delays.
+    fn delay_moments(c: &ChannelConfig, n: u64) -> (f64, f64, f64) {
+        let mut ch = channel(c, 11);
+        let mut ds = drive(&mut ch, n, MS);
+        ds.sort_by_key(|d| d.seq);
+        let x: Vec<f64> = ds
+            .iter()
+            .map(|d| (d.deliver_ns - d.sent_ns) as f64 / MS as f64)
+            .collect();
+        let m = x.iter().sum::<f64>() / x.len() as f64;
+        let var = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64;
+        let cov = x.windows(2).map(|w| (w[0] - m) * (w[1] - m)).sum::<f64>() / (x.len() - 1) as f64;
+        (m, var.sqrt(), cov / var)
+    }
+
+    #[test]
+    fn jitter_ms_is_the_standard_deviation() {
+        let n = 20_000;
+        // (kind, kurtosis): Var(sample variance) ≈ (kurtosis − 1) σ⁴ / n.
+        for (kind, kurtosis) in [("normal", 3.0), ("laplace", 6.0), ("uniform", 1.8)] {
+            let c = cfg(&format!(
+                "delay_ms = 100\norder = \"reorder\"\njitter = {{ kind = \"{kind}\", ms = 4 }}"
+            ));
+            let (mean, sd, _) = delay_moments(&c, n);
+            let want_sd = if kind == "uniform" {
+                4.0 / 3f64.sqrt()
+            } else {
+                4.0
+            };
+            assert!(
+                (mean - 100.0).abs() < 5.0 * want_sd / (n as f64).sqrt(),
+                "{kind} mean {mean}"
+            );
+            let rel = 5.0 * ((kurtosis - 1.0) / n as f64).sqrt();
+            assert!(((sd / want_sd).powi(2) - 1.0).abs() < rel, "{kind} sd {sd}");
+        }
+    }
+
+    #[test]
+    fn correlation_keeps_the_sd_and_sets_the_lag_one_autocorrelation() {
+        let c = cfg("delay_ms = 100\norder = \"reorder\"\njitter = { kind = \"normal\", ms = 4, correlation = 0.8 }");
+        let (_, sd, rho) = delay_moments(&c, 20_000);
+        assert!((rho - 0.8).abs() < 0.03, "rho {rho}");
+        assert!((sd - 4.0).abs() < 0.4, "sd {sd}");
+        let c = cfg("delay_ms = 100\norder = \"reorder\"\njitter = { kind = \"normal\", ms = 4 }");
+        let (_, _, rho) = delay_moments(&c, 20_000);
+        assert!(rho.abs() < 0.03, "rho {rho}");
+    }
+
+    #[test]
+    fn pareto_jitter_only_adds_delay() {
+        let c = cfg(
+            "delay_ms = 10\norder = \"reorder\"\njitter = { kind = \"pareto\", ms = 2, shape = 3 }",
+        );
+        let mut ch = channel(&c, 5);
+        let ds = drive(&mut ch, 5000, MS);
+        assert!(ds.iter().all(|d| d.deliver_ns - d.sent_ns >= 10 * MS));
+        let mean = ch.stats().delay_ms.mean;
+        // Mean extra delay x_m/(a−1) = 1 ms; sd of the mean ≈ √(3/4)·2/√5000 ≈ 0.025 ms.
+        assert!((mean - 11.0).abs() < 0.15, "mean {mean}");
+    }
+
+    #[test]
+    fn fifo_never_reorders_even_with_large_jitter() {
+        let c = cfg("delay_ms = 50\njitter = { kind = \"normal\", ms = 30 }");
+        let mut ch = channel(&c, 9);
+        let ds = drive(&mut ch, 3000, MS / 2);
+        assert_eq!(ds.len(), 3000);
+        assert!(ds
+            .windows(2)
+            .all(|w| w[0].seq < w[1].seq && w[0].deliver_ns <= w[1].deliver_ns));
+        let s = ch.stats();
+        assert_eq!(s.reordered, 0);
+        assert_stats_add_up(&s);
+        // The jitter is there: the achieved delays spread.
+        assert!(s.delay_ms.max - s.delay_ms.min > 50.0, "{:?}", s.delay_ms);
+    }
+
+    #[test]
+    fn reorder_mode_reorders_and_counts_it() {
+        let c = cfg("delay_ms = 50\norder = \"reorder\"\njitter = { kind = \"normal\", ms = 30 }");
+        let mut ch = channel(&c, 9);
+        let ds = drive(&mut ch, 3000, MS / 2);
+        assert_eq!(ds.len(), 3000);
+        let s = ch.stats();
+        assert!(s.reordered > 100, "{}", s.reordered);
+        assert_eq!(s.reordered, count_reordered(&ds));
+        assert!(ds.windows(2).all(|w| w[0].deliver_ns <= w[1].deliver_ns));
+        let mut seqs: Vec<u64> = ds.iter().map(|d| d.seq).collect();
+        seqs.sort_unstable();
+        assert!(seqs.iter().copied().eq(0..3000));
+        assert_stats_add_up(&s);
+    }
+
+    #[test]
+    fn bernoulli_loss_rate_is_p() {
+        let n = 100_000u64;
+        let p = 0.1;
+        let mut ch = channel(&cfg("loss = { kind = \"bernoulli\", p = 0.1 }"), 21);
+        let ds = drive(&mut ch, n, MS / 2);
+        let s = ch.stats();
+        assert_stats_add_up(&s);
+        assert_eq!(s.delivered, ds.len() as u64);
+        let nf = n as f64;
+        let bound = 5.0 * (nf * p * (1.0 - p)).sqrt();
+        assert!(
+            (s.lost as f64 - nf * p).abs() < bound,
+            "lost {} of {n}",
+            s.lost
+        );
+    }
+
+    #[test]
+    fn gilbert_elliott_loss_rate_is_the_stationary_mix() {
+        let (p, r, h, k): (f64, f64, f64, f64) = (0.05, 0.3, 0.2, 0.99);
+        let n = 100_000u64;
+        let text =
+            format!("loss = {{ kind = \"gilbert_elliott\", p = {p}, r = {r}, h = {h}, k = {k} }}");
+        let mut ch = channel(&cfg(&text), 22);
+        drive(&mut ch, n, MS / 2);
+        let s = ch.stats();
+        assert_stats_add_up(&s);
+        let pi_b = p / (p + r);
+        let pi_g = 1.0 - pi_b;
+        let (lb, lg) = (1.0 - h, 1.0 - k);
+        let m = pi_b * lb + pi_g * lg;
+        // Losses are correlated through the chain: with λ = 1 − p − r,
+        // n·Var(mean) → m(1−m) + 2 π_B π_G (l_B − l_G)² λ / (1 − λ).
+        let lambda = 1.0 - p - r;
+        let var1 = m * (1.0 - m) + 2.0 * pi_b * pi_g * (lb - lg).powi(2) * lambda / (1.0 - lambda);
+        let bound = 5.0 * (var1 / n as f64).sqrt();
+        let rate = s.lost as f64 / n as f64;
+        assert!(
+            (rate - m).abs() < bound,
+            "rate {rate}, expected {m} ± {bound}"
+        );
+    }
+
+    #[test]
+    fn gilbert_elliott_losses_come_in_bursts() {
+        let text = "loss = { kind = \"gilbert_elliott\", p = 0.02, r = 0.2 }";
+        let mut ch = channel(&cfg(text), 23);
+        let ds = drive(&mut ch, 50_000, MS);
+        let mut got = vec![false; 50_000];
+        for d in &ds {
+            got[d.seq as usize] = true;
+        }
+        let lost: Vec<bool> = got.iter().map(|g| !g).collect();
+        let rate = lost.iter().filter(|&&l| l).count() as f64 / lost.len() as f64;
+        let pairs =
+            lost.windows(2).filter(|w| w[0] && w[1]).count() as f64 / (lost.len() - 1) as f64;
+        // Gilbert (h = 0, k = 1): P(lost, lost) = π_B (1 − r) ≈ 0.073, about 9 times what
+        // independent losses at the same rate (π_B ≈ 0.091) would give.
+        let pi_b = 0.02 / 0.22;
+        assert!((rate - pi_b).abs() < 0.02, "rate {rate}");
+        assert!((pairs - pi_b * 0.8).abs() < 0.02, "pairs {pairs}");
+        assert!(pairs > 5.0 * rate * rate, "pairs {pairs}, rate {rate}");
+    }
+
+    fn sequence(c: &ChannelConfig, seed: u64) -> Vec<(u64, u64)> {
+        let mut ch = channel(c, seed);
+        drive(&mut ch, 2000, MS / 2)
+            .iter()
+            .map(|d| (d.seq, d.deliver_ns))
+            .collect()
+    }
+
+    #[test]
+    fn a_seed_reproduces_the_delivery_sequence() {
+        let c = cfg(r#"
+            delay_ms = 20
+            order = "reorder"
+            jitter = { kind = "laplace", ms = 5, correlation = 0.3 }
+            loss = { kind = "gilbert_elliott", p = 0.05, r = 0.5, h = 0.3, k = 0.98 }
+        "#);
+        let a = sequence(&c, 1234);
+        assert_eq!(a, sequence(&c, 1234));
+        assert_ne!(a, sequence(&c, 1235));
+        // Without randomness the seed does not matter.
+        let plain = cfg("delay_ms = 20");
+        assert_eq!(sequence(&plain, 1), sequence(&plain, 2));
+    }
+
+    #[test]
+    fn loss_settings_do_not_shift_the_delays_of_survivors() {
+        let base = "delay_ms = 20\norder = \"reorder\"\njitter = { kind = \"normal\", ms = 5 }";
+        let all: std::collections::HashMap<u64, u64> =
+            sequence(&cfg(base), 7).into_iter().collect();
+        let lossy = sequence(
+            &cfg(&format!(
+                "{base}\nloss = {{ kind = \"bernoulli\", p = 0.3 }}"
+            )),
+            7,
+        );
+        assert!(lossy.len() < 1600);
+        assert!(lossy.iter().all(|(seq, at)| all.get(seq) == Some(at)));
+    }
+
+    #[test]
+    fn rate_latest_forwards_the_newest_message_once_per_slot() {
+        let mut ch = channel(&cfg("rate_hz = 10\ndelay_ms = 5"), 0);
+        let n = 10_000; // 10 s at 1 kHz
+        let ds = drive(&mut ch, n, MS);
+        // Slots at 0, 100, ..., 9900 ms and the final one at 10 000 ms (drained at the
+        // end); each forwards the message pushed exactly at the boundary.
+        assert_eq!(ds.len(), 101);
+        for (i, d) in ds.iter().enumerate() {
+            let slot = i as u64 * 100;
+            let newest = slot.min(n - 1);
+            assert_eq!(d.seq, newest);
+            assert_eq!(d.deliver_ns, (slot + 5) * MS);
+        }
+        let s = ch.stats();
+        assert_eq!(s.dropped_rate, n - 101);
+        assert_stats_add_up(&s);
+    }
+
+    #[test]
+    fn rate_latest_holds_each_sample_to_the_next_boundary() {
+        let mut ch: Impairment<u64> = channel(&cfg("rate_hz = 10"), 0);
+        let mut out = Vec::new();
+        ch.push(30 * MS, 0, 0);
+        ch.push(60 * MS, 1, 1);
+        assert_eq!(ch.next_event_ns(), Some(100 * MS));
+        ch.poll(99 * MS, &mut out);
+        assert!(out.is_empty());
+        // A push after the slot fired but without a poll in between: the held message
+        // still departs at its boundary.
+        ch.push(150 * MS, 2, 2);
+        assert_eq!(ch.stats().in_flight, 2, "one queued, one held");
+        ch.poll(150 * MS, &mut out);
+        assert_eq!(
+            out.iter()
+                .map(|d| (d.seq, d.deliver_ns))
+                .collect::<Vec<_>>(),
+            [(1, 100 * MS)]
+        );
+        // Nothing new: nothing departs at 300 ms beyond the held sample at 200 ms.
+        ch.poll(1000 * MS, &mut out);
+        assert_eq!(
+            out.iter()
+                .map(|d| (d.seq, d.deliver_ns))
+                .collect::<Vec<_>>(),
+            [(1, 100 * MS), (2, 200 * MS)]
+        );
+        assert_eq!(ch.next_event_ns(), None);
+        // A poll at a boundary before the push at the same time: the push waits a slot.
+        ch.poll(1100 * MS, &mut out);
+        ch.push(1100 * MS, 3, 3);
+        assert_eq!(ch.next_event_ns(), Some(1200 * MS));
+        let s = ch.stats();
+        assert_eq!((s.dropped_rate, s.delivered, s.in_flight), (1, 2, 1));
+        assert_stats_add_up(&s);
+    }
+
+    #[test]
+    fn rate_drop_sends_at_most_rate_per_second() {
+        let mut ch = channel(&cfg("rate_hz = 10\nrate_mode = \"drop\""), 0);
+        let n = 10_000;
+        let ds = drive(&mut ch, n, MS);
+        assert_eq!(ds.len(), 100);
+        assert!(ds
+            .iter()
+            .enumerate()
+            .all(|(i, d)| d.seq == 100 * i as u64 && d.deliver_ns == d.sent_ns));
+        for w in ds.windows(11) {
+            assert!(w[10].sent_ns - w[0].sent_ns >= 1_000 * MS);
+        }
+        let s = ch.stats();
+        assert_eq!(s.dropped_rate, n - 100);
+        assert_stats_add_up(&s);
+        // A non-integer period in ns: 3 Hz.
+        let mut ch = channel(&cfg("rate_hz = 3\nrate_mode = \"drop\""), 0);
+        let ds = drive(&mut ch, 3000, MS);
+        assert_eq!(ds.len(), 9);
+    }
+
+    #[test]
+    fn next_event_is_the_earliest_delivery() {
+        let c = cfg("delay_ms = 10\norder = \"reorder\"");
+        let mut ch: Impairment<u64> = channel(&c, 0);
+        assert_eq!(ch.next_event_ns(), None);
+        ch.push(5 * MS, 0, 0);
+        ch.push(7 * MS, 1, 1);
+        assert_eq!(ch.next_event_ns(), Some(15 * MS));
+        let mut out = Vec::new();
+        ch.poll(15 * MS, &mut out);
+        assert_eq!(out.len(), 1);
+        assert_eq!(ch.next_event_ns(), Some(17 * MS));
+        // Time going backwards is treated as the latest time seen.
+        ch.push(MS, 2, 2);
+        assert_eq!(ch.next_event_ns(), Some(17 * MS));
+        ch.poll(100 * MS, &mut out);
+        assert_eq!(
+            out.iter().map(|d| (d.seq, d.sent_ns)).collect::<Vec<_>>(),
+            [(0, 5 * MS), (1, 7 * MS), (2, 15 * MS)]
+        );
+    }
+
+    #[test]
+    fn trace_parses_one_column_with_header() {
+        let t = DelayTrace::parse("delay_ms\n10\n 20.5 \n\n# comment\n0\n").expect("valid");
+        assert_eq!(t.len(), 3);
+        assert!(!t.is_empty());
+        assert_eq!(t.kind, TraceKind::PerMessage(vec![10 * MS, 20_500_000, 0]));
+        let t = DelayTrace::parse("\u{feff}5\n6").expect("valid, no header, BOM");
+        assert_eq!(t.kind, TraceKind::PerMessage(vec![5 * MS, 6 * MS]));
+    }
+
+    #[test]
+    fn trace_parses_two_columns() {
+        let t = DelayTrace::parse("t_s, delay_ms\n0.5,10\n1.0,20\n1.0,25\n2,5\n").expect("valid");
+        assert_eq!(t.len(), 4);
+        let at = |s: f64| t.delay_ns(0, (s * 1e9) as u64) / MS;
+        assert_eq!(at(0.0), 10, "before the first row: the first value");
+        assert_eq!(at(0.5), 10);
+        assert_eq!(at(0.999), 10);
+        assert_eq!(at(1.0), 25, "the last row with t_s <= t");
+        assert_eq!(at(1.9), 25);
+        assert_eq!(at(2.0), 5);
+        assert_eq!(at(1e6), 5);
+    }
+
+    #[test]
+    fn trace_errors_name_the_line() {
+        let err = |text: &str| DelayTrace::parse(text).unwrap_err();
+        let line = |text: &str| match err(text) {
+            ChannelError::Trace { line, .. } => line,
+            other => panic!("unexpected {other:?}"),
+        };
+        assert_eq!(
+            err("delay_ms\n10\nabc\n"),
+            ChannelError::Trace {
+                line: 3,
+                expected: "a number",
+                got: "abc".into()
+            }
+        );
+        assert_eq!(line("10\n20,3\n"), 2);
+        assert_eq!(line("0,10\n1\n"), 2);
+        assert_eq!(line("1,2,3\n"), 1);
+        assert_eq!(line("t_s,delay_ms\n5\n"), 2);
+        assert_eq!(line("# x\n\n10\n-1\n"), 4);
+        assert_eq!(line("10\nnan\n"), 2);
+        assert_eq!(line("10\ninf\n"), 2);
+        assert_eq!(line("0,1\n2,1\n1,1\n"), 3);
+        assert_eq!(line("-1,1\n"), 1);
+        assert_eq!(line("10\n,\n"), 2);
+        assert_eq!(err(""), ChannelError::TraceEmpty);
+        assert_eq!(err("delay_ms\n\n# nothing\n"), ChannelError::TraceEmpty);
+        let msg = err("delay_ms\n10\nabc\n").to_string();
+        assert!(msg.contains("line 3") && msg.contains("abc"), "{msg}");
+    }
+
+    #[test]
+    fn a_trace_replaces_delay_and_jitter() {
+        let c = cfg("delay_ms = 100\njitter = { kind = \"normal\", ms = 50 }\ndelay_trace = \"t.csv\"\norder = \"reorder\"");
+        let trace = DelayTrace::parse("1\n2\n3\n").expect("valid");
+        let mut ch = Impairment::new(&c, Some(trace), 0).expect("valid");
+        let ds = drive(&mut ch, 9, 10 * MS);
+        let delays: Vec<u64> = ds.iter().map(|d| (d.deliver_ns - d.sent_ns) / MS).collect();
+        assert_eq!(delays, [1, 2, 3, 1, 2, 3, 1, 2, 3]);
+
+        let trace = DelayTrace::parse("t_s,delay_ms\n0,5\n0.05,1\n").expect("valid");
+        let mut ch = Impairment::new(&cfg(""), Some(trace), 0).expect("valid");
+        let ds = drive(&mut ch, 10, 10 * MS);
+        let delays: Vec<u64> = ds.iter().map(|d| (d.deliver_ns - d.sent_ns) / MS).collect();
+        assert_eq!(delays, [5, 5, 5, 5, 5, 1, 1, 1, 1, 1]);
+    }
+
+    #[test]
+    fn histogram_buckets_are_consistent_and_fine() {
+        let mut previous = None;
+        for i in 0..HIST_BUCKETS {
+            let r = DelayHistogram::representative(i);
+            assert_eq!(DelayHistogram::bucket(r as u64), i, "bucket {i}");
+            if let Some(p) = previous {
+                assert!(r > p);
+            }
+            previous = Some(r);
+        }
+        assert_eq!(DelayHistogram::bucket(u64::MAX), HIST_BUCKETS - 1);
+        for v in [
+            0u64,
+            1,
+            255,
+            256,
+            257,
+            1_000,
+            123_456,
+            20_000_000,
+            987_654_321_012,
+            u64::MAX / 3,
+        ] {
+            let r = DelayHistogram::representative(DelayHistogram::bucket(v));
+            assert!((r - v as f64).abs() <= v as f64 / 256.0 + 0.5, "{v} -> {r}");
+        }
+    }
+
+    #[test]
+    fn percentiles_are_nearest_rank() {
+        let mut h = DelayHistogram::new();
+        for v in 1..=100u64 {
+            h.record(v * 1_000_000); // 1..100 ms
+        }
+        let s = h.stats();
+        assert_eq!((s.count, s.min, s.max), (100, 1.0, 100.0));
+        assert!((s.mean - 50.5).abs() < 1e-9);
+        assert!((s.p50 - 50.0).abs() < 50.0 / 256.0, "{}", s.p50);
+        assert!((s.p99 - 99.0).abs() < 99.0 / 256.0, "{}", s.p99);
+    }
+
+    #[test]
+    fn empty_stats_serialise_to_json() {
+        let ch: Impairment<()> = Impairment::new(&cfg(""), None, 0).expect("valid");
+        let s = ch.stats();
+        assert_eq!(s, ChannelStats::default());
+        let json = serde_json::to_string(&s).expect("serialises");
+        let back: ChannelStats = serde_json::from_str(&json).expect("parses");
+        assert_eq!(back, s);
+    }
+
+    #[test]
+    fn ten_simulated_seconds_at_two_khz_stay_cheap() {
+        // Both directions' worth of work for a 10 s run; the time bound is generous for
+        // debug builds and only guards against accidental quadratic behaviour.
+        let c = cfg(r#"
+            delay_ms = 50
+            order = "reorder"
+            jitter = { kind = "normal", ms = 10, correlation = 0.5 }
+            loss = { kind = "bernoulli", p = 0.01 }
+        "#);
+        let start = std::time::Instant::now();
+        let mut ch = channel(&c, 1);
+        let ds = drive(&mut ch, 20_000, MS / 2);
+        assert!(ds.len() > 19_000);
+        assert!(
+            start.elapsed() < std::time::Duration::from_millis(500),
+            "{:?}",
+            start.elapsed()
+        );
+    }
+
+    fn arb_config() -> impl Strategy<Value = ChannelConfig> {
+        (
+            0.0..50.0f64,
+            prop_oneof![
+                Just(JitterKind::None),
+                Just(JitterKind::Uniform),
+                Just(JitterKind::Normal),
+                Just(JitterKind::Laplace),
+                Just(JitterKind::Pareto)
+            ],
+            0.0..40.0f64,
+            0.0..0.95f64,
+            prop_oneof![Just(0.0), 1.0..300.0f64],
+            prop_oneof![Just(RateMode::Latest), Just(RateMode::Drop)],
+            prop_oneof![
+                Just(LossKind::None),
+                Just(LossKind::Bernoulli),
+                Just(LossKind::GilbertElliott)
+            ],
+            (0.0..=1.0f64, 0.0..=1.0f64, 0.0..=1.0f64, 0.0..=1.0f64),
+            prop_oneof![Just(Order::Fifo), Just(Order::Reorder)],
+        )
+            .prop_map(
+                |(
+                    delay_ms,
+                    kind,
+                    ms,
+                    correlation,
+                    rate_hz,
+                    rate_mode,
+                    loss_kind,
+                    (p, r, h, k),
+                    order,
+                )| {
+                    ChannelConfig {
+                        delay_ms,
+                        jitter: JitterConfig {
+                            kind,
+                            ms,
+                            correlation,
+                            shape: 2.5,
+                        },
+                        rate_hz,
+                        rate_mode,
+                        loss: LossConfig {
+                            kind: loss_kind,
+                            p,
+                            r,
+                            h,
+                            k,
+                        },
+                        order,
+                        delay_trace: None,
+                    }
+                },
+            )
+    }
+
+    /// Pushes at arbitrary increasing times, polls at other arbitrary times.
+    fn drive_irregular(
+        ch: &mut Impairment<u64>,
+        steps: &[(u64, bool)],
+    ) -> Vec<(u64, Delivery<u64>)> {
+        let mut t = 0;
+        let mut seq = 0;
+        let mut out = Vec::new();
+        let mut all = Vec::new();
+        for &(dt, push) in steps {
+            t += dt;
+            if push {
+                ch.push(t, seq, seq);
+                seq += 1;
+            } else {
+                ch.poll(t, &mut out);
+                all.extend(out.drain(..).map(|d| (t, d)));
+            }
+        }
+        ch.poll(u64::MAX, &mut out);
+        all.extend(out.drain(..).map(|d| (u64::MAX, d)));
+        all
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+
+        #[test]
+        fn invariants_hold_for_any_channel(
+            c in arb_config(),
+            seed in any::<u64>(),
+            steps in proptest::collection::vec((0u64..20_000_000, any::<bool>()), 1..400),
+        ) {
+            let mut ch = channel(&c, seed);
+            let ds = drive_irregular(&mut ch, &steps);
+            let s = ch.stats();
+            prop_assert_eq!(s.sent, steps.iter().filter(|(_, p)| *p).count() as u64);
+            prop_assert_eq!(s.in_flight, 0);
+            prop_assert_eq!(s.sent, s.delivered + s.lost + s.dropped_rate);
+            prop_assert_eq!(s.delivered, ds.len() as u64);
+            prop_assert_eq!(s.reordered, count_reordered(&ds.iter().map(|(_, d)| d.clone()).collect::<Vec<_>>()));
+            let base_ns = ms_to_ns(c.delay_ms);
+            let mut last_poll_deliver = 0;
+            for (polled_at, d) in &ds {
+                prop_assert!(d.deliver_ns <= *polled_at);
+                prop_assert!(d.deliver_ns >= d.sent_ns);
+                prop_assert!(d.deliver_ns >= last_poll_deliver, "poll order follows delivery time");
+                last_poll_deliver = d.deliver_ns;
+                if c.jitter.kind == JitterKind::None || c.jitter.kind == JitterKind::Pareto {
+                    prop_assert!(d.deliver_ns >= d.sent_ns + base_ns);
+                }
+            }
+            if c.order == Order::Fifo {
+                prop_assert!(ds.windows(2).all(|w| w[0].1.seq < w[1].1.seq));
+                prop_assert_eq!(s.reordered, 0);
+            }
+            if c.rate_hz > 0.0 && c.rate_mode == RateMode::Drop {
+                let period = (1e9 / c.rate_hz).round() as u64;
+                // Departures (= sends here, as drop mode never holds) are a period apart.
+                let mut sends: Vec<u64> = ds.iter().map(|(_, d)| d.sent_ns).collect();
+                sends.sort_unstable();
+                prop_assert!(sends.windows(2).all(|w| w[1] - w[0] >= period));
+            }
+            // Same seed, same everything.
+            let mut again = channel(&c, seed);
+            let ds2 = drive_irregular(&mut again, &steps);
+            prop_assert_eq!(ds, ds2);
+            prop_assert_eq!(s, again.stats());
+        }
+
+        #[test]
+        fn rate_latest_departs_only_on_boundaries_and_only_the_newest(
+            rate_hz in 1.0..500.0f64,
+            dts in proptest::collection::vec(0u64..10_000_000, 1..300),
+        ) {
+            let c = ChannelConfig { rate_hz, ..ChannelConfig::default() };
+            let period = (1e9 / rate_hz).round() as u64;
+            let mut ch = channel(&c, 0);
+            let mut t = 0;
+            let mut pushes = Vec::new();
+            let mut out = Vec::new();
+            for (k, dt) in dts.iter().enumerate() {
+                t += dt;
+                ch.push(t, k as u64, k as u64);
+                pushes.push(t);
+                ch.poll(t, &mut out);
+            }
+            ch.poll(u64::MAX, &mut out);
+            let mut previous_slot = None;
+            for d in &out {
+                // No delay configured: delivery happens at the departure boundary.
+                prop_assert_eq!(d.deliver_ns % period, 0);
+                prop_assert!(previous_slot.is_none_or(|p| d.deliver_ns > p), "one per slot");
+                previous_slot = Some(d.deliver_ns);
+                // The newest message pushed at or before the boundary...
+                let newest = pushes.partition_point(|&p| p <= d.deliver_ns) - 1;
+                // ... unless the boundary was polled before a push at the same time.
+                prop_assert!(d.seq as usize == newest || pushes[newest] == d.deliver_ns);
             }
         }
     }

@@ -186,7 +186,6 @@ struct FilterState<const N: usize, const P: usize> {
     /// Filtered external minus friction torque (first-order hold between samples).
     yf_ext: SVector<f64, N>,
     ext: SVector<f64, N>,
-    tau: SVector<f64, N>,
 }
 
 /// The identification pipeline shared by ACGT and CAC: it yields, at each step, a pair
@@ -256,7 +255,6 @@ impl<const N: usize, const P: usize> Identifier<N, P> {
                         yf_tau: f.yf_tau * self.foh_f.decay + tau * (lf * self.foh_f.held),
                         yf_ext: self.foh_f.step(f.yf_ext, f.ext * lf, ext * lf),
                         ext,
-                        tau,
                     },
                     // Z1(0) = Y1(0)/λf makes the filtered derivative of M q̇ start at zero,
                     // like the filtered torque (so y_f = Wθ holds from t = 0 even when the
@@ -269,7 +267,6 @@ impl<const N: usize, const P: usize> Identifier<N, P> {
                         yf_tau: SVector::zeros(),
                         yf_ext: SVector::zeros(),
                         ext,
-                        tau: SVector::zeros(),
                     },
                 };
                 self.filt = Some(next);

@@ -226,8 +226,14 @@ mod tests {
         let n = N as f64;
         // 5σ of the sample mean (σ² = 1/12) and of the sample variance
         // (Var[(U − ½)²] = 1/80 − 1/144 = 1/180).
-        assert!((mean - 0.5).abs() < 5.0 * (1.0 / 12.0 / n).sqrt(), "mean {mean}");
-        assert!((var - 1.0 / 12.0).abs() < 5.0 * (1.0 / 180.0 / n).sqrt(), "var {var}");
+        assert!(
+            (mean - 0.5).abs() < 5.0 * (1.0 / 12.0 / n).sqrt(),
+            "mean {mean}"
+        );
+        assert!(
+            (var - 1.0 / 12.0).abs() < 5.0 * (1.0 / 180.0 / n).sqrt(),
+            "var {var}"
+        );
     }
 
     #[test]
@@ -265,7 +271,10 @@ mod tests {
         let v = 2.0 * b * b;
         // Laplace: E[X⁴] = 24 b⁴, so Var(sample variance) ≈ (24 − 4) b⁴ / n.
         assert!(mean.abs() < 5.0 * (v / n).sqrt(), "mean {mean}");
-        assert!((var - v).abs() < 5.0 * (20.0 * b.powi(4) / n).sqrt(), "var {var}");
+        assert!(
+            (var - v).abs() < 5.0 * (20.0 * b.powi(4) / n).sqrt(),
+            "var {var}"
+        );
         assert_eq!(r.laplace(0.0), 0.0);
     }
 
@@ -279,7 +288,10 @@ mod tests {
         // Shifted Pareto I: mean xm/(a−1), variance xm² a / ((a−1)² (a−2)).
         let m = xm / (a - 1.0);
         let v = xm * xm * a / ((a - 1.0).powi(2) * (a - 2.0));
-        assert!((mean - m).abs() < 5.0 * (v / N as f64).sqrt(), "mean {mean}");
+        assert!(
+            (mean - m).abs() < 5.0 * (v / N as f64).sqrt(),
+            "mean {mean}"
+        );
     }
 
     #[test]
@@ -288,7 +300,10 @@ mod tests {
         let p = 0.3;
         let hits = (0..N).filter(|_| r.bernoulli(p)).count() as f64;
         let n = N as f64;
-        assert!((hits - n * p).abs() < 5.0 * (n * p * (1.0 - p)).sqrt(), "hits {hits}");
+        assert!(
+            (hits - n * p).abs() < 5.0 * (n * p * (1.0 - p)).sqrt(),
+            "hits {hits}"
+        );
         assert!((0..1000).all(|_| !r.bernoulli(0.0)));
         assert!((0..1000).all(|_| r.bernoulli(1.0)));
     }

@@ -1,0 +1,54 @@
+//! Arguments shared by every command that takes a scenario.
+
+use std::path::PathBuf;
+use teleop_common::scenario::{Scenario, ScenarioError};
+
+/// `--scenario FILE [--set KEY=VALUE]...`
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ScenarioArgs {
+    /// Scenario TOML file (default: the embedded paper-free.toml).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Override a scenario key: --set controller.kind=ac (dotted key, value parsed as TOML;
+    /// a bare word is taken as a string).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+impl ScenarioArgs {
+    /// Loads and validates the scenario with its overrides.
+    pub fn load(&self) -> Result<Scenario, ScenarioError> {
+        Scenario::load(self.scenario.as_deref(), &self.sets)
+    }
+}
+
+/// One-line human summary of a run's metrics.
+pub fn describe(s: &teleop_common::sim::Summary) -> String {
+    let m = &s.metrics;
+    let f = |v: Option<f64>| v.map_or("never".to_string(), |x| format!("{x:.3}"));
+    let p = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.2}%", 100.0 * x));
+    let mut line = format!(
+        "{} [{:?}/{:?}] settle(2°)={} s settle(0.2°)={} s | param err @2s master={} slave={} | end master={} slave={}",
+        s.scenario,
+        s.controller,
+        s.regressor,
+        f(m.settle_2deg_s),
+        f(m.settle_0_2deg_s),
+        p(m.param_error_master_at_2s),
+        p(m.param_error_slave_at_2s),
+        p(m.param_error_master_end),
+        p(m.param_error_slave_end),
+    );
+    if m.peak_contact_force_n > 0.0 {
+        line.push_str(&format!(
+            " | contact {:.2} s, peak force {:.1} N, slave param err in contact ≤ {}",
+            m.contact_time_s,
+            m.peak_contact_force_n,
+            p(m.param_error_slave_max_in_contact)
+        ));
+    }
+    if let Some(t) = s.diverged_at_s {
+        line.push_str(&format!(" | DIVERGED at t={t:.3} s"));
+    }
+    line
+}
