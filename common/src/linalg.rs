@@ -13,7 +13,7 @@ pub fn solve<const P: usize>(a: &SMatrix<f64, P, P>, b: &SVector<f64, P>) -> Opt
                 piv = r;
             }
         }
-        if !(a[(piv, col)].abs() > 0.0) {
+        if a[(piv, col)] == 0.0 || a[(piv, col)].is_nan() {
             return None;
         }
         if piv != col {

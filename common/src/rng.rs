@@ -6,7 +6,8 @@
 //!
 //! - Seeding: SplitMix64 (Steele, Lea, Flood 2014) expands one `u64` into the state.
 //! - Stream: xoshiro256** 1.0 (Blackman, Vigna 2018).
-//! - Floats: the top 53 bits of a draw, so every value is an exact multiple of 2⁻⁵³.
+//! - Floats: the top 53 bits of a draw for `[0, 1)`, the top 52 for `(0, 1)`; no
+//!   rounding happens, so the values are exact and identical everywhere.
 //!
 //! Every method consumes a fixed number of raw draws (documented per method), never a
 //! number that depends on the value drawn, so two consumers of one stream cannot
