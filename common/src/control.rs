@@ -168,7 +168,10 @@ impl Foh {
 
     fn step<T>(&self, z: T, u0: T, u1: T) -> T
     where
-        T: Copy + std::ops::Mul<f64, Output = T> + std::ops::Add<Output = T> + std::ops::Sub<Output = T>,
+        T: Copy
+            + std::ops::Mul<f64, Output = T>
+            + std::ops::Add<Output = T>
+            + std::ops::Sub<Output = T>,
     {
         z * self.decay + u0 * self.held + (u1 - u0) * self.ramp
     }
@@ -346,14 +349,16 @@ impl<const N: usize, const P: usize> Bilateral<N, P> {
             ControllerKind::Pd => {}
             ControllerKind::Ac => {
                 let g = ybar.transpose() * s;
-                let gamma = SVector::<f64, P>::from_fn(|i, _| c.ac_gamma.get(i).copied().unwrap_or(0.0));
+                let gamma =
+                    SVector::<f64, P>::from_fn(|i, _| c.ac_gamma.get(i).copied().unwrap_or(0.0));
                 self.theta += g.component_mul(&gamma) * dt;
             }
             ControllerKind::Cac => {
                 // θ̂̇ = Γ(Ȳᵀs' + κ Wᵀ(y − Wθ̂)) with s' = ė + λe, stepped semi-implicitly.
                 let sc = de + e * lambda;
                 let g = ybar.transpose() * sc;
-                let gamma = SVector::<f64, P>::from_fn(|i, _| c.cac_gamma.get(i).copied().unwrap_or(0.0));
+                let gamma =
+                    SVector::<f64, P>::from_fn(|i, _| c.cac_gamma.get(i).copied().unwrap_or(0.0));
                 let (mut a, mut b) = (SMatrix::<f64, P, P>::identity(), self.theta);
                 let mut rhs = g;
                 if let Some((y, yt)) = &pair {
@@ -381,15 +386,19 @@ impl<const N: usize, const P: usize> Bilateral<N, P> {
                     None => (SMatrix::zeros(), SVector::zeros()),
                 };
                 // ξ1 of eq. (15). With N < P joints YᵀY is rank ≤ N, so λmin = 0 exactly.
-                let lmin = if N < P { 0.0 } else { crate::linalg::symmetric_min_eigenvalue(&yty).max(0.0) };
+                let lmin = if N < P {
+                    0.0
+                } else {
+                    crate::linalg::symmetric_min_eigenvalue(&yty).max(0.0)
+                };
                 let xi1 = a_cfg.alpha * g.norm() / (lmin + a_cfg.delta);
                 let xi = xi1 + a_cfg.xi2;
                 // Eq. (14) with z = R − Pθ̂ and ε = y − Yθ̂ is linear in θ̂ and stiff for
                 // large ξ2·P: step the linear part implicitly (one P×P solve), the gradient
                 // term explicitly. I + dt Γ⁻¹ S with S ⪰ 0 is never singular.
                 let ginv = SMatrix::<f64, P, P>::from_diagonal(&inv_gamma);
-                let a = SMatrix::<f64, P, P>::identity()
-                    + ginv * (self.ident.p * xi + yty * xi1) * dt;
+                let a =
+                    SMatrix::<f64, P, P>::identity() + ginv * (self.ident.p * xi + yty * xi1) * dt;
                 let rhs = g + self.ident.r * xi + ytau * xi1;
                 let b = self.theta + rhs.component_mul(&inv_gamma) * dt;
                 if let Some(th) = crate::linalg::solve(&a, &b) {
@@ -424,7 +433,10 @@ impl<const N: usize, const P: usize> Bilateral<N, P> {
         let proj = |x: &SVector<f64, N>| inp.dq * (x.dot(&inp.dq) / n2);
         let (sb, eb, deb) = (proj(s), proj(e), proj(de));
         let l = self.cfg.lambda;
-        model.regressor(&inp.q, &inp.dq, &(eb * l), &(deb * l)).transpose() * sb
+        model
+            .regressor(&inp.q, &inp.dq, &(eb * l), &(deb * l))
+            .transpose()
+            * sb
     }
 }
 

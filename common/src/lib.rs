@@ -17,7 +17,6 @@
 //! - [`sim`]: the per-tick step of one side and the in-process run of both.
 
 pub mod channel;
-pub mod rng;
 pub mod control;
 pub mod linalg;
 pub mod log;
@@ -25,6 +24,7 @@ pub mod metrics;
 pub mod model;
 pub mod msg;
 pub mod plant;
+pub mod rng;
 pub mod scenario;
 pub mod sim;
 pub mod world;

@@ -4,7 +4,10 @@
 use nalgebra::{SMatrix, SVector};
 
 /// Solves `a x = b` by Gaussian elimination with partial pivoting; None if singular.
-pub fn solve<const P: usize>(a: &SMatrix<f64, P, P>, b: &SVector<f64, P>) -> Option<SVector<f64, P>> {
+pub fn solve<const P: usize>(
+    a: &SMatrix<f64, P, P>,
+    b: &SVector<f64, P>,
+) -> Option<SVector<f64, P>> {
     let (mut a, mut b) = (*a, *b);
     for col in 0..P {
         let mut piv = col;

@@ -131,7 +131,11 @@ impl Log {
         let mut lines = text.lines();
         let header: Vec<String> = lines
             .next()
-            .ok_or_else(|| LogError::Parse { path: path.into(), line: 1, message: "empty file".into() })?
+            .ok_or_else(|| LogError::Parse {
+                path: path.into(),
+                line: 1,
+                message: "empty file".into(),
+            })?
             .split(',')
             .map(|s| s.trim().to_string())
             .collect();
@@ -153,7 +157,11 @@ impl Log {
                 return Err(LogError::Parse {
                     path: path.into(),
                     line: i + 2,
-                    message: format!("expected {} fields, got {}", header.len(), data.len() - before),
+                    message: format!(
+                        "expected {} fields, got {}",
+                        header.len(),
+                        data.len() - before
+                    ),
                 });
             }
         }
@@ -163,7 +171,10 @@ impl Log {
     /// Reads a CSV file.
     pub fn read(path: &std::path::Path) -> Result<Self, LogError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| LogError::Io { path: p.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| LogError::Io {
+            path: p.clone(),
+            source,
+        })?;
         Self::parse_csv(&text, &p)
     }
 }
@@ -175,7 +186,9 @@ mod tests {
     #[test]
     fn csv_round_trips_exactly() {
         let mut log = Log::standard(2);
-        let row: Vec<f64> = (0..23).map(|i| (i as f64).sin() * 1e-3 + 1.0 / 3.0).collect();
+        let row: Vec<f64> = (0..23)
+            .map(|i| (i as f64).sin() * 1e-3 + 1.0 / 3.0)
+            .collect();
         log.push(&row);
         let mut r2 = row.clone();
         r2[11] = f64::NAN;

@@ -10,13 +10,21 @@ use serde::{Deserialize, Serialize};
 /// Sync error series in degrees (NaN where either arm is not finite).
 pub fn sync_error_deg(master: &Log, slave: &Log) -> Result<Vec<f64>, LogError> {
     let col = |l: &Log, c: &str, who: &str| {
-        l.column(c).ok_or_else(|| LogError::MissingColumn { path: who.into(), column: c.into() })
+        l.column(c).ok_or_else(|| LogError::MissingColumn {
+            path: who.into(),
+            column: c.into(),
+        })
     };
     let (m1, m2) = (col(master, "q1", "master")?, col(master, "q2", "master")?);
     let (s1, s2) = (col(slave, "q1", "slave")?, col(slave, "q2", "slave")?);
     let n = m1.len().min(s1.len());
     Ok((0..n)
-        .map(|i| (m1[i] - s1[i]).abs().max((m2[i] - s2[i]).abs()).to_degrees())
+        .map(|i| {
+            (m1[i] - s1[i])
+                .abs()
+                .max((m2[i] - s2[i]).abs())
+                .to_degrees()
+        })
         .collect())
 }
 
@@ -45,12 +53,22 @@ pub fn value_at(t: &[f64], v: &[f64], at: f64) -> Option<f64> {
 pub fn param_error(log: &Log, theta: [f64; 3]) -> Result<Vec<f64>, LogError> {
     let cols: Result<Vec<Vec<f64>>, LogError> = ["theta1", "theta2", "theta3"]
         .iter()
-        .map(|c| log.column(c).ok_or_else(|| LogError::MissingColumn { path: "log".into(), column: c.to_string() }))
+        .map(|c| {
+            log.column(c).ok_or_else(|| LogError::MissingColumn {
+                path: "log".into(),
+                column: c.to_string(),
+            })
+        })
         .collect();
     let cols = cols?;
     let min = theta.iter().copied().fold(f64::INFINITY, f64::min);
     Ok((0..cols[0].len())
-        .map(|i| (0..3).map(|k| (cols[k][i] - theta[k]).abs()).fold(0.0, f64::max) / min)
+        .map(|i| {
+            (0..3)
+                .map(|k| (cols[k][i] - theta[k]).abs())
+                .fold(0.0, f64::max)
+                / min
+        })
         .collect())
 }
 
@@ -89,7 +107,10 @@ pub struct Metrics {
 impl Metrics {
     /// Computes every metric from the two logs.
     pub fn from_logs(master: &Log, slave: &Log, theta: [f64; 3]) -> Result<Self, LogError> {
-        let t = slave.column("t").ok_or_else(|| LogError::MissingColumn { path: "slave".into(), column: "t".into() })?;
+        let t = slave.column("t").ok_or_else(|| LogError::MissingColumn {
+            path: "slave".into(),
+            column: "t".into(),
+        })?;
         let err = sync_error_deg(master, slave)?;
         let pm = param_error(master, theta)?;
         let ps = param_error(slave, theta)?;
@@ -106,9 +127,12 @@ impl Metrics {
             param_error_slave_end: last(&ps),
             ..Self::default()
         };
-        if let (Some(fx), Some(fy), Some(xs), Some(xm)) =
-            (slave.column("fx"), slave.column("fy"), slave.column("x"), master.column("x"))
-        {
+        if let (Some(fx), Some(fy), Some(xs), Some(xm)) = (
+            slave.column("fx"),
+            slave.column("fy"),
+            slave.column("x"),
+            master.column("x"),
+        ) {
             let dt = if t.len() > 1 { t[1] - t[0] } else { 0.0 };
             let mut pmax: Option<f64> = None;
             let mut along: Option<f64> = None;

@@ -29,11 +29,8 @@ pub trait RobotModel<const N: usize, const P: usize> {
     /// Momentum regressor `Y1(q, q̇)·θ = M(q)·q̇` (Slotine & Li filtered regressor).
     fn momentum_regressor(&self, q: &SVector<f64, N>, dq: &SVector<f64, N>) -> SMatrix<f64, N, P>;
     /// `Y2(q, q̇)·θ = −Cᵀ(q, q̇)·q̇` (+ gravity, absent here): `τ = d/dt(Y1 θ) + Y2 θ`.
-    fn coriolis_t_regressor(
-        &self,
-        q: &SVector<f64, N>,
-        dq: &SVector<f64, N>,
-    ) -> SMatrix<f64, N, P>;
+    fn coriolis_t_regressor(&self, q: &SVector<f64, N>, dq: &SVector<f64, N>)
+        -> SMatrix<f64, N, P>;
     /// End-effector position in the plane, metres.
     fn end_effector(&self, q: &SVector<f64, N>) -> Vector2<f64>;
     /// Jacobian of [`Self::end_effector`], so that ẋ = J(q) q̇ and τ = Jᵀ F.
@@ -189,7 +186,10 @@ impl RobotModel<2, 3> for TwoLink {
     fn end_effector(&self, q: &V2) -> Vector2<f64> {
         let (l1, le) = (self.params.l1_m, self.params.le_m);
         let q12 = q[0] + q[1];
-        Vector2::new(l1 * q[0].cos() + le * q12.cos(), l1 * q[0].sin() + le * q12.sin())
+        Vector2::new(
+            l1 * q[0].cos() + le * q12.cos(),
+            l1 * q[0].sin() + le * q12.sin(),
+        )
     }
 
     fn jacobian(&self, q: &V2) -> SMatrix<f64, 2, 2> {
@@ -336,7 +336,8 @@ mod tests {
         for _ in 0..500 {
             let (q, dq, ..) = random_state(&mut rng);
             let h = 1e-6;
-            let fd = (arm.end_effector(&(q + dq * h)) - arm.end_effector(&(q - dq * h))) / (2.0 * h);
+            let fd =
+                (arm.end_effector(&(q + dq * h)) - arm.end_effector(&(q - dq * h))) / (2.0 * h);
             assert!((fd - arm.jacobian(&q) * dq).norm() < 1e-6);
         }
     }

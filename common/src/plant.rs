@@ -86,19 +86,29 @@ mod tests {
     fn free_arm_conserves_kinetic_energy() {
         // No gravity, no friction, no torque: ½ q̇ᵀ M q̇ is a constant of motion (needs P2).
         let arm = TwoLink::paper();
-        let mut x = ArmState { q: Vector2::new(0.2, 1.0), dq: Vector2::new(1.5, -2.0) };
+        let mut x = ArmState {
+            q: Vector2::new(0.2, 1.0),
+            dq: Vector2::new(1.5, -2.0),
+        };
         let e0 = energy(&arm, &x);
         let zero = |_: f64, _: &Vector2<f64>, _: &Vector2<f64>| Vector2::zeros();
         for k in 0..10_000 {
             x = integrate(&arm, &x, k as f64 * 1e-3, 1e-3, 1, &Vector2::zeros(), &zero);
         }
-        assert!((energy(&arm, &x) - e0).abs() < 1e-8 * e0, "{} vs {e0}", energy(&arm, &x));
+        assert!(
+            (energy(&arm, &x) - e0).abs() < 1e-8 * e0,
+            "{} vs {e0}",
+            energy(&arm, &x)
+        );
     }
 
     #[test]
     fn rk4_is_fourth_order() {
         let arm = TwoLink::paper();
-        let x0 = ArmState { q: Vector2::new(0.2, 1.0), dq: Vector2::new(1.5, -2.0) };
+        let x0 = ArmState {
+            q: Vector2::new(0.2, 1.0),
+            dq: Vector2::new(1.5, -2.0),
+        };
         let tau = Vector2::new(3.0, -1.0);
         let ext = |t: f64, q: &Vector2<f64>, _: &Vector2<f64>| Vector2::new(t.sin(), -q[0]);
         let run = |n: u32| integrate(&arm, &x0, 0.0, 0.5, n, &tau, &ext);
@@ -116,7 +126,10 @@ mod tests {
             friction_nms_per_rad: [0.5, 0.5],
             ..Default::default()
         });
-        let mut x = ArmState { q: Vector2::new(0.2, 1.0), dq: Vector2::new(1.5, -2.0) };
+        let mut x = ArmState {
+            q: Vector2::new(0.2, 1.0),
+            dq: Vector2::new(1.5, -2.0),
+        };
         let zero = |_: f64, _: &Vector2<f64>, _: &Vector2<f64>| Vector2::zeros();
         let mut e_prev = energy(&arm, &x);
         for k in 0..2000 {

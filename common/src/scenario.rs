@@ -65,7 +65,11 @@ pub struct MasterConfig {
 
 impl Default for MasterConfig {
     fn default() -> Self {
-        Self { q0_deg: [0.0; 2], dq0_deg_s: [0.0; 2], operator: Operator::default() }
+        Self {
+            q0_deg: [0.0; 2],
+            dq0_deg_s: [0.0; 2],
+            operator: Operator::default(),
+        }
     }
 }
 
@@ -83,7 +87,11 @@ pub struct SlaveConfig {
 
 impl Default for SlaveConfig {
     fn default() -> Self {
-        Self { q0_deg: [0.0; 2], dq0_deg_s: [0.0; 2], wall: Wall::default() }
+        Self {
+            q0_deg: [0.0; 2],
+            dq0_deg_s: [0.0; 2],
+            wall: Wall::default(),
+        }
     }
 }
 
@@ -161,8 +169,10 @@ impl Scenario {
         match path {
             None => Self::from_toml(DEFAULT_SCENARIO, sets, "paper-free", None),
             Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .map_err(|source| ScenarioError::Io { path: p.to_path_buf(), source })?;
+                let text = std::fs::read_to_string(p).map_err(|source| ScenarioError::Io {
+                    path: p.to_path_buf(),
+                    source,
+                })?;
                 let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("scenario");
                 Self::from_toml(&text, sets, stem, p.parent().map(Path::to_path_buf))
             }
@@ -176,15 +186,19 @@ impl Scenario {
         default_name: &str,
         base_dir: Option<PathBuf>,
     ) -> Result<Self, ScenarioError> {
-        let mut doc: toml::Table =
-            text.parse().map_err(|e: toml::de::Error| ScenarioError::Syntax(e.to_string()))?;
+        let mut doc: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| ScenarioError::Syntax(e.to_string()))?;
         for arg in sets {
             apply_set(&mut doc, arg)?;
         }
         let value = toml::Value::Table(doc);
         let mut scn: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
             let key = e.path().to_string();
-            ScenarioError::Key { key, message: e.into_inner().to_string() }
+            ScenarioError::Key {
+                key,
+                message: e.into_inner().to_string(),
+            }
         })?;
         if scn.name.is_empty() {
             scn.name = default_name.to_string();
@@ -206,31 +220,55 @@ impl Scenario {
 
     /// Checks ranges the types cannot express.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        let bad = |key: &str, message: String| Err(ScenarioError::Key { key: key.into(), message });
+        let bad = |key: &str, message: String| {
+            Err(ScenarioError::Key {
+                key: key.into(),
+                message,
+            })
+        };
         if !(self.dt_s.is_finite() && self.dt_s >= 1e-6 && self.dt_s <= 0.1) {
-            return bad("dt_s", format!("expected a period in [1e-6, 0.1] s, got {}", self.dt_s));
+            return bad(
+                "dt_s",
+                format!("expected a period in [1e-6, 0.1] s, got {}", self.dt_s),
+            );
         }
         let ns = self.dt_s * 1e9;
         if (ns - ns.round()).abs() > 1e-6 {
-            return bad("dt_s", format!("expected a whole number of nanoseconds, got {}", self.dt_s));
+            return bad(
+                "dt_s",
+                format!("expected a whole number of nanoseconds, got {}", self.dt_s),
+            );
         }
         if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
-            return bad("duration_s", format!("expected a positive duration, got {}", self.duration_s));
+            return bad(
+                "duration_s",
+                format!("expected a positive duration, got {}", self.duration_s),
+            );
         }
         if self.steps() > 100_000_000 {
             return bad("duration_s", "more than 1e8 control steps".into());
         }
         if self.substeps == 0 || self.substeps > 1000 {
-            return bad("substeps", format!("expected 1..=1000, got {}", self.substeps));
+            return bad(
+                "substeps",
+                format!("expected 1..=1000, got {}", self.substeps),
+            );
         }
         let c = &self.controller;
-        for (key, v) in [("controller.k", c.k), ("controller.lambda", c.lambda), ("controller.lambda_f", c.lambda_f)] {
+        for (key, v) in [
+            ("controller.k", c.k),
+            ("controller.lambda", c.lambda),
+            ("controller.lambda_f", c.lambda_f),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(key, format!("expected a positive number, got {v}"));
             }
         }
         if !(c.beta.is_finite() && c.beta >= 0.0) {
-            return bad("controller.beta", format!("expected a non-negative number, got {}", c.beta));
+            return bad(
+                "controller.beta",
+                format!("expected a non-negative number, got {}", c.beta),
+            );
         }
         for (key, arr) in [
             ("controller.theta0", c.theta0),
@@ -241,14 +279,24 @@ impl Scenario {
             ("controller.acgt.gamma_f", c.acgt.gamma_f),
         ] {
             if arr.iter().any(|v| !v.is_finite() || *v < 0.0) {
-                return bad(key, format!("expected finite non-negative numbers, got {arr:?}"));
+                return bad(
+                    key,
+                    format!("expected finite non-negative numbers, got {arr:?}"),
+                );
             }
         }
         if c.acgt.gamma_b.iter().any(|v| *v <= 0.0) {
-            return bad("controller.acgt.gamma_b", "expected positive numbers (Γ(t) > 0)".into());
+            return bad(
+                "controller.acgt.gamma_b",
+                "expected positive numbers (Γ(t) > 0)".into(),
+            );
         }
         let a = &c.acgt;
-        for (key, v) in [("controller.acgt.mu", a.mu), ("controller.acgt.eta", a.eta), ("controller.acgt.delta", a.delta)] {
+        for (key, v) in [
+            ("controller.acgt.mu", a.mu),
+            ("controller.acgt.eta", a.eta),
+            ("controller.acgt.delta", a.delta),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(key, format!("expected a positive number, got {v}"));
             }
@@ -275,20 +323,36 @@ impl Scenario {
             }
         }
         let path = &self.master.operator.path;
-        if path.iter().any(|w| !(w.t_s.is_finite() && w.x_m.is_finite() && w.y_m.is_finite()))
+        if path
+            .iter()
+            .any(|w| !(w.t_s.is_finite() && w.x_m.is_finite() && w.y_m.is_finite()))
             || path.windows(2).any(|w| w[1].t_s <= w[0].t_s)
         {
-            return bad("master.operator.path", "expected finite waypoints with increasing t_s".into());
+            return bad(
+                "master.operator.path",
+                "expected finite waypoints with increasing t_s".into(),
+            );
         }
         let r = &self.robot;
-        if [r.l1_m, r.le_m, r.m1_kg, r.me_kg, r.lc1_m, r.lce_m, r.i1_kg_m2, r.ie_kg_m2]
-            .iter()
-            .any(|v| !(v.is_finite() && *v > 0.0))
+        if [
+            r.l1_m, r.le_m, r.m1_kg, r.me_kg, r.lc1_m, r.lce_m, r.i1_kg_m2, r.ie_kg_m2,
+        ]
+        .iter()
+        .any(|v| !(v.is_finite() && *v > 0.0))
         {
-            return bad("robot", "expected positive lengths, masses and inertias".into());
+            return bad(
+                "robot",
+                "expected positive lengths, masses and inertias".into(),
+            );
         }
-        if r.friction_nms_per_rad.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-            return bad("robot.friction_nms_per_rad", "expected non-negative numbers".into());
+        if r.friction_nms_per_rad
+            .iter()
+            .any(|v| !(v.is_finite() && *v >= 0.0))
+        {
+            return bad(
+                "robot.friction_nms_per_rad",
+                "expected non-negative numbers".into(),
+            );
         }
         Ok(())
     }
@@ -303,15 +367,21 @@ impl Scenario {
 /// word that is not valid TOML (`ac`, `filtered`) is taken as a string.
 pub fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
     let Some((key, raw)) = arg.split_once('=') else {
-        return Err(ScenarioError::SetSyntax { arg: arg.to_string() });
+        return Err(ScenarioError::SetSyntax {
+            arg: arg.to_string(),
+        });
     };
     let key = key.trim();
     let raw = raw.trim();
     if key.is_empty() || key.split('.').any(str::is_empty) {
-        return Err(ScenarioError::SetSyntax { arg: arg.to_string() });
+        return Err(ScenarioError::SetSyntax {
+            arg: arg.to_string(),
+        });
     }
     let value = match format!("v = {raw}").parse::<toml::Table>() {
-        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.to_string())),
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or(toml::Value::String(raw.to_string())),
         Err(_) => toml::Value::String(raw.to_string()),
     };
     let parts: Vec<&str> = key.split('.').collect();
@@ -349,7 +419,10 @@ mod tests {
     fn set_overrides_and_bare_words() {
         let s = Scenario::load(
             None,
-            &["controller.kind=ac".into(), "channel.to_slave.delay_ms=250".into()],
+            &[
+                "controller.kind=ac".into(),
+                "channel.to_slave.delay_ms=250".into(),
+            ],
         )
         .expect("overrides");
         assert_eq!(s.controller.kind, crate::control::ControllerKind::Ac);
@@ -365,12 +438,18 @@ mod tests {
         assert!(msg.contains("controller") && msg.contains("gain"), "{msg}");
         let err = Scenario::load(None, &["controller.kind=fuzzy".into()]).expect_err("variant");
         let msg = err.to_string();
-        assert!(msg.contains("controller.kind") && msg.contains("acgt"), "{msg}");
+        assert!(
+            msg.contains("controller.kind") && msg.contains("acgt"),
+            "{msg}"
+        );
         let err = Scenario::load(None, &["dt_s=-1".into()]).expect_err("range");
         assert!(err.to_string().contains("dt_s"));
         let err = Scenario::load(None, &["channel.to_master.jitter.kind=gaussian".into()])
             .expect_err("jitter kind");
-        assert!(err.to_string().contains("channel.to_master.jitter.kind"), "{err}");
+        assert!(
+            err.to_string().contains("channel.to_master.jitter.kind"),
+            "{err}"
+        );
         let err = Scenario::load(None, &["seed".into()]).expect_err("no =");
         assert!(matches!(err, ScenarioError::SetSyntax { .. }));
         let err = Scenario::load(None, &["seed.x=1".into()]).expect_err("through a value");
@@ -382,7 +461,12 @@ mod tests {
     #[test]
     fn shipped_scenarios_load() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios");
-        for f in ["paper-free", "paper-contact", "paper-contact-delay", "space-link"] {
+        for f in [
+            "paper-free",
+            "paper-contact",
+            "paper-contact-delay",
+            "space-link",
+        ] {
             let p = dir.join(format!("{f}.toml"));
             let s = Scenario::load(Some(&p), &[]).unwrap_or_else(|e| panic!("{f}: {e}"));
             assert_eq!(s.name, f);

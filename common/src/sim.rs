@@ -119,9 +119,11 @@ impl Side {
                 scn.master.dq0_deg_s,
                 Surroundings::Hand(scn.master.operator.clone()),
             ),
-            Role::Slave => {
-                (scn.slave.q0_deg, scn.slave.dq0_deg_s, Surroundings::Wall(scn.slave.wall.clone()))
-            }
+            Role::Slave => (
+                scn.slave.q0_deg,
+                scn.slave.dq0_deg_s,
+                Surroundings::Wall(scn.slave.wall.clone()),
+            ),
         };
         let th = scn.controller.theta0;
         let ctrl = Bilateral::new(
@@ -138,12 +140,20 @@ impl Side {
                     Role::Slave => (scn.master.q0_deg, scn.master.dq0_deg_s),
                 };
                 let (q, dq) = (deg2(q), deg2(dq));
-                Some(StateSample { seq: 0, t_s: 0.0, q: [q[0], q[1]], dq: [dq[0], dq[1]] })
+                Some(StateSample {
+                    seq: 0,
+                    t_s: 0.0,
+                    q: [q[0], q[1]],
+                    dq: [dq[0], dq[1]],
+                })
             }
         };
         Self {
             role,
-            x: ArmState { q: deg2(q0), dq: deg2(dq0) },
+            x: ArmState {
+                q: deg2(q0),
+                dq: deg2(dq0),
+            },
             model,
             ctrl,
             world,
@@ -217,10 +227,19 @@ impl Side {
         } else {
             model.jacobian(&q).transpose() * force
         };
-        let remote = self.remote.map(|r| (Vector2::from(r.q), Vector2::from(r.dq)));
+        let remote = self
+            .remote
+            .map(|r| (Vector2::from(r.q), Vector2::from(r.dq)));
         let tau = self.ctrl.step(
             model,
-            &crate::control::Input { t, q, dq, tau_ext, ddq_prev: self.ddq_prev, remote },
+            &crate::control::Input {
+                t,
+                q,
+                dq,
+                tau_ext,
+                ddq_prev: self.ddq_prev,
+                remote,
+            },
         );
         let ddq = model.forward_dynamics(&q, &dq, &(tau + tau_ext));
         let th = self.ctrl.theta_hat();
@@ -230,8 +249,8 @@ impl Side {
             None => (f64::NAN, [f64::NAN; 2], [f64::NAN; 2]),
         };
         self.log.push(&[
-            t, q[0], q[1], dq[0], dq[1], ddq[0], ddq[1], tau[0], tau[1], tau_ext[0], tau_ext[1], tr,
-            qr[0], qr[1], dqr[0], dqr[1], th[0], th[1], th[2], p.x, p.y, force.x, force.y,
+            t, q[0], q[1], dq[0], dq[1], ddq[0], ddq[1], tau[0], tau[1], tau_ext[0], tau_ext[1],
+            tr, qr[0], qr[1], dqr[0], dqr[1], th[0], th[1], th[2], p.x, p.y, force.x, force.y,
         ]);
         let ext = |t: f64, q: &Vector2<f64>, dq: &Vector2<f64>| world.torque(model, t, q, dq);
         let next = integrate(model, &self.x, t, self.dt, self.substeps, &tau, &ext);
@@ -324,14 +343,23 @@ impl Network {
             load_trace(&scn.channel.to_slave, "to_slave")?,
             seed_of(STREAM_TO_SLAVE),
         )
-        .map_err(|source| SimError::Channel { direction: "to_slave", source })?;
+        .map_err(|source| SimError::Channel {
+            direction: "to_slave",
+            source,
+        })?;
         let to_master = Impairment::new(
             &scn.channel.to_master,
             load_trace(&scn.channel.to_master, "to_master")?,
             seed_of(STREAM_TO_MASTER),
         )
-        .map_err(|source| SimError::Channel { direction: "to_master", source })?;
-        Ok(Self { to_slave, to_master })
+        .map_err(|source| SimError::Channel {
+            direction: "to_master",
+            source,
+        })?;
+        Ok(Self {
+            to_slave,
+            to_master,
+        })
     }
 }
 
@@ -400,7 +428,14 @@ pub fn run(scn: &Scenario) -> Result<RunOutput, SimError> {
     for k in 0..scn.steps() {
         to_s.clear();
         to_m.clear();
-        exchange(k * dt_ns, &mut net, &master.sample(), &slave.sample(), &mut to_s, &mut to_m);
+        exchange(
+            k * dt_ns,
+            &mut net,
+            &master.sample(),
+            &slave.sample(),
+            &mut to_s,
+            &mut to_m,
+        );
         for d in &to_s {
             slave.receive(&d.payload);
         }
@@ -410,8 +445,18 @@ pub fn run(scn: &Scenario) -> Result<RunOutput, SimError> {
         master.step();
         slave.step();
     }
-    let summary = summarize(scn, &master, &slave, net.to_slave.stats(), net.to_master.stats());
-    Ok(RunOutput { master, slave, summary })
+    let summary = summarize(
+        scn,
+        &master,
+        &slave,
+        net.to_slave.stats(),
+        net.to_master.stats(),
+    );
+    Ok(RunOutput {
+        master,
+        slave,
+        summary,
+    })
 }
 
 /// Writes `master.csv`, `slave.csv`, `summary.json` and `scenario.toml` into `dir`.

@@ -198,7 +198,10 @@ mod tests {
 
     #[test]
     fn wall_pushes_only_and_only_where_it_is() {
-        let w = Wall { enabled: true, ..Wall::default() };
+        let w = Wall {
+            enabled: true,
+            ..Wall::default()
+        };
         let still = Vector2::zeros();
         assert_eq!(w.force(&Vector2::new(0.0, 2.0), &still), Vector2::zeros());
         let f = w.force(&Vector2::new(0.0, 2.242), &still);
@@ -215,8 +218,16 @@ mod tests {
         let h = Operator {
             enabled: true,
             path: vec![
-                Waypoint { t_s: 1.0, x_m: 0.0, y_m: 0.0 },
-                Waypoint { t_s: 3.0, x_m: 2.0, y_m: 1.0 },
+                Waypoint {
+                    t_s: 1.0,
+                    x_m: 0.0,
+                    y_m: 0.0,
+                },
+                Waypoint {
+                    t_s: 3.0,
+                    x_m: 2.0,
+                    y_m: 1.0,
+                },
             ],
             ..Operator::default()
         };
