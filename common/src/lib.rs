@@ -15,8 +15,11 @@
 //! - [`scenario`]: typed TOML scenarios with `--set key=value` overrides.
 //! - [`log`]: CSV recording; [`metrics`]: settle times and parameter errors.
 //! - [`sim`]: the per-tick step of one side and the in-process run of both.
+//! - [`codec`]: the versioned wire format; [`keys`]: every Zenoh key expression.
 
 pub mod channel;
+pub mod codec;
+pub mod keys;
 pub mod control;
 pub mod linalg;
 pub mod log;

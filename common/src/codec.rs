@@ -1,0 +1,849 @@
+//! The wire format: every message the three processes exchange, one encode, one decode.
+//!
+//! Messages are bincode 1.3.3 with fixed-width integers, little endian, trailing bytes
+//! rejected and a size limit ([`MAX_MESSAGE_BYTES`]), so the layout is plain and fixed: a
+//! client in any language reads it with a handful of little-endian loads (the README has
+//! the byte-by-byte table). Every message starts with the same 20-byte [`Header`]:
+//!
+//! | offset | type | field |
+//! |---|---|---|
+//! | 0 | u16 | `version` ([`VERSION`]) |
+//! | 2 | u16 | `kind` ([`Kind`]) |
+//! | 4 | u64 | `seq`: the sender's step index |
+//! | 12 | f64 | `t_s`: sample time, s since the run's common start |
+//!
+//! and a body fixed by `kind`. Decoding checks, in this order: the header is there, the
+//! version is ours, the kind is known, the length is exactly what the kind requires, the
+//! bytes parse, and every float is finite. A message that fails any check is an error to
+//! count and drop, never a panic: the network can send anything.
+
+use crate::msg::StateSample;
+use bincode::Options;
+use serde::{Deserialize, Serialize};
+
+/// Wire-format version written into, and required of, every message.
+pub const VERSION: u16 = 1;
+
+/// Largest message accepted or produced, bytes: bounds what a hostile length prefix can
+/// make the decoder allocate.
+pub const MAX_MESSAGE_BYTES: usize = 1 << 20;
+
+/// Bytes of the common header.
+pub const HEADER_BYTES: usize = 20;
+/// Bytes of a [`Message::State`].
+pub const STATE_BYTES: usize = HEADER_BYTES + 32;
+/// Bytes of one delivery inside a [`Message::Step`].
+pub const DELIVERY_BYTES: usize = 48;
+/// Bytes of a [`Message::Step`] without deliveries (header + u64 count).
+pub const STEP_BASE_BYTES: usize = HEADER_BYTES + 8;
+/// Bytes of a [`Message::RunInfo`].
+pub const RUN_INFO_BYTES: usize = HEADER_BYTES + 34;
+/// Bytes of a [`Message::Stop`].
+pub const STOP_BYTES: usize = HEADER_BYTES + 2;
+/// Most deliveries one step message can carry within [`MAX_MESSAGE_BYTES`].
+pub const MAX_DELIVERIES: usize = (MAX_MESSAGE_BYTES - STEP_BASE_BYTES) / DELIVERY_BYTES;
+
+/// What a message is; the u16 at offset 2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u16)]
+pub enum Kind {
+    /// One side's state sample (side → emulator; emulator → side in real time).
+    State = 1,
+    /// Lockstep: the deliveries due at tick k and the order to run step k.
+    Step = 2,
+    /// The run's start epoch, clock and scenario fingerprint.
+    RunInfo = 3,
+    /// The emulator ends the run early.
+    Stop = 4,
+}
+
+impl Kind {
+    fn from_u16(v: u16) -> Option<Self> {
+        match v {
+            1 => Some(Self::State),
+            2 => Some(Self::Step),
+            3 => Some(Self::RunInfo),
+            4 => Some(Self::Stop),
+            _ => None,
+        }
+    }
+}
+
+/// Which clock a run uses; a u16 on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockKind {
+    /// Lockstep simulated time driven by the emulator (wire value 0).
+    Sim,
+    /// Each side's own 1 kHz loop against a shared UNIX-time epoch (wire value 1).
+    Realtime,
+}
+
+impl ClockKind {
+    fn to_u16(self) -> u16 {
+        match self {
+            Self::Sim => 0,
+            Self::Realtime => 1,
+        }
+    }
+    fn from_u16(v: u16) -> Option<Self> {
+        match v {
+            0 => Some(Self::Sim),
+            1 => Some(Self::Realtime),
+            _ => None,
+        }
+    }
+}
+
+/// Lockstep order for one tick: apply `deliveries` in order, then run step `k`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// Tick index (header `seq`).
+    pub k: u64,
+    /// Tick time k·dt, s (header `t_s`).
+    pub t_s: f64,
+    /// Remote samples due at this tick, in delivery order.
+    pub deliveries: Vec<StateSample>,
+}
+
+/// What a run is: sent by the emulator to start it, and by a side to answer who asks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunInfo {
+    /// Sender's step index (0 at start).
+    pub seq: u64,
+    /// Sender's time, s since the epoch (0 at start).
+    pub t_s: f64,
+    /// Start of the run, UNIX time ns (0 when not started, and always 0 in lockstep).
+    pub epoch_unix_ns: u64,
+    /// [`fingerprint`] of the scenario the sender runs.
+    pub fingerprint: u64,
+    /// Control steps in the run.
+    pub steps: u64,
+    /// Control period, ns.
+    pub dt_ns: u64,
+    /// The clock.
+    pub clock: ClockKind,
+}
+
+/// Why the emulator stops a run early; a u16 on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// The emulator was interrupted (SIGINT/SIGTERM) (wire value 1).
+    Interrupted,
+    /// The emulator failed, for example on mismatched scenarios (wire value 2).
+    Failed,
+    /// A value this version does not know.
+    Other(u16),
+}
+
+impl StopReason {
+    fn to_u16(self) -> u16 {
+        match self {
+            Self::Interrupted => 1,
+            Self::Failed => 2,
+            Self::Other(v) => v,
+        }
+    }
+    fn from_u16(v: u16) -> Self {
+        match v {
+            1 => Self::Interrupted,
+            2 => Self::Failed,
+            v => Self::Other(v),
+        }
+    }
+}
+
+/// The emulator ends the run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stop {
+    /// Emulator's tick when it stopped.
+    pub seq: u64,
+    /// Its time, s.
+    pub t_s: f64,
+    /// Why.
+    pub reason: StopReason,
+}
+
+/// Every message of the protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Message {
+    /// A state sample.
+    State(StateSample),
+    /// A lockstep tick.
+    Step(Step),
+    /// Run description.
+    RunInfo(RunInfo),
+    /// Early stop.
+    Stop(Stop),
+}
+
+/// Why bytes are not a message.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CodecError {
+    /// Shorter than the header.
+    #[error("message of {got} bytes is shorter than the {required}-byte header")]
+    TooShort {
+        /// Bytes received.
+        got: usize,
+        /// Header size.
+        required: usize,
+    },
+    /// Another version of the protocol.
+    #[error("wire version {got}, expected {expected}")]
+    Version {
+        /// Our version.
+        expected: u16,
+        /// What the message says.
+        got: u16,
+    },
+    /// A kind this version does not know.
+    #[error("unknown message kind {got}")]
+    UnknownKind {
+        /// What the message says.
+        got: u16,
+    },
+    /// Wrong length for the kind.
+    #[error("{kind:?} message of {got} bytes, expected {expected}")]
+    Size {
+        /// Kind from the header.
+        kind: Kind,
+        /// Required length.
+        expected: usize,
+        /// Received length.
+        got: usize,
+    },
+    /// Larger than [`MAX_MESSAGE_BYTES`] (or a step with more than [`MAX_DELIVERIES`]).
+    #[error("message of {got} bytes exceeds the {limit}-byte limit")]
+    TooLarge {
+        /// Its size.
+        got: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// A NaN or infinity.
+    #[error("non-finite value in field `{field}`")]
+    NonFinite {
+        /// The first offending field.
+        field: &'static str,
+    },
+    /// An enumerated field out of range.
+    #[error("field `{field}` has invalid value {got}")]
+    BadValue {
+        /// Field.
+        field: &'static str,
+        /// Value.
+        got: u64,
+    },
+    /// bincode refused the bytes (should not happen once the size checks passed).
+    #[error("malformed message: {0}")]
+    Malformed(String),
+}
+
+impl CodecError {
+    /// Whether the message was well formed but carried NaN or infinity (counted apart
+    /// from other decode failures, as `non_finite`).
+    pub fn is_non_finite(&self) -> bool {
+        matches!(self, Self::NonFinite { .. })
+    }
+}
+
+/// The common header.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// [`VERSION`].
+    pub version: u16,
+    /// [`Kind`] as u16.
+    pub kind: u16,
+    /// Sender's sequence number.
+    pub seq: u64,
+    /// Sample time, s.
+    pub t_s: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct WireState {
+    header: Header,
+    q: [f64; 2],
+    dq: [f64; 2],
+}
+
+/// One delivery inside a step: a state sample without the version/kind header.
+#[derive(Serialize, Deserialize)]
+struct WireDelivery {
+    seq: u64,
+    t_s: f64,
+    q: [f64; 2],
+    dq: [f64; 2],
+}
+
+#[derive(Serialize, Deserialize)]
+struct WireStep {
+    header: Header,
+    deliveries: Vec<WireDelivery>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct WireRunInfo {
+    header: Header,
+    epoch_unix_ns: u64,
+    fingerprint: u64,
+    steps: u64,
+    dt_ns: u64,
+    clock: u16,
+}
+
+#[derive(Serialize, Deserialize)]
+struct WireStop {
+    header: Header,
+    reason: u16,
+}
+
+fn options() -> impl Options {
+    bincode::DefaultOptions::new()
+        .with_fixint_encoding()
+        .with_little_endian()
+        .reject_trailing_bytes()
+        .with_limit(MAX_MESSAGE_BYTES as u64)
+}
+
+fn header(kind: Kind, seq: u64, t_s: f64) -> Header {
+    Header {
+        version: VERSION,
+        kind: kind as u16,
+        seq,
+        t_s,
+    }
+}
+
+fn ser<T: Serialize>(v: &T) -> Result<Vec<u8>, CodecError> {
+    options()
+        .serialize(v)
+        .map_err(|e| CodecError::Malformed(e.to_string()))
+}
+
+/// Encodes a state sample (52 bytes).
+pub fn encode_state(s: &StateSample) -> Vec<u8> {
+    let w = WireState {
+        header: header(Kind::State, s.seq, s.t_s),
+        q: s.q,
+        dq: s.dq,
+    };
+    // Fixed-size plain data cannot exceed the limit: serialisation cannot fail.
+    ser(&w).unwrap_or_default()
+}
+
+/// Encodes a lockstep tick. Fails only with more than [`MAX_DELIVERIES`] deliveries.
+pub fn encode_step(step: &Step) -> Result<Vec<u8>, CodecError> {
+    if step.deliveries.len() > MAX_DELIVERIES {
+        return Err(CodecError::TooLarge {
+            got: STEP_BASE_BYTES + step.deliveries.len() * DELIVERY_BYTES,
+            limit: MAX_MESSAGE_BYTES,
+        });
+    }
+    let w = WireStep {
+        header: header(Kind::Step, step.k, step.t_s),
+        deliveries: step
+            .deliveries
+            .iter()
+            .map(|d| WireDelivery {
+                seq: d.seq,
+                t_s: d.t_s,
+                q: d.q,
+                dq: d.dq,
+            })
+            .collect(),
+    };
+    ser(&w)
+}
+
+/// Encodes a run description (54 bytes).
+pub fn encode_run_info(r: &RunInfo) -> Vec<u8> {
+    let w = WireRunInfo {
+        header: header(Kind::RunInfo, r.seq, r.t_s),
+        epoch_unix_ns: r.epoch_unix_ns,
+        fingerprint: r.fingerprint,
+        steps: r.steps,
+        dt_ns: r.dt_ns,
+        clock: r.clock.to_u16(),
+    };
+    ser(&w).unwrap_or_default()
+}
+
+/// Encodes an early stop (22 bytes).
+pub fn encode_stop(s: &Stop) -> Vec<u8> {
+    let w = WireStop {
+        header: header(Kind::Stop, s.seq, s.t_s),
+        reason: s.reason.to_u16(),
+    };
+    ser(&w).unwrap_or_default()
+}
+
+/// Encodes any message.
+pub fn encode(m: &Message) -> Result<Vec<u8>, CodecError> {
+    match m {
+        Message::State(s) => Ok(encode_state(s)),
+        Message::Step(s) => encode_step(s),
+        Message::RunInfo(r) => Ok(encode_run_info(r)),
+        Message::Stop(s) => Ok(encode_stop(s)),
+    }
+}
+
+fn finite(field: &'static str, v: f64) -> Result<(), CodecError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(CodecError::NonFinite { field })
+    }
+}
+
+fn check_sample(s: &StateSample) -> Result<(), CodecError> {
+    finite("t_s", s.t_s)?;
+    finite("q1", s.q[0])?;
+    finite("q2", s.q[1])?;
+    finite("dq1", s.dq[0])?;
+    finite("dq2", s.dq[1])
+}
+
+fn de<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, CodecError> {
+    options()
+        .deserialize(bytes)
+        .map_err(|e| CodecError::Malformed(e.to_string()))
+}
+
+fn exact(kind: Kind, expected: usize, got: usize) -> Result<(), CodecError> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(CodecError::Size {
+            kind,
+            expected,
+            got,
+        })
+    }
+}
+
+/// Reads only the header (after checking there are enough bytes).
+pub fn decode_header(bytes: &[u8]) -> Result<Header, CodecError> {
+    if bytes.len() < HEADER_BYTES {
+        return Err(CodecError::TooShort {
+            got: bytes.len(),
+            required: HEADER_BYTES,
+        });
+    }
+    de(&bytes[..HEADER_BYTES])
+}
+
+/// Decodes and validates one message.
+pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
+    if bytes.len() > MAX_MESSAGE_BYTES {
+        return Err(CodecError::TooLarge {
+            got: bytes.len(),
+            limit: MAX_MESSAGE_BYTES,
+        });
+    }
+    let h = decode_header(bytes)?;
+    if h.version != VERSION {
+        return Err(CodecError::Version {
+            expected: VERSION,
+            got: h.version,
+        });
+    }
+    let kind = Kind::from_u16(h.kind).ok_or(CodecError::UnknownKind { got: h.kind })?;
+    let n = bytes.len();
+    match kind {
+        Kind::State => {
+            exact(kind, STATE_BYTES, n)?;
+            let w: WireState = de(bytes)?;
+            let s = StateSample {
+                seq: w.header.seq,
+                t_s: w.header.t_s,
+                q: w.q,
+                dq: w.dq,
+            };
+            check_sample(&s)?;
+            Ok(Message::State(s))
+        }
+        Kind::Step => {
+            if n < STEP_BASE_BYTES || (n - STEP_BASE_BYTES) % DELIVERY_BYTES != 0 {
+                let whole = n.saturating_sub(STEP_BASE_BYTES) / DELIVERY_BYTES;
+                return Err(CodecError::Size {
+                    kind,
+                    expected: STEP_BASE_BYTES + whole * DELIVERY_BYTES,
+                    got: n,
+                });
+            }
+            // The count must agree with the length, before bincode allocates for it.
+            let mut count = [0u8; 8];
+            count.copy_from_slice(&bytes[HEADER_BYTES..STEP_BASE_BYTES]);
+            let count = u64::from_le_bytes(count);
+            let expected = (count as u128) * (DELIVERY_BYTES as u128) + STEP_BASE_BYTES as u128;
+            if expected != n as u128 {
+                return Err(CodecError::Size {
+                    kind,
+                    expected: usize::try_from(expected).unwrap_or(usize::MAX),
+                    got: n,
+                });
+            }
+            let w: WireStep = de(bytes)?;
+            finite("t_s", w.header.t_s)?;
+            let deliveries: Vec<StateSample> = w
+                .deliveries
+                .into_iter()
+                .map(|d| StateSample {
+                    seq: d.seq,
+                    t_s: d.t_s,
+                    q: d.q,
+                    dq: d.dq,
+                })
+                .collect();
+            for d in &deliveries {
+                check_sample(d)?;
+            }
+            Ok(Message::Step(Step {
+                k: w.header.seq,
+                t_s: w.header.t_s,
+                deliveries,
+            }))
+        }
+        Kind::RunInfo => {
+            exact(kind, RUN_INFO_BYTES, n)?;
+            let w: WireRunInfo = de(bytes)?;
+            finite("t_s", w.header.t_s)?;
+            let clock = ClockKind::from_u16(w.clock).ok_or(CodecError::BadValue {
+                field: "clock",
+                got: u64::from(w.clock),
+            })?;
+            Ok(Message::RunInfo(RunInfo {
+                seq: w.header.seq,
+                t_s: w.header.t_s,
+                epoch_unix_ns: w.epoch_unix_ns,
+                fingerprint: w.fingerprint,
+                steps: w.steps,
+                dt_ns: w.dt_ns,
+                clock,
+            }))
+        }
+        Kind::Stop => {
+            exact(kind, STOP_BYTES, n)?;
+            let w: WireStop = de(bytes)?;
+            finite("t_s", w.header.t_s)?;
+            Ok(Message::Stop(Stop {
+                seq: w.header.seq,
+                t_s: w.header.t_s,
+                reason: StopReason::from_u16(w.reason),
+            }))
+        }
+    }
+}
+
+/// A 64-bit FNV-1a hash of the scenario as run (its TOML after overrides): the three
+/// processes compare it at start so a mismatched `--set` is an error, not a silent
+/// divergence.
+pub fn fingerprint(scenario_toml: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in scenario_toml.as_bytes() {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn sample(seq: u64, t_s: f64, v: [f64; 4]) -> StateSample {
+        StateSample {
+            seq,
+            t_s,
+            q: [v[0], v[1]],
+            dq: [v[2], v[3]],
+        }
+    }
+
+    fn finite_f64() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            any::<f64>().prop_filter("finite", |v| v.is_finite()),
+            Just(0.0),
+            Just(-0.0),
+            Just(f64::MIN_POSITIVE),
+            Just(f64::MAX),
+        ]
+    }
+
+    fn arb_sample() -> impl Strategy<Value = StateSample> {
+        (
+            any::<u64>(),
+            finite_f64(),
+            [finite_f64(), finite_f64(), finite_f64(), finite_f64()],
+        )
+            .prop_map(|(seq, t, v)| sample(seq, t, v))
+    }
+
+    fn arb_message() -> impl Strategy<Value = Message> {
+        prop_oneof![
+            arb_sample().prop_map(Message::State),
+            (
+                any::<u64>(),
+                finite_f64(),
+                proptest::collection::vec(arb_sample(), 0..20)
+            )
+                .prop_map(|(k, t_s, deliveries)| Message::Step(Step {
+                    k,
+                    t_s,
+                    deliveries
+                })),
+            (
+                any::<u64>(),
+                finite_f64(),
+                any::<u64>(),
+                any::<u64>(),
+                any::<u64>(),
+                any::<u64>(),
+                any::<bool>()
+            )
+                .prop_map(
+                    |(seq, t_s, epoch_unix_ns, fingerprint, steps, dt_ns, rt)| {
+                        Message::RunInfo(RunInfo {
+                            seq,
+                            t_s,
+                            epoch_unix_ns,
+                            fingerprint,
+                            steps,
+                            dt_ns,
+                            clock: if rt {
+                                ClockKind::Realtime
+                            } else {
+                                ClockKind::Sim
+                            },
+                        })
+                    }
+                ),
+            (any::<u64>(), finite_f64(), 1u16..=2).prop_map(|(seq, t_s, r)| {
+                Message::Stop(Stop {
+                    seq,
+                    t_s,
+                    reason: StopReason::from_u16(r),
+                })
+            }),
+        ]
+    }
+
+    #[test]
+    fn state_layout_is_the_documented_one() {
+        let s = sample(0x0102_0304_0506_0708, 1.5, [1.0, -2.0, 0.25, 3.0]);
+        let b = encode_state(&s);
+        assert_eq!(b.len(), STATE_BYTES);
+        assert_eq!(&b[0..2], &VERSION.to_le_bytes());
+        assert_eq!(&b[2..4], &1u16.to_le_bytes());
+        assert_eq!(&b[4..12], &s.seq.to_le_bytes());
+        assert_eq!(&b[12..20], &1.5f64.to_le_bytes());
+        assert_eq!(&b[20..28], &1.0f64.to_le_bytes());
+        assert_eq!(&b[28..36], &(-2.0f64).to_le_bytes());
+        assert_eq!(&b[36..44], &0.25f64.to_le_bytes());
+        assert_eq!(&b[44..52], &3.0f64.to_le_bytes());
+    }
+
+    #[test]
+    fn step_run_info_and_stop_layouts() {
+        let d = sample(7, 0.007, [1.0, 2.0, 3.0, 4.0]);
+        let b = encode_step(&Step {
+            k: 9,
+            t_s: 0.009,
+            deliveries: vec![d, d],
+        })
+        .expect("fits");
+        assert_eq!(b.len(), STEP_BASE_BYTES + 2 * DELIVERY_BYTES);
+        assert_eq!(&b[2..4], &2u16.to_le_bytes());
+        assert_eq!(&b[20..28], &2u64.to_le_bytes());
+        assert_eq!(&b[28..36], &7u64.to_le_bytes());
+        assert_eq!(&b[36..44], &0.007f64.to_le_bytes());
+        let r = RunInfo {
+            seq: 0,
+            t_s: 0.0,
+            epoch_unix_ns: 11,
+            fingerprint: 12,
+            steps: 13,
+            dt_ns: 14,
+            clock: ClockKind::Realtime,
+        };
+        let b = encode_run_info(&r);
+        assert_eq!(b.len(), RUN_INFO_BYTES);
+        assert_eq!(&b[20..28], &11u64.to_le_bytes());
+        assert_eq!(&b[28..36], &12u64.to_le_bytes());
+        assert_eq!(&b[36..44], &13u64.to_le_bytes());
+        assert_eq!(&b[44..52], &14u64.to_le_bytes());
+        assert_eq!(&b[52..54], &1u16.to_le_bytes());
+        let b = encode_stop(&Stop {
+            seq: 1,
+            t_s: 0.0,
+            reason: StopReason::Failed,
+        });
+        assert_eq!(b.len(), STOP_BYTES);
+        assert_eq!(&b[20..22], &2u16.to_le_bytes());
+    }
+
+    #[test]
+    fn wrong_version_kind_and_size_are_rejected() {
+        let mut b = encode_state(&sample(1, 0.0, [0.0; 4]));
+        b[0] = 2;
+        assert_eq!(
+            decode(&b),
+            Err(CodecError::Version {
+                expected: VERSION,
+                got: 2
+            })
+        );
+        let mut b = encode_state(&sample(1, 0.0, [0.0; 4]));
+        b[2] = 99;
+        assert_eq!(decode(&b), Err(CodecError::UnknownKind { got: 99 }));
+        let mut b = encode_state(&sample(1, 0.0, [0.0; 4]));
+        b.push(0);
+        assert!(matches!(
+            decode(&b),
+            Err(CodecError::Size {
+                kind: Kind::State,
+                ..
+            })
+        ));
+        assert!(matches!(
+            decode(&b[..10]),
+            Err(CodecError::TooShort { got: 10, .. })
+        ));
+        assert!(matches!(
+            decode(&[]),
+            Err(CodecError::TooShort { got: 0, .. })
+        ));
+        // A step whose count disagrees with its length.
+        let d = sample(7, 0.0, [0.0; 4]);
+        let mut b = encode_step(&Step {
+            k: 1,
+            t_s: 0.0,
+            deliveries: vec![d],
+        })
+        .expect("fits");
+        b[20..28].copy_from_slice(&u64::MAX.to_le_bytes());
+        assert!(matches!(
+            decode(&b),
+            Err(CodecError::Size {
+                kind: Kind::Step,
+                ..
+            })
+        ));
+        // Unknown clock.
+        let mut b = encode_run_info(&RunInfo {
+            seq: 0,
+            t_s: 0.0,
+            epoch_unix_ns: 0,
+            fingerprint: 0,
+            steps: 0,
+            dt_ns: 0,
+            clock: ClockKind::Sim,
+        });
+        b[52] = 7;
+        assert_eq!(
+            decode(&b),
+            Err(CodecError::BadValue {
+                field: "clock",
+                got: 7
+            })
+        );
+        let big = vec![0u8; MAX_MESSAGE_BYTES + 1];
+        assert!(matches!(decode(&big), Err(CodecError::TooLarge { .. })));
+    }
+
+    #[test]
+    fn non_finite_values_are_rejected_by_field() {
+        for (i, field) in ["t_s", "q1", "q2", "dq1", "dq2"].iter().enumerate() {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut v = [0.0, 1.0, 2.0, 3.0, 4.0];
+                v[i] = bad;
+                let s = sample(3, v[0], [v[1], v[2], v[3], v[4]]);
+                let e = decode(&encode_state(&s)).expect_err("non-finite");
+                assert_eq!(e, CodecError::NonFinite { field });
+                assert!(e.is_non_finite());
+                let step = Step {
+                    k: 1,
+                    t_s: 0.0,
+                    deliveries: vec![s],
+                };
+                let e = decode(&encode_step(&step).expect("fits")).expect_err("in a step");
+                assert!(e.is_non_finite());
+            }
+        }
+    }
+
+    #[test]
+    fn too_many_deliveries_do_not_encode() {
+        let d = sample(0, 0.0, [0.0; 4]);
+        let step = Step {
+            k: 0,
+            t_s: 0.0,
+            deliveries: vec![d; MAX_DELIVERIES + 1],
+        };
+        assert!(matches!(
+            encode_step(&step),
+            Err(CodecError::TooLarge { .. })
+        ));
+        let step = Step {
+            k: 0,
+            t_s: 0.0,
+            deliveries: vec![d; MAX_DELIVERIES],
+        };
+        let b = encode_step(&step).expect("the largest step fits");
+        assert!(b.len() <= MAX_MESSAGE_BYTES);
+        assert_eq!(decode(&b), Ok(Message::Step(step)));
+    }
+
+    #[test]
+    fn fingerprint_tells_scenarios_apart() {
+        assert_eq!(fingerprint("a = 1"), fingerprint("a = 1"));
+        assert_ne!(fingerprint("a = 1"), fingerprint("a = 2"));
+    }
+
+    proptest! {
+        #[test]
+        fn every_message_round_trips(m in arb_message()) {
+            let b = encode(&m).expect("encodes");
+            prop_assert!(b.len() <= MAX_MESSAGE_BYTES);
+            let back = decode(&b).expect("decodes");
+            // Bitwise comparison of floats, so -0.0 and 0.0 are told apart.
+            prop_assert_eq!(format!("{back:?}"), format!("{m:?}"));
+            prop_assert_eq!(encode(&back).expect("re-encodes"), b);
+        }
+
+        #[test]
+        fn every_truncation_and_extension_is_an_error(m in arb_message(), extra in 1usize..64) {
+            let b = encode(&m).expect("encodes");
+            for n in 0..b.len() {
+                prop_assert!(decode(&b[..n]).is_err(), "truncated to {n}");
+            }
+            let mut longer = b.clone();
+            longer.extend(std::iter::repeat_n(0u8, extra));
+            // A step can only grow by whole deliveries and then its count disagrees.
+            prop_assert!(decode(&longer).is_err());
+        }
+
+        #[test]
+        fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+            let _ = decode(&bytes);
+        }
+
+        #[test]
+        fn random_bytes_behind_a_valid_header_never_panic(
+            kind in 0u16..6,
+            body in proptest::collection::vec(any::<u8>(), 0..200),
+        ) {
+            let mut b = Vec::new();
+            b.extend_from_slice(&VERSION.to_le_bytes());
+            b.extend_from_slice(&kind.to_le_bytes());
+            b.extend_from_slice(&[0u8; 16]);
+            b.extend_from_slice(&body);
+            if let Ok(m) = decode(&b) {
+                // Whatever decodes re-encodes to the same bytes.
+                prop_assert_eq!(encode(&m).expect("re-encodes"), b);
+            }
+        }
+    }
+}
