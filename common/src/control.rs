@@ -295,6 +295,9 @@ pub struct Bilateral<const N: usize, const P: usize> {
     ident: Identifier<N, P>,
     contact_projection: bool,
     tau_prev: Option<SVector<f64, N>>,
+    /// a_i e^{−f_i t} of eq. (16), advanced by its exact per-step factor e^{−f_i dt}.
+    gamma_decaying: SVector<f64, P>,
+    gamma_decay: SVector<f64, P>,
 }
 
 impl<const N: usize, const P: usize> Bilateral<N, P> {
@@ -313,6 +316,10 @@ impl<const N: usize, const P: usize> Bilateral<N, P> {
             theta: theta0,
             contact_projection,
             tau_prev: None,
+            gamma_decaying: SVector::from_fn(|i, _| cfg.acgt.gamma_a.get(i).copied().unwrap_or(1.0)),
+            gamma_decay: SVector::from_fn(|i, _| {
+                (-cfg.acgt.gamma_f.get(i).copied().unwrap_or(0.0) * dt).exp()
+            }),
         }
     }
 
@@ -373,14 +380,11 @@ impl<const N: usize, const P: usize> Bilateral<N, P> {
             ControllerKind::Acgt => {
                 let g = self.gradient(model, inp, &ybar, &s, &e, &de);
                 let a_cfg = &c.acgt;
+                // Γ(t) = diag(a_i e^{−f_i t} + b_i), t = k·dt since the controller started.
                 let inv_gamma = SVector::<f64, P>::from_fn(|i, _| {
-                    let (a, b, f) = (
-                        a_cfg.gamma_a.get(i).copied().unwrap_or(1.0),
-                        a_cfg.gamma_b.get(i).copied().unwrap_or(1.0),
-                        a_cfg.gamma_f.get(i).copied().unwrap_or(0.0),
-                    );
-                    1.0 / (a * (-f * inp.t).exp() + b)
+                    1.0 / (self.gamma_decaying[i] + a_cfg.gamma_b.get(i).copied().unwrap_or(1.0))
                 });
+                self.gamma_decaying = self.gamma_decaying.component_mul(&self.gamma_decay);
                 let (yty, ytau) = match &pair {
                     Some((y, yt)) => (y.transpose() * y, y.transpose() * yt),
                     None => (SMatrix::zeros(), SVector::zeros()),

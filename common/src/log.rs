@@ -96,29 +96,23 @@ impl Log {
 
     /// The CSV text.
     pub fn to_csv(&self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(self.data.len() * 12 + 256);
+        // Shortest round-trip floats here average under 20 bytes with their comma.
+        let mut out = Vec::with_capacity(self.data.len() * 20 + 256);
+        self.format_header(&mut out);
+        format_rows(&self.data, self.header.len(), &mut out);
+        out
+    }
+
+    /// Appends the header line.
+    pub fn format_header(&self, out: &mut Vec<u8>) {
         out.extend_from_slice(self.header.join(",").as_bytes());
         out.push(b'\n');
-        let mut buf = ryu::Buffer::new();
-        let w = self.header.len().max(1);
-        for row in self.data.chunks_exact(w) {
-            for (j, v) in row.iter().enumerate() {
-                if j > 0 {
-                    out.push(b',');
-                }
-                if v.is_finite() {
-                    out.extend_from_slice(buf.format_finite(*v).as_bytes());
-                } else if v.is_nan() {
-                    out.extend_from_slice(b"NaN");
-                } else if *v > 0.0 {
-                    out.extend_from_slice(b"inf");
-                } else {
-                    out.extend_from_slice(b"-inf");
-                }
-            }
-            out.push(b'\n');
-        }
-        out
+    }
+
+    /// The raw row-major values of rows `from..` (for streaming them to a formatter).
+    pub fn values_from(&self, from: usize) -> &[f64] {
+        let w = self.header.len();
+        &self.data[(from * w).min(self.data.len())..]
     }
 
     /// Writes the CSV to `w`.
@@ -176,6 +170,29 @@ impl Log {
             source,
         })?;
         Self::parse_csv(&text, &p)
+    }
+}
+
+/// Appends CSV lines for row-major `data` of `width` columns. [`Log::to_csv`] is the
+/// header plus this, so a log formatted in chunks is byte-identical to one formatted whole.
+pub fn format_rows(data: &[f64], width: usize, out: &mut Vec<u8>) {
+    let mut buf = zmij::Buffer::new();
+    for row in data.chunks_exact(width.max(1)) {
+        for (j, v) in row.iter().enumerate() {
+            if j > 0 {
+                out.push(b',');
+            }
+            if v.is_finite() {
+                out.extend_from_slice(buf.format_finite(*v).as_bytes());
+            } else if v.is_nan() {
+                out.extend_from_slice(b"NaN");
+            } else if *v > 0.0 {
+                out.extend_from_slice(b"inf");
+            } else {
+                out.extend_from_slice(b"-inf");
+            }
+        }
+        out.push(b'\n');
     }
 }
 

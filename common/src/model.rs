@@ -200,14 +200,18 @@ impl RobotModel<2, 3> for TwoLink {
     }
 
     fn forward_dynamics(&self, q: &V2, dq: &V2, tau: &V2) -> V2 {
-        // Closed-form 2×2 solve: this runs 8 times per control step.
-        let m = self.inertia(q);
-        let rhs = tau - self.coriolis(q, dq) * dq - self.friction * dq;
-        let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
-        V2::new(
-            (m[(1, 1)] * rhs[0] - m[(0, 1)] * rhs[1]) / det,
-            (m[(0, 0)] * rhs[1] - m[(1, 0)] * rhs[0]) / det,
-        )
+        // Closed form with one sin/cos: this runs 5 times per control step.
+        let [a, b, e] = [self.theta[0], self.theta[1], self.theta[2]];
+        let (s2, c2) = q[1].sin_cos();
+        let (m11, m12, m22) = (a + 2.0 * e * c2, b + e * c2, b);
+        let h = e * s2;
+        let d = &self.friction;
+        let r0 = tau[0] + h * dq[1] * dq[0] + h * (dq[0] + dq[1]) * dq[1]
+            - d[(0, 0)] * dq[0]
+            - d[(0, 1)] * dq[1];
+        let r1 = tau[1] - h * dq[0] * dq[0] - d[(1, 0)] * dq[0] - d[(1, 1)] * dq[1];
+        let det = m11 * m22 - m12 * m12;
+        V2::new((m22 * r0 - m12 * r1) / det, (m11 * r1 - m12 * r0) / det)
     }
 }
 

@@ -81,6 +81,14 @@ pub enum SimError {
         /// Cause.
         source: crate::channel::ChannelError,
     },
+    /// Writing the run directory failed.
+    #[error("writing {path}: {source}")]
+    Io {
+        /// File or directory.
+        path: std::path::PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
 }
 
 /// One side: its plant, controller, surroundings and log.
@@ -213,6 +221,15 @@ impl Side {
     /// The newest remote sample, if any.
     pub fn remote(&self) -> Option<&StateSample> {
         self.remote.as_ref()
+    }
+
+    /// Drops the held remote sample, so the controller runs as before the first one
+    /// (e = ė = 0: the arm only damps itself). The distributed processes call this when
+    /// the newest sample has grown too old (emulator dead or stalled); [`Side::receive`]
+    /// then accepts the next sample whatever its sequence number, so the caller must
+    /// filter stale ones itself.
+    pub fn forget_remote(&mut self) {
+        self.remote = None;
     }
 
     /// Runs one control step: measure, control, log, integrate.
@@ -420,6 +437,12 @@ pub fn exchange(
 
 /// Runs the whole scenario in this process.
 pub fn run(scn: &Scenario) -> Result<RunOutput, SimError> {
+    run_with(scn, |_, _| {})
+}
+
+/// [`run`], calling `chunk(master, slave)` with both logs every [`CHUNK_ROWS`] steps and at
+/// the end, so a caller can stream rows out while the simulation goes on.
+fn run_with<F: FnMut(&Side, &Side)>(scn: &Scenario, mut chunk: F) -> Result<RunOutput, SimError> {
     let mut net = Network::new(scn)?;
     let mut master = Side::new(scn, Role::Master);
     let mut slave = Side::new(scn, Role::Slave);
@@ -428,14 +451,7 @@ pub fn run(scn: &Scenario) -> Result<RunOutput, SimError> {
     for k in 0..scn.steps() {
         to_s.clear();
         to_m.clear();
-        exchange(
-            k * dt_ns,
-            &mut net,
-            &master.sample(),
-            &slave.sample(),
-            &mut to_s,
-            &mut to_m,
-        );
+        exchange(k * dt_ns, &mut net, &master.sample(), &slave.sample(), &mut to_s, &mut to_m);
         for d in &to_s {
             slave.receive(&d.payload);
         }
@@ -444,19 +460,69 @@ pub fn run(scn: &Scenario) -> Result<RunOutput, SimError> {
         }
         master.step();
         slave.step();
+        if (k + 1) % CHUNK_ROWS == 0 {
+            chunk(&master, &slave);
+        }
     }
-    let summary = summarize(
-        scn,
-        &master,
-        &slave,
-        net.to_slave.stats(),
-        net.to_master.stats(),
-    );
-    Ok(RunOutput {
-        master,
-        slave,
-        summary,
-    })
+    chunk(&master, &slave);
+    let summary = summarize(scn, &master, &slave, net.to_slave.stats(), net.to_master.stats());
+    Ok(RunOutput { master, slave, summary })
+}
+
+/// Rows per streamed chunk in [`run_and_write`].
+pub const CHUNK_ROWS: u64 = 500;
+
+/// Runs the scenario and writes `master.csv`, `slave.csv`, `summary.json` and
+/// `scenario.toml` into `dir`. The CSVs are formatted on a second thread while the
+/// simulation runs (same bytes as [`write_run`]).
+pub fn run_and_write(scn: &Scenario, dir: &std::path::Path) -> Result<RunOutput, SimError> {
+    let io = |path: std::path::PathBuf| move |source| SimError::Io { path, source };
+    std::fs::create_dir_all(dir).map_err(io(dir.to_path_buf()))?;
+    let width = crate::log::COLUMNS.len();
+    let (tx, rx) = std::sync::mpsc::sync_channel::<(Vec<f64>, Vec<f64>)>(64);
+    let (m_path, s_path) = (dir.join("master.csv"), dir.join("slave.csv"));
+    let out = std::thread::scope(|sc| {
+        let formatter = sc.spawn(|| {
+            let rows = scn.steps() as usize;
+            let header = Log::standard(0);
+            let (mut m, mut s) =
+                (Vec::with_capacity(rows * width * 20), Vec::with_capacity(rows * width * 20));
+            header.format_header(&mut m);
+            header.format_header(&mut s);
+            for (mc, scx) in rx {
+                crate::log::format_rows(&mc, width, &mut m);
+                crate::log::format_rows(&scx, width, &mut s);
+            }
+            (m, s)
+        });
+        let mut sent = 0usize;
+        let result = run_with(scn, |master, slave| {
+            let rows = master.log.rows();
+            let m = master.log.values_from(sent).to_vec();
+            let s = slave.log.values_from(sent).to_vec();
+            sent = rows;
+            // The formatter only stops when this sender is dropped, so send cannot fail.
+            let _ = tx.send((m, s));
+        });
+        drop(tx);
+        let (m, s) = formatter.join().unwrap_or_default();
+        (result, m, s)
+    });
+    let (result, m, s) = out;
+    let run = result?;
+    std::thread::scope(|sc| {
+        let h = sc.spawn(|| std::fs::write(&m_path, &m).map_err(io(m_path.clone())));
+        let r = std::fs::write(&s_path, &s).map_err(io(s_path.clone()));
+        h.join().unwrap_or(Ok(())).and(r)
+    })?;
+    write_summary(dir, scn, &run.summary).map_err(io(dir.to_path_buf()))?;
+    Ok(run)
+}
+
+fn write_summary(dir: &std::path::Path, scn: &Scenario, summary: &Summary) -> std::io::Result<()> {
+    let json = serde_json::to_vec_pretty(summary).map_err(std::io::Error::other)?;
+    std::fs::write(dir.join("summary.json"), json)?;
+    std::fs::write(dir.join("scenario.toml"), scn.to_toml())
 }
 
 /// Writes `master.csv`, `slave.csv`, `summary.json` and `scenario.toml` into `dir`.
@@ -470,8 +536,5 @@ pub fn write_run(dir: &std::path::Path, scn: &Scenario, out: &RunOutput) -> std:
     });
     std::fs::write(dir.join("master.csv"), m)?;
     std::fs::write(dir.join("slave.csv"), s)?;
-    let json = serde_json::to_vec_pretty(&out.summary).map_err(std::io::Error::other)?;
-    std::fs::write(dir.join("summary.json"), json)?;
-    std::fs::write(dir.join("scenario.toml"), scn.to_toml())?;
-    Ok(())
+    write_summary(dir, scn, &out.summary)
 }

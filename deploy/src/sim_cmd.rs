@@ -20,9 +20,8 @@ pub struct SimArgs {
 /// Runs the scenario in-process and writes the run directory.
 pub fn run(a: SimArgs) -> Result<()> {
     let scenario = a.scn.load()?;
-    let run = teleop_common::sim::run(&scenario)?;
-    teleop_common::sim::write_run(&a.out, &scenario, &run)
-        .with_context(|| format!("writing {}", a.out.display()))?;
+    let run = teleop_common::sim::run_and_write(&scenario, &a.out)
+        .with_context(|| format!("running {} into {}", scenario.name, a.out.display()))?;
     if !a.quiet {
         println!("{}", describe(&run.summary));
         println!("logs in {}", a.out.display());
