@@ -142,7 +142,9 @@ pub struct Input<const N: usize> {
     pub dq: SVector<f64, N>,
     /// Measured external torque (slave: force sensor mapped by Jᵀ; master: hand force).
     pub tau_ext: SVector<f64, N>,
-    /// The plant's true acceleration over the previous step (ideal regressor only).
+    /// The plant's true acceleration at the start of the previous step, the one that
+    /// step's logged row reports (ideal regressor only): Y(q, q̇, q̇, q̈)θ = τ + τ_ext − Dq̇
+    /// holds exactly for that row, so ideal identification data lag one step.
     pub ddq_prev: Option<SVector<f64, N>>,
     /// Newest remote sample (q_r, q̇_r), or None before the first one.
     pub remote: Option<(SVector<f64, N>, SVector<f64, N>)>,
@@ -298,6 +300,9 @@ pub struct Bilateral<const N: usize, const P: usize> {
     /// a_i e^{−f_i t} of eq. (16), advanced by its exact per-step factor e^{−f_i dt}.
     gamma_decaying: SVector<f64, P>,
     gamma_decay: SVector<f64, P>,
+    /// Time the recursion above expects at the next step; any other `t` (a process that
+    /// skipped steps) recomputes a_i e^{−f_i t} in closed form.
+    gamma_t_next: f64,
 }
 
 impl<const N: usize, const P: usize> Bilateral<N, P> {
@@ -320,6 +325,7 @@ impl<const N: usize, const P: usize> Bilateral<N, P> {
             gamma_decay: SVector::from_fn(|i, _| {
                 (-cfg.acgt.gamma_f.get(i).copied().unwrap_or(0.0) * dt).exp()
             }),
+            gamma_t_next: 0.0,
         }
     }
 
@@ -380,7 +386,14 @@ impl<const N: usize, const P: usize> Bilateral<N, P> {
             ControllerKind::Acgt => {
                 let g = self.gradient(model, inp, &ybar, &s, &e, &de);
                 let a_cfg = &c.acgt;
-                // Γ(t) = diag(a_i e^{−f_i t} + b_i), t = k·dt since the controller started.
+                // Γ(t) = diag(a_i e^{−f_i t} + b_i).
+                if (inp.t - self.gamma_t_next).abs() > 1e-9 {
+                    self.gamma_decaying = SVector::from_fn(|i, _| {
+                        let a = a_cfg.gamma_a.get(i).copied().unwrap_or(1.0);
+                        a * (-a_cfg.gamma_f.get(i).copied().unwrap_or(0.0) * inp.t).exp()
+                    });
+                }
+                self.gamma_t_next = inp.t + dt;
                 let inv_gamma = SVector::<f64, P>::from_fn(|i, _| {
                     1.0 / (self.gamma_decaying[i] + a_cfg.gamma_b.get(i).copied().unwrap_or(1.0))
                 });

@@ -304,7 +304,6 @@ impl Scenario {
         for (key, v) in [
             ("controller.acgt.xi2", a.xi2),
             ("controller.acgt.alpha", a.alpha),
-            ("controller.acgt.rho_nm", a.rho_nm),
             ("controller.acgt.v_min_rad_s", a.v_min_rad_s),
             ("controller.cac_kappa", c.cac_kappa),
         ] {

@@ -112,12 +112,19 @@ fn bench_sim(a: &BenchArgs) -> Result<()> {
         println!("  NumPy baseline skipped: needs python3 with numpy and {}", script.display());
         return Ok(());
     }
+    // Run the baseline on exactly what the Rust run ran (its scenario.toml, overrides
+    // applied), not on a file that may have changed since the binary embedded its default.
+    let ran = scratch_dir("ran");
+    let status = Command::new(&exe).args(["sim", "--quiet", "--out"]).arg(&ran).status()?;
+    anyhow::ensure!(status.success(), "teleop sim failed: {status}");
     let np_out = scratch_dir("numpy");
     let mut np = Vec::new();
     for _ in 0..a.baseline_runs {
         let t0 = Instant::now();
         let o = Command::new("python3")
             .arg(&script)
+            .arg("--scenario")
+            .arg(ran.join("scenario.toml"))
             .arg("--out")
             .arg(&np_out)
             .output()
@@ -133,6 +140,7 @@ fn bench_sim(a: &BenchArgs) -> Result<()> {
         np_med / med
     );
     let _ = std::fs::remove_dir_all(&np_out);
+    let _ = std::fs::remove_dir_all(&ran);
     Ok(())
 }
 
