@@ -6,6 +6,7 @@
 mod bench;
 mod common_args;
 mod paper;
+mod plot;
 mod report;
 mod sim_cmd;
 mod sweep;
