@@ -1,1 +1,502 @@
-//! teleop-channel-emulator
+//! teleop-channel-emulator: the network between master and slave.
+//!
+//! It subscribes to both sides' state keys, runs each message through the same
+//! [`Network`] (two seeded [`teleop_common::channel::Impairment`]s) as `teleop sim`, and
+//! publishes what comes out on the peer's inbox key.
+//!
+//! - **Lockstep** (`--clock sim`): the emulator drives the run. For tick k it waits for
+//!   sample k from both sides, calls [`sim::exchange`] at k·dt exactly as [`sim::run`]
+//!   does, and sends each side one `Step` message with its deliveries for tick k; the side
+//!   applies them, steps, and answers with sample k+1. The logs equal `teleop sim`'s.
+//! - **Realtime**: it announces a start epoch (UNIX ns, `--start-lead-ms` ahead), stamps
+//!   each arriving sample with its arrival time since the epoch, pushes it into the
+//!   impairment, and a release loop on an OS thread (sleep, then spin) publishes every
+//!   delivery at its delivery time. Restarted in the middle of a realtime run, it asks the
+//!   sides for the run's epoch and carries on (with fresh impairment state).
+//!
+//! It writes `channel.json` ([`EmulatorReport`]) when it ends.
+
+use anyhow::Context;
+use std::sync::mpsc::RecvTimeoutError;
+use std::time::{Duration, Instant};
+use teleop_common::channel::Delivery as Delivered;
+use teleop_common::codec::{self, ClockKind, Message, RunInfo, Step, Stop, StopReason};
+use teleop_common::keys::Participant;
+use teleop_common::msg::StateSample;
+use teleop_common::sim::{self, Network, RxStats};
+use teleop_shell::args::EmulatorConfig;
+use teleop_shell::clock::{WallClock, SPIN_MARGIN};
+use teleop_shell::report::{write_json, EmulatorReport, LinkStats, ReleaseStats, EMULATOR_JSON};
+use teleop_shell::session::{self, announce, put, Delivery, Event, Events};
+use teleop_shell::shutdown::Shutdown;
+use teleop_shell::side::{check_run_info, count_rejection};
+use teleop_shell::stats::Hist;
+use teleop_shell::{Progress, ShellError};
+use zenoh::pubsub::Publisher;
+use zenoh::query::QueryTarget;
+use zenoh::{Session, Wait};
+
+const SLICE: Duration = Duration::from_millis(50);
+
+/// Runs the emulator until the run ends, then writes `channel.json` into the out dir.
+pub async fn run(
+    cfg: EmulatorConfig,
+    session: Session,
+    shutdown: Shutdown,
+) -> anyhow::Result<EmulatorReport> {
+    let run = &cfg.run;
+    let clock = WallClock::new();
+    std::fs::create_dir_all(&run.out).with_context(|| format!("creating {}", run.out.display()))?;
+    let net = Network::new(&run.scenario).context("building the channel")?;
+    let delivery = match run.clock {
+        ClockKind::Sim => Delivery::Reliable,
+        ClockKind::Realtime => Delivery::NeverBlock,
+    };
+    let mut events = Events::new();
+    for role in [sim::Role::Master, sim::Role::Slave] {
+        events.data(&session, run.run_id.state(role), role.into(), clock).await?;
+    }
+    events.presence(&session, &run.run_id).await?;
+    let to_master = session::publisher(&session, run.run_id.inbox(sim::Role::Master), delivery).await?;
+    let to_slave = session::publisher(&session, run.run_id.inbox(sim::Role::Slave), delivery).await?;
+    let control = session::publisher(&session, run.run_id.control(), Delivery::Reliable).await?;
+    let _token = announce(&session, &run.run_id, Participant::Emulator).await?;
+    tracing::info!(run_id = %run.run_id, clock = ?run.clock, "waiting for master and slave");
+
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    let mut emu = Emulator {
+        cfg: cfg.clone(),
+        clock,
+        session: session.clone(),
+        events,
+        to_master,
+        to_slave,
+        control,
+        shutdown,
+        net,
+        epoch_unix_ns: 0,
+        resumed_at_s: None,
+        ticks: 0,
+        interrupted: false,
+        rx_from: [RxStats::default(); 2],
+        link: LinkStats::default(),
+        lateness: [Hist::new(), Hist::new()],
+        pending: Vec::new(),
+    };
+    std::thread::Builder::new()
+        .name("emulator-loop".into())
+        .spawn(move || {
+            let r = emu.run();
+            let _ = tx.send((emu, r));
+        })
+        .context("spawning the emulator thread")?;
+    let (emu, result) = rx.await.context("the emulator loop panicked")?;
+    let report = emu.report();
+    write_json(&run.out.join(EMULATOR_JSON), &report)?;
+    result?;
+    Ok(report)
+}
+
+/// Index of a side in per-side arrays.
+fn idx(p: Participant) -> Option<usize> {
+    match p {
+        Participant::Master => Some(0),
+        Participant::Slave => Some(1),
+        Participant::Emulator => None,
+    }
+}
+
+struct Emulator {
+    cfg: EmulatorConfig,
+    clock: WallClock,
+    session: Session,
+    events: Events,
+    to_master: Publisher<'static>,
+    to_slave: Publisher<'static>,
+    control: Publisher<'static>,
+    shutdown: Shutdown,
+    net: Network,
+    epoch_unix_ns: u64,
+    resumed_at_s: Option<f64>,
+    ticks: u64,
+    interrupted: bool,
+    /// From master, from slave.
+    rx_from: [RxStats; 2],
+    link: LinkStats,
+    /// Release lateness to slave, to master.
+    lateness: [Hist; 2],
+    /// Data that came before the run was set up.
+    pending: Vec<Event>,
+}
+
+impl Emulator {
+    fn mine(&self) -> RunInfo {
+        let scn = &self.cfg.run.scenario;
+        RunInfo {
+            seq: 0,
+            t_s: 0.0,
+            epoch_unix_ns: self.epoch_unix_ns,
+            fingerprint: codec::fingerprint(&scn.to_toml()),
+            steps: scn.steps(),
+            dt_ns: scn.dt_ns(),
+            clock: self.cfg.run.clock,
+        }
+    }
+
+    fn run(&mut self) -> Result<(), ShellError> {
+        if !self.wait_for_sides()? {
+            return Ok(());
+        }
+        let r = self.start().and_then(|started| match (started, self.cfg.run.clock) {
+            (false, _) => Ok(()),
+            (true, ClockKind::Sim) => self.lockstep(),
+            (true, ClockKind::Realtime) => self.realtime(),
+        });
+        if let Err(e) = &r {
+            tracing::error!(error = %e, "stopping the run");
+            self.stop(StopReason::Failed);
+        }
+        r
+    }
+
+    fn stop(&self, reason: StopReason) {
+        let s = Stop { seq: self.ticks, t_s: 0.0, reason };
+        if let Err(e) = put(&self.control, codec::encode_stop(&s)) {
+            tracing::warn!(error = %e, "cannot send the stop message");
+        }
+    }
+
+    /// Waits for both sides' liveliness tokens. `false`: interrupted.
+    fn wait_for_sides(&mut self) -> Result<bool, ShellError> {
+        let deadline = Instant::now() + self.cfg.run.start_timeout;
+        loop {
+            let m = self.events.is_present(Participant::Master);
+            let s = self.events.is_present(Participant::Slave);
+            if m && s {
+                return Ok(true);
+            }
+            if self.shutdown.is_requested() {
+                self.interrupted = true;
+                return Ok(false);
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                let missing = match (m, s) {
+                    (false, false) => "master and slave",
+                    (false, true) => "master",
+                    _ => "slave",
+                };
+                let run = &self.cfg.run.run_id;
+                return Err(ShellError::Timeout(format!(
+                    "{missing} of run {run} did not appear within {:?}: start them with --run-id {run} and --connect to this emulator's --listen endpoint",
+                    self.cfg.run.start_timeout
+                )));
+            }
+            match self.events.rx.recv_timeout(left.min(SLICE)) {
+                Ok(e @ Event::Data { .. }) => self.pending.push(e),
+                Ok(_) | Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err(ShellError::Internal("event queue closed".into()))
+                }
+            }
+        }
+    }
+
+    /// Asks the sides what they run, then starts the run or joins the one going on.
+    /// `false`: interrupted.
+    fn start(&mut self) -> Result<bool, ShellError> {
+        let mine = self.mine();
+        let replies = self
+            .session
+            .get(self.cfg.run.run_id.run_info_all())
+            .target(QueryTarget::All)
+            .timeout(Duration::from_secs(2))
+            .wait()
+            .map_err(|e| ShellError::Zenoh(format!("querying the sides: {e}")))?;
+        let mut running = None;
+        let mut answers = 0;
+        while let Ok(reply) = replies.recv() {
+            let Ok(sample) = reply.result() else { continue };
+            match codec::decode(&sample.payload().to_bytes()) {
+                Ok(Message::RunInfo(theirs)) => {
+                    answers += 1;
+                    check_run_info(&mine, &theirs, sample.key_expr().as_str())?;
+                    if theirs.epoch_unix_ns != 0 || theirs.seq != 0 {
+                        running = Some(theirs);
+                    }
+                }
+                Ok(_) => self.link.wrong_kind += 1,
+                Err(e) => tracing::warn!(error = %e, "undecodable run description"),
+            }
+        }
+        if answers < 2 {
+            tracing::warn!(answers, "fewer run descriptions than sides");
+        }
+        if let Some(theirs) = running {
+            if self.cfg.run.clock == ClockKind::Sim {
+                return Err(ShellError::Mismatch(
+                    "the sides are in the middle of a lockstep run: it cannot be resumed; restart all three".into(),
+                ));
+            }
+            self.epoch_unix_ns = theirs.epoch_unix_ns;
+            let t = self.clock.since_ns(self.epoch_unix_ns) as f64 / 1e9;
+            self.resumed_at_s = Some(t);
+            tracing::warn!(t, "joining a realtime run already going (fresh channel state)");
+        } else if self.cfg.run.clock == ClockKind::Realtime {
+            let lead = u64::try_from(self.cfg.start_lead.as_nanos()).unwrap_or(u64::MAX);
+            self.epoch_unix_ns = self.clock.now_unix_ns().saturating_add(lead);
+        }
+        // Every subscription of the sides must be known before the first put.
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while !(session::matches(&self.to_master)
+            && session::matches(&self.to_slave)
+            && session::matches(&self.control))
+        {
+            if Instant::now() > deadline {
+                return Err(ShellError::Timeout("the sides' subscriptions never arrived".into()));
+            }
+            if self.shutdown.is_requested() {
+                self.interrupted = true;
+                return Ok(false);
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        if self.resumed_at_s.is_none() {
+            let start = RunInfo { epoch_unix_ns: self.epoch_unix_ns, ..mine };
+            put(&self.control, codec::encode_run_info(&start))?;
+            tracing::info!(epoch_unix_ns = self.epoch_unix_ns, "run started");
+        }
+        Ok(true)
+    }
+
+    fn next_event(&mut self, timeout: Duration) -> Result<Option<Event>, ShellError> {
+        if !self.pending.is_empty() {
+            return Ok(Some(self.pending.remove(0)));
+        }
+        match self.events.rx.recv_timeout(timeout) {
+            Ok(e) => Ok(Some(e)),
+            Err(RecvTimeoutError::Timeout) => Ok(None),
+            Err(RecvTimeoutError::Disconnected) => {
+                Err(ShellError::Internal("event queue closed".into()))
+            }
+        }
+    }
+
+    /// Decodes a side's sample; counts what is rejected.
+    fn sample(&mut self, from: Participant, bytes: &[u8]) -> Option<(usize, StateSample)> {
+        let i = idx(from)?;
+        match codec::decode(bytes) {
+            Ok(Message::State(s)) => Some((i, s)),
+            Ok(_) => {
+                self.link.wrong_kind += 1;
+                None
+            }
+            Err(e) => {
+                count_rejection(&mut self.rx_from[i], &e);
+                None
+            }
+        }
+    }
+
+    fn lockstep(&mut self) -> Result<(), ShellError> {
+        let scn = self.cfg.run.scenario.clone();
+        let (steps, dt_ns) = (scn.steps(), scn.dt_ns());
+        let mut progress = Progress::new("emulator", steps, scn.dt_s);
+        let mut cur: [Option<StateSample>; 2] = [None, None];
+        let (mut to_s, mut to_m) = (Vec::new(), Vec::new());
+        let mut last = Instant::now();
+        // Past the last tick the sides answer with sample `steps`: wait for both, so the
+        // last step orders are known to have arrived before this session closes.
+        let mut done = [false; 2];
+        let mut finished_at: Option<Instant> = None;
+        loop {
+            if self.ticks == steps {
+                if done == [true, true] {
+                    break;
+                }
+                let at = *finished_at.get_or_insert_with(Instant::now);
+                if at.elapsed() > Duration::from_secs(5) {
+                    tracing::warn!("the sides did not confirm the last step");
+                    break;
+                }
+            }
+            if self.shutdown.is_requested() {
+                self.interrupted = true;
+                self.stop(StopReason::Interrupted);
+                return Ok(());
+            }
+            let Some(ev) = self.next_event(SLICE)? else {
+                if last.elapsed() > self.cfg.run.stall_timeout {
+                    return Err(ShellError::Timeout(format!(
+                        "no sample for {:?} at tick {}: a side is gone or stalled",
+                        self.cfg.run.stall_timeout, self.ticks
+                    )));
+                }
+                continue;
+            };
+            match ev {
+                Event::Data { from, bytes, .. } => {
+                    let Some((i, s)) = self.sample(from, &bytes) else { continue };
+                    let k = self.ticks;
+                    if k == steps && s.seq == steps {
+                        done[i] = true;
+                    } else if s.seq == k && cur[i].is_none() {
+                        self.rx_from[i].accepted += 1;
+                        cur[i] = Some(s);
+                    } else if s.seq < k {
+                        self.rx_from[i].stale += 1;
+                    } else {
+                        self.link.unexpected_steps += 1;
+                    }
+                }
+                Event::Presence(who @ (Participant::Master | Participant::Slave), false) => {
+                    if self.ticks < steps {
+                        return Err(ShellError::Stopped(format!(
+                            "{} left at tick {}",
+                            who.as_str(),
+                            self.ticks
+                        )));
+                    }
+                }
+                Event::Presence(..) | Event::Control(_) => {}
+            }
+            if let [Some(m), Some(s)] = cur {
+                let k = self.ticks;
+                to_s.clear();
+                to_m.clear();
+                sim::exchange(k * dt_ns, &mut self.net, &m, &s, &mut to_s, &mut to_m);
+                self.send_step(&self.to_slave, k, s.t_s, &to_s)?;
+                self.send_step(&self.to_master, k, m.t_s, &to_m)?;
+                tracing::trace!(k, to_slave = to_s.len(), to_master = to_m.len(), "tick");
+                cur = [None, None];
+                self.ticks += 1;
+                last = Instant::now();
+                progress.tick(self.ticks);
+            }
+        }
+        Ok(())
+    }
+
+    fn send_step(
+        &self,
+        p: &Publisher<'static>,
+        k: u64,
+        t_s: f64,
+        ds: &[Delivered<StateSample>],
+    ) -> Result<(), ShellError> {
+        let step = Step { k, t_s, deliveries: ds.iter().map(|d| d.payload).collect() };
+        let bytes = codec::encode_step(&step)
+            .map_err(|e| ShellError::Internal(format!("tick {k}: {e}")))?;
+        put(p, bytes)
+    }
+
+    fn realtime(&mut self) -> Result<(), ShellError> {
+        let scn = &self.cfg.run.scenario;
+        let end_ns = scn.steps().saturating_mul(scn.dt_ns());
+        let epoch = self.epoch_unix_ns;
+        let mut out = Vec::new();
+        let mut progress = Progress::new("emulator", scn.steps(), scn.dt_s);
+        let dt_ns = scn.dt_ns().max(1);
+        let pending = std::mem::take(&mut self.pending);
+        for ev in pending {
+            self.realtime_event(ev, epoch);
+        }
+        loop {
+            if self.shutdown.is_requested() {
+                // The sides integrate on (safe behaviour) and may get a new emulator.
+                self.interrupted = true;
+                break;
+            }
+            let now = self.clock.since_ns(epoch);
+            if now >= end_ns {
+                break;
+            }
+            self.release(now, &mut out);
+            progress.tick(now / dt_ns);
+            let next = [self.net.to_slave.next_event_ns(), self.net.to_master.next_event_ns()]
+                .into_iter()
+                .flatten()
+                .min();
+            let target = next.unwrap_or(now + 10_000_000).min(end_ns);
+            let wait = Duration::from_nanos(target.saturating_sub(self.clock.since_ns(epoch)));
+            if wait > SPIN_MARGIN {
+                // Sleep on the queue: an arrival wakes us to push it, then we re-plan.
+                if let Some(ev) = self.next_event((wait - SPIN_MARGIN).min(SLICE))? {
+                    self.realtime_event(ev, epoch);
+                }
+                continue;
+            }
+            // Spin to the delivery time, still taking arrivals as they come.
+            while self.clock.since_ns(epoch) < target {
+                match self.events.rx.try_recv() {
+                    Ok(ev) => self.realtime_event(ev, epoch),
+                    Err(_) => std::hint::spin_loop(),
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn realtime_event(&mut self, ev: Event, epoch: u64) {
+        match ev {
+            Event::Data { from, at_unix_ns, bytes } => {
+                let Some((i, s)) = self.sample(from, &bytes) else { return };
+                let at = at_unix_ns.saturating_sub(epoch);
+                self.rx_from[i].accepted += 1;
+                if i == 0 {
+                    self.net.to_slave.push(at, s.seq, s);
+                } else {
+                    self.net.to_master.push(at, s.seq, s);
+                }
+            }
+            Event::Presence(who @ (Participant::Master | Participant::Slave), alive) => {
+                if alive {
+                    tracing::info!(who = who.as_str(), "side is back");
+                } else {
+                    tracing::warn!(who = who.as_str(), "side left; forwarding on");
+                }
+            }
+            Event::Presence(..) | Event::Control(_) => {}
+        }
+    }
+
+    /// Publishes everything due at `now` (ns since the epoch).
+    fn release(&mut self, now: u64, out: &mut Vec<Delivered<StateSample>>) {
+        for dir in 0..2 {
+            out.clear();
+            let (ch, p) = if dir == 0 {
+                (&mut self.net.to_slave, &self.to_slave)
+            } else {
+                (&mut self.net.to_master, &self.to_master)
+            };
+            ch.poll(now, out);
+            for d in out.iter() {
+                let late = self.clock.since_ns(self.epoch_unix_ns).saturating_sub(d.deliver_ns);
+                if let Err(e) = put(p, codec::encode_state(&d.payload)) {
+                    tracing::debug!(error = %e, "cannot forward");
+                }
+                self.lateness[dir].record_ns(late);
+            }
+        }
+    }
+
+    fn report(&self) -> EmulatorReport {
+        let mut link = self.link;
+        link.queue_overflow = self.events.overflowed();
+        EmulatorReport {
+            clock: self.cfg.run.clock,
+            run_id: self.cfg.run.run_id.to_string(),
+            epoch_unix_ns: self.epoch_unix_ns,
+            resumed_at_s: self.resumed_at_s,
+            ticks: self.ticks,
+            interrupted: self.interrupted,
+            channel_to_slave: self.net.to_slave.stats(),
+            channel_to_master: self.net.to_master.stats(),
+            release_to_slave: ReleaseStats { lateness_us: self.lateness[0].quantiles_us() },
+            release_to_master: ReleaseStats { lateness_us: self.lateness[1].quantiles_us() },
+            rx_from_master: self.rx_from[0],
+            rx_from_slave: self.rx_from[1],
+            link,
+        }
+    }
+}

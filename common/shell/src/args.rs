@@ -1,0 +1,176 @@
+//! The command line the three processes share, and the typed configuration it becomes.
+//!
+//! `--scenario FILE [--set KEY=VALUE]... --out DIR --clock sim|realtime --run-id ID`
+//! `[--zenoh-config FILE.json5] [--listen ENDPOINT]... [--connect ENDPOINT]...`
+
+use crate::ShellError;
+use std::path::PathBuf;
+use std::time::Duration;
+use teleop_common::codec::ClockKind;
+use teleop_common::keys::RunId;
+use teleop_common::scenario::Scenario;
+
+/// `--clock`.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ClockArg {
+    /// Lockstep: the emulator drives every step; the logs equal `teleop sim`'s.
+    Sim,
+    /// Each side runs its own 1 kHz loop against a shared wall-clock epoch.
+    #[default]
+    Realtime,
+}
+
+impl From<ClockArg> for ClockKind {
+    fn from(c: ClockArg) -> Self {
+        match c {
+            ClockArg::Sim => ClockKind::Sim,
+            ClockArg::Realtime => ClockKind::Realtime,
+        }
+    }
+}
+
+/// Zenoh options, as in zenoh's own examples.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ZenohArgs {
+    /// Zenoh configuration file (json5). Without it: peer mode, multicast and gossip
+    /// scouting off, the emulator listening on tcp/127.0.0.1:7447 and the sides connecting
+    /// to it. --listen and --connect override the file's endpoints.
+    #[arg(long, value_name = "FILE.json5")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Endpoint to connect to, e.g. tcp/10.0.0.2:7447 (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+}
+
+/// Options every process takes.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CommonArgs {
+    /// Scenario TOML file (default: the embedded paper-free.toml).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Override a scenario key (dotted key, value parsed as TOML). All three processes
+    /// must be given the same scenario and overrides: they compare fingerprints at start.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Directory for this process's log and report.
+    #[arg(long, default_value = "runs/distributed")]
+    pub out: PathBuf,
+    /// Lockstep simulated time or real time.
+    #[arg(long, value_enum, default_value_t = ClockArg::Realtime)]
+    pub clock: ClockArg,
+    /// Run id: prefixes every Zenoh key, so runs sharing a network stay apart.
+    #[arg(long, default_value = "teleop")]
+    pub run_id: String,
+    /// Seconds to wait for the other processes to appear before giving up.
+    #[arg(long, default_value_t = 30.0)]
+    pub start_timeout_s: f64,
+    /// Lockstep: seconds without progress (no step, no sample) before giving up.
+    #[arg(long, default_value_t = 10.0)]
+    pub stall_timeout_s: f64,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+}
+
+/// The command line of `teleop-master` and `teleop-slave`.
+#[derive(clap::Parser, Debug, Clone)]
+pub struct SideArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Realtime safe behaviour: once the newest remote sample is older than its expected
+    /// age (delay + 4·jitter + one rate-limit period) plus this many milliseconds, it is
+    /// dropped and the controller runs with e = ė = 0 until samples return.
+    #[arg(long, default_value_t = 1000.0)]
+    pub safe_timeout_ms: f64,
+}
+
+/// The command line of `teleop-channel-emulator`.
+#[derive(clap::Parser, Debug, Clone)]
+pub struct EmulatorArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Realtime: the announced start epoch lies this many milliseconds ahead, so every
+    /// process has the start message before the first step.
+    #[arg(long, default_value_t = 300.0)]
+    pub start_lead_ms: f64,
+}
+
+/// What every process needs to know about the run.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    /// The scenario, after overrides.
+    pub scenario: Scenario,
+    /// The clock.
+    pub clock: ClockKind,
+    /// Key prefix.
+    pub run_id: RunId,
+    /// Output directory.
+    pub out: PathBuf,
+    /// How long to wait for the others at start.
+    pub start_timeout: Duration,
+    /// Lockstep: how long without progress before giving up.
+    pub stall_timeout: Duration,
+}
+
+/// A side's configuration.
+#[derive(Debug, Clone)]
+pub struct SideConfig {
+    /// The run.
+    pub run: RunConfig,
+    /// See [`SideArgs::safe_timeout_ms`].
+    pub safe_timeout: Duration,
+}
+
+/// The emulator's configuration.
+#[derive(Debug, Clone)]
+pub struct EmulatorConfig {
+    /// The run.
+    pub run: RunConfig,
+    /// See [`EmulatorArgs::start_lead_ms`].
+    pub start_lead: Duration,
+}
+
+fn seconds(name: &'static str, v: f64) -> Result<Duration, ShellError> {
+    Duration::try_from_secs_f64(v)
+        .ok()
+        .filter(|d| !d.is_zero())
+        .ok_or(ShellError::Arg { name, message: format!("expected a positive number, got {v}") })
+}
+
+impl CommonArgs {
+    /// Loads the scenario and checks every option.
+    pub fn to_config(&self) -> Result<RunConfig, ShellError> {
+        let scenario = Scenario::load(self.scenario.as_deref(), &self.sets)?;
+        let run_id = RunId::new(&self.run_id)?;
+        Ok(RunConfig {
+            scenario,
+            clock: self.clock.into(),
+            run_id,
+            out: self.out.clone(),
+            start_timeout: seconds("--start-timeout-s", self.start_timeout_s)?,
+            stall_timeout: seconds("--stall-timeout-s", self.stall_timeout_s)?,
+        })
+    }
+}
+
+impl SideArgs {
+    /// Typed configuration.
+    pub fn to_config(&self) -> Result<SideConfig, ShellError> {
+        Ok(SideConfig {
+            run: self.common.to_config()?,
+            safe_timeout: seconds("--safe-timeout-ms", self.safe_timeout_ms / 1e3)?,
+        })
+    }
+}
+
+impl EmulatorArgs {
+    /// Typed configuration.
+    pub fn to_config(&self) -> Result<EmulatorConfig, ShellError> {
+        Ok(EmulatorConfig {
+            run: self.common.to_config()?,
+            start_lead: seconds("--start-lead-ms", self.start_lead_ms / 1e3)?,
+        })
+    }
+}

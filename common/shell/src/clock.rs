@@ -1,0 +1,103 @@
+//! Wall-clock time for the realtime mode, and precise waits.
+//!
+//! The run's epoch is a UNIX time in nanoseconds, so processes on different hosts (with
+//! synchronised clocks) agree on what `t` means. Within a process, time is read from the
+//! monotonic clock mapped once onto UNIX time at start: an NTP step in the middle of a run
+//! cannot make a control period jump.
+//!
+//! Timers in tokio (and a plain `thread::sleep`) wake up tens of microseconds to a
+//! millisecond late, far too coarse for a 1 kHz loop with a 200 µs jitter budget. So
+//! [`WallClock::sleep_until`] sleeps until [`SPIN_MARGIN`] before the deadline and then
+//! spins to it. The spin is kept short because the machine may have two cores for three
+//! processes.
+
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// How long before a deadline a wait stops sleeping and starts spinning.
+pub const SPIN_MARGIN: Duration = Duration::from_micros(150);
+
+/// Monotonic time mapped onto UNIX nanoseconds.
+#[derive(Debug, Clone, Copy)]
+pub struct WallClock {
+    base_unix_ns: u64,
+    base: Instant,
+}
+
+impl Default for WallClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl WallClock {
+    /// Maps now.
+    pub fn new() -> Self {
+        let unix = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
+        Self { base_unix_ns: u64::try_from(unix.as_nanos()).unwrap_or(u64::MAX), base: Instant::now() }
+    }
+
+    /// Now, UNIX ns.
+    pub fn now_unix_ns(&self) -> u64 {
+        self.unix_ns_of(Instant::now())
+    }
+
+    /// An instant as UNIX ns.
+    pub fn unix_ns_of(&self, at: Instant) -> u64 {
+        let since = at.saturating_duration_since(self.base).as_nanos();
+        self.base_unix_ns.saturating_add(u64::try_from(since).unwrap_or(u64::MAX))
+    }
+
+    /// The instant of a UNIX time (clamped to this clock's start).
+    pub fn instant_of(&self, unix_ns: u64) -> Instant {
+        self.base + Duration::from_nanos(unix_ns.saturating_sub(self.base_unix_ns))
+    }
+
+    /// Nanoseconds since `epoch_unix_ns` (0 before it).
+    pub fn since_ns(&self, epoch_unix_ns: u64) -> u64 {
+        self.now_unix_ns().saturating_sub(epoch_unix_ns)
+    }
+
+    /// Sleeps, then spins, until `deadline`. Returns the instant it returned at.
+    pub fn sleep_until(&self, deadline: Instant) -> Instant {
+        spin_sleep_until(deadline, SPIN_MARGIN)
+    }
+}
+
+/// Sleeps until `margin` before `deadline`, then spins to it.
+pub fn spin_sleep_until(deadline: Instant, margin: Duration) -> Instant {
+    loop {
+        let now = Instant::now();
+        if now >= deadline {
+            return now;
+        }
+        let left = deadline - now;
+        if left > margin {
+            std::thread::sleep(left - margin);
+        } else {
+            std::hint::spin_loop();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mapping_round_trips() {
+        let c = WallClock::new();
+        let now = Instant::now();
+        let u = c.unix_ns_of(now);
+        let back = c.instant_of(u);
+        let diff = if back > now { back - now } else { now - back };
+        assert!(diff < Duration::from_micros(1));
+        assert_eq!(c.since_ns(u64::MAX), 0);
+    }
+
+    #[test]
+    fn waits_end_at_or_after_the_deadline() {
+        let d = Instant::now() + Duration::from_millis(2);
+        let woke = spin_sleep_until(d, SPIN_MARGIN);
+        assert!(woke >= d);
+    }
+}

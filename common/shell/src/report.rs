@@ -1,0 +1,262 @@
+//! What each process writes beside its log, and the `summary.json` made from all three.
+//!
+//! - a side writes `<role>.csv` and `<role>.json` ([`SideReport`]);
+//! - the emulator writes `channel.json` ([`EmulatorReport`]);
+//! - [`combine`] reads them back (plus the scenario) and writes `summary.json`
+//!   ([`RunSummary`]): the in-process [`Summary`] with metrics computed from the logs, the
+//!   emulator's channel statistics, and the distributed extras (loop statistics, receive
+//!   counters, safe-mode counts, end-to-end delays).
+
+use crate::stats::Quantiles;
+use crate::ShellError;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use teleop_common::channel::ChannelStats;
+use teleop_common::codec::ClockKind;
+use teleop_common::log::Log;
+use teleop_common::metrics::Metrics;
+use teleop_common::scenario::Scenario;
+use teleop_common::sim::{Role, RxStats, Side, Summary};
+
+/// Messages a process received and dropped for reasons outside [`RxStats`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LinkStats {
+    /// Valid messages of a kind not expected on that key or in that clock.
+    pub wrong_kind: u64,
+    /// Lockstep: step orders for a tick other than the next one (duplicates, strays).
+    pub unexpected_steps: u64,
+    /// Realtime: samples stamped later than their arrival (implausible, dropped).
+    pub from_the_future: u64,
+    /// Messages lost because a receive queue was full.
+    pub queue_overflow: u64,
+    /// Control messages ignored (another run's start, unknown stop).
+    pub control_ignored: u64,
+}
+
+/// Timing of a realtime control loop.
+///
+/// A step's *lateness* is how long after its deadline `epoch + k·dt` it started; its
+/// *period error* is |(start_k − start_{k−1}) − dt|. A step is a *missed deadline* when it
+/// starts more than one period late. Steps are never skipped: after a stall the loop runs
+/// the late steps back to back until it is on time again, so `t = k·dt` stays exact.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct LoopStats {
+    /// Period error, µs.
+    pub period_error_us: Quantiles,
+    /// Lateness, µs.
+    pub lateness_us: Quantiles,
+    /// Steps started more than one period late.
+    pub missed_deadlines: u64,
+    /// Time spent in one step (receive, control, integrate, publish), µs.
+    pub step_us: Quantiles,
+}
+
+/// The realtime safe behaviour's record.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct SafeStats {
+    /// Remote samples older than this (s) are dropped.
+    pub max_age_s: f64,
+    /// Times the held remote sample was dropped as too old.
+    pub entries: u64,
+    /// Steps run without a remote sample after such a drop.
+    pub steps: u64,
+    /// First entry, s since the epoch.
+    pub first_at_s: Option<f64>,
+    /// Last return to normal (a fresh sample accepted), s since the epoch.
+    pub last_resume_at_s: Option<f64>,
+}
+
+/// `<role>.json`: what one side saw.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SideReport {
+    /// Master or slave.
+    pub role: Role,
+    /// The clock.
+    pub clock: ClockKind,
+    /// Run id.
+    pub run_id: String,
+    /// Start of the run, UNIX ns (0 in lockstep).
+    pub epoch_unix_ns: u64,
+    /// Steps run.
+    pub steps: u64,
+    /// Steps the scenario asks for.
+    pub steps_planned: u64,
+    /// Stopped early by a signal or a stop message.
+    pub interrupted: bool,
+    /// First time the plant state was not finite.
+    pub diverged_at_s: Option<f64>,
+    /// Receive counters (`undecodable` and `non_finite` include codec rejections).
+    pub rx: RxStats,
+    /// Other drops.
+    pub link: LinkStats,
+    /// Realtime loop timing.
+    pub loop_stats: Option<LoopStats>,
+    /// Realtime safe behaviour.
+    pub safe: Option<SafeStats>,
+    /// Realtime: arrival time minus sample time of accepted remote samples, ms: the
+    /// achieved one-way delay end to end (sender loop → emulator → this side).
+    pub e2e_delay_ms: Option<Quantiles>,
+    /// Wall time of the run (from start message to last step), s.
+    pub wall_s: f64,
+}
+
+/// Per-direction timing of the emulator's releases.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReleaseStats {
+    /// Actual release minus scheduled delivery time, µs (realtime).
+    pub lateness_us: Quantiles,
+}
+
+/// `channel.json`: what the emulator saw.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EmulatorReport {
+    /// The clock.
+    pub clock: ClockKind,
+    /// Run id.
+    pub run_id: String,
+    /// Start of the run, UNIX ns (0 in lockstep).
+    pub epoch_unix_ns: u64,
+    /// This emulator joined a run already going (realtime restart) at this time, s.
+    pub resumed_at_s: Option<f64>,
+    /// Lockstep ticks driven.
+    pub ticks: u64,
+    /// Stopped early.
+    pub interrupted: bool,
+    /// Master → slave.
+    pub channel_to_slave: ChannelStats,
+    /// Slave → master.
+    pub channel_to_master: ChannelStats,
+    /// Master → slave release timing.
+    pub release_to_slave: ReleaseStats,
+    /// Slave → master release timing.
+    pub release_to_master: ReleaseStats,
+    /// What came in from the master.
+    pub rx_from_master: RxStats,
+    /// What came in from the slave.
+    pub rx_from_slave: RxStats,
+    /// Other drops.
+    pub link: LinkStats,
+}
+
+/// One direction's delays, side by side.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct DirectionDelay {
+    /// Configured base delay, ms.
+    pub configured_ms: f64,
+    /// Scheduled delay in the emulator (delivery − arrival at the emulator), ms: the
+    /// impairment model's achieved delay, as `teleop sim` reports it.
+    pub emulator_ms: Quantiles,
+    /// Realtime: sample time to arrival at the receiving side, ms.
+    pub end_to_end_ms: Option<Quantiles>,
+}
+
+/// `summary.json` of a distributed run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// The same fields as `teleop sim`'s summary.
+    #[serde(flatten)]
+    pub summary: Summary,
+    /// The clock.
+    pub clock: ClockKind,
+    /// Run id.
+    pub run_id: String,
+    /// Master → slave delays.
+    pub delay_to_slave: DirectionDelay,
+    /// Slave → master delays.
+    pub delay_to_master: DirectionDelay,
+    /// Master's report.
+    pub master: SideReport,
+    /// Slave's report.
+    pub slave: SideReport,
+    /// Emulator's report.
+    pub emulator: EmulatorReport,
+}
+
+/// Writes `value` as pretty JSON.
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), ShellError> {
+    let json = serde_json::to_vec_pretty(value)
+        .map_err(|e| ShellError::Report(format!("{}: {e}", path.display())))?;
+    std::fs::write(path, json).map_err(|source| ShellError::Io { path: path.into(), source })
+}
+
+fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, ShellError> {
+    let text = std::fs::read(path).map_err(|source| ShellError::Io { path: path.into(), source })?;
+    serde_json::from_slice(&text).map_err(|e| ShellError::Report(format!("{}: {e}", path.display())))
+}
+
+/// File name of a side's log.
+pub fn csv_name(role: Role) -> &'static str {
+    match role {
+        Role::Master => "master.csv",
+        Role::Slave => "slave.csv",
+    }
+}
+
+/// File name of a side's report.
+pub fn json_name(role: Role) -> &'static str {
+    match role {
+        Role::Master => "master.json",
+        Role::Slave => "slave.json",
+    }
+}
+
+/// File name of the emulator's report.
+pub const EMULATOR_JSON: &str = "channel.json";
+
+/// Reads the three processes' outputs in `dir` and writes `summary.json` and
+/// `scenario.toml` there.
+pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
+    let master: SideReport = read_json(&dir.join(json_name(Role::Master)))?;
+    let slave: SideReport = read_json(&dir.join(json_name(Role::Slave)))?;
+    let emulator: EmulatorReport = read_json(&dir.join(EMULATOR_JSON))?;
+    let mlog = Log::read(&dir.join(csv_name(Role::Master)))?;
+    let slog = Log::read(&dir.join(csv_name(Role::Slave)))?;
+    let theta = Side::new(scn, Role::Slave).theta();
+    let summary = Summary {
+        scenario: scn.name.clone(),
+        controller: scn.controller.kind,
+        regressor: scn.controller.regressor,
+        seed: scn.seed,
+        steps: slave.steps,
+        theta,
+        metrics: Metrics::from_logs(&mlog, &slog, theta).unwrap_or_default(),
+        channel_to_slave: emulator.channel_to_slave.clone(),
+        channel_to_master: emulator.channel_to_master.clone(),
+        master_rx: master.rx,
+        slave_rx: slave.rx,
+        diverged_at_s: match (master.diverged_at_s, slave.diverged_at_s) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        },
+    };
+    let ms = |q: &teleop_common::channel::DelayStats| Quantiles {
+        count: q.count,
+        mean: q.mean,
+        min: q.min,
+        p50: q.p50,
+        p99: q.p99,
+        max: q.max,
+    };
+    let out = RunSummary {
+        clock: emulator.clock,
+        run_id: emulator.run_id.clone(),
+        delay_to_slave: DirectionDelay {
+            configured_ms: scn.channel.to_slave.delay_ms,
+            emulator_ms: ms(&emulator.channel_to_slave.delay_ms),
+            end_to_end_ms: slave.e2e_delay_ms,
+        },
+        delay_to_master: DirectionDelay {
+            configured_ms: scn.channel.to_master.delay_ms,
+            emulator_ms: ms(&emulator.channel_to_master.delay_ms),
+            end_to_end_ms: master.e2e_delay_ms,
+        },
+        summary,
+        master,
+        slave,
+        emulator,
+    };
+    write_json(&dir.join("summary.json"), &out)?;
+    std::fs::write(dir.join("scenario.toml"), scn.to_toml())
+        .map_err(|source| ShellError::Io { path: dir.join("scenario.toml"), source })?;
+    Ok(out)
+}

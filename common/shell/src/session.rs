@@ -1,0 +1,275 @@
+//! Zenoh sessions, presence and message plumbing shared by the three processes.
+//!
+//! Lessons that shaped this module:
+//! - a put sent before the remote subscriber's declaration has arrived is silently
+//!   dropped, so every process declares its subscribers and queryables *before* its
+//!   liveliness token: once a peer's token is seen, its subscribers are known too;
+//! - a subscriber whose channel nobody reads stalls the whole session, so subscribers use
+//!   callbacks that copy into bounded queues with `try_send` and count what overflows;
+//! - the 1 kHz loops run on OS threads and use the synchronous API (`.wait()`).
+
+use crate::args::ZenohArgs;
+use crate::ShellError;
+use std::collections::HashSet;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use teleop_common::keys::{Participant, RunId};
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::SampleKind;
+use zenoh::{Session, Wait};
+
+/// Default endpoint of the emulator in the router-less setup.
+pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// Capacity of each receive queue, messages (a few seconds of traffic at 1 kHz).
+pub const QUEUE_CAPACITY: usize = 8192;
+
+fn json_list(items: &[String]) -> String {
+    serde_json::to_string(items).unwrap_or_else(|_| "[]".into())
+}
+
+fn set(c: &mut zenoh::Config, key: &str, json5: &str) -> Result<(), ShellError> {
+    c.insert_json5(key, json5)
+        .map_err(|e| ShellError::Zenoh(format!("config {key} = {json5}: {e}")))
+}
+
+/// The Zenoh configuration of `who`: the file if given, else the router-less defaults,
+/// then `--listen`/`--connect` on top.
+pub fn zenoh_config(z: &ZenohArgs, who: Participant) -> Result<zenoh::Config, ShellError> {
+    let mut c = match &z.zenoh_config {
+        Some(p) => zenoh::Config::from_file(p)
+            .map_err(|e| ShellError::Zenoh(format!("reading {}: {e}", p.display())))?,
+        None => {
+            let mut c = zenoh::Config::default();
+            set(&mut c, "mode", "\"peer\"")?;
+            // Multicast scouting does not work everywhere (containers, CI): explicit
+            // endpoints only. Gossip off too, so the sides never link to each other.
+            set(&mut c, "scouting/multicast/enabled", "false")?;
+            set(&mut c, "scouting/gossip/enabled", "false")?;
+            // Reconnect fast when the emulator comes back.
+            set(
+                &mut c,
+                "connect/retry",
+                "{ period_init_ms: 50, period_max_ms: 500, period_increase_factor: 2 }",
+            )?;
+            let (listen, connect) = match who {
+                Participant::Emulator => (vec![DEFAULT_ENDPOINT.to_string()], vec![]),
+                _ => (vec![], vec![DEFAULT_ENDPOINT.to_string()]),
+            };
+            set(&mut c, "listen/endpoints", &json_list(&listen))?;
+            set(&mut c, "connect/endpoints", &json_list(&connect))?;
+            c
+        }
+    };
+    if !z.listen.is_empty() {
+        set(&mut c, "listen/endpoints", &json_list(&z.listen))?;
+    }
+    if !z.connect.is_empty() {
+        set(&mut c, "connect/endpoints", &json_list(&z.connect))?;
+    }
+    Ok(c)
+}
+
+/// Opens the session of `who`.
+pub async fn open(z: &ZenohArgs, who: Participant) -> Result<Session, ShellError> {
+    let c = zenoh_config(z, who)?;
+    zenoh::open(c).await.map_err(|e| ShellError::Zenoh(format!("opening the session: {e}")))
+}
+
+pub(crate) fn zerr(what: &str) -> impl Fn(zenoh::Error) -> ShellError + '_ {
+    move |e| ShellError::Zenoh(format!("{what}: {e}"))
+}
+
+/// Something that arrived for a process, in arrival order.
+#[derive(Debug)]
+pub enum Event {
+    /// Bytes on a data key (inbox for a side, a side's state key for the emulator).
+    Data {
+        /// Who sent it: for the emulator the side whose state key it came on.
+        from: Participant,
+        /// Arrival, UNIX ns.
+        at_unix_ns: u64,
+        /// The payload.
+        bytes: Vec<u8>,
+    },
+    /// Bytes on the control key.
+    Control(Vec<u8>),
+    /// A participant's liveliness token appeared (`true`) or vanished.
+    Presence(Participant, bool),
+}
+
+/// The receiving end of every subscription of a process.
+#[derive(Debug)]
+pub struct Events {
+    /// Queue filled by the callbacks.
+    pub rx: Receiver<Event>,
+    tx: SyncSender<Event>,
+    overflow: Arc<AtomicU64>,
+    present: Arc<Mutex<HashSet<Participant>>>,
+    // Kept alive for as long as the events are read.
+    subscribers: Vec<Subscriber<()>>,
+}
+
+impl Events {
+    /// An empty set of subscriptions.
+    pub fn new() -> Self {
+        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE_CAPACITY);
+        Self {
+            rx,
+            tx,
+            overflow: Arc::new(AtomicU64::new(0)),
+            present: Arc::new(Mutex::new(HashSet::new())),
+            subscribers: Vec::new(),
+        }
+    }
+
+    fn sender(&self) -> (SyncSender<Event>, Arc<AtomicU64>) {
+        (self.tx.clone(), self.overflow.clone())
+    }
+
+    /// Subscribes to a data key; each sample becomes an [`Event::Data`] from `from`.
+    pub async fn data(
+        &mut self,
+        session: &Session,
+        key: String,
+        from: Participant,
+        clock: crate::clock::WallClock,
+    ) -> Result<(), ShellError> {
+        let (tx, overflow) = self.sender();
+        let sub = session
+            .declare_subscriber(key)
+            .callback(move |s| {
+                let at_unix_ns = clock.now_unix_ns();
+                let bytes = s.payload().to_bytes().into_owned();
+                push(&tx, &overflow, Event::Data { from, at_unix_ns, bytes });
+            })
+            .await
+            .map_err(zerr("declaring a subscriber"))?;
+        self.subscribers.push(sub);
+        Ok(())
+    }
+
+    /// Subscribes to the control key.
+    pub async fn control(&mut self, session: &Session, run: &RunId) -> Result<(), ShellError> {
+        let (tx, overflow) = self.sender();
+        let sub = session
+            .declare_subscriber(run.control())
+            .callback(move |s| {
+                push(&tx, &overflow, Event::Control(s.payload().to_bytes().into_owned()))
+            })
+            .await
+            .map_err(zerr("declaring the control subscriber"))?;
+        self.subscribers.push(sub);
+        Ok(())
+    }
+
+    /// Follows the run's liveliness tokens (history included).
+    pub async fn presence(&mut self, session: &Session, run: &RunId) -> Result<(), ShellError> {
+        let (tx, overflow) = self.sender();
+        let present = self.present.clone();
+        let run2 = run.clone();
+        let sub = session
+            .liveliness()
+            .declare_subscriber(run.alive_all())
+            .history(true)
+            .callback(move |s| {
+                let Some(who) = run2.participant_of(s.key_expr().as_str()) else {
+                    return;
+                };
+                let alive = s.kind() == SampleKind::Put;
+                if let Ok(mut p) = present.lock() {
+                    if alive {
+                        p.insert(who);
+                    } else {
+                        p.remove(&who);
+                    }
+                }
+                push(&tx, &overflow, Event::Presence(who, alive));
+            })
+            .await
+            .map_err(zerr("declaring the liveliness subscriber"))?;
+        self.subscribers.push(sub);
+        Ok(())
+    }
+
+    /// Whether `who`'s token is currently seen.
+    pub fn is_present(&self, who: Participant) -> bool {
+        self.present.lock().map(|p| p.contains(&who)).unwrap_or(false)
+    }
+
+    /// Events lost because the queue was full.
+    pub fn overflowed(&self) -> u64 {
+        self.overflow.load(Ordering::Relaxed)
+    }
+}
+
+impl Default for Events {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+fn push(tx: &SyncSender<Event>, overflow: &AtomicU64, e: Event) {
+    match tx.try_send(e) {
+        Ok(()) => {}
+        Err(TrySendError::Full(_)) => {
+            overflow.fetch_add(1, Ordering::Relaxed);
+        }
+        // The reader is gone: the run is over.
+        Err(TrySendError::Disconnected(_)) => {}
+    }
+}
+
+/// Declares `who`'s liveliness token. Call it after every subscriber and queryable.
+pub async fn announce(
+    session: &Session,
+    run: &RunId,
+    who: Participant,
+) -> Result<LivelinessToken, ShellError> {
+    session
+        .liveliness()
+        .declare_token(run.alive(who))
+        .await
+        .map_err(zerr("declaring the liveliness token"))
+}
+
+/// How a publisher behaves under congestion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Delivery {
+    /// Lockstep: every message matters; the sender waits rather than lose one.
+    Reliable,
+    /// Realtime: a control loop must never block on the network; drop instead.
+    NeverBlock,
+}
+
+/// Declares an express (unbatched) publisher on `key`.
+pub async fn publisher(
+    session: &Session,
+    key: String,
+    delivery: Delivery,
+) -> Result<Publisher<'static>, ShellError> {
+    let cc = match delivery {
+        Delivery::Reliable => CongestionControl::Block,
+        Delivery::NeverBlock => CongestionControl::Drop,
+    };
+    session
+        .declare_publisher(key)
+        .congestion_control(cc)
+        .priority(Priority::RealTime)
+        .express(true)
+        .await
+        .map_err(zerr("declaring a publisher"))
+}
+
+/// Publishes bytes from a synchronous thread.
+pub fn put(p: &Publisher<'static>, bytes: Vec<u8>) -> Result<(), ShellError> {
+    p.put(bytes).wait().map_err(zerr("publishing"))
+}
+
+/// Whether some remote subscriber matches `p`.
+pub fn matches(p: &Publisher<'static>) -> bool {
+    p.matching_status().wait().map(|m| m.matching()).unwrap_or(false)
+}

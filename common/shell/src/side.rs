@@ -1,0 +1,538 @@
+//! One side (master or slave) as a process: the same [`Side`] as `teleop sim`, driven
+//! by the emulator's step orders (lockstep) or by its own 1 kHz loop (realtime).
+//!
+//! Life cycle: declare the inbox, control and presence subscriptions, the state publisher
+//! and the run-description queryable, then the liveliness token; wait for the emulator's
+//! start message (a [`RunInfo`] whose scenario fingerprint and clock must equal ours);
+//! run; write `<role>.csv` and `<role>.json` whatever happened (a signal, a stop message,
+//! a stall), with every row that exists.
+//!
+//! Realtime safe behaviour: when the newest remote sample is older than its expected age
+//! (the incoming direction's `delay_ms` + 4·jitter + one rate-limit period) plus
+//! `--safe-timeout-ms`, the sample is dropped ([`Side::forget_remote`]) and the controller
+//! runs with e = ė = 0, as before the first sample: the arm damps itself and stays where it
+//! is; the adaptive law keeps running on local data. The first fresh sample (newer than
+//! anything seen) ends it. Entries, steps and times are counted in `safe`. Lockstep has no
+//! such rule (it would change the bytes): a lockstep side waits for its step order and
+//! gives up after `--stall-timeout-s`.
+
+use crate::args::SideConfig;
+use crate::clock::WallClock;
+use crate::report::{csv_name, json_name, write_json, LinkStats, LoopStats, SafeStats, SideReport};
+use crate::session::{self, announce, put, Delivery, Event, Events};
+use crate::shutdown::Shutdown;
+use crate::stats::Hist;
+use crate::{Progress, ShellError};
+use std::sync::mpsc::RecvTimeoutError;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use teleop_common::codec::{self, ClockKind, CodecError, Message, RunInfo, StopReason};
+use teleop_common::keys::Participant;
+use teleop_common::sim::{Reception, Role, RxStats, Side};
+use zenoh::pubsub::Publisher;
+use zenoh::{Session, Wait};
+
+/// A sample stamped this much later than its arrival is implausible (clock skew between
+/// hosts is expected to be far smaller).
+const FUTURE_TOLERANCE_S: f64 = 0.05;
+
+/// How often blocking waits look at the shutdown flag.
+const SLICE: Duration = Duration::from_millis(50);
+
+/// Counts a message the codec rejected.
+pub fn count_rejection(rx: &mut RxStats, e: &CodecError) {
+    if e.is_non_finite() {
+        rx.non_finite += 1;
+    } else {
+        rx.undecodable += 1;
+    }
+    tracing::debug!(error = %e, "dropped a message");
+}
+
+/// Runs `role`'s side of the run until it ends, then writes its log and report.
+pub async fn run_side(
+    role: Role,
+    cfg: SideConfig,
+    session: Session,
+    shutdown: Shutdown,
+) -> Result<SideReport, ShellError> {
+    let run = &cfg.run;
+    let me = Participant::from(role);
+    let clock = WallClock::new();
+    std::fs::create_dir_all(&run.out)
+        .map_err(|source| ShellError::Io { path: run.out.clone(), source })?;
+    let scn = &run.scenario;
+    let info = Arc::new(Mutex::new(RunInfo {
+        seq: 0,
+        t_s: 0.0,
+        epoch_unix_ns: 0,
+        fingerprint: codec::fingerprint(&scn.to_toml()),
+        steps: scn.steps(),
+        dt_ns: scn.dt_ns(),
+        clock: run.clock,
+    }));
+    let delivery = match run.clock {
+        ClockKind::Sim => Delivery::Reliable,
+        ClockKind::Realtime => Delivery::NeverBlock,
+    };
+    // Subscriptions and queryable first, the token last (see `session`).
+    let mut events = Events::new();
+    events.data(&session, run.run_id.inbox(role), Participant::Emulator, clock).await?;
+    events.control(&session, &run.run_id).await?;
+    events.presence(&session, &run.run_id).await?;
+    let publisher = session::publisher(&session, run.run_id.state(role), delivery).await?;
+    let (q_info, reply_key) = (info.clone(), run.run_id.run_info(role));
+    let _queryable = session
+        .declare_queryable(run.run_id.run_info(role))
+        .callback(move |q| {
+            let bytes = q_info.lock().map(|i| codec::encode_run_info(&i)).unwrap_or_default();
+            if let Err(e) = q.reply(reply_key.clone(), bytes).wait() {
+                tracing::warn!(error = %e, "cannot answer a run query");
+            }
+        })
+        .await
+        .map_err(session::zerr("declaring the run queryable"))?;
+    let _token = announce(&session, &run.run_id, me).await?;
+    tracing::info!(role = me.as_str(), run_id = %run.run_id, clock = ?run.clock, "waiting for the emulator");
+
+    let side = Side::new(scn, role);
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    let thread_cfg = cfg.clone();
+    std::thread::Builder::new()
+        .name(format!("{}-loop", me.as_str()))
+        .spawn(move || {
+            let mut l = SideLoop {
+                role,
+                cfg: thread_cfg,
+                clock,
+                events,
+                publisher,
+                info,
+                shutdown,
+                side,
+                link: LinkStats::default(),
+                interrupted: false,
+                epoch_unix_ns: 0,
+                loop_stats: None,
+                safe: None,
+                e2e: None,
+                wall_s: 0.0,
+                pending: Vec::new(),
+            };
+            let r = l.run();
+            let _ = tx.send((l, r));
+        })
+        .map_err(|source| ShellError::Io { path: "thread".into(), source })?;
+    let (l, result) = rx.await.map_err(|_| ShellError::Internal("the side loop panicked".into()))?;
+    let report = l.finish(&run.out)?;
+    result.map(|()| report)
+}
+
+struct SideLoop {
+    role: Role,
+    cfg: SideConfig,
+    clock: WallClock,
+    events: Events,
+    publisher: Publisher<'static>,
+    info: Arc<Mutex<RunInfo>>,
+    shutdown: Shutdown,
+    side: Side,
+    link: LinkStats,
+    interrupted: bool,
+    epoch_unix_ns: u64,
+    loop_stats: Option<LoopStats>,
+    safe: Option<SafeStats>,
+    e2e: Option<Hist>,
+    wall_s: f64,
+    /// Data that arrived before the start message.
+    pending: Vec<Event>,
+}
+
+impl SideLoop {
+    fn name(&self) -> &'static str {
+        Participant::from(self.role).as_str()
+    }
+
+    fn run(&mut self) -> Result<(), ShellError> {
+        let Some(start) = self.wait_for_start()? else {
+            return Ok(());
+        };
+        if let Ok(mut i) = self.info.lock() {
+            i.epoch_unix_ns = start.epoch_unix_ns;
+        }
+        self.epoch_unix_ns = start.epoch_unix_ns;
+        self.wait_for_matching()?;
+        let t0 = Instant::now();
+        let r = match self.cfg.run.clock {
+            ClockKind::Sim => self.lockstep(),
+            ClockKind::Realtime => self.realtime(),
+        };
+        self.wall_s = t0.elapsed().as_secs_f64();
+        r
+    }
+
+    /// Waits for the emulator's start message. `None`: interrupted before it came.
+    fn wait_for_start(&mut self) -> Result<Option<RunInfo>, ShellError> {
+        let deadline = Instant::now() + self.cfg.run.start_timeout;
+        let mine = self.info.lock().map(|i| *i).map_err(|_| ShellError::Internal("poisoned".into()))?;
+        loop {
+            if self.shutdown.is_requested() {
+                self.interrupted = true;
+                return Ok(None);
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                let run = &self.cfg.run.run_id;
+                return Err(if self.events.is_present(Participant::Emulator) {
+                    ShellError::Timeout(format!(
+                        "the emulator of run {run} is there but did not start the run within {:?}: is the other side running with --run-id {run}?",
+                        self.cfg.run.start_timeout
+                    ))
+                } else {
+                    ShellError::Timeout(format!(
+                        "no emulator for run {run} within {:?}: start teleop-channel-emulator with --run-id {run} and check --connect/--listen",
+                        self.cfg.run.start_timeout
+                    ))
+                });
+            }
+            match self.events.rx.recv_timeout(left.min(SLICE)) {
+                Ok(Event::Control(bytes)) => match codec::decode(&bytes) {
+                    Ok(Message::RunInfo(i)) => {
+                        check_run_info(&mine, &i, self.name())?;
+                        tracing::info!(epoch_unix_ns = i.epoch_unix_ns, "run started");
+                        return Ok(Some(i));
+                    }
+                    Ok(Message::Stop(s)) => return self.stopped(s.reason).map(|()| None),
+                    Ok(_) => self.link.control_ignored += 1,
+                    Err(e) => count_rejection(&mut self.side.rx, &e),
+                },
+                Ok(Event::Presence(Participant::Emulator, alive)) => {
+                    tracing::info!(alive, "emulator presence");
+                }
+                Ok(e @ Event::Data { .. }) => self.pending.push(e),
+                Ok(Event::Presence(..)) => {}
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err(ShellError::Internal("event queue closed".into()))
+                }
+            }
+        }
+    }
+
+    fn stopped(&mut self, reason: StopReason) -> Result<(), ShellError> {
+        match reason {
+            StopReason::Interrupted => {
+                tracing::warn!("the emulator stopped the run (interrupted)");
+                self.interrupted = true;
+                Ok(())
+            }
+            other => Err(ShellError::Stopped(format!("{other:?}"))),
+        }
+    }
+
+    /// The emulator's subscription on our state key must be known before the first put.
+    fn wait_for_matching(&self) -> Result<(), ShellError> {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while !session::matches(&self.publisher) {
+            if Instant::now() > deadline {
+                return Err(ShellError::Timeout(
+                    "the emulator started the run but its subscription never arrived".into(),
+                ));
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        Ok(())
+    }
+
+    fn publish_sample(&mut self) -> Result<(), ShellError> {
+        put(&self.publisher, codec::encode_state(&self.side.sample()))
+    }
+
+    fn lockstep(&mut self) -> Result<(), ShellError> {
+        let steps = self.cfg.run.scenario.steps();
+        let mut progress = Progress::new(self.name(), steps, self.cfg.run.scenario.dt_s);
+        self.publish_sample()?;
+        let mut last = Instant::now();
+        let pending = std::mem::take(&mut self.pending);
+        let mut pending = pending.into_iter();
+        while self.side.step_index() < steps {
+            if self.shutdown.is_requested() {
+                self.interrupted = true;
+                return Ok(());
+            }
+            let ev = match pending.next() {
+                Some(e) => e,
+                None => match self.events.rx.recv_timeout(SLICE) {
+                    Ok(e) => e,
+                    Err(RecvTimeoutError::Timeout) => {
+                        if last.elapsed() > self.cfg.run.stall_timeout {
+                            return Err(ShellError::Timeout(format!(
+                                "no step order for {:?} at step {}: the emulator is gone or stalled",
+                                self.cfg.run.stall_timeout,
+                                self.side.step_index()
+                            )));
+                        }
+                        continue;
+                    }
+                    Err(RecvTimeoutError::Disconnected) => {
+                        return Err(ShellError::Internal("event queue closed".into()))
+                    }
+                },
+            };
+            match ev {
+                Event::Data { bytes, .. } => match codec::decode(&bytes) {
+                    Ok(Message::Step(s)) if s.k == self.side.step_index() => {
+                        for d in &s.deliveries {
+                            self.side.receive(d);
+                        }
+                        self.side.step();
+                        tracing::trace!(k = s.k, deliveries = s.deliveries.len(), "step");
+                        self.publish_sample()?;
+                        last = Instant::now();
+                        progress.tick(self.side.step_index());
+                    }
+                    Ok(Message::Step(_)) => self.link.unexpected_steps += 1,
+                    Ok(_) => self.link.wrong_kind += 1,
+                    Err(e) => count_rejection(&mut self.side.rx, &e),
+                },
+                Event::Control(bytes) => {
+                    if let Some(r) = self.control(&bytes) {
+                        return self.stopped(r);
+                    }
+                }
+                Event::Presence(Participant::Emulator, false) => {
+                    tracing::warn!("the emulator left; waiting for step orders");
+                }
+                Event::Presence(..) => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Handles a control message during the run; `Some` if it stops the run.
+    fn control(&mut self, bytes: &[u8]) -> Option<StopReason> {
+        match codec::decode(bytes) {
+            Ok(Message::Stop(s)) => Some(s.reason),
+            Ok(Message::RunInfo(i)) if i.epoch_unix_ns == self.epoch_unix_ns => None,
+            Ok(_) => {
+                self.link.control_ignored += 1;
+                None
+            }
+            Err(e) => {
+                count_rejection(&mut self.side.rx, &e);
+                None
+            }
+        }
+    }
+
+    /// The expected age of the newest remote sample, s.
+    fn max_age_s(&self) -> f64 {
+        let scn = &self.cfg.run.scenario;
+        let ch = match self.role {
+            Role::Master => &scn.channel.to_master,
+            Role::Slave => &scn.channel.to_slave,
+        };
+        let jitter = match ch.jitter.kind {
+            teleop_common::channel::JitterKind::None => 0.0,
+            _ => 4.0 * ch.jitter.ms,
+        };
+        let rate = if ch.rate_hz > 0.0 { 1e3 / ch.rate_hz } else { 0.0 };
+        (ch.delay_ms + jitter + rate) / 1e3 + self.cfg.safe_timeout.as_secs_f64()
+    }
+
+    fn realtime(&mut self) -> Result<(), ShellError> {
+        let scn = &self.cfg.run.scenario;
+        let steps = scn.steps();
+        let dt_ns = scn.dt_ns();
+        let epoch = self.epoch_unix_ns;
+        let mut progress = Progress::new(self.name(), steps, scn.dt_s);
+        let mut safe = SafeStats { max_age_s: self.max_age_s(), ..SafeStats::default() };
+        let (mut period, mut late, mut step_time) = (Hist::new(), Hist::new(), Hist::new());
+        let mut missed = 0u64;
+        let mut e2e = Hist::new();
+        let mut newest_seq: Option<u64> = None;
+        let mut in_safe = false;
+        let mut prev_start: Option<Instant> = None;
+        let mut put_errors = 0u64;
+        let pending = std::mem::take(&mut self.pending);
+        let mut stop = None;
+        for ev in pending {
+            self.realtime_event(ev, epoch, &mut newest_seq, &mut e2e, &mut in_safe, &mut safe, &mut stop);
+        }
+        while self.side.step_index() < steps && stop.is_none() {
+            let k = self.side.step_index();
+            let deadline = self.clock.instant_of(epoch.saturating_add(k.saturating_mul(dt_ns)));
+            // Long waits (before the epoch) in slices, so a signal is seen.
+            loop {
+                if self.shutdown.is_requested() {
+                    self.interrupted = true;
+                    break;
+                }
+                let left = deadline.saturating_duration_since(Instant::now());
+                if left <= Duration::from_millis(30) {
+                    break;
+                }
+                std::thread::sleep(left - Duration::from_millis(25));
+            }
+            if self.interrupted {
+                break;
+            }
+            let start = self.clock.sleep_until(deadline);
+            let lateness = start.saturating_duration_since(deadline);
+            late.record_ns(lateness.as_nanos() as u64);
+            if lateness.as_nanos() as u64 > dt_ns {
+                missed += 1;
+            }
+            if let Some(p) = prev_start {
+                let d = start.saturating_duration_since(p).as_nanos() as i128 - dt_ns as i128;
+                period.record_ns(d.unsigned_abs() as u64);
+            }
+            prev_start = Some(start);
+            // Our sample first: it is the one the peer waits for.
+            if let Err(e) = self.publish_sample() {
+                put_errors += 1;
+                if put_errors == 1 {
+                    tracing::warn!(error = %e, "cannot publish (counted, not fatal)");
+                }
+            }
+            while let Ok(ev) = self.events.rx.try_recv() {
+                self.realtime_event(ev, epoch, &mut newest_seq, &mut e2e, &mut in_safe, &mut safe, &mut stop);
+            }
+            let t = self.side.time();
+            if let Some(r) = self.side.remote() {
+                let age = t - r.t_s;
+                if age > safe.max_age_s {
+                    self.side.forget_remote();
+                    safe.entries += 1;
+                    safe.first_at_s.get_or_insert(t);
+                    in_safe = true;
+                    tracing::warn!(t, age_s = age, "remote sample too old: safe behaviour (e = ė = 0) until samples return");
+                }
+            }
+            if in_safe {
+                safe.steps += 1;
+            }
+            self.side.step();
+            tracing::trace!(k, lateness_us = lateness.as_micros() as u64, "step");
+            step_time.record_ns(start.elapsed().as_nanos() as u64);
+            progress.tick(self.side.step_index());
+            if self.shutdown.is_requested() {
+                self.interrupted = true;
+                break;
+            }
+        }
+        self.loop_stats = Some(LoopStats {
+            period_error_us: period.quantiles_us(),
+            lateness_us: late.quantiles_us(),
+            missed_deadlines: missed,
+            step_us: step_time.quantiles_us(),
+        });
+        self.safe = Some(safe);
+        self.e2e = Some(e2e);
+        match stop {
+            Some(r) => self.stopped(r),
+            None => Ok(()),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn realtime_event(
+        &mut self,
+        ev: Event,
+        epoch: u64,
+        newest_seq: &mut Option<u64>,
+        e2e: &mut Hist,
+        in_safe: &mut bool,
+        safe: &mut SafeStats,
+        stop: &mut Option<StopReason>,
+    ) {
+        match ev {
+            Event::Data { at_unix_ns, bytes, .. } => match codec::decode(&bytes) {
+                Ok(Message::State(s)) => {
+                    let since_ns = at_unix_ns.saturating_sub(epoch);
+                    let arrival_s = since_ns as f64 / 1e9;
+                    if s.t_s > arrival_s + FUTURE_TOLERANCE_S {
+                        self.link.from_the_future += 1;
+                        return;
+                    }
+                    // After a drop to the safe behaviour the side holds no sample to
+                    // compare with: keep rejecting what is not newer than the newest seen.
+                    if self.side.remote().is_none() && newest_seq.is_some_and(|n| s.seq <= n) {
+                        self.side.rx.stale += 1;
+                        return;
+                    }
+                    if self.side.receive(&s) == Reception::Accepted {
+                        *newest_seq = Some(newest_seq.map_or(s.seq, |n| n.max(s.seq)));
+                        let sample_ns = (s.t_s * 1e9).max(0.0) as u64;
+                        e2e.record_ns(since_ns.saturating_sub(sample_ns));
+                        if *in_safe {
+                            *in_safe = false;
+                            let t = self.side.time();
+                            safe.last_resume_at_s = Some(t);
+                            tracing::info!(t, "remote samples are back");
+                        }
+                    }
+                }
+                Ok(_) => self.link.wrong_kind += 1,
+                Err(e) => count_rejection(&mut self.side.rx, &e),
+            },
+            Event::Control(bytes) => {
+                if let Some(r) = self.control(&bytes) {
+                    *stop = Some(r);
+                }
+            }
+            Event::Presence(Participant::Emulator, alive) => {
+                if alive {
+                    tracing::info!("the emulator is back");
+                } else {
+                    tracing::warn!("the emulator left: integrating on, safe behaviour once samples age");
+                }
+            }
+            Event::Presence(..) => {}
+        }
+    }
+
+    /// Writes the log and the report, whatever state the run ended in.
+    fn finish(mut self, out: &std::path::Path) -> Result<SideReport, ShellError> {
+        self.link.queue_overflow = self.events.overflowed();
+        let csv = out.join(csv_name(self.role));
+        std::fs::write(&csv, self.side.log.to_csv())
+            .map_err(|source| ShellError::Io { path: csv, source })?;
+        let report = SideReport {
+            role: self.role,
+            clock: self.cfg.run.clock,
+            run_id: self.cfg.run.run_id.to_string(),
+            epoch_unix_ns: self.epoch_unix_ns,
+            steps: self.side.step_index(),
+            steps_planned: self.cfg.run.scenario.steps(),
+            interrupted: self.interrupted,
+            diverged_at_s: self.side.diverged_at,
+            rx: self.side.rx,
+            link: self.link,
+            loop_stats: self.loop_stats,
+            safe: self.safe,
+            e2e_delay_ms: self.e2e.as_ref().map(Hist::quantiles_ms),
+            wall_s: self.wall_s,
+        };
+        write_json(&out.join(json_name(self.role)), &report)?;
+        tracing::info!(steps = report.steps, interrupted = report.interrupted, "logs written");
+        Ok(report)
+    }
+}
+
+/// A start message must describe the run we were configured for.
+pub fn check_run_info(mine: &RunInfo, theirs: &RunInfo, me: &str) -> Result<(), ShellError> {
+    if theirs.clock != mine.clock {
+        return Err(ShellError::Mismatch(format!(
+            "the emulator runs clock {:?}, {me} was started with {:?}",
+            theirs.clock, mine.clock
+        )));
+    }
+    if theirs.fingerprint != mine.fingerprint {
+        return Err(ShellError::Mismatch(format!(
+            "the emulator's scenario differs from {me}'s (fingerprint {:016x} vs {:016x}): give all three processes the same --scenario and --set",
+            theirs.fingerprint, mine.fingerprint
+        )));
+    }
+    Ok(())
+}
