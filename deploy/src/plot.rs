@@ -771,7 +771,7 @@ fn draw_heat<DB: DrawingBackend>(p: &HeatPanel, area: &DrawingArea<DB, Shift>) -
         (0.0, 1.0)
     };
     let (w, _) = area.dim_in_pixel();
-    let (map_area, bar_area) = area.split_horizontally(w.saturating_sub(130));
+    let (map_area, bar_area) = area.split_horizontally(w.saturating_sub(150));
     let mut chart = ChartBuilder::on(&map_area)
         .caption(&p.title, (FAMILY, 20))
         .margin(12)
@@ -857,9 +857,9 @@ fn draw_heat<DB: DrawingBackend>(p: &HeatPanel, area: &DrawingArea<DB, Shift>) -
     let mut bar = ChartBuilder::on(&bar_area)
         .margin_top(60)
         .margin_bottom(68)
-        .margin_right(12)
+        .margin_right(24)
         .y_label_area_size(0)
-        .right_y_label_area_size(64)
+        .right_y_label_area_size(70)
         .build_cartesian_2d(0.0..1.0, lo..hi)
         .map_err(de)?;
     let fmt = |v: &f64| num_label(*v);

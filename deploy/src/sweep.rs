@@ -1,12 +1,938 @@
-//! `teleop sweep` (experiments issue).
+//! `teleop sweep`: the cartesian product of scenario overrides, run in parallel.
+//!
+//! Each `--grid KEY=V1,V2,...` is one axis; every point of the product is the scenario
+//! with `--set` overrides and then one `KEY=Vi` per axis. Points run in-process
+//! ([`teleop_common::sim::run`]) on `--jobs` threads, or with `--distributed` through
+//! the three processes (`teleop up --clock sim`, one subprocess per point). Output:
+//! `results.csv` (one row per point), `results.md` (pivot tables of one metric and all
+//! points) and heat maps of that metric for every pair of axes.
+//!
+//! Two conveniences make "delay × loss" a two-axis sweep: a `channel.` key without a
+//! direction (`channel.delay_ms`, `channel.rate_hz`, `channel.jitter.ms`, ...) sets both
+//! `channel.to_slave.*` and `channel.to_master.*`, and `channel.loss_p=P` sets Bernoulli
+//! loss with probability P in both directions. They work in `--set` too.
 
-use anyhow::Result;
+use crate::common_args::ScenarioArgs;
+use crate::plot::{Cell, Figure, Formats, HeatPanel, Panel};
+use anyhow::{bail, Context, Result};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+use teleop_common::scenario::Scenario;
+use teleop_common::sim::Summary;
 
-/// Arguments of `teleop sweep`.
+/// `teleop sweep --scenario FILE --grid KEY=V1,V2,... [--grid ...] [--jobs N] [--out DIR]`
 #[derive(clap::Args, Debug, Clone)]
-pub struct SweepArgs {}
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub scn: ScenarioArgs,
+    /// One axis: KEY=V1,V2,... (values parsed like --set). Repeat for more axes; every
+    /// combination runs. `channel.KEY` without a direction sets both directions, and
+    /// `channel.loss_p=P` is Bernoulli loss P both ways.
+    #[arg(long = "grid", value_name = "KEY=V1,V2,...", required = true)]
+    pub grid: Vec<String>,
+    /// Points run at once (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Output directory for results.csv, results.md and the heat maps.
+    #[arg(long, default_value = "runs/sweep")]
+    pub out: PathBuf,
+    /// Run each point through master, slave and channel emulator
+    /// (`teleop up --clock sim --out OUT/points/N`) instead of in-process.
+    #[arg(long)]
+    pub distributed: bool,
+    /// Keep every point's run directory (logs, summary) under OUT/points/ (in-process
+    /// runs otherwise keep only their metrics: 80 points of logs are half a gigabyte).
+    #[arg(long)]
+    pub keep_logs: bool,
+    /// The metric of the heat maps and pivot tables.
+    #[arg(long, value_enum, default_value_t = Metric::Settle02)]
+    pub metric: Metric,
+}
 
-/// Not built yet.
-pub fn run(_a: SweepArgs) -> Result<()> {
-    anyhow::bail!("`teleop sweep` is not implemented yet")
+/// What the heat maps and pivot tables show.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Metric {
+    /// settle(0.2°), s.
+    #[value(name = "settle-0.2")]
+    Settle02,
+    /// settle(2°), s.
+    #[value(name = "settle-2")]
+    Settle2,
+    /// Sync error at t = 1.8 s, degrees.
+    #[value(name = "error-1.8")]
+    Error18,
+    /// Parameter error at the end, the worse side, percent.
+    #[value(name = "param-end")]
+    ParamEnd,
+}
+
+impl Metric {
+    fn title(self) -> &'static str {
+        match self {
+            Self::Settle02 => "settle(0.2°)",
+            Self::Settle2 => "settle(2°)",
+            Self::Error18 => "sync error at 1.8 s",
+            Self::ParamEnd => "parameter error at the end (worse side)",
+        }
+    }
+
+    fn unit(self) -> &'static str {
+        match self {
+            Self::Settle02 | Self::Settle2 => "s",
+            Self::Error18 => "°",
+            Self::ParamEnd => "%",
+        }
+    }
+
+    fn slug(self) -> &'static str {
+        match self {
+            Self::Settle02 => "settle-0.2",
+            Self::Settle2 => "settle-2",
+            Self::Error18 => "error-1.8",
+            Self::ParamEnd => "param-end",
+        }
+    }
+
+    /// The metric of one point: a number, or why there is none.
+    fn cell(self, o: &std::result::Result<Outcome, String>) -> Cell {
+        let s = match o {
+            Ok(o) => &o.summary,
+            Err(_) => return Cell::Missing("ERR".into()),
+        };
+        if diverged(s) {
+            return Cell::Missing("DIV".into());
+        }
+        let m = &s.metrics;
+        let v = match self {
+            Self::Settle02 => m.settle_0_2deg_s,
+            Self::Settle2 => m.settle_2deg_s,
+            Self::Error18 => m.sync_error_at_1_8s_deg,
+            Self::ParamEnd => match (m.param_error_master_end, m.param_error_slave_end) {
+                (Some(a), Some(b)) => Some(100.0 * a.max(b)),
+                _ => None,
+            },
+        };
+        match v {
+            Some(v) => Cell::Value(v),
+            None if matches!(self, Self::Settle02 | Self::Settle2) => Cell::Missing("DNS".into()),
+            None => Cell::Missing("n/a".into()),
+        }
+    }
+}
+
+/// A plant state went non-finite, or the run ended with a non-finite sync error.
+fn diverged(s: &Summary) -> bool {
+    s.diverged_at_s.is_some() || !s.metrics.sync_error_end_deg.is_some_and(f64::is_finite)
+}
+
+/// One swept key and its values, as given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Axis {
+    /// Dotted scenario key (or a `channel.` convenience key).
+    pub key: String,
+    /// Values, each parsed like a `--set` value.
+    pub values: Vec<String>,
+}
+
+/// Parses `KEY=V1,V2,...`.
+pub fn parse_axis(arg: &str) -> Result<Axis> {
+    let Some((key, vals)) = arg.split_once('=') else {
+        bail!("--grid {arg:?}: expected KEY=V1,V2,...");
+    };
+    let key = key.trim();
+    if key.is_empty() || key.split('.').any(|p| p.trim().is_empty()) {
+        bail!("--grid {arg:?}: empty key");
+    }
+    let values: Vec<String> = vals.split(',').map(|v| v.trim().to_string()).collect();
+    if values.iter().any(String::is_empty) {
+        bail!("--grid {arg:?}: empty value (values are separated by commas)");
+    }
+    for (i, v) in values.iter().enumerate() {
+        if values[..i].contains(v) {
+            bail!("--grid {arg:?}: value {v:?} is given twice");
+        }
+    }
+    Ok(Axis {
+        key: key.to_string(),
+        values,
+    })
+}
+
+const DIRECTIONS: [&str; 2] = ["to_slave", "to_master"];
+
+/// Rewrites one `KEY=VALUE` into scenario `--set` arguments, expanding the sweep's
+/// conveniences: `channel.X` without a direction sets `X` in both directions, and
+/// `channel.loss_p` means Bernoulli loss with that probability in both.
+pub fn expand_set(key: &str, value: &str) -> Vec<String> {
+    if let Some(rest) = key.strip_prefix("channel.") {
+        let directed = DIRECTIONS
+            .iter()
+            .any(|d| rest == *d || rest.starts_with(&format!("{d}.")));
+        if !directed {
+            if rest == "loss_p" {
+                return DIRECTIONS
+                    .iter()
+                    .flat_map(|d| {
+                        [
+                            format!("channel.{d}.loss.kind=bernoulli"),
+                            format!("channel.{d}.loss.p={value}"),
+                        ]
+                    })
+                    .collect();
+            }
+            return DIRECTIONS
+                .iter()
+                .map(|d| format!("channel.{d}.{rest}={value}"))
+                .collect();
+        }
+    }
+    vec![format!("{key}={value}")]
+}
+
+/// [`expand_set`] for a raw `--set KEY=VALUE` (malformed ones pass through, so the
+/// scenario loader reports them in its own words).
+fn expand_raw(arg: &str) -> Vec<String> {
+    match arg.split_once('=') {
+        Some((k, v)) => expand_set(k.trim(), v.trim()),
+        None => vec![arg.to_string()],
+    }
+}
+
+/// One point of the product.
+#[derive(Debug, Clone)]
+struct Point {
+    /// Position in the product (first axis slowest).
+    index: usize,
+    /// Value index per axis.
+    coords: Vec<usize>,
+    /// Every `--set` for this point, conveniences expanded.
+    sets: Vec<String>,
+}
+
+/// Every combination of the axes, first axis slowest.
+fn product(axes: &[Axis], base: &[String]) -> Vec<Point> {
+    let total: usize = axes.iter().map(|a| a.values.len()).product();
+    (0..total)
+        .map(|index| {
+            let mut rest = index;
+            let mut coords = vec![0; axes.len()];
+            for (k, a) in axes.iter().enumerate().rev() {
+                coords[k] = rest % a.values.len();
+                rest /= a.values.len();
+            }
+            let mut sets: Vec<String> = base.iter().flat_map(|s| expand_raw(s)).collect();
+            for (a, &c) in axes.iter().zip(&coords) {
+                sets.extend(expand_set(&a.key, &a.values[c]));
+            }
+            Point {
+                index,
+                coords,
+                sets,
+            }
+        })
+        .collect()
+}
+
+/// What a finished point reports.
+#[derive(Debug, Clone)]
+struct Outcome {
+    summary: Summary,
+    /// Wall time of the point, s.
+    seconds: f64,
+}
+
+/// Runs `f` over `items` on `jobs` threads, calling `tick` after each item; results
+/// keep the order of `items`. Work is handed out one item at a time, so a slow point
+/// (a long contact run, a subprocess) does not hold up a whole chunk.
+pub fn par_map<T: Sync, R: Send>(
+    items: &[T],
+    jobs: usize,
+    f: impl Fn(&T) -> R + Sync,
+    tick: impl Fn() + Sync,
+) -> Vec<R> {
+    let jobs = jobs.clamp(1, items.len().max(1));
+    let next = AtomicUsize::new(0);
+    let mut done: Vec<(usize, R)> = std::thread::scope(|s| {
+        let workers: Vec<_> = (0..jobs)
+            .map(|_| {
+                s.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(item) = items.get(i) else { break };
+                        mine.push((i, f(item)));
+                        tick();
+                    }
+                    mine
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .flat_map(|w| {
+                w.join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+            })
+            .collect()
+    });
+    done.sort_by_key(|(i, _)| *i);
+    done.into_iter().map(|(_, r)| r).collect()
+}
+
+/// The machine's core count (1 when it cannot be told).
+pub fn cores() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+/// Runs the sweep and writes its results.
+pub fn run(a: SweepArgs) -> Result<()> {
+    let axes: Vec<Axis> = a
+        .grid
+        .iter()
+        .map(|g| parse_axis(g))
+        .collect::<Result<_>>()?;
+    for (i, ax) in axes.iter().enumerate() {
+        if axes[..i].iter().any(|b| b.key == ax.key) {
+            bail!("--grid {}: the key is swept twice", ax.key);
+        }
+    }
+    let points = product(&axes, &a.scn.sets);
+    if points.len() > 100_000 {
+        bail!(
+            "the grid has {} points; split it into smaller sweeps",
+            points.len()
+        );
+    }
+    // Load every point before running any, so a bad key or value fails in a second,
+    // naming the point, instead of after an hour of runs.
+    let label = |p: &Point| {
+        axes.iter()
+            .zip(&p.coords)
+            .map(|(ax, &c)| format!("{}={}", ax.key, ax.values[c]))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let scenarios: Vec<Scenario> = points
+        .iter()
+        .map(|p| {
+            Scenario::load(a.scn.scenario.as_deref(), &p.sets)
+                .with_context(|| format!("sweep point {} ({})", p.index, label(p)))
+        })
+        .collect::<Result<_>>()?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let jobs = a.jobs.unwrap_or_else(cores).max(1);
+    let bar = indicatif::ProgressBar::new(points.len() as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} points, ETA {eta}",
+    ) {
+        bar.set_style(style);
+    }
+    let exe = if a.distributed {
+        Some(std::env::current_exe().context("locating the teleop binary for --distributed")?)
+    } else {
+        None
+    };
+    let started = Instant::now();
+    let work: Vec<(&Point, &Scenario)> = points.iter().zip(&scenarios).collect();
+    let outcomes: Vec<std::result::Result<Outcome, String>> = par_map(
+        &work,
+        jobs,
+        |(p, scn)| {
+            let dir = a.out.join("points").join(format!("{:04}", p.index));
+            let t0 = Instant::now();
+            let summary = match &exe {
+                Some(exe) => run_distributed(exe, a.scn.scenario.as_deref(), &p.sets, &dir),
+                None => run_in_process(scn, a.keep_logs.then_some(dir.as_path())),
+            };
+            summary
+                .map(|summary| Outcome {
+                    summary,
+                    seconds: t0.elapsed().as_secs_f64(),
+                })
+                .map_err(|e| format!("point {} ({}): {e:#}", p.index, label(p)))
+        },
+        || bar.inc(1),
+    );
+    bar.finish();
+    if !bar.is_hidden() {
+        // indicatif leaves the cursor at the end of the finished bar.
+        eprintln!();
+    }
+    let wall = started.elapsed().as_secs_f64();
+    let rows: Vec<(&Point, &std::result::Result<Outcome, String>)> =
+        points.iter().zip(&outcomes).collect();
+
+    let csv = results_csv(&axes, &rows, a.keep_logs || a.distributed);
+    std::fs::write(a.out.join("results.csv"), csv).context("writing results.csv")?;
+    let heat = heat_maps(&axes, &rows, a.metric);
+    let mut maps = 0;
+    for (stem, fig) in &heat.figures {
+        maps += fig.save(&a.out.join(stem), Formats::BOTH)?.len();
+    }
+    let md = results_md(&a, &axes, &rows, &heat.tables, jobs, wall);
+    std::fs::write(a.out.join("results.md"), md).context("writing results.md")?;
+
+    let failed: Vec<&String> = outcomes.iter().filter_map(|o| o.as_ref().err()).collect();
+    let mode = if a.distributed {
+        "distributed"
+    } else {
+        "in-process"
+    };
+    println!(
+        "{} points ({mode}, {jobs} jobs) in {wall:.2} s; {} failed → {}/results.csv, results.md, {maps} heat-map files",
+        points.len(),
+        failed.len(),
+        a.out.display()
+    );
+    if let Some(first) = failed.first() {
+        bail!(
+            "{} of {} sweep points failed; the first: {first}",
+            failed.len(),
+            points.len()
+        );
+    }
+    Ok(())
+}
+
+fn run_in_process(scn: &Scenario, keep: Option<&Path>) -> Result<Summary> {
+    let out = teleop_common::sim::run(scn).context("running the scenario")?;
+    if let Some(dir) = keep {
+        teleop_common::sim::write_run(dir, scn, &out)
+            .with_context(|| format!("writing {}", dir.display()))?;
+    }
+    Ok(out.summary)
+}
+
+/// One point through the three processes: `teleop up ... --clock sim`, then the
+/// summary it wrote.
+fn run_distributed(
+    exe: &Path,
+    scenario: Option<&Path>,
+    sets: &[String],
+    dir: &Path,
+) -> Result<Summary> {
+    let mut cmd = std::process::Command::new(exe);
+    cmd.arg("up");
+    if let Some(s) = scenario {
+        cmd.arg("--scenario").arg(s);
+    }
+    for s in sets {
+        cmd.arg("--set").arg(s);
+    }
+    cmd.arg("--out").arg(dir).arg("--clock").arg("sim");
+    cmd.stdin(std::process::Stdio::null());
+    let out = cmd
+        .output()
+        .with_context(|| format!("starting {} up", exe.display()))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let tail: Vec<&str> = err.lines().rev().take(12).collect();
+        let tail: Vec<&str> = tail.into_iter().rev().collect();
+        bail!(
+            "`teleop up --clock sim` failed ({}):\n{}",
+            out.status,
+            tail.join("\n")
+        );
+    }
+    let path = dir.join("summary.json");
+    let bytes = std::fs::read(&path)
+        .with_context(|| format!("`teleop up` succeeded but left no {}", path.display()))?;
+    serde_json::from_slice(&bytes).with_context(|| format!("parsing {}", path.display()))
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map(|x| format!("{x}")).unwrap_or_default()
+}
+
+/// A CSV field: quoted when it holds a comma, quote or newline.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+const CSV_METRICS: [&str; 21] = [
+    "scenario",
+    "controller",
+    "settle_2deg_s",
+    "settle_0_2deg_s",
+    "sync_error_at_1_8s_deg",
+    "sync_error_end_deg",
+    "sync_error_max_deg",
+    "param_error_master_at_2s",
+    "param_error_slave_at_2s",
+    "param_error_master_end",
+    "param_error_slave_end",
+    "peak_contact_force_n",
+    "contact_time_s",
+    "lost_to_slave",
+    "lost_to_master",
+    "did_not_settle",
+    "diverged",
+    "diverged_at_s",
+    "run_s",
+    "error",
+    "point_dir",
+];
+
+/// `dirs`: whether point directories were written (their path goes in `point_dir`).
+fn results_csv(
+    axes: &[Axis],
+    rows: &[(&Point, &std::result::Result<Outcome, String>)],
+    dirs: bool,
+) -> String {
+    let dir_of = |p: &Point| {
+        if dirs {
+            format!("points/{:04}", p.index)
+        } else {
+            String::new()
+        }
+    };
+    let mut out = String::from("point");
+    for a in axes {
+        out.push(',');
+        out.push_str(&csv_field(&a.key));
+    }
+    for m in CSV_METRICS {
+        out.push(',');
+        out.push_str(m);
+    }
+    out.push('\n');
+    for (p, o) in rows {
+        let mut f: Vec<String> = vec![p.index.to_string()];
+        f.extend(
+            axes.iter()
+                .zip(&p.coords)
+                .map(|(a, &c)| a.values[c].clone()),
+        );
+        match o {
+            Ok(o) => {
+                let s = &o.summary;
+                let m = &s.metrics;
+                let kind = serde_json::to_value(s.controller)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_string))
+                    .unwrap_or_default();
+                f.extend([
+                    s.scenario.clone(),
+                    kind,
+                    opt(m.settle_2deg_s),
+                    opt(m.settle_0_2deg_s),
+                    opt(m.sync_error_at_1_8s_deg),
+                    opt(m.sync_error_end_deg),
+                    format!("{}", m.sync_error_max_deg),
+                    opt(m.param_error_master_at_2s),
+                    opt(m.param_error_slave_at_2s),
+                    opt(m.param_error_master_end),
+                    opt(m.param_error_slave_end),
+                    format!("{}", m.peak_contact_force_n),
+                    format!("{}", m.contact_time_s),
+                    s.channel_to_slave.lost.to_string(),
+                    s.channel_to_master.lost.to_string(),
+                    (m.settle_0_2deg_s.is_none()).to_string(),
+                    diverged(s).to_string(),
+                    opt(s.diverged_at_s),
+                    format!("{:.3}", o.seconds),
+                    String::new(),
+                    dir_of(p),
+                ]);
+            }
+            Err(e) => {
+                f.extend(std::iter::repeat_n(String::new(), CSV_METRICS.len() - 2));
+                f.push(e.replace('\n', " | "));
+                f.push(dir_of(p));
+            }
+        }
+        let line: Vec<String> = f.iter().map(|s| csv_field(s)).collect();
+        out.push_str(&line.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// Heat-map figures and the matching markdown pivot tables.
+struct HeatOutput {
+    figures: Vec<(String, Figure)>,
+    tables: Vec<String>,
+}
+
+fn cell_text(c: &Cell, decimals: usize) -> String {
+    match c {
+        Cell::Value(v) => format!("{v:.decimals$}"),
+        Cell::Missing(why) => why.clone(),
+    }
+}
+
+/// A file-name-safe version of a key or value.
+fn slug(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || ".-_=".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// For every pair of axes, one heat map per combination of the other axes' values (all
+/// on one colour scale, in one figure, so controllers compare at a glance). With three
+/// or more axes `controller.kind` is never a map axis: it is what the maps are per.
+fn heat_maps(
+    axes: &[Axis],
+    rows: &[(&Point, &std::result::Result<Outcome, String>)],
+    metric: Metric,
+) -> HeatOutput {
+    let mut out = HeatOutput {
+        figures: Vec::new(),
+        tables: Vec::new(),
+    };
+    let decimals = match metric {
+        Metric::ParamEnd => 1,
+        _ => 2,
+    };
+    let n = axes.len();
+    let faceted = |k: usize| n >= 3 && axes[k].key == "controller.kind";
+    let mapped: Vec<usize> = (0..n).filter(|&k| !faceted(k)).collect();
+    let mut pairs: Vec<(usize, Option<usize>)> = Vec::new();
+    if mapped.len() == 1 {
+        pairs.push((mapped[0], None));
+    }
+    for (i, &a) in mapped.iter().enumerate() {
+        for &b in &mapped[i + 1..] {
+            pairs.push((a, Some(b)));
+        }
+    }
+    let by_coords = |coords: &[usize]| {
+        rows.iter()
+            .find(|(p, _)| p.coords == coords)
+            .map(|(_, o)| *o)
+    };
+    for (ya, xb) in pairs {
+        // The other axes: one panel per combination of their values.
+        let others: Vec<usize> = (0..n).filter(|&k| k != ya && Some(k) != xb).collect();
+        let combos: usize = others.iter().map(|&k| axes[k].values.len()).product();
+        let (x_ticks, x_label) = match xb {
+            Some(b) => (axes[b].values.clone(), axes[b].key.clone()),
+            None => (vec![String::new()], String::new()),
+        };
+        let mut panels = Vec::new();
+        for combo in 0..combos {
+            let mut rest = combo;
+            let mut fixed = vec![0usize; n];
+            for &k in others.iter().rev() {
+                fixed[k] = rest % axes[k].values.len();
+                rest /= axes[k].values.len();
+            }
+            let facet: Vec<String> = others
+                .iter()
+                .map(|&k| format!("{}={}", axes[k].key, axes[k].values[fixed[k]]))
+                .collect();
+            let mut cells = Vec::new();
+            for yi in 0..axes[ya].values.len() {
+                let mut row = Vec::new();
+                for xi in 0..x_ticks.len() {
+                    let mut c = fixed.clone();
+                    c[ya] = yi;
+                    if let Some(b) = xb {
+                        c[b] = xi;
+                    }
+                    row.push(by_coords(&c).map_or(Cell::Missing("ERR".into()), |o| metric.cell(o)));
+                }
+                cells.push(row);
+            }
+            // Markdown pivot: rows = first axis, columns = second.
+            let mut t = String::new();
+            let head = if facet.is_empty() {
+                String::new()
+            } else {
+                format!(" — {}", facet.join(", "))
+            };
+            let _ = writeln!(t, "#### {} [{}]{head}\n", metric.title(), metric.unit());
+            let _ = writeln!(
+                t,
+                "| {} \\ {} | {} |",
+                axes[ya].key,
+                if x_label.is_empty() {
+                    "value"
+                } else {
+                    &x_label
+                },
+                x_ticks
+                    .iter()
+                    .map(|v| if v.is_empty() {
+                        metric.slug().to_string()
+                    } else {
+                        v.clone()
+                    })
+                    .collect::<Vec<_>>()
+                    .join(" | ")
+            );
+            let _ = writeln!(t, "|---|{}", "---|".repeat(x_ticks.len()));
+            for (yi, row) in cells.iter().enumerate() {
+                let vals: Vec<String> = row.iter().map(|c| cell_text(c, decimals)).collect();
+                let _ = writeln!(t, "| {} | {} |", axes[ya].values[yi], vals.join(" | "));
+            }
+            out.tables.push(t);
+            panels.push(HeatPanel {
+                title: if facet.is_empty() {
+                    metric.title().to_string()
+                } else {
+                    facet.join(", ")
+                },
+                x_label: x_label.clone(),
+                y_label: axes[ya].key.clone(),
+                x_ticks: x_ticks.clone(),
+                y_ticks: axes[ya].values.clone(),
+                cells,
+                unit: format!("{} [{}]", metric.title(), metric.unit()),
+                decimals,
+                range: None,
+            });
+        }
+        // One colour scale across the panels of a figure.
+        let vals = panels
+            .iter()
+            .flat_map(|p| p.cells.iter().flatten())
+            .filter_map(|c| match c {
+                Cell::Value(v) if v.is_finite() => Some(*v),
+                _ => None,
+            });
+        let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+        let range = (lo.is_finite() && hi.is_finite()).then_some((lo, hi));
+        for p in &mut panels {
+            p.range = range;
+        }
+        let stem_base = match xb {
+            Some(b) => format!(
+                "heatmap_{}_{}_x_{}",
+                metric.slug(),
+                slug(&axes[ya].key),
+                slug(&axes[b].key)
+            ),
+            None => format!("heatmap_{}_{}", metric.slug(), slug(&axes[ya].key)),
+        };
+        // At most 16 panels a figure; more spill into numbered files.
+        let chunks: Vec<Vec<HeatPanel>> = panels.chunks(16).map(<[HeatPanel]>::to_vec).collect();
+        let many = chunks.len() > 1;
+        for (ci, chunk) in chunks.into_iter().enumerate() {
+            let cols = if chunk.len() >= 4 {
+                2
+            } else {
+                chunk.len().max(1)
+            }
+            .min(4);
+            let cols = if chunk.len() > 8 { 4 } else { cols };
+            let rows_n = chunk.len().div_ceil(cols);
+            let w_cell = 110 * x_ticks.len() as u32 + 300;
+            let h_cell = 48 * axes[ya].values.len() as u32 + 200;
+            let size = (
+                w_cell.clamp(600, 1100) * cols as u32,
+                h_cell.clamp(400, 800) * rows_n as u32,
+            );
+            let note = "DNS: did not settle within the run · DIV: diverged · ERR: point failed";
+            let title = format!("{} [{}] — {note}", metric.title(), metric.unit());
+            let fig = Figure {
+                title: Some(title),
+                cols,
+                panels: chunk.into_iter().map(Panel::Heat).collect(),
+                size: (size.0, size.1 + 40),
+            };
+            let stem = if many {
+                format!("{stem_base}_{ci}")
+            } else {
+                stem_base.clone()
+            };
+            out.figures.push((stem, fig));
+        }
+    }
+    out
+}
+
+fn results_md(
+    a: &SweepArgs,
+    axes: &[Axis],
+    rows: &[(&Point, &std::result::Result<Outcome, String>)],
+    tables: &[String],
+    jobs: usize,
+    wall: f64,
+) -> String {
+    let mut md = String::new();
+    let scenario = a
+        .scn
+        .scenario
+        .as_ref()
+        .map_or("(embedded paper-free)".to_string(), |p| {
+            p.display().to_string()
+        });
+    let mut cmd = format!("teleop sweep --scenario {scenario}");
+    for s in &a.scn.sets {
+        let _ = write!(cmd, " --set {s}");
+    }
+    for g in &a.grid {
+        let _ = write!(cmd, " --grid {g}");
+    }
+    if a.distributed {
+        cmd.push_str(" --distributed");
+    }
+    let _ = writeln!(md, "# Sweep results\n");
+    let _ = writeln!(md, "`{cmd}`\n");
+    let _ =
+        writeln!(
+        md,
+        "{} points, {}, {jobs} jobs, wall time {wall:.2} s. DNS: did not settle within the run; \
+         DIV: a plant state became non-finite; ERR: the point failed (see results.csv).\n",
+        rows.len(),
+        if a.distributed { "distributed (teleop up --clock sim)" } else { "in-process" }
+    );
+    let _ = writeln!(md, "## {} by grid point\n", a.metric.title());
+    for t in tables {
+        md.push_str(t);
+        md.push('\n');
+    }
+    let _ = writeln!(md, "## All points\n");
+    let keys: Vec<&str> = axes.iter().map(|x| x.key.as_str()).collect();
+    let _ = writeln!(
+        md,
+        "| # | {} | settle(2°) [s] | settle(0.2°) [s] | error at 1.8 s [°] | final error [°] | param error end master / slave [%] | peak force [N] | flags |",
+        keys.join(" | ")
+    );
+    let _ = writeln!(
+        md,
+        "|---|{}---|---|---|---|---|---|---|",
+        "---|".repeat(keys.len())
+    );
+    let f = |v: Option<f64>, d: usize| v.map_or("—".to_string(), |x| format!("{x:.d$}"));
+    let pct = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{:.1}", 100.0 * x));
+    for (p, o) in rows {
+        let vals: Vec<&str> = axes
+            .iter()
+            .zip(&p.coords)
+            .map(|(x, &c)| x.values[c].as_str())
+            .collect();
+        let line = match o {
+            Ok(o) => {
+                let s = &o.summary;
+                let m = &s.metrics;
+                let mut flags = Vec::new();
+                if diverged(s) {
+                    flags.push("diverged".to_string());
+                }
+                if m.settle_0_2deg_s.is_none() {
+                    flags.push("did not settle".to_string());
+                }
+                format!(
+                    "{} | {} | {} | {} | {} / {} | {:.1} | {}",
+                    f(m.settle_2deg_s, 3),
+                    f(m.settle_0_2deg_s, 3),
+                    f(m.sync_error_at_1_8s_deg, 2),
+                    f(m.sync_error_end_deg, 4),
+                    pct(m.param_error_master_end),
+                    pct(m.param_error_slave_end),
+                    m.peak_contact_force_n,
+                    flags.join(", ")
+                )
+            }
+            Err(e) => format!(
+                "— | — | — | — | — | — | error: {}",
+                e.lines().next().unwrap_or("")
+            ),
+        };
+        let _ = writeln!(md, "| {} | {} | {line} |", p.index, vals.join(" | "));
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_parse_and_reject_nonsense() {
+        let a = parse_axis("channel.delay_ms=0, 100,250").expect("axis");
+        assert_eq!(a.key, "channel.delay_ms");
+        assert_eq!(a.values, ["0", "100", "250"]);
+        assert!(parse_axis("channel.delay_ms").is_err());
+        assert!(parse_axis("=1,2").is_err());
+        assert!(parse_axis("k=1,,2").is_err());
+        assert!(parse_axis("k=1,1").is_err());
+    }
+
+    #[test]
+    fn channel_conveniences_set_both_directions() {
+        assert_eq!(
+            expand_set("channel.delay_ms", "100"),
+            [
+                "channel.to_slave.delay_ms=100",
+                "channel.to_master.delay_ms=100"
+            ]
+        );
+        assert_eq!(
+            expand_set("channel.loss_p", "0.1"),
+            [
+                "channel.to_slave.loss.kind=bernoulli",
+                "channel.to_slave.loss.p=0.1",
+                "channel.to_master.loss.kind=bernoulli",
+                "channel.to_master.loss.p=0.1"
+            ]
+        );
+        assert_eq!(
+            expand_set("channel.to_slave.delay_ms", "5"),
+            ["channel.to_slave.delay_ms=5"]
+        );
+        assert_eq!(expand_set("controller.kind", "ac"), ["controller.kind=ac"]);
+        // The expanded keys are real scenario keys.
+        let sets: Vec<String> = [
+            expand_set("channel.delay_ms", "100"),
+            expand_set("channel.loss_p", "0.1"),
+        ]
+        .concat();
+        let s = Scenario::load(None, &sets).expect("loads");
+        assert_eq!(s.channel.to_master.delay_ms, 100.0);
+        assert_eq!(s.channel.to_slave.loss.p, 0.1);
+    }
+
+    #[test]
+    fn product_is_first_axis_slowest() {
+        let axes = [
+            Axis {
+                key: "a".into(),
+                values: vec!["1".into(), "2".into()],
+            },
+            Axis {
+                key: "b".into(),
+                values: vec!["x".into(), "y".into(), "z".into()],
+            },
+        ];
+        let pts = product(&axes, &["seed=3".into()]);
+        assert_eq!(pts.len(), 6);
+        assert_eq!(pts[1].coords, [0, 1]);
+        assert_eq!(pts[3].coords, [1, 0]);
+        assert_eq!(pts[5].sets, ["seed=3", "a=2", "b=z"]);
+    }
+
+    #[test]
+    fn par_map_keeps_order() {
+        let items: Vec<u32> = (0..50).collect();
+        let ticks = AtomicUsize::new(0);
+        let out = par_map(
+            &items,
+            3,
+            |x| x * 2,
+            || {
+                ticks.fetch_add(1, Ordering::Relaxed);
+            },
+        );
+        assert_eq!(out, items.iter().map(|x| x * 2).collect::<Vec<_>>());
+        assert_eq!(ticks.load(Ordering::Relaxed), 50);
+    }
 }
