@@ -412,7 +412,11 @@ fn table_md<'a>(done: &[Done], get: &Get<'a>) -> Result<String> {
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     for d in done {
         let m: &Metrics = &d.data.metrics;
-        let mut id = format!("{} {}", d.case.group.describe(), d.case.kind.to_uppercase());
+        let mut id = format!(
+            "{} — {}",
+            d.case.group.describe(),
+            d.case.kind.to_uppercase()
+        );
         if let Some(t) = d.data.diverged_at {
             let _ = write!(id, " (diverged at {t:.2} s)");
         }
@@ -614,4 +618,29 @@ fn table_md<'a>(done: &[Done], get: &Get<'a>) -> Result<String> {
         );
     }
     Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_paper_case_loads_with_its_overrides() {
+        for group in Group::ALL {
+            for kind in KINDS {
+                let s = Case { group, kind }
+                    .scenario()
+                    .expect("embedded scenario loads");
+                let got = serde_json::to_value(s.controller.kind).expect("kind");
+                assert_eq!(got.as_str(), Some(kind));
+                let delays = (s.channel.to_slave.delay_ms, s.channel.to_master.delay_ms);
+                match group {
+                    Group::FreeNoDelay | Group::Contact => assert_eq!(delays, (0.0, 0.0)),
+                    Group::FreeDelay | Group::ContactDelay => assert_eq!(delays, (500.0, 500.0)),
+                }
+                let contact = matches!(group, Group::Contact | Group::ContactDelay);
+                assert_eq!(s.slave.wall.enabled, contact, "{group:?}");
+            }
+        }
+    }
 }

@@ -767,19 +767,18 @@ fn results_md(
     wall: f64,
 ) -> String {
     let mut md = String::new();
-    let scenario = a
-        .scn
-        .scenario
-        .as_ref()
-        .map_or("(embedded paper-free)".to_string(), |p| {
-            p.display().to_string()
-        });
-    let mut cmd = format!("teleop sweep --scenario {scenario}");
+    let mut cmd = "teleop sweep".to_string();
+    if let Some(p) = &a.scn.scenario {
+        let _ = write!(cmd, " --scenario {}", p.display());
+    }
     for s in &a.scn.sets {
         let _ = write!(cmd, " --set {s}");
     }
     for g in &a.grid {
         let _ = write!(cmd, " --grid {g}");
+    }
+    if a.metric != Metric::Settle02 {
+        let _ = write!(cmd, " --metric {}", a.metric.slug());
     }
     if a.distributed {
         cmd.push_str(" --distributed");
