@@ -17,7 +17,7 @@ pub const COLUMNS: [&str; 23] = [
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
     /// I/O.
-    #[error("{path}: {source}")]
+    #[error("reading {path}")]
     Io {
         /// File.
         path: String,

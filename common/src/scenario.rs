@@ -17,7 +17,7 @@ pub const DEFAULT_SCENARIO: &str = include_str!("../../deploy/scenarios/paper-fr
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// The file could not be read.
-    #[error("cannot read scenario {path}: {source}")]
+    #[error("cannot read scenario {path}")]
     Io {
         /// The file.
         path: PathBuf,

@@ -74,7 +74,7 @@ pub enum SimError {
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
     /// Bad channel configuration.
-    #[error("channel {direction}: {source}")]
+    #[error("channel {direction}")]
     Channel {
         /// Which direction.
         direction: &'static str,
@@ -82,7 +82,7 @@ pub enum SimError {
         source: crate::channel::ChannelError,
     },
     /// Writing the run directory failed.
-    #[error("writing {path}: {source}")]
+    #[error("writing {path}")]
     Io {
         /// File or directory.
         path: std::path::PathBuf,
