@@ -195,9 +195,14 @@ impl Scenario {
         let value = toml::Value::Table(doc);
         let mut scn: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
             let key = e.path().to_string();
+            // toml appends "in `key`" on a line of its own; the key is already named.
+            let mut message = e.into_inner().to_string();
+            if let Some(i) = message.find("\nin `") {
+                message.truncate(i);
+            }
             ScenarioError::Key {
                 key,
-                message: e.into_inner().to_string(),
+                message: message.trim().to_string(),
             }
         })?;
         if scn.name.is_empty() {
