@@ -301,6 +301,8 @@ impl Scenario {
             ("controller.acgt.mu", a.mu),
             ("controller.acgt.eta", a.eta),
             ("controller.acgt.delta", a.delta),
+            // ρ = 0 would put the slave "in contact" whenever |τe| ≥ 0, i.e. always.
+            ("controller.acgt.rho_nm", a.rho_nm),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(key, format!("expected a positive number, got {v}"));
@@ -458,6 +460,8 @@ mod tests {
         assert!(matches!(err, ScenarioError::SetSyntax { .. }));
         let err = Scenario::load(None, &["seed.x=1".into()]).expect_err("through a value");
         assert!(matches!(err, ScenarioError::SetPath { .. }), "{err}");
+        let err = Scenario::load(None, &["controller.acgt.rho_nm=0".into()]).expect_err("rho");
+        assert!(err.to_string().contains("controller.acgt.rho_nm"), "{err}");
         let err = Scenario::load(None, &["controller.k=nan".into()]).expect_err("nan");
         assert!(err.to_string().contains("controller.k"), "{err}");
     }
