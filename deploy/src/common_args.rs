@@ -26,7 +26,12 @@ impl ScenarioArgs {
 pub fn describe(s: &teleop_common::sim::Summary) -> String {
     let m = &s.metrics;
     let f = |v: Option<f64>| v.map_or("never".to_string(), |x| format!("{x:.3}"));
-    let p = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.2}%", 100.0 * x));
+    let p = |v: Option<f64>| match v {
+        None => "-".to_string(),
+        // A diverged estimate: a percentage with 15 digits says nothing.
+        Some(x) if !(x.abs() < 100.0) => format!("{:.1e}%", 100.0 * x),
+        Some(x) => format!("{:.2}%", 100.0 * x),
+    };
     let mut line = format!(
         "{} [{:?}/{:?}] settle(2°)={} s settle(0.2°)={} s | param err @2s master={} slave={} | end master={} slave={}",
         s.scenario,
