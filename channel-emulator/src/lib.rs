@@ -54,11 +54,15 @@ pub async fn run(
     };
     let mut events = Events::new();
     for role in [sim::Role::Master, sim::Role::Slave] {
-        events.data(&session, run.run_id.state(role), role.into(), clock).await?;
+        events
+            .data(&session, run.run_id.state(role), role.into(), clock)
+            .await?;
     }
     events.presence(&session, &run.run_id).await?;
-    let to_master = session::publisher(&session, run.run_id.inbox(sim::Role::Master), delivery).await?;
-    let to_slave = session::publisher(&session, run.run_id.inbox(sim::Role::Slave), delivery).await?;
+    let to_master =
+        session::publisher(&session, run.run_id.inbox(sim::Role::Master), delivery).await?;
+    let to_slave =
+        session::publisher(&session, run.run_id.inbox(sim::Role::Slave), delivery).await?;
     let control = session::publisher(&session, run.run_id.control(), Delivery::Reliable).await?;
     let _token = announce(&session, &run.run_id, Participant::Emulator).await?;
     tracing::info!(run_id = %run.run_id, clock = ?run.clock, "waiting for master and slave");
@@ -82,6 +86,7 @@ pub async fn run(
         link: LinkStats::default(),
         lateness: [Hist::new(), Hist::new()],
         pending: Vec::new(),
+        realtime_priority: false,
     };
     std::thread::Builder::new()
         .name("emulator-loop".into())
@@ -127,6 +132,8 @@ struct Emulator {
     lateness: [Hist; 2],
     /// Data that came before the run was set up.
     pending: Vec<Event>,
+    /// The release loop got SCHED_FIFO.
+    realtime_priority: bool,
 }
 
 impl Emulator {
@@ -147,11 +154,13 @@ impl Emulator {
         if !self.wait_for_sides()? {
             return Ok(());
         }
-        let r = self.start().and_then(|started| match (started, self.cfg.run.clock) {
-            (false, _) => Ok(()),
-            (true, ClockKind::Sim) => self.lockstep(),
-            (true, ClockKind::Realtime) => self.realtime(),
-        });
+        let r = self
+            .start()
+            .and_then(|started| match (started, self.cfg.run.clock) {
+                (false, _) => Ok(()),
+                (true, ClockKind::Sim) => self.lockstep(),
+                (true, ClockKind::Realtime) => self.realtime(),
+            });
         if let Err(e) = &r {
             tracing::error!(error = %e, "stopping the run");
             self.stop(StopReason::Failed);
@@ -160,7 +169,11 @@ impl Emulator {
     }
 
     fn stop(&self, reason: StopReason) {
-        let s = Stop { seq: self.ticks, t_s: 0.0, reason };
+        let s = Stop {
+            seq: self.ticks,
+            t_s: 0.0,
+            reason,
+        };
         if let Err(e) = put(&self.control, codec::encode_stop(&s)) {
             tracing::warn!(error = %e, "cannot send the stop message");
         }
@@ -241,7 +254,10 @@ impl Emulator {
             self.epoch_unix_ns = theirs.epoch_unix_ns;
             let t = self.clock.since_ns(self.epoch_unix_ns) as f64 / 1e9;
             self.resumed_at_s = Some(t);
-            tracing::warn!(t, "joining a realtime run already going (fresh channel state)");
+            tracing::warn!(
+                t,
+                "joining a realtime run already going (fresh channel state)"
+            );
         } else if self.cfg.run.clock == ClockKind::Realtime {
             let lead = u64::try_from(self.cfg.start_lead.as_nanos()).unwrap_or(u64::MAX);
             self.epoch_unix_ns = self.clock.now_unix_ns().saturating_add(lead);
@@ -253,7 +269,9 @@ impl Emulator {
             && session::matches(&self.control))
         {
             if Instant::now() > deadline {
-                return Err(ShellError::Timeout("the sides' subscriptions never arrived".into()));
+                return Err(ShellError::Timeout(
+                    "the sides' subscriptions never arrived".into(),
+                ));
             }
             if self.shutdown.is_requested() {
                 self.interrupted = true;
@@ -262,7 +280,10 @@ impl Emulator {
             std::thread::sleep(Duration::from_millis(2));
         }
         if self.resumed_at_s.is_none() {
-            let start = RunInfo { epoch_unix_ns: self.epoch_unix_ns, ..mine };
+            let start = RunInfo {
+                epoch_unix_ns: self.epoch_unix_ns,
+                ..mine
+            };
             put(&self.control, codec::encode_run_info(&start))?;
             tracing::info!(epoch_unix_ns = self.epoch_unix_ns, "run started");
         }
@@ -270,10 +291,18 @@ impl Emulator {
     }
 
     fn next_event(&mut self, timeout: Duration) -> Result<Option<Event>, ShellError> {
+        self.next_event_spinning(Duration::ZERO, timeout)
+    }
+
+    fn next_event_spinning(
+        &mut self,
+        spin: Duration,
+        timeout: Duration,
+    ) -> Result<Option<Event>, ShellError> {
         if !self.pending.is_empty() {
             return Ok(Some(self.pending.remove(0)));
         }
-        match self.events.rx.recv_timeout(timeout) {
+        match session::recv_spinning(&self.events.rx, spin, timeout) {
             Ok(e) => Ok(Some(e)),
             Err(RecvTimeoutError::Timeout) => Ok(None),
             Err(RecvTimeoutError::Disconnected) => {
@@ -325,7 +354,8 @@ impl Emulator {
                 self.stop(StopReason::Interrupted);
                 return Ok(());
             }
-            let Some(ev) = self.next_event(SLICE)? else {
+            let Some(ev) = self.next_event_spinning(teleop_shell::side::LOCKSTEP_SPIN, SLICE)?
+            else {
                 if last.elapsed() > self.cfg.run.stall_timeout {
                     return Err(ShellError::Timeout(format!(
                         "no sample for {:?} at tick {}: a side is gone or stalled",
@@ -336,7 +366,9 @@ impl Emulator {
             };
             match ev {
                 Event::Data { from, bytes, .. } => {
-                    let Some((i, s)) = self.sample(from, &bytes) else { continue };
+                    let Some((i, s)) = self.sample(from, &bytes) else {
+                        continue;
+                    };
                     let k = self.ticks;
                     if k == steps && s.seq == steps {
                         done[i] = true;
@@ -384,7 +416,17 @@ impl Emulator {
         t_s: f64,
         ds: &[Delivered<StateSample>],
     ) -> Result<(), ShellError> {
-        let step = Step { k, t_s, deliveries: ds.iter().map(|d| d.payload).collect() };
+        // More than one message can hold: the oldest go ahead as plain samples on the same
+        // key (in order, so they arrive first) and the side applies them before the step.
+        let split = ds.len().saturating_sub(codec::MAX_DELIVERIES);
+        for d in &ds[..split] {
+            put(p, codec::encode_state(&d.payload))?;
+        }
+        let step = Step {
+            k,
+            t_s,
+            deliveries: ds[split..].iter().map(|d| d.payload).collect(),
+        };
         let bytes = codec::encode_step(&step)
             .map_err(|e| ShellError::Internal(format!("tick {k}: {e}")))?;
         put(p, bytes)
@@ -401,6 +443,13 @@ impl Emulator {
         for ev in pending {
             self.realtime_event(ev, epoch);
         }
+        let priority =
+            teleop_shell::clock::try_realtime_priority(teleop_shell::clock::LOOP_PRIORITY);
+        match &priority {
+            Ok(()) => tracing::info!("release loop on SCHED_FIFO"),
+            Err(e) => tracing::info!(reason = %e, "release loop at normal priority"),
+        }
+        self.realtime_priority = priority.is_ok();
         loop {
             if self.shutdown.is_requested() {
                 // The sides integrate on (safe behaviour) and may get a new emulator.
@@ -413,10 +462,13 @@ impl Emulator {
             }
             self.release(now, &mut out);
             progress.tick(now / dt_ns);
-            let next = [self.net.to_slave.next_event_ns(), self.net.to_master.next_event_ns()]
-                .into_iter()
-                .flatten()
-                .min();
+            let next = [
+                self.net.to_slave.next_event_ns(),
+                self.net.to_master.next_event_ns(),
+            ]
+            .into_iter()
+            .flatten()
+            .min();
             let target = next.unwrap_or(now + 10_000_000).min(end_ns);
             let wait = Duration::from_nanos(target.saturating_sub(self.clock.since_ns(epoch)));
             if wait > SPIN_MARGIN {
@@ -439,8 +491,14 @@ impl Emulator {
 
     fn realtime_event(&mut self, ev: Event, epoch: u64) {
         match ev {
-            Event::Data { from, at_unix_ns, bytes } => {
-                let Some((i, s)) = self.sample(from, &bytes) else { return };
+            Event::Data {
+                from,
+                at_unix_ns,
+                bytes,
+            } => {
+                let Some((i, s)) = self.sample(from, &bytes) else {
+                    return;
+                };
                 let at = at_unix_ns.saturating_sub(epoch);
                 self.rx_from[i].accepted += 1;
                 if i == 0 {
@@ -471,7 +529,10 @@ impl Emulator {
             };
             ch.poll(now, out);
             for d in out.iter() {
-                let late = self.clock.since_ns(self.epoch_unix_ns).saturating_sub(d.deliver_ns);
+                let late = self
+                    .clock
+                    .since_ns(self.epoch_unix_ns)
+                    .saturating_sub(d.deliver_ns);
                 if let Err(e) = put(p, codec::encode_state(&d.payload)) {
                     tracing::debug!(error = %e, "cannot forward");
                 }
@@ -492,8 +553,14 @@ impl Emulator {
             interrupted: self.interrupted,
             channel_to_slave: self.net.to_slave.stats(),
             channel_to_master: self.net.to_master.stats(),
-            release_to_slave: ReleaseStats { lateness_us: self.lateness[0].quantiles_us() },
-            release_to_master: ReleaseStats { lateness_us: self.lateness[1].quantiles_us() },
+            release_to_slave: ReleaseStats {
+                realtime_priority: self.realtime_priority,
+                lateness_us: self.lateness[0].quantiles_us(),
+            },
+            release_to_master: ReleaseStats {
+                realtime_priority: self.realtime_priority,
+                lateness_us: self.lateness[1].quantiles_us(),
+            },
             rx_from_master: self.rx_from[0],
             rx_from_slave: self.rx_from[1],
             link,

@@ -33,7 +33,10 @@ async fn run(args: EmulatorArgs) -> anyhow::Result<()> {
     }
     let report = result?;
     let d = |s: &teleop_common::channel::ChannelStats| {
-        format!("sent {} delivered {} lost {} dropped {}", s.sent, s.delivered, s.lost, s.dropped_rate)
+        format!(
+            "sent {} delivered {} lost {} dropped {}",
+            s.sent, s.delivered, s.lost, s.dropped_rate
+        )
     };
     println!(
         "emulator: to slave {} | to master {} | report in {}",

@@ -25,8 +25,9 @@ use serde::{Deserialize, Serialize};
 pub const VERSION: u16 = 1;
 
 /// Largest message accepted or produced, bytes: bounds what a hostile length prefix can
-/// make the decoder allocate.
-pub const MAX_MESSAGE_BYTES: usize = 1 << 20;
+/// make the decoder allocate, and keeps every message inside one Zenoh batch (64 KiB), which
+/// its low-latency transport requires.
+pub const MAX_MESSAGE_BYTES: usize = 60 * 1024;
 
 /// Bytes of the common header.
 pub const HEADER_BYTES: usize = 20;

@@ -1,13 +1,56 @@
-//! `teleop up`: launch the three processes (distributed issue).
+//! `teleop up`: the distributed system on this machine, in one command.
+//!
+//! Starts `teleop-channel-emulator`, `teleop-master` and `teleop-slave` (found beside this
+//! executable) on a free loopback port with a fresh run id, shows one progress line per
+//! second, waits, then combines their outputs in `--out` into `summary.json` and prints a
+//! short summary. Any process failing makes the whole command fail (the others are asked to
+//! stop, so every log is still flushed). Each process's own output is in `DIR/logs/`.
 
-use crate::common_args::ScenarioArgs;
-use anyhow::Result;
+use crate::common_args::{describe, ScenarioArgs};
+use anyhow::{bail, Context, Result};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use teleop_shell::args::ClockArg;
+use teleop_shell::report::{RunSummary, SideReport};
+use teleop_shell::shutdown::Shutdown;
 
-/// `teleop up --scenario FILE [--set ...] --out DIR --clock sim|realtime`
-#[derive(clap::Args, Debug, Clone, Default)]
+/// `teleop up --scenario FILE [--set ...] --out DIR --clock sim|realtime [--run-id ID]`
+#[derive(clap::Args, Debug, Clone)]
 pub struct UpArgs {
     #[command(flatten)]
     pub scn: ScenarioArgs,
+    /// Output directory: master.csv, slave.csv, summary.json, scenario.toml, the three
+    /// processes' reports and logs/.
+    #[arg(long, default_value = "runs/up")]
+    pub out: PathBuf,
+    /// Lockstep simulated time (logs equal `teleop sim`'s) or real time.
+    #[arg(long, value_enum, default_value_t = ClockArg::Realtime)]
+    pub clock: ClockArg,
+    /// Run id (prefix of every Zenoh key); default: unique per launch.
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// Seconds the processes wait for each other at start.
+    #[arg(long, default_value_t = 30.0)]
+    pub start_timeout_s: f64,
+    /// No progress lines, only the summary.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl Default for UpArgs {
+    fn default() -> Self {
+        Self {
+            scn: ScenarioArgs::default(),
+            out: PathBuf::from("runs/up"),
+            clock: ClockArg::Realtime,
+            run_id: None,
+            start_timeout_s: 30.0,
+            quiet: false,
+        }
+    }
 }
 
 impl UpArgs {
@@ -17,7 +60,434 @@ impl UpArgs {
     }
 }
 
-/// Not built yet.
-pub fn run(_a: UpArgs) -> Result<()> {
-    anyhow::bail!("`teleop up` is not implemented yet; use `teleop sim`")
+/// The three programs, in start order.
+const PROGRAMS: [(&str, &str); 3] = [
+    ("emulator", "teleop-channel-emulator"),
+    ("master", "teleop-master"),
+    ("slave", "teleop-slave"),
+];
+
+/// Runs the three processes, prints the summary.
+pub fn run(a: UpArgs) -> Result<()> {
+    let (summary, _) = launch(&a)?;
+    print_summary(&summary, &a.out);
+    Ok(())
+}
+
+/// Finds the three binaries beside this executable. Under `cargo run` (which builds only
+/// `teleop`) missing ones are built first with the same profile.
+fn find_programs() -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating this executable")?;
+    let dir = exe
+        .parent()
+        .context("this executable has no directory")?
+        .to_path_buf();
+    let missing = |d: &Path| PROGRAMS.iter().any(|(_, p)| !d.join(p).is_file());
+    if missing(&dir) {
+        if let Some(cargo) = std::env::var_os("CARGO") {
+            eprintln!("up: building teleop-master, teleop-slave and teleop-channel-emulator first");
+            let mut c = Command::new(cargo);
+            c.args([
+                "build",
+                "-p",
+                "teleop-master",
+                "-p",
+                "teleop-slave",
+                "-p",
+                "teleop-channel-emulator",
+            ]);
+            if dir.file_name().is_some_and(|n| n == "release") {
+                c.arg("--release");
+            }
+            let st = c.status().context("running cargo build")?;
+            if !st.success() {
+                bail!("cargo build of the three processes failed ({st})");
+            }
+        }
+    }
+    for (_, p) in PROGRAMS {
+        if !dir.join(p).is_file() {
+            bail!(
+                "{p} not found beside {}: build the workspace's binaries first (cargo build --release --bins)",
+                exe.display()
+            );
+        }
+    }
+    Ok(dir)
+}
+
+/// A free TCP port on 127.0.0.1 (the OS picks it; it is released just before use).
+fn free_port() -> Result<u16> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").context("finding a free port")?;
+    Ok(l.local_addr()?.port())
+}
+
+#[derive(Debug, Default, Clone, Copy)]
+struct Seen {
+    step: u64,
+    steps: u64,
+}
+
+struct Proc {
+    name: &'static str,
+    child: Child,
+    status: Option<ExitStatus>,
+    seen: Arc<Mutex<Seen>>,
+    log: PathBuf,
+}
+
+fn terminate(procs: &mut [Proc]) {
+    for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+        // SIGTERM, so the process flushes its log (Child::kill would be SIGKILL).
+        let _ = Command::new("kill")
+            .arg("-TERM")
+            .arg(p.child.id().to_string())
+            .status();
+    }
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < deadline && procs.iter().any(|p| p.status.is_none()) {
+        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+            p.status = p.child.try_wait().ok().flatten();
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+        let _ = p.child.kill();
+        p.status = p.child.wait().ok();
+    }
+}
+
+/// Starts the three processes, waits for them, combines their outputs. Returns the summary
+/// and the wall time from the first start to the last exit.
+pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
+    let scn = a.scn.load()?;
+    let dir = find_programs()?;
+    let shutdown = Shutdown::on_signals_in_thread().context("installing signal handlers")?;
+    let port = free_port()?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let run_id = a
+        .run_id
+        .clone()
+        .unwrap_or_else(|| format!("up-{}-{port}", std::process::id()));
+    let out = &a.out;
+    let logs = out.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
+    for f in [
+        "master.csv",
+        "slave.csv",
+        "master.json",
+        "slave.json",
+        "channel.json",
+        "summary.json",
+    ] {
+        let _ = std::fs::remove_file(out.join(f));
+    }
+    let clock = match a.clock {
+        ClockArg::Sim => "sim",
+        ClockArg::Realtime => "realtime",
+    };
+    let mut common: Vec<String> = Vec::new();
+    if let Some(p) = &a.scn.scenario {
+        let p = std::fs::canonicalize(p).with_context(|| format!("scenario {}", p.display()))?;
+        common.extend(["--scenario".into(), p.display().to_string()]);
+    }
+    for s in &a.scn.sets {
+        common.extend(["--set".into(), s.clone()]);
+    }
+    common.extend([
+        "--out".into(),
+        out.display().to_string(),
+        "--clock".into(),
+        clock.into(),
+        "--run-id".into(),
+        run_id.clone(),
+        "--start-timeout-s".into(),
+        a.start_timeout_s.to_string(),
+    ]);
+    if !a.quiet {
+        println!(
+            "up: {} ({clock} clock, {:.1} s) as run {run_id} on {endpoint}; logs in {}",
+            scn.name,
+            scn.duration_s,
+            logs.display()
+        );
+    }
+    let started = Instant::now();
+    let mut procs: Vec<Proc> = Vec::new();
+    for (name, program) in PROGRAMS {
+        let log = logs.join(format!("{name}.log"));
+        let file =
+            std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
+        let mut cmd = Command::new(dir.join(program));
+        cmd.args(&common);
+        if name == "emulator" {
+            cmd.args(["--listen", &endpoint]);
+        } else {
+            cmd.args(["--connect", &endpoint]);
+        }
+        cmd.stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::from(file.try_clone()?));
+        let mut child = match cmd.spawn() {
+            Ok(c) => c,
+            Err(e) => {
+                terminate(&mut procs);
+                return Err(e).with_context(|| format!("starting {program}"));
+            }
+        };
+        let seen = Arc::new(Mutex::new(Seen::default()));
+        if let Some(stdout) = child.stdout.take() {
+            let (seen, mut file) = (seen.clone(), file);
+            std::thread::spawn(move || {
+                for line in BufReader::new(stdout).lines().map_while(|l| l.ok()) {
+                    if let Some(p) = parse_progress(&line) {
+                        if let Ok(mut s) = seen.lock() {
+                            *s = p;
+                        }
+                    } else {
+                        let _ = writeln!(file, "{line}");
+                    }
+                }
+            });
+        }
+        procs.push(Proc {
+            name,
+            child,
+            status: None,
+            seen,
+            log,
+        });
+    }
+    let limit = Duration::from_secs_f64(a.start_timeout_s + 2.0 * scn.duration_s + 60.0);
+    let mut next_line = Instant::now() + Duration::from_secs(1);
+    let mut failed = false;
+    let mut forwarded = false;
+    while procs.iter().any(|p| p.status.is_none()) {
+        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+            p.status = p.child.try_wait().context("waiting for a process")?;
+            if p.status.is_some_and(|s| !s.success()) {
+                failed = true;
+            }
+        }
+        if failed || started.elapsed() > limit {
+            terminate(&mut procs);
+            break;
+        }
+        if shutdown.is_requested() && !forwarded {
+            // A terminal's Ctrl-C reaches the children too; a lone SIGTERM does not.
+            forwarded = true;
+            for p in procs.iter().filter(|p| p.status.is_none()) {
+                let _ = Command::new("kill")
+                    .arg("-TERM")
+                    .arg(p.child.id().to_string())
+                    .status();
+            }
+        }
+        if !a.quiet && Instant::now() >= next_line {
+            next_line += Duration::from_secs(1);
+            print_progress(&procs, started, scn.dt_s);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let wall = started.elapsed();
+    let bad: Vec<String> = procs
+        .iter()
+        .filter(|p| !p.status.is_some_and(|s| s.success()))
+        .map(|p| {
+            let st = p.status.map_or("no status".to_string(), |s| s.to_string());
+            format!("{} ({st}; see {})", p.name, p.log.display())
+        })
+        .collect();
+    if !bad.is_empty() {
+        let tail = procs
+            .iter()
+            .filter(|p| !p.status.is_some_and(|s| s.success()))
+            .filter_map(|p| last_error_line(&p.log).map(|l| format!("\n  {}: {l}", p.name)))
+            .collect::<String>();
+        if started.elapsed() > limit {
+            bail!(
+                "the run took longer than {limit:?}; stopped {}{tail}",
+                bad.join(", ")
+            );
+        }
+        bail!("failed: {}{tail}", bad.join(", "));
+    }
+    let summary = teleop_shell::report::combine(out, &scn)
+        .with_context(|| format!("combining the outputs in {}", out.display()))?;
+    if shutdown.is_requested() || summary.master.interrupted || summary.slave.interrupted {
+        print_summary(&summary, out);
+        bail!("interrupted: the logs hold the rows run so far");
+    }
+    Ok((summary, wall))
+}
+
+fn parse_progress(line: &str) -> Option<Seen> {
+    let rest = line.strip_prefix("progress ")?;
+    let step = rest
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("step="))?;
+    let (k, n) = step.split_once('/')?;
+    Some(Seen {
+        step: k.parse().ok()?,
+        steps: n.parse().ok()?,
+    })
+}
+
+fn last_error_line(log: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(log).ok()?;
+    text.lines()
+        .rev()
+        .find(|l| l.contains("ERROR") || l.starts_with("teleop-"))
+        .map(str::to_string)
+}
+
+fn print_progress(procs: &[Proc], started: Instant, dt_s: f64) {
+    let parts: Vec<String> = procs
+        .iter()
+        .map(|p| {
+            let s = p.seen.lock().map(|s| *s).unwrap_or_default();
+            match p.status {
+                Some(st) if st.success() => format!("{} done", p.name),
+                Some(st) => format!("{} FAILED ({st})", p.name),
+                None if s.steps == 0 => format!("{} starting", p.name),
+                None => format!(
+                    "{} t={:.2}/{:.2} s",
+                    p.name,
+                    s.step as f64 * dt_s,
+                    s.steps as f64 * dt_s
+                ),
+            }
+        })
+        .collect();
+    println!(
+        "up: {:5.1} s | {}",
+        started.elapsed().as_secs_f64(),
+        parts.join(" | ")
+    );
+}
+
+fn loop_line(r: &SideReport) -> Option<String> {
+    let l = r.loop_stats.as_ref()?;
+    let safe = r.safe.map_or(0, |s| s.entries);
+    Some(format!(
+        "loop {:<6}: period error p50 {:.0} / p99 {:.0} / max {:.0} µs, missed deadlines {}, step p99 {:.0} µs{}, safe-mode entries {safe}",
+        role_name(r),
+        l.period_error_us.p50,
+        l.period_error_us.p99,
+        l.period_error_us.max,
+        l.missed_deadlines,
+        l.step_us.p99,
+        if l.realtime_priority { " (SCHED_FIFO)" } else { " (normal priority)" },
+    ))
+}
+
+fn role_name(r: &SideReport) -> &'static str {
+    match r.role {
+        teleop_common::sim::Role::Master => "master",
+        teleop_common::sim::Role::Slave => "slave",
+    }
+}
+
+/// The short summary: metrics, delays, loop statistics, receive counters.
+pub fn print_summary(s: &RunSummary, out: &Path) {
+    println!("{}", describe(&s.summary));
+    for (name, d) in [
+        ("master→slave", &s.delay_to_slave),
+        ("slave→master", &s.delay_to_master),
+    ] {
+        let mut line = format!(
+            "delay {name}: configured {:.1} ms | emulator p50 {:.3} / p99 {:.3} ms",
+            d.configured_ms, d.emulator_ms.p50, d.emulator_ms.p99
+        );
+        if let Some(e) = &d.end_to_end_ms {
+            line.push_str(&format!(
+                " | end to end p50 {:.3} / p99 {:.3} / max {:.3} ms",
+                e.p50, e.p99, e.max
+            ));
+        }
+        println!("{line}");
+    }
+    for r in [&s.master, &s.slave] {
+        if let Some(l) = loop_line(r) {
+            println!("{l}");
+        }
+        println!(
+            "rx   {:<6}: accepted {}, stale {}, non-finite {}, undecodable {}, wrong kind {}",
+            role_name(r),
+            r.rx.accepted,
+            r.rx.stale,
+            r.rx.non_finite,
+            r.rx.undecodable,
+            r.link.wrong_kind
+        );
+    }
+    println!("logs in {}", out.display());
+}
+
+/// `teleop bench` figure: wall time of lockstep three-process runs of `scenario` (default
+/// paper-free), best and median of `runs`, and whether the logs equal `teleop sim`'s.
+#[allow(dead_code)] // Wired into `teleop bench` by bench.rs.
+pub fn bench_lockstep(scenario: Option<&Path>, runs: usize) -> Result<()> {
+    let tmp = std::env::temp_dir().join(format!("teleop-bench-lockstep-{}", std::process::id()));
+    let a = UpArgs {
+        scn: ScenarioArgs {
+            scenario: scenario.map(Path::to_path_buf),
+            sets: vec![],
+        },
+        out: tmp.join("up"),
+        clock: ClockArg::Sim,
+        quiet: true,
+        ..UpArgs::default()
+    };
+    let scn = a.scn.load()?;
+    let sim = teleop_common::sim::run(&scn)?;
+    let mut walls = Vec::new();
+    let mut identical = true;
+    for _ in 0..runs.max(1) {
+        let (_, wall) = launch(&a)?;
+        walls.push(wall.as_secs_f64());
+        for (f, log) in [
+            ("master.csv", &sim.master.log),
+            ("slave.csv", &sim.slave.log),
+        ] {
+            let got = std::fs::read(a.out.join(f)).with_context(|| format!("reading {f}"))?;
+            identical &= got == log.to_csv();
+        }
+    }
+    walls.sort_by(f64::total_cmp);
+    println!(
+        "lockstep {} ({:.0} s simulated, 3 processes): wall best {:.3} s, median {:.3} s over {} runs; logs byte-identical to teleop sim: {}",
+        scn.name,
+        scn.duration_s,
+        walls[0],
+        walls[walls.len() / 2],
+        walls.len(),
+        if identical { "yes" } else { "NO" }
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(())
+}
+
+/// `teleop bench` figure: a realtime paper-free run of `duration_s`, its loop statistics
+/// and achieved delays.
+#[allow(dead_code)] // Wired into `teleop bench` by bench.rs.
+pub fn bench_realtime(duration_s: f64) -> Result<()> {
+    let tmp = std::env::temp_dir().join(format!("teleop-bench-realtime-{}", std::process::id()));
+    let a = UpArgs {
+        scn: ScenarioArgs {
+            scenario: None,
+            sets: vec![format!("duration_s={duration_s}")],
+        },
+        out: tmp.join("up"),
+        quiet: true,
+        ..UpArgs::default()
+    };
+    let (s, _) = launch(&a)?;
+    println!(
+        "realtime {} ({duration_s:.0} s, 3 processes):",
+        s.summary.scenario
+    );
+    print_summary(&s, &a.out);
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(())
 }

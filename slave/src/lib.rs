@@ -11,6 +11,10 @@ use zenoh::Session;
 
 /// Runs the slave until the run ends; writes `slave.csv` and `slave.json` into the out
 /// directory whatever happens.
-pub async fn run(config: SideConfig, session: Session, shutdown: Shutdown) -> anyhow::Result<SideReport> {
+pub async fn run(
+    config: SideConfig,
+    session: Session,
+    shutdown: Shutdown,
+) -> anyhow::Result<SideReport> {
     Ok(teleop_shell::side::run_side(Role::Slave, config, session, shutdown).await?)
 }

@@ -32,9 +32,9 @@ impl From<ClockArg> for ClockKind {
 /// Zenoh options, as in zenoh's own examples.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct ZenohArgs {
-    /// Zenoh configuration file (json5). Without it: peer mode, multicast and gossip
-    /// scouting off, the emulator listening on tcp/127.0.0.1:7447 and the sides connecting
-    /// to it. --listen and --connect override the file's endpoints.
+    /// Zenoh configuration file (json5). Without it: peer mode, no multicast scouting,
+    /// no gossip autoconnect, low-latency transport, the emulator listening on
+    /// tcp/127.0.0.1:7447 and the sides connecting to it. --listen and --connect override the file's endpoints.
     #[arg(long, value_name = "FILE.json5")]
     pub zenoh_config: Option<PathBuf>,
     /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
@@ -136,7 +136,10 @@ fn seconds(name: &'static str, v: f64) -> Result<Duration, ShellError> {
     Duration::try_from_secs_f64(v)
         .ok()
         .filter(|d| !d.is_zero())
-        .ok_or(ShellError::Arg { name, message: format!("expected a positive number, got {v}") })
+        .ok_or(ShellError::Arg {
+            name,
+            message: format!("expected a positive number, got {v}"),
+        })
 }
 
 impl CommonArgs {

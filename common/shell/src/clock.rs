@@ -32,8 +32,13 @@ impl Default for WallClock {
 impl WallClock {
     /// Maps now.
     pub fn new() -> Self {
-        let unix = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
-        Self { base_unix_ns: u64::try_from(unix.as_nanos()).unwrap_or(u64::MAX), base: Instant::now() }
+        let unix = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .unwrap_or_default();
+        Self {
+            base_unix_ns: u64::try_from(unix.as_nanos()).unwrap_or(u64::MAX),
+            base: Instant::now(),
+        }
     }
 
     /// Now, UNIX ns.
@@ -44,7 +49,8 @@ impl WallClock {
     /// An instant as UNIX ns.
     pub fn unix_ns_of(&self, at: Instant) -> u64 {
         let since = at.saturating_duration_since(self.base).as_nanos();
-        self.base_unix_ns.saturating_add(u64::try_from(since).unwrap_or(u64::MAX))
+        self.base_unix_ns
+            .saturating_add(u64::try_from(since).unwrap_or(u64::MAX))
     }
 
     /// The instant of a UNIX time (clamped to this clock's start).
@@ -60,6 +66,36 @@ impl WallClock {
     /// Sleeps, then spins, until `deadline`. Returns the instant it returned at.
     pub fn sleep_until(&self, deadline: Instant) -> Instant {
         spin_sleep_until(deadline, SPIN_MARGIN)
+    }
+}
+
+/// Priority asked for by the realtime loops (SCHED_FIFO, 1–99).
+pub const LOOP_PRIORITY: u8 = 50;
+
+/// Moves the calling thread to SCHED_FIFO at `priority`, so its wake-ups preempt ordinary
+/// work (a compile on the same two cores delays a normal thread by milliseconds). Needs
+/// root or CAP_SYS_NICE / an rtprio limit; on refusal the loop runs at normal priority and
+/// the reason is returned. The kernel's RT throttling (95% by default) still bounds what a
+/// runaway loop can take.
+pub fn try_realtime_priority(priority: u8) -> Result<(), String> {
+    #[cfg(target_os = "linux")]
+    {
+        use thread_priority::{
+            set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy,
+            ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+        };
+        let value = ThreadPriorityValue::try_from(priority).map_err(|e| e.to_string())?;
+        set_thread_priority_and_policy(
+            thread_native_id(),
+            ThreadPriority::Crossplatform(value),
+            ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+        )
+        .map_err(|e| format!("{e:?}"))
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = priority;
+        Err("SCHED_FIFO is only asked for on Linux".into())
     }
 }
 

@@ -84,7 +84,10 @@ pub fn init_tracing() {
             "warn,teleop_shell=info,teleop_master=info,teleop_slave=info,teleop_channel_emulator=info",
         )
     });
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
 }
 
 /// One `progress` line on stdout per wall second: `progress <who> step=K/N t_s=T`.
@@ -100,7 +103,12 @@ pub struct Progress {
 impl Progress {
     /// Starts the clock; the first line comes after one second.
     pub fn new(who: &'static str, steps: u64, dt_s: f64) -> Self {
-        Self { who, steps, dt_s, next: Instant::now() + Duration::from_secs(1) }
+        Self {
+            who,
+            steps,
+            dt_s,
+            next: Instant::now() + Duration::from_secs(1),
+        }
     }
 
     /// Prints a line if a second has passed (and always for the last step).
@@ -109,7 +117,13 @@ impl Progress {
         if now >= self.next || k == self.steps {
             self.next = now + Duration::from_secs(1);
             let mut out = std::io::stdout().lock();
-            let _ = writeln!(out, "progress {} step={k}/{} t_s={:.3}", self.who, self.steps, k as f64 * self.dt_s);
+            let _ = writeln!(
+                out,
+                "progress {} step={k}/{} t_s={:.3}",
+                self.who,
+                self.steps,
+                k as f64 * self.dt_s
+            );
             let _ = out.flush();
         }
     }

@@ -41,6 +41,8 @@ pub struct LinkStats {
 /// the late steps back to back until it is on time again, so `t = k·dt` stays exact.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct LoopStats {
+    /// Whether the loop thread got SCHED_FIFO.
+    pub realtime_priority: bool,
     /// Period error, µs.
     pub period_error_us: Quantiles,
     /// Lateness, µs.
@@ -103,6 +105,8 @@ pub struct SideReport {
 /// Per-direction timing of the emulator's releases.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct ReleaseStats {
+    /// Whether the release thread got SCHED_FIFO.
+    pub realtime_priority: bool,
     /// Actual release minus scheduled delivery time, µs (realtime).
     pub lateness_us: Quantiles,
 }
@@ -176,12 +180,19 @@ pub struct RunSummary {
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), ShellError> {
     let json = serde_json::to_vec_pretty(value)
         .map_err(|e| ShellError::Report(format!("{}: {e}", path.display())))?;
-    std::fs::write(path, json).map_err(|source| ShellError::Io { path: path.into(), source })
+    std::fs::write(path, json).map_err(|source| ShellError::Io {
+        path: path.into(),
+        source,
+    })
 }
 
 fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, ShellError> {
-    let text = std::fs::read(path).map_err(|source| ShellError::Io { path: path.into(), source })?;
-    serde_json::from_slice(&text).map_err(|e| ShellError::Report(format!("{}: {e}", path.display())))
+    let text = std::fs::read(path).map_err(|source| ShellError::Io {
+        path: path.into(),
+        source,
+    })?;
+    serde_json::from_slice(&text)
+        .map_err(|e| ShellError::Report(format!("{}: {e}", path.display())))
 }
 
 /// File name of a side's log.
@@ -256,7 +267,9 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
         emulator,
     };
     write_json(&dir.join("summary.json"), &out)?;
-    std::fs::write(dir.join("scenario.toml"), scn.to_toml())
-        .map_err(|source| ShellError::Io { path: dir.join("scenario.toml"), source })?;
+    std::fs::write(dir.join("scenario.toml"), scn.to_toml()).map_err(|source| ShellError::Io {
+        path: dir.join("scenario.toml"),
+        source,
+    })?;
     Ok(out)
 }

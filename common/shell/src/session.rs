@@ -46,9 +46,15 @@ pub fn zenoh_config(z: &ZenohArgs, who: Participant) -> Result<zenoh::Config, Sh
             let mut c = zenoh::Config::default();
             set(&mut c, "mode", "\"peer\"")?;
             // Multicast scouting does not work everywhere (containers, CI): explicit
-            // endpoints only. Gossip off too, so the sides never link to each other.
+            // endpoints only. Gossip stays on (zenoh wants it to de-duplicate) but
+            // connects to nobody, so the sides never link to each other.
             set(&mut c, "scouting/multicast/enabled", "false")?;
-            set(&mut c, "scouting/gossip/enabled", "false")?;
+            set(&mut c, "scouting/gossip/autoconnect", "[]")?;
+            // Lockstep is one round trip per step: the low-latency transport writes each
+            // message straight to the socket (no batching queue), about 35% faster. It
+            // requires qos off and messages below one batch (codec::MAX_MESSAGE_BYTES).
+            set(&mut c, "transport/unicast/lowlatency", "true")?;
+            set(&mut c, "transport/unicast/qos/enabled", "false")?;
             // Reconnect fast when the emulator comes back.
             set(
                 &mut c,
@@ -76,7 +82,9 @@ pub fn zenoh_config(z: &ZenohArgs, who: Participant) -> Result<zenoh::Config, Sh
 /// Opens the session of `who`.
 pub async fn open(z: &ZenohArgs, who: Participant) -> Result<Session, ShellError> {
     let c = zenoh_config(z, who)?;
-    zenoh::open(c).await.map_err(|e| ShellError::Zenoh(format!("opening the session: {e}")))
+    zenoh::open(c)
+        .await
+        .map_err(|e| ShellError::Zenoh(format!("opening the session: {e}")))
 }
 
 pub(crate) fn zerr(what: &str) -> impl Fn(zenoh::Error) -> ShellError + '_ {
@@ -144,7 +152,15 @@ impl Events {
             .callback(move |s| {
                 let at_unix_ns = clock.now_unix_ns();
                 let bytes = s.payload().to_bytes().into_owned();
-                push(&tx, &overflow, Event::Data { from, at_unix_ns, bytes });
+                push(
+                    &tx,
+                    &overflow,
+                    Event::Data {
+                        from,
+                        at_unix_ns,
+                        bytes,
+                    },
+                );
             })
             .await
             .map_err(zerr("declaring a subscriber"))?;
@@ -158,7 +174,11 @@ impl Events {
         let sub = session
             .declare_subscriber(run.control())
             .callback(move |s| {
-                push(&tx, &overflow, Event::Control(s.payload().to_bytes().into_owned()))
+                push(
+                    &tx,
+                    &overflow,
+                    Event::Control(s.payload().to_bytes().into_owned()),
+                )
             })
             .await
             .map_err(zerr("declaring the control subscriber"))?;
@@ -197,7 +217,10 @@ impl Events {
 
     /// Whether `who`'s token is currently seen.
     pub fn is_present(&self, who: Participant) -> bool {
-        self.present.lock().map(|p| p.contains(&who)).unwrap_or(false)
+        self.present
+            .lock()
+            .map(|p| p.contains(&who))
+            .unwrap_or(false)
     }
 
     /// Events lost because the queue was full.
@@ -220,6 +243,31 @@ fn push(tx: &SyncSender<Event>, overflow: &AtomicU64, e: Event) {
         }
         // The reader is gone: the run is over.
         Err(TrySendError::Disconnected(_)) => {}
+    }
+}
+
+/// Receives the next event, polling (with yields) for up to `spin` before blocking for at
+/// most `timeout`. Lockstep is a chain of round trips: a blocked thread on an idle
+/// virtual CPU can take tens of microseconds to wake, more than the whole message hop, so a
+/// short poll right after sending pays for itself.
+pub fn recv_spinning(
+    rx: &Receiver<Event>,
+    spin: std::time::Duration,
+    timeout: std::time::Duration,
+) -> Result<Event, std::sync::mpsc::RecvTimeoutError> {
+    let until = std::time::Instant::now() + spin;
+    loop {
+        match rx.try_recv() {
+            Ok(e) => return Ok(e),
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                return Err(std::sync::mpsc::RecvTimeoutError::Disconnected)
+            }
+            Err(std::sync::mpsc::TryRecvError::Empty) => {}
+        }
+        if std::time::Instant::now() >= until {
+            return rx.recv_timeout(timeout);
+        }
+        std::thread::yield_now();
     }
 }
 
@@ -271,5 +319,8 @@ pub fn put(p: &Publisher<'static>, bytes: Vec<u8>) -> Result<(), ShellError> {
 
 /// Whether some remote subscriber matches `p`.
 pub fn matches(p: &Publisher<'static>) -> bool {
-    p.matching_status().wait().map(|m| m.matching()).unwrap_or(false)
+    p.matching_status()
+        .wait()
+        .map(|m| m.matching())
+        .unwrap_or(false)
 }

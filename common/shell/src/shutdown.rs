@@ -32,8 +32,7 @@ impl Shutdown {
         let s = Self::new();
         let flag = s.clone();
         #[cfg(unix)]
-        let mut term =
-            tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
         tokio::spawn(async move {
             #[cfg(unix)]
             tokio::select! {
@@ -52,18 +51,23 @@ impl Shutdown {
     /// Like [`Shutdown::on_signals`], for synchronous programs: the signals are watched by a
     /// small runtime on a thread of its own.
     pub fn on_signals_in_thread() -> std::io::Result<Self> {
-        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()?;
         let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::Builder::new().name("signals".into()).spawn(move || {
-            rt.block_on(async move {
-                let r = Self::on_signals();
-                let ok = r.is_ok();
-                let _ = tx.send(r);
-                if ok {
-                    std::future::pending::<()>().await;
-                }
-            })
-        })?;
-        rx.recv().map_err(|_| std::io::Error::other("signal thread died"))?
+        std::thread::Builder::new()
+            .name("signals".into())
+            .spawn(move || {
+                rt.block_on(async move {
+                    let r = Self::on_signals();
+                    let ok = r.is_ok();
+                    let _ = tx.send(r);
+                    if ok {
+                        std::future::pending::<()>().await;
+                    }
+                })
+            })?;
+        rx.recv()
+            .map_err(|_| std::io::Error::other("signal thread died"))?
     }
 }

@@ -36,6 +36,9 @@ use zenoh::{Session, Wait};
 /// hosts is expected to be far smaller).
 const FUTURE_TOLERANCE_S: f64 = 0.05;
 
+/// Lockstep: how long to poll for the next step order before blocking.
+pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(300);
+
 /// How often blocking waits look at the shutdown flag.
 const SLICE: Duration = Duration::from_millis(50);
 
@@ -59,8 +62,10 @@ pub async fn run_side(
     let run = &cfg.run;
     let me = Participant::from(role);
     let clock = WallClock::new();
-    std::fs::create_dir_all(&run.out)
-        .map_err(|source| ShellError::Io { path: run.out.clone(), source })?;
+    std::fs::create_dir_all(&run.out).map_err(|source| ShellError::Io {
+        path: run.out.clone(),
+        source,
+    })?;
     let scn = &run.scenario;
     let info = Arc::new(Mutex::new(RunInfo {
         seq: 0,
@@ -77,7 +82,14 @@ pub async fn run_side(
     };
     // Subscriptions and queryable first, the token last (see `session`).
     let mut events = Events::new();
-    events.data(&session, run.run_id.inbox(role), Participant::Emulator, clock).await?;
+    events
+        .data(
+            &session,
+            run.run_id.inbox(role),
+            Participant::Emulator,
+            clock,
+        )
+        .await?;
     events.control(&session, &run.run_id).await?;
     events.presence(&session, &run.run_id).await?;
     let publisher = session::publisher(&session, run.run_id.state(role), delivery).await?;
@@ -85,7 +97,10 @@ pub async fn run_side(
     let _queryable = session
         .declare_queryable(run.run_id.run_info(role))
         .callback(move |q| {
-            let bytes = q_info.lock().map(|i| codec::encode_run_info(&i)).unwrap_or_default();
+            let bytes = q_info
+                .lock()
+                .map(|i| codec::encode_run_info(&i))
+                .unwrap_or_default();
             if let Err(e) = q.reply(reply_key.clone(), bytes).wait() {
                 tracing::warn!(error = %e, "cannot answer a run query");
             }
@@ -122,8 +137,13 @@ pub async fn run_side(
             let r = l.run();
             let _ = tx.send((l, r));
         })
-        .map_err(|source| ShellError::Io { path: "thread".into(), source })?;
-    let (l, result) = rx.await.map_err(|_| ShellError::Internal("the side loop panicked".into()))?;
+        .map_err(|source| ShellError::Io {
+            path: "thread".into(),
+            source,
+        })?;
+    let (l, result) = rx
+        .await
+        .map_err(|_| ShellError::Internal("the side loop panicked".into()))?;
     let report = l.finish(&run.out)?;
     result.map(|()| report)
 }
@@ -174,7 +194,11 @@ impl SideLoop {
     /// Waits for the emulator's start message. `None`: interrupted before it came.
     fn wait_for_start(&mut self) -> Result<Option<RunInfo>, ShellError> {
         let deadline = Instant::now() + self.cfg.run.start_timeout;
-        let mine = self.info.lock().map(|i| *i).map_err(|_| ShellError::Internal("poisoned".into()))?;
+        let mine = self
+            .info
+            .lock()
+            .map(|i| *i)
+            .map_err(|_| ShellError::Internal("poisoned".into()))?;
         loop {
             if self.shutdown.is_requested() {
                 self.interrupted = true;
@@ -255,6 +279,7 @@ impl SideLoop {
         let mut last = Instant::now();
         let pending = std::mem::take(&mut self.pending);
         let mut pending = pending.into_iter();
+        let mut early = Vec::new();
         while self.side.step_index() < steps {
             if self.shutdown.is_requested() {
                 self.interrupted = true;
@@ -262,7 +287,7 @@ impl SideLoop {
             }
             let ev = match pending.next() {
                 Some(e) => e,
-                None => match self.events.rx.recv_timeout(SLICE) {
+                None => match session::recv_spinning(&self.events.rx, LOCKSTEP_SPIN, SLICE) {
                     Ok(e) => e,
                     Err(RecvTimeoutError::Timeout) => {
                         if last.elapsed() > self.cfg.run.stall_timeout {
@@ -282,8 +307,8 @@ impl SideLoop {
             match ev {
                 Event::Data { bytes, .. } => match codec::decode(&bytes) {
                     Ok(Message::Step(s)) if s.k == self.side.step_index() => {
-                        for d in &s.deliveries {
-                            self.side.receive(d);
+                        for d in early.drain(..).chain(s.deliveries.iter().copied()) {
+                            self.side.receive(&d);
                         }
                         self.side.step();
                         tracing::trace!(k = s.k, deliveries = s.deliveries.len(), "step");
@@ -292,6 +317,8 @@ impl SideLoop {
                         progress.tick(self.side.step_index());
                     }
                     Ok(Message::Step(_)) => self.link.unexpected_steps += 1,
+                    // Deliveries beyond what one step message holds come ahead of it.
+                    Ok(Message::State(d)) => early.push(d),
                     Ok(_) => self.link.wrong_kind += 1,
                     Err(e) => count_rejection(&mut self.side.rx, &e),
                 },
@@ -336,7 +363,11 @@ impl SideLoop {
             teleop_common::channel::JitterKind::None => 0.0,
             _ => 4.0 * ch.jitter.ms,
         };
-        let rate = if ch.rate_hz > 0.0 { 1e3 / ch.rate_hz } else { 0.0 };
+        let rate = if ch.rate_hz > 0.0 {
+            1e3 / ch.rate_hz
+        } else {
+            0.0
+        };
         (ch.delay_ms + jitter + rate) / 1e3 + self.cfg.safe_timeout.as_secs_f64()
     }
 
@@ -346,7 +377,10 @@ impl SideLoop {
         let dt_ns = scn.dt_ns();
         let epoch = self.epoch_unix_ns;
         let mut progress = Progress::new(self.name(), steps, scn.dt_s);
-        let mut safe = SafeStats { max_age_s: self.max_age_s(), ..SafeStats::default() };
+        let mut safe = SafeStats {
+            max_age_s: self.max_age_s(),
+            ..SafeStats::default()
+        };
         let (mut period, mut late, mut step_time) = (Hist::new(), Hist::new(), Hist::new());
         let mut missed = 0u64;
         let mut e2e = Hist::new();
@@ -356,12 +390,27 @@ impl SideLoop {
         let mut put_errors = 0u64;
         let pending = std::mem::take(&mut self.pending);
         let mut stop = None;
+        let priority = crate::clock::try_realtime_priority(crate::clock::LOOP_PRIORITY);
+        match &priority {
+            Ok(()) => tracing::info!("control loop on SCHED_FIFO"),
+            Err(e) => tracing::info!(reason = %e, "control loop at normal priority"),
+        }
         for ev in pending {
-            self.realtime_event(ev, epoch, &mut newest_seq, &mut e2e, &mut in_safe, &mut safe, &mut stop);
+            self.realtime_event(
+                ev,
+                epoch,
+                &mut newest_seq,
+                &mut e2e,
+                &mut in_safe,
+                &mut safe,
+                &mut stop,
+            );
         }
         while self.side.step_index() < steps && stop.is_none() {
             let k = self.side.step_index();
-            let deadline = self.clock.instant_of(epoch.saturating_add(k.saturating_mul(dt_ns)));
+            let deadline = self
+                .clock
+                .instant_of(epoch.saturating_add(k.saturating_mul(dt_ns)));
             // Long waits (before the epoch) in slices, so a signal is seen.
             loop {
                 if self.shutdown.is_requested() {
@@ -396,7 +445,15 @@ impl SideLoop {
                 }
             }
             while let Ok(ev) = self.events.rx.try_recv() {
-                self.realtime_event(ev, epoch, &mut newest_seq, &mut e2e, &mut in_safe, &mut safe, &mut stop);
+                self.realtime_event(
+                    ev,
+                    epoch,
+                    &mut newest_seq,
+                    &mut e2e,
+                    &mut in_safe,
+                    &mut safe,
+                    &mut stop,
+                );
             }
             let t = self.side.time();
             if let Some(r) = self.side.remote() {
@@ -406,7 +463,11 @@ impl SideLoop {
                     safe.entries += 1;
                     safe.first_at_s.get_or_insert(t);
                     in_safe = true;
-                    tracing::warn!(t, age_s = age, "remote sample too old: safe behaviour (e = ė = 0) until samples return");
+                    tracing::warn!(
+                        t,
+                        age_s = age,
+                        "remote sample too old: safe behaviour (e = ė = 0) until samples return"
+                    );
                 }
             }
             if in_safe {
@@ -422,6 +483,7 @@ impl SideLoop {
             }
         }
         self.loop_stats = Some(LoopStats {
+            realtime_priority: priority.is_ok(),
             period_error_us: period.quantiles_us(),
             lateness_us: late.quantiles_us(),
             missed_deadlines: missed,
@@ -447,7 +509,9 @@ impl SideLoop {
         stop: &mut Option<StopReason>,
     ) {
         match ev {
-            Event::Data { at_unix_ns, bytes, .. } => match codec::decode(&bytes) {
+            Event::Data {
+                at_unix_ns, bytes, ..
+            } => match codec::decode(&bytes) {
                 Ok(Message::State(s)) => {
                     let since_ns = at_unix_ns.saturating_sub(epoch);
                     let arrival_s = since_ns as f64 / 1e9;
@@ -485,7 +549,9 @@ impl SideLoop {
                 if alive {
                     tracing::info!("the emulator is back");
                 } else {
-                    tracing::warn!("the emulator left: integrating on, safe behaviour once samples age");
+                    tracing::warn!(
+                        "the emulator left: integrating on, safe behaviour once samples age"
+                    );
                 }
             }
             Event::Presence(..) => {}
@@ -515,7 +581,11 @@ impl SideLoop {
             wall_s: self.wall_s,
         };
         write_json(&out.join(json_name(self.role)), &report)?;
-        tracing::info!(steps = report.steps, interrupted = report.interrupted, "logs written");
+        tracing::info!(
+            steps = report.steps,
+            interrupted = report.interrupted,
+            "logs written"
+        );
         Ok(report)
     }
 }

@@ -158,12 +158,26 @@ mod tests {
     #[test]
     fn buckets_are_monotonic_and_fine() {
         let mut prev = 0;
-        for v in [0u64, 1, 100, 8191, 8192, 8193, 10_000, 500_000, 500_064, 1 << 40] {
+        for v in [
+            0u64,
+            1,
+            100,
+            8191,
+            8192,
+            8193,
+            10_000,
+            500_000,
+            500_064,
+            1 << 40,
+        ] {
             let b = bucket(v);
             assert!(b >= prev, "{v}");
             prev = b;
             let m = middle(b);
-            assert!((m - v as f64).abs() <= (v as f64 / SUB as f64).max(0.5), "{v} -> {m}");
+            assert!(
+                (m - v as f64).abs() <= (v as f64 / SUB as f64).max(0.5),
+                "{v} -> {m}"
+            );
         }
         assert!(bucket(u64::MAX) < EXACT as usize + OCTAVES * SUB);
     }
