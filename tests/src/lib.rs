@@ -1,1 +1,290 @@
-//! Integration tests for teleop live in tests/tests/.
+//! Harness for the integration tests in `tests/tests/`: the real binaries, spawned as
+//! child processes over loopback.
+//!
+//! - [`bin_dir`] builds `teleop`, `teleop-master`, `teleop-slave` and
+//!   `teleop-channel-emulator` in release mode once per test process (a no-op when they
+//!   are fresh; `cargo test` alone does not build other packages' binaries) and returns
+//!   `target/release`. `TELEOP_BIN_DIR` points elsewhere and skips the build.
+//! - [`Proc`] kills its child when dropped, so a failing test leaves nothing running.
+//! - [`free_port`] and [`run_id`] keep parallel tests apart: every run gets its own
+//!   OS-chosen loopback port and its own key prefix.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+/// The workspace root.
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The shipped scenario `name` (without `.toml`).
+pub fn scenario(name: &str) -> PathBuf {
+    workspace()
+        .join("deploy/scenarios")
+        .join(format!("{name}.toml"))
+}
+
+/// Directory holding the four binaries, built on first use.
+pub fn bin_dir() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        if let Some(d) = std::env::var_os("TELEOP_BIN_DIR") {
+            return PathBuf::from(d);
+        }
+        let target = std::env::var_os("CARGO_TARGET_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| workspace().join("target"));
+        let status = Command::new(env!("CARGO"))
+            .current_dir(workspace())
+            .args(["build", "--release", "-p", "teleop", "-p", "teleop-master"])
+            .args(["-p", "teleop-slave", "-p", "teleop-channel-emulator"])
+            .status();
+        let dir = target.join("release");
+        match status {
+            Ok(s) if s.success() => {}
+            other => eprintln!("cargo build of the binaries: {other:?}; using what is in {}", dir.display()),
+        }
+        for p in ["teleop", "teleop-master", "teleop-slave", "teleop-channel-emulator"] {
+            assert!(
+                dir.join(p).is_file(),
+                "{p} is missing from {}: run `cargo build --release --bins` first (or set TELEOP_BIN_DIR)",
+                dir.display()
+            );
+        }
+        dir
+    })
+}
+
+/// A fresh, empty directory for one test's outputs.
+pub fn out_dir(tag: &str) -> PathBuf {
+    let d = workspace()
+        .join("target/test-runs")
+        .join(format!("{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("creating the test directory");
+    d
+}
+
+/// A loopback port that was free a moment ago (the OS picks it).
+pub fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").expect("binding 127.0.0.1:0");
+    l.local_addr().expect("local address").port()
+}
+
+/// A run id unique to this test process and call.
+pub fn run_id(tag: &str) -> String {
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!(
+        "{tag}-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// A child process, killed when dropped; stdout and stderr go to `<dir>/<name>.out|.err`.
+#[derive(Debug)]
+pub struct Proc {
+    /// Short name for messages.
+    pub name: String,
+    child: Child,
+    status: Option<ExitStatus>,
+    /// Its stderr file.
+    pub stderr: PathBuf,
+    /// Its stdout file.
+    pub stdout: PathBuf,
+}
+
+impl Proc {
+    /// Starts `program` (a name in [`bin_dir`]) with `args`.
+    pub fn spawn(name: &str, program: &str, args: &[String], dir: &Path) -> Self {
+        let stdout = dir.join(format!("{name}.out"));
+        let stderr = dir.join(format!("{name}.err"));
+        let child = Command::new(bin_dir().join(program))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(std::fs::File::create(&stdout).expect("stdout file"))
+            .stderr(std::fs::File::create(&stderr).expect("stderr file"))
+            .spawn()
+            .unwrap_or_else(|e| panic!("starting {program}: {e}"));
+        Self {
+            name: name.into(),
+            child,
+            status: None,
+            stderr,
+            stdout,
+        }
+    }
+
+    /// OS process id.
+    pub fn id(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Waits at most `limit` for the exit; panics (killing it) past that.
+    pub fn wait(&mut self, limit: Duration) -> ExitStatus {
+        let end = Instant::now() + limit;
+        loop {
+            if let Some(s) = self.status {
+                return s;
+            }
+            if let Ok(Some(s)) = self.child.try_wait() {
+                self.status = Some(s);
+                return s;
+            }
+            if Instant::now() > end {
+                let _ = self.child.kill();
+                panic!(
+                    "{} did not exit within {limit:?}; stderr:\n{}",
+                    self.name,
+                    self.stderr_text()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Waits for a successful exit.
+    pub fn expect_success(&mut self, limit: Duration) {
+        let s = self.wait(limit);
+        assert!(
+            s.success(),
+            "{} exited with {s}; stderr:\n{}",
+            self.name,
+            self.stderr_text()
+        );
+    }
+
+    /// SIGKILL, now.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        self.status = self.child.wait().ok();
+    }
+
+    /// SIGTERM (lets the process flush its logs).
+    pub fn terminate(&self) {
+        let _ = Command::new("kill")
+            .arg("-TERM")
+            .arg(self.id().to_string())
+            .status();
+    }
+
+    /// Everything it wrote on stderr so far.
+    pub fn stderr_text(&self) -> String {
+        read(&self.stderr)
+    }
+
+    /// Everything it wrote on stdout so far.
+    pub fn stdout_text(&self) -> String {
+        read(&self.stdout)
+    }
+}
+
+fn read(p: &Path) -> String {
+    let mut s = String::new();
+    if let Ok(mut f) = std::fs::File::open(p) {
+        let _ = f.read_to_string(&mut s);
+    }
+    s
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if self.status.is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// Arguments every process of one run shares.
+#[derive(Debug, Clone)]
+pub struct RunArgs {
+    /// `--scenario` and `--set` arguments.
+    pub scenario: Vec<String>,
+    /// `sim` or `realtime`.
+    pub clock: &'static str,
+    /// Key prefix.
+    pub run_id: String,
+    /// Output directory.
+    pub out: PathBuf,
+    /// The emulator's endpoint.
+    pub endpoint: String,
+    /// `--start-timeout-s`.
+    pub start_timeout_s: f64,
+}
+
+impl RunArgs {
+    /// A run of the shipped scenario `name` with overrides.
+    pub fn new(name: &str, sets: &[&str], clock: &'static str, out: &Path) -> Self {
+        let mut scenario = vec![
+            "--scenario".to_string(),
+            scenario(name).display().to_string(),
+        ];
+        for s in sets {
+            scenario.extend(["--set".to_string(), s.to_string()]);
+        }
+        Self {
+            scenario,
+            clock,
+            run_id: run_id(name),
+            out: out.to_path_buf(),
+            endpoint: format!("tcp/127.0.0.1:{}", free_port()),
+            start_timeout_s: 20.0,
+        }
+    }
+
+    fn common(&self) -> Vec<String> {
+        let mut a = self.scenario.clone();
+        a.extend([
+            "--clock".into(),
+            self.clock.into(),
+            "--run-id".into(),
+            self.run_id.clone(),
+            "--out".into(),
+            self.out.display().to_string(),
+            "--start-timeout-s".into(),
+            self.start_timeout_s.to_string(),
+        ]);
+        a
+    }
+
+    /// Starts the emulator (listening on the run's endpoint).
+    pub fn emulator(&self, name: &str) -> Proc {
+        let mut a = self.common();
+        a.extend(["--listen".into(), self.endpoint.clone()]);
+        Proc::spawn(name, "teleop-channel-emulator", &a, &self.out)
+    }
+
+    /// Starts a side (`master` or `slave`), connecting to the emulator, plus `extra` args.
+    pub fn side(&self, role: &str, extra: &[String]) -> Proc {
+        let mut a = self.common();
+        a.extend(["--connect".into(), self.endpoint.clone()]);
+        a.extend(extra.iter().cloned());
+        Proc::spawn(role, &format!("teleop-{role}"), &a, &self.out)
+    }
+}
+
+/// Runs `teleop` with `args`, expecting success within `limit`; returns its stdout.
+pub fn teleop(args: &[String], dir: &Path, name: &str, limit: Duration) -> String {
+    let mut p = Proc::spawn(name, "teleop", args, dir);
+    p.expect_success(limit);
+    p.stdout_text()
+}
+
+/// Reads a JSON file.
+pub fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Asserts that no process wrote a panic message.
+pub fn assert_no_panic(procs: &[&Proc]) {
+    for p in procs {
+        let err = p.stderr_text();
+        assert!(!err.contains("panicked"), "{} panicked:\n{err}", p.name);
+    }
+}

@@ -39,7 +39,7 @@ pub struct LinkStats {
 /// *period error* is |(start_k − start_{k−1}) − dt|. A step is a *missed deadline* when it
 /// starts more than one period late. Steps are never skipped: after a stall the loop runs
 /// the late steps back to back until it is on time again, so `t = k·dt` stays exact.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LoopStats {
     /// Whether the loop thread got SCHED_FIFO.
     pub realtime_priority: bool,
@@ -49,6 +49,8 @@ pub struct LoopStats {
     pub lateness_us: Quantiles,
     /// Steps started more than one period late.
     pub missed_deadlines: u64,
+    /// Times (s) of the first missed deadlines (at most 32).
+    pub missed_at_s: Vec<f64>,
     /// Time spent in one step (receive, control, integrate, publish), µs.
     pub step_us: Quantiles,
 }

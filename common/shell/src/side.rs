@@ -36,6 +36,9 @@ use zenoh::{Session, Wait};
 /// hosts is expected to be far smaller).
 const FUTURE_TOLERANCE_S: f64 = 0.05;
 
+/// How many missed-deadline times a report keeps.
+const MISSED_KEPT: usize = 32;
+
 /// Lockstep: how long to poll for the next step order before blocking.
 pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(300);
 
@@ -383,6 +386,7 @@ impl SideLoop {
         };
         let (mut period, mut late, mut step_time) = (Hist::new(), Hist::new(), Hist::new());
         let mut missed = 0u64;
+        let mut missed_at = Vec::new();
         let mut e2e = Hist::new();
         let mut newest_seq: Option<u64> = None;
         let mut in_safe = false;
@@ -431,6 +435,14 @@ impl SideLoop {
             late.record_ns(lateness.as_nanos() as u64);
             if lateness.as_nanos() as u64 > dt_ns {
                 missed += 1;
+                if missed_at.len() < MISSED_KEPT {
+                    missed_at.push(self.side.time());
+                }
+                tracing::debug!(
+                    k,
+                    lateness_us = lateness.as_micros() as u64,
+                    "missed deadline"
+                );
             }
             if let Some(p) = prev_start {
                 let d = start.saturating_duration_since(p).as_nanos() as i128 - dt_ns as i128;
@@ -487,6 +499,7 @@ impl SideLoop {
             period_error_us: period.quantiles_us(),
             lateness_us: late.quantiles_us(),
             missed_deadlines: missed,
+            missed_at_s: missed_at,
             step_us: step_time.quantiles_us(),
         });
         self.safe = Some(safe);
