@@ -1,0 +1,147 @@
+//! Lockstep (`--clock sim`): three processes over Zenoh produce the very bytes of
+//! `teleop sim` for the same scenario and seed.
+
+use std::path::Path;
+use std::time::Duration;
+use teleop_tests::{json, out_dir, scenario, teleop, RunArgs};
+
+const LIMIT: Duration = Duration::from_secs(60);
+
+fn args(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+fn assert_same_bytes(a: &Path, b: &Path) {
+    for f in ["master.csv", "slave.csv"] {
+        let x = std::fs::read(a.join(f)).unwrap_or_else(|e| panic!("{}: {e}", a.join(f).display()));
+        let y = std::fs::read(b.join(f)).unwrap_or_else(|e| panic!("{}: {e}", b.join(f).display()));
+        assert!(x.len() > 1000, "{f} is nearly empty");
+        if x != y {
+            let line = x
+                .split(|c| *c == b'\n')
+                .zip(y.split(|c| *c == b'\n'))
+                .position(|(p, q)| p != q);
+            panic!(
+                "{f} differs between {} and {} (first at line {line:?})",
+                a.display(),
+                b.display()
+            );
+        }
+    }
+}
+
+/// `teleop up --clock sim` against `teleop sim`, and the channel statistics too.
+fn up_equals_sim(name: &str) {
+    let dir = out_dir(&format!("lockstep-{name}"));
+    let scn = scenario(name).display().to_string();
+    let (sim, up) = (dir.join("sim"), dir.join("up"));
+    let set = ["--set", "duration_s=2"];
+    let mut a = args(&[
+        "sim",
+        "--scenario",
+        &scn,
+        "--out",
+        &sim.display().to_string(),
+        "-q",
+    ]);
+    a.extend(args(&set));
+    teleop(&a, &dir, "sim", LIMIT);
+    let mut a = args(&[
+        "up",
+        "--clock",
+        "sim",
+        "--scenario",
+        &scn,
+        "--out",
+        &up.display().to_string(),
+    ]);
+    a.extend(args(&set));
+    teleop(&a, &dir, "up", LIMIT);
+    assert_same_bytes(&sim, &up);
+    let (s, u) = (
+        json(&sim.join("summary.json")),
+        json(&up.join("summary.json")),
+    );
+    for k in [
+        "channel_to_slave",
+        "channel_to_master",
+        "master_rx",
+        "slave_rx",
+        "metrics",
+        "steps",
+    ] {
+        assert_eq!(s[k], u[k], "summary field {k}");
+    }
+}
+
+#[test]
+fn paper_free_lockstep_equals_teleop_sim() {
+    up_equals_sim("paper-free");
+}
+
+#[test]
+fn space_link_lockstep_equals_teleop_sim() {
+    // 10 Hz sample-and-hold, jitter and Gilbert–Elliott loss: the seeded channel runs in the
+    // emulator process and must draw exactly what it draws in-process.
+    up_equals_sim("space-link");
+}
+
+#[test]
+fn processes_may_start_in_any_order() {
+    let dir = out_dir("lockstep-order");
+    let run = RunArgs::new("paper-contact", &["duration_s=1.5"], "sim", &dir.join("up"));
+    std::fs::create_dir_all(&run.out).expect("out dir");
+    // Slave first, then master, the emulator last: the sides connect and wait.
+    let mut slave = run.side("slave", &[]);
+    std::thread::sleep(Duration::from_millis(400));
+    let mut master = run.side("master", &[]);
+    std::thread::sleep(Duration::from_millis(400));
+    let mut emulator = run.emulator("emulator");
+    for p in [&mut emulator, &mut master, &mut slave] {
+        p.expect_success(LIMIT);
+    }
+    let sim = dir.join("sim");
+    let mut a = args(&["sim", "--out", &sim.display().to_string(), "-q"]);
+    a.extend(run.scenario.clone());
+    teleop(&a, &dir, "sim", LIMIT);
+    assert_same_bytes(&sim, &run.out);
+}
+
+#[test]
+fn a_lonely_side_gives_up_with_a_clear_error() {
+    let dir = out_dir("lockstep-alone");
+    let mut run = RunArgs::new("paper-free", &[], "sim", &dir);
+    run.start_timeout_s = 1.0;
+    let mut master = run.side("master", &[]);
+    let st = master.wait(LIMIT);
+    assert!(!st.success());
+    let err = master.stderr_text();
+    assert!(
+        err.contains("no emulator") && err.contains(&run.run_id),
+        "{err}"
+    );
+    // It still leaves a (header-only) log and its report.
+    assert!(dir.join("master.csv").is_file() && dir.join("master.json").is_file());
+}
+
+#[test]
+fn mismatched_scenarios_are_refused() {
+    let dir = out_dir("lockstep-mismatch");
+    let run = RunArgs::new("paper-free", &["duration_s=1"], "sim", &dir);
+    let mut other = run.clone();
+    other
+        .scenario
+        .extend(["--set".into(), "controller.k=100".into()]);
+    let mut emulator = run.emulator("emulator");
+    let mut master = run.side("master", &[]);
+    let mut slave = other.side("slave", &[]);
+    for p in [&mut slave, &mut master, &mut emulator] {
+        let st = p.wait(LIMIT);
+        assert!(!st.success(), "{} accepted a mismatched scenario", p.name);
+    }
+    let err = emulator.stderr_text() + &slave.stderr_text();
+    assert!(
+        err.contains("scenario differs") || err.contains("fingerprint"),
+        "{err}"
+    );
+}
