@@ -259,6 +259,14 @@ impl RunArgs {
         Proc::spawn(name, "teleop-channel-emulator", &a, &self.out)
     }
 
+    /// Starts `program` connecting (rather than listening) to the run's endpoint: a side, or
+    /// the emulator when every process is a client of a router.
+    pub fn side_like(&self, name: &str, program: &str) -> Proc {
+        let mut a = self.common();
+        a.extend(["--connect".into(), self.endpoint.clone()]);
+        Proc::spawn(name, program, &a, &self.out)
+    }
+
     /// Starts a side (`master` or `slave`), connecting to the emulator, plus `extra` args.
     pub fn side(&self, role: &str, extra: &[String]) -> Proc {
         let mut a = self.common();

@@ -145,3 +145,50 @@ fn mismatched_scenarios_are_refused() {
         "{err}"
     );
 }
+
+/// The deployment across hosts goes through a zenohd router with `deploy/zenoh/client.json5`:
+/// here the router is a Zenoh session in router mode inside the test, on loopback.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn through_a_router_with_the_shipped_client_config() {
+    let dir = out_dir("lockstep-router");
+    let port = teleop_tests::free_port();
+    let mut cfg =
+        zenoh::Config::from_file(teleop_tests::workspace().join("deploy/zenoh/router.json5"))
+            .expect("router.json5 parses");
+    cfg.insert_json5("listen/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+        .expect("listen");
+    let router = zenoh::open(cfg).await.expect("router");
+    let mut run = RunArgs::new("paper-free", &["duration_s=1"], "sim", &dir.join("up"));
+    std::fs::create_dir_all(&run.out).expect("out dir");
+    run.endpoint = format!("tcp/127.0.0.1:{port}");
+    let client = teleop_tests::workspace()
+        .join("deploy/zenoh/client.json5")
+        .display()
+        .to_string();
+    let zc = vec!["--zenoh-config".to_string(), client];
+    let mut a = run.scenario.clone();
+    a.extend(zc.clone());
+    run.scenario = a;
+    let mut emulator = run.side_like("emulator", "teleop-channel-emulator");
+    let mut master = run.side("master", &[]);
+    let mut slave = run.side("slave", &[]);
+    for p in [&mut emulator, &mut master, &mut slave] {
+        p.expect_success(LIMIT);
+    }
+    router.close().await.expect("close");
+    let sim = dir.join("sim");
+    let mut a = args(&[
+        "sim",
+        "--out",
+        &sim.display().to_string(),
+        "-q",
+        "--set",
+        "duration_s=1",
+    ]);
+    a.extend(args(&[
+        "--scenario",
+        &scenario("paper-free").display().to_string(),
+    ]));
+    teleop(&a, &dir, "sim", LIMIT);
+    assert_same_bytes(&sim, &run.out);
+}
