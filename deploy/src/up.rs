@@ -370,12 +370,13 @@ fn loop_line(r: &SideReport) -> Option<String> {
     let l = r.loop_stats.as_ref()?;
     let safe = r.safe.map_or(0, |s| s.entries);
     Some(format!(
-        "loop {:<6}: period error p50 {:.0} / p99 {:.0} / max {:.0} µs, missed deadlines {}, step p99 {:.0} µs{}, safe-mode entries {safe}",
+        "loop {:<6}: period error p50 {:.0} / p99 {:.0} / max {:.0} µs, missed deadlines {} (in {} stalls), step p99 {:.0} µs{}, safe-mode entries {safe}",
         role_name(r),
         l.period_error_us.p50,
         l.period_error_us.p99,
         l.period_error_us.max,
         l.missed_deadlines,
+        l.missed_episodes,
         l.step_us.p99,
         if l.realtime_priority { " (SCHED_FIFO)" } else { " (normal priority)" },
     ))

@@ -10,13 +10,14 @@ use teleop_common::log::Log;
 use teleop_common::metrics::sync_error_deg;
 use teleop_common::msg::StateSample;
 use teleop_common::sim::Role;
-use teleop_tests::{assert_no_panic, free_port, json, out_dir, teleop, RunArgs};
+use teleop_tests::{assert_no_panic, free_port, json, out_dir, realtime_slot, teleop, RunArgs};
 use zenoh::Wait;
 
 const LIMIT: Duration = Duration::from_secs(60);
 
 #[test]
 fn a_realtime_run_converges() {
+    let _slot = realtime_slot();
     let dir = out_dir("rt-converge");
     let out = dir.join("up");
     let a: Vec<String> = [
@@ -58,6 +59,7 @@ fn last_rows_synchronised(dir: &std::path::Path) -> (f64, usize) {
 
 #[test]
 fn the_emulator_can_die_and_come_back() {
+    let _slot = realtime_slot();
     let dir = out_dir("rt-restart");
     let run = RunArgs::new("paper-free", &["duration_s=9"], "realtime", &dir);
     let mut emulator = run.emulator("emulator-1");
@@ -104,6 +106,7 @@ fn the_emulator_can_die_and_come_back() {
 
 #[test]
 fn sigterm_flushes_the_logs() {
+    let _slot = realtime_slot();
     let dir = out_dir("rt-sigterm");
     let run = RunArgs::new("paper-free", &["duration_s=30"], "realtime", &dir);
     let mut emulator = run.emulator("emulator");
@@ -134,6 +137,7 @@ fn sigterm_flushes_the_logs() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn garbage_and_nan_are_counted_and_ignored() {
+    let _slot = realtime_slot();
     let dir = out_dir("rt-garbage");
     let run = RunArgs::new("paper-free", &["duration_s=3"], "realtime", &dir);
     // The sides also listen, so this test can reach their inboxes directly.

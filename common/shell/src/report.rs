@@ -51,6 +51,9 @@ pub struct LoopStats {
     pub missed_deadlines: u64,
     /// Times (s) of the first missed deadlines (at most 32).
     pub missed_at_s: Vec<f64>,
+    /// Runs of consecutive missed deadlines: one stall of the machine makes one episode
+    /// however many late steps it takes to catch up.
+    pub missed_episodes: u64,
     /// Time spent in one step (receive, control, integrate, publish), µs.
     pub step_us: Quantiles,
 }

@@ -387,6 +387,7 @@ impl SideLoop {
         let (mut period, mut late, mut step_time) = (Hist::new(), Hist::new(), Hist::new());
         let mut missed = 0u64;
         let mut missed_at = Vec::new();
+        let (mut episodes, mut was_missed) = (0u64, false);
         let mut e2e = Hist::new();
         let mut newest_seq: Option<u64> = None;
         let mut in_safe = false;
@@ -433,7 +434,12 @@ impl SideLoop {
             let start = self.clock.sleep_until(deadline);
             let lateness = start.saturating_duration_since(deadline);
             late.record_ns(lateness.as_nanos() as u64);
-            if lateness.as_nanos() as u64 > dt_ns {
+            let is_missed = lateness.as_nanos() as u64 > dt_ns;
+            if is_missed && !was_missed {
+                episodes += 1;
+            }
+            was_missed = is_missed;
+            if is_missed {
                 missed += 1;
                 if missed_at.len() < MISSED_KEPT {
                     missed_at.push(self.side.time());
@@ -500,6 +506,7 @@ impl SideLoop {
             lateness_us: late.quantiles_us(),
             missed_deadlines: missed,
             missed_at_s: missed_at,
+            missed_episodes: episodes,
             step_us: step_time.quantiles_us(),
         });
         self.safe = Some(safe);
