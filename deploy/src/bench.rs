@@ -36,9 +36,18 @@ pub struct BenchArgs {
     /// Repetitions of the NumPy baseline (0 skips it).
     #[arg(long, default_value_t = 3)]
     pub baseline_runs: usize,
+    /// Repetitions of the lockstep three-process run.
+    #[arg(long, default_value_t = 3)]
+    pub lockstep_runs: usize,
+    /// Scenario of the lockstep bench (default: the embedded paper-free).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
     /// Realtime bench duration, s.
     #[arg(long, default_value_t = 60.0)]
     pub realtime_s: f64,
+    /// Realtime: keep the CPUs from idling (see `teleop up --keep-cpus-awake`).
+    #[arg(long)]
+    pub keep_cpus_awake: bool,
 }
 
 fn stats(mut v: Vec<Duration>) -> (f64, f64, f64) {
@@ -149,10 +158,11 @@ pub fn run(a: BenchArgs) -> Result<()> {
     if matches!(a.what, What::Sim | What::All) {
         bench_sim(&a)?;
     }
-    if matches!(a.what, What::Lockstep | What::Realtime | What::All) {
-        // Wired to `up` once the distributed system lands.
-        let _ = a.realtime_s;
-        println!("lockstep/realtime benches need `teleop up` (not available in this build)");
+    if matches!(a.what, What::Lockstep | What::All) {
+        crate::up::bench_lockstep(a.scenario.as_deref(), a.lockstep_runs)?;
+    }
+    if matches!(a.what, What::Realtime | What::All) {
+        crate::up::bench_realtime(a.realtime_s, a.keep_cpus_awake)?;
     }
     Ok(())
 }
