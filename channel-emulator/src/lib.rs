@@ -443,6 +443,12 @@ impl Emulator {
         for ev in pending {
             self.realtime_event(ev, epoch);
         }
+        let _awake = self
+            .cfg
+            .run
+            .keep_cpus_awake
+            .then(teleop_shell::clock::KeepAwake::start)
+            .flatten();
         let priority =
             teleop_shell::clock::try_realtime_priority(teleop_shell::clock::LOOP_PRIORITY);
         match &priority {

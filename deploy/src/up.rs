@@ -38,6 +38,10 @@ pub struct UpArgs {
     /// No progress lines, only the summary.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Realtime: each process keeps the CPUs from idling with a SCHED_IDLE spinning
+    /// thread (idle virtual CPUs wake slowly; see README "Distributed").
+    #[arg(long)]
+    pub keep_cpus_awake: bool,
 }
 
 impl Default for UpArgs {
@@ -49,6 +53,7 @@ impl Default for UpArgs {
             run_id: None,
             start_timeout_s: 30.0,
             quiet: false,
+            keep_cpus_awake: false,
         }
     }
 }
@@ -204,6 +209,9 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
         "--start-timeout-s".into(),
         a.start_timeout_s.to_string(),
     ]);
+    if a.keep_cpus_awake {
+        common.push("--keep-cpus-awake".into());
+    }
     if !a.quiet {
         println!(
             "up: {} ({clock} clock, {:.1} s) as run {run_id} on {endpoint}; logs in {}",
@@ -427,7 +435,6 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
 
 /// `teleop bench` figure: wall time of lockstep three-process runs of `scenario` (default
 /// paper-free), best and median of `runs`, and whether the logs equal `teleop sim`'s.
-#[allow(dead_code)] // Wired into `teleop bench` by bench.rs.
 pub fn bench_lockstep(scenario: Option<&Path>, runs: usize) -> Result<()> {
     let tmp = std::env::temp_dir().join(format!("teleop-bench-lockstep-{}", std::process::id()));
     let a = UpArgs {
@@ -470,9 +477,8 @@ pub fn bench_lockstep(scenario: Option<&Path>, runs: usize) -> Result<()> {
 }
 
 /// `teleop bench` figure: a realtime paper-free run of `duration_s`, its loop statistics
-/// and achieved delays.
-#[allow(dead_code)] // Wired into `teleop bench` by bench.rs.
-pub fn bench_realtime(duration_s: f64) -> Result<()> {
+/// and achieved delays (`keep_cpus_awake`: see [`UpArgs::keep_cpus_awake`]).
+pub fn bench_realtime(duration_s: f64, keep_cpus_awake: bool) -> Result<()> {
     let tmp = std::env::temp_dir().join(format!("teleop-bench-realtime-{}", std::process::id()));
     let a = UpArgs {
         scn: ScenarioArgs {
@@ -481,6 +487,7 @@ pub fn bench_realtime(duration_s: f64) -> Result<()> {
         },
         out: tmp.join("up"),
         quiet: true,
+        keep_cpus_awake,
         ..UpArgs::default()
     };
     let (s, _) = launch(&a)?;

@@ -135,6 +135,9 @@ fn sigterm_flushes_the_logs() {
     assert_eq!(json(&dir.join("channel.json"))["interrupted"], true);
 }
 
+// The guard only serialises whole tests (the other holders are synchronous tests): holding
+// it across awaits is the point.
+#[allow(clippy::await_holding_lock)]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn garbage_and_nan_are_counted_and_ignored() {
     let _slot = realtime_slot();

@@ -70,6 +70,11 @@ pub struct CommonArgs {
     /// Lockstep: seconds without progress (no step, no sample) before giving up.
     #[arg(long, default_value_t = 10.0)]
     pub stall_timeout_s: f64,
+    /// Realtime: keep this machine's CPUs from going idle with a SCHED_IDLE spinning
+    /// thread during the run. Idle virtual CPUs wake slowly; this removes most missed
+    /// deadlines there, at the cost of power and host CPU time.
+    #[arg(long)]
+    pub keep_cpus_awake: bool,
     #[command(flatten)]
     pub zenoh: ZenohArgs,
 }
@@ -112,6 +117,8 @@ pub struct RunConfig {
     pub start_timeout: Duration,
     /// Lockstep: how long without progress before giving up.
     pub stall_timeout: Duration,
+    /// See [`CommonArgs::keep_cpus_awake`].
+    pub keep_cpus_awake: bool,
 }
 
 /// A side's configuration.
@@ -154,6 +161,7 @@ impl CommonArgs {
             out: self.out.clone(),
             start_timeout: seconds("--start-timeout-s", self.start_timeout_s)?,
             stall_timeout: seconds("--stall-timeout-s", self.stall_timeout_s)?,
+            keep_cpus_awake: self.keep_cpus_awake,
         })
     }
 }

@@ -99,6 +99,81 @@ pub fn try_realtime_priority(priority: u8) -> Result<(), String> {
     }
 }
 
+/// A thread at `SCHED_IDLE` that spins until dropped, so the CPU it runs on never goes
+/// idle. On a virtual machine an idle virtual CPU is halted, and waking it for a timer can
+/// take a millisecond or more: measured here, that is most of the realtime loop's missed
+/// deadlines. Anything else that wants the CPU preempts an idle-class thread at once, so it
+/// costs power and host CPU time, not latency. Off unless asked for (`--keep-cpus-awake`).
+#[derive(Debug)]
+pub struct KeepAwake {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl KeepAwake {
+    /// Starts the spinning thread (`None` where SCHED_IDLE cannot be had: spinning at
+    /// normal priority would steal time from the loops).
+    pub fn start() -> Option<Self> {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let thread = std::thread::Builder::new()
+            .name("keep-awake".into())
+            .spawn(move || {
+                let ok = idle_priority();
+                let _ = tx.send(ok);
+                if ok {
+                    while !flag.load(Ordering::Relaxed) {
+                        std::hint::spin_loop();
+                    }
+                }
+            })
+            .ok()?;
+        if rx.recv().unwrap_or(false) {
+            Some(Self {
+                stop,
+                thread: Some(thread),
+            })
+        } else {
+            let _ = thread.join();
+            None
+        }
+    }
+}
+
+impl Drop for KeepAwake {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn idle_priority() -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        use thread_priority::{
+            set_thread_priority_and_policy, thread_native_id, NormalThreadSchedulePolicy,
+            ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+        };
+        let Ok(zero) = ThreadPriorityValue::try_from(0u8) else {
+            return false;
+        };
+        set_thread_priority_and_policy(
+            thread_native_id(),
+            ThreadPriority::Crossplatform(zero),
+            ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle),
+        )
+        .is_ok()
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        false
+    }
+}
+
 /// Sleeps until `margin` before `deadline`, then spins to it.
 pub fn spin_sleep_until(deadline: Instant, margin: Duration) -> Instant {
     loop {

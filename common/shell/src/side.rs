@@ -395,6 +395,12 @@ impl SideLoop {
         let mut put_errors = 0u64;
         let pending = std::mem::take(&mut self.pending);
         let mut stop = None;
+        let _awake = self
+            .cfg
+            .run
+            .keep_cpus_awake
+            .then(crate::clock::KeepAwake::start)
+            .flatten();
         let priority = crate::clock::try_realtime_priority(crate::clock::LOOP_PRIORITY);
         match &priority {
             Ok(()) => tracing::info!("control loop on SCHED_FIFO"),
