@@ -253,7 +253,8 @@ impl SideLoop {
                 self.interrupted = true;
                 Ok(())
             }
-            other => Err(ShellError::Stopped(format!("{other:?}"))),
+            StopReason::Failed => Err(ShellError::Stopped("it failed; its log says why".into())),
+            StopReason::Other(code) => Err(ShellError::Stopped(format!("reason code {code}"))),
         }
     }
 
@@ -318,6 +319,10 @@ impl SideLoop {
                         self.publish_sample()?;
                         last = Instant::now();
                         progress.tick(self.side.step_index());
+                        // A restarted emulator asks: a lockstep run under way cannot resume.
+                        if let Ok(mut i) = self.info.lock() {
+                            i.seq = self.side.step_index();
+                        }
                     }
                     Ok(Message::Step(_)) => self.link.unexpected_steps += 1,
                     // Deliveries beyond what one step message holds come ahead of it.
