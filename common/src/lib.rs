@@ -19,8 +19,8 @@
 
 pub mod channel;
 pub mod codec;
-pub mod keys;
 pub mod control;
+pub mod keys;
 pub mod linalg;
 pub mod log;
 pub mod metrics;
