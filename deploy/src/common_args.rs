@@ -29,7 +29,7 @@ pub fn describe(s: &teleop_common::sim::Summary) -> String {
     let p = |v: Option<f64>| match v {
         None => "-".to_string(),
         // A diverged estimate: a percentage with 15 digits says nothing.
-        Some(x) if !(x.abs() < 100.0) => format!("{:.1e}%", 100.0 * x),
+        Some(x) if x.is_nan() || x.abs() >= 100.0 => format!("{:.1e}%", 100.0 * x),
         Some(x) => format!("{:.2}%", 100.0 * x),
     };
     let mut line = format!(

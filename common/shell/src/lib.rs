@@ -15,6 +15,7 @@
 
 pub mod args;
 pub mod clock;
+pub mod process;
 pub mod report;
 pub mod session;
 pub mod shutdown;
