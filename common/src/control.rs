@@ -321,7 +321,9 @@ impl<const N: usize, const P: usize> Bilateral<N, P> {
             theta: theta0,
             contact_projection,
             tau_prev: None,
-            gamma_decaying: SVector::from_fn(|i, _| cfg.acgt.gamma_a.get(i).copied().unwrap_or(1.0)),
+            gamma_decaying: SVector::from_fn(|i, _| {
+                cfg.acgt.gamma_a.get(i).copied().unwrap_or(1.0)
+            }),
             gamma_decay: SVector::from_fn(|i, _| {
                 (-cfg.acgt.gamma_f.get(i).copied().unwrap_or(0.0) * dt).exp()
             }),

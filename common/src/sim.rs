@@ -451,7 +451,14 @@ fn run_with<F: FnMut(&Side, &Side)>(scn: &Scenario, mut chunk: F) -> Result<RunO
     for k in 0..scn.steps() {
         to_s.clear();
         to_m.clear();
-        exchange(k * dt_ns, &mut net, &master.sample(), &slave.sample(), &mut to_s, &mut to_m);
+        exchange(
+            k * dt_ns,
+            &mut net,
+            &master.sample(),
+            &slave.sample(),
+            &mut to_s,
+            &mut to_m,
+        );
         for d in &to_s {
             slave.receive(&d.payload);
         }
@@ -465,8 +472,18 @@ fn run_with<F: FnMut(&Side, &Side)>(scn: &Scenario, mut chunk: F) -> Result<RunO
         }
     }
     chunk(&master, &slave);
-    let summary = summarize(scn, &master, &slave, net.to_slave.stats(), net.to_master.stats());
-    Ok(RunOutput { master, slave, summary })
+    let summary = summarize(
+        scn,
+        &master,
+        &slave,
+        net.to_slave.stats(),
+        net.to_master.stats(),
+    );
+    Ok(RunOutput {
+        master,
+        slave,
+        summary,
+    })
 }
 
 /// Rows per streamed chunk in [`run_and_write`].
@@ -485,8 +502,10 @@ pub fn run_and_write(scn: &Scenario, dir: &std::path::Path) -> Result<RunOutput,
         let formatter = sc.spawn(|| {
             let rows = scn.steps() as usize;
             let header = Log::standard(0);
-            let (mut m, mut s) =
-                (Vec::with_capacity(rows * width * 20), Vec::with_capacity(rows * width * 20));
+            let (mut m, mut s) = (
+                Vec::with_capacity(rows * width * 20),
+                Vec::with_capacity(rows * width * 20),
+            );
             header.format_header(&mut m);
             header.format_header(&mut s);
             for (mc, scx) in rx {

@@ -69,18 +69,30 @@ fn bench_sim(a: &BenchArgs) -> Result<()> {
     // speed) and the temp directory (what a user's disk adds).
     let mut targets = vec![("temp dir", scratch_dir("sim"))];
     if std::path::Path::new("/dev/shm").is_dir() {
-        targets.insert(0, ("tmpfs /dev/shm", PathBuf::from(format!("/dev/shm/teleop-bench-{}", std::process::id()))));
+        targets.insert(
+            0,
+            (
+                "tmpfs /dev/shm",
+                PathBuf::from(format!("/dev/shm/teleop-bench-{}", std::process::id())),
+            ),
+        );
     }
     println!("paper-free 10 s (10 000 steps × 2 sides), whole `teleop sim` process, {runs} runs:");
     let mut med = f64::NAN;
     for (label, out) in &targets {
         let mut times = Vec::with_capacity(runs);
         // One warm-up run (page cache, dynamic loader).
-        let status = Command::new(&exe).args(["sim", "--quiet", "--out"]).arg(out).status()?;
+        let status = Command::new(&exe)
+            .args(["sim", "--quiet", "--out"])
+            .arg(out)
+            .status()?;
         anyhow::ensure!(status.success(), "teleop sim failed: {status}");
         for _ in 0..runs {
             let t0 = Instant::now();
-            let status = Command::new(&exe).args(["sim", "--quiet", "--out"]).arg(out).status()?;
+            let status = Command::new(&exe)
+                .args(["sim", "--quiet", "--out"])
+                .arg(out)
+                .status()?;
             times.push(t0.elapsed());
             anyhow::ensure!(status.success(), "teleop sim failed: {status}");
         }
@@ -118,13 +130,19 @@ fn bench_sim(a: &BenchArgs) -> Result<()> {
         .map(|o| o.status.success())
         .unwrap_or(false);
     if !script.exists() || !has_numpy {
-        println!("  NumPy baseline skipped: needs python3 with numpy and {}", script.display());
+        println!(
+            "  NumPy baseline skipped: needs python3 with numpy and {}",
+            script.display()
+        );
         return Ok(());
     }
     // Run the baseline on exactly what the Rust run ran (its scenario.toml, overrides
     // applied), not on a file that may have changed since the binary embedded its default.
     let ran = scratch_dir("ran");
-    let status = Command::new(&exe).args(["sim", "--quiet", "--out"]).arg(&ran).status()?;
+    let status = Command::new(&exe)
+        .args(["sim", "--quiet", "--out"])
+        .arg(&ran)
+        .status()?;
     anyhow::ensure!(status.success(), "teleop sim failed: {status}");
     let np_out = scratch_dir("numpy");
     let mut np = Vec::new();
@@ -139,7 +157,11 @@ fn bench_sim(a: &BenchArgs) -> Result<()> {
             .output()
             .context("running the NumPy baseline")?;
         np.push(t0.elapsed());
-        anyhow::ensure!(o.status.success(), "NumPy baseline failed: {}", String::from_utf8_lossy(&o.stderr));
+        anyhow::ensure!(
+            o.status.success(),
+            "NumPy baseline failed: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     }
     let (_, np_med, _) = stats(np);
     println!(

@@ -13,11 +13,15 @@ mod sweep;
 mod up;
 
 use anyhow::Result;
-use std::process::ExitCode;
 use clap::{Parser, Subcommand};
+use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "teleop", version, about = "Bilateral teleoperation testbed under network impairment")]
+#[command(
+    name = "teleop",
+    version,
+    about = "Bilateral teleoperation testbed under network impairment"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Option<Cmd>,
