@@ -496,52 +496,69 @@ pub fn run_and_write(scn: &Scenario, dir: &std::path::Path) -> Result<RunOutput,
     let io = |path: std::path::PathBuf| move |source| SimError::Io { path, source };
     std::fs::create_dir_all(dir).map_err(io(dir.to_path_buf()))?;
     let width = crate::log::COLUMNS.len();
-    let (tx, rx) = std::sync::mpsc::sync_channel::<(Vec<f64>, Vec<f64>)>(64);
     let (m_path, s_path) = (dir.join("master.csv"), dir.join("slave.csv"));
-    let out = std::thread::scope(|sc| {
-        let formatter = sc.spawn(|| {
-            let rows = scn.steps() as usize;
-            let header = Log::standard(0);
-            let (mut m, mut s) = (
-                Vec::with_capacity(rows * width * 20),
-                Vec::with_capacity(rows * width * 20),
-            );
-            header.format_header(&mut m);
-            header.format_header(&mut s);
-            for (mc, scx) in rx {
-                crate::log::format_rows(&mc, width, &mut m);
-                crate::log::format_rows(&scx, width, &mut s);
+    let rows = scn.steps() as usize;
+    // One formatter thread per log, each writing its file when its channel closes: the
+    // simulation and the two formatters share the cores.
+    let formatter = |rx: std::sync::mpsc::Receiver<Vec<f64>>, path: std::path::PathBuf| {
+        move || {
+            let mut out = Vec::with_capacity(rows * width * 20);
+            Log::standard(0).format_header(&mut out);
+            for chunk in rx {
+                crate::log::format_rows(&chunk, width, &mut out);
             }
-            (m, s)
-        });
+            write_fresh(&path, &out).map_err(io(path.clone()))
+        }
+    };
+    let (m_tx, m_rx) = std::sync::mpsc::sync_channel::<Vec<f64>>(64);
+    let (s_tx, s_rx) = std::sync::mpsc::sync_channel::<Vec<f64>>(64);
+    let (result, m_written, s_written) = std::thread::scope(|sc| {
+        let m = sc.spawn(formatter(m_rx, m_path.clone()));
+        let s = sc.spawn(formatter(s_rx, s_path.clone()));
         let mut sent = 0usize;
         let result = run_with(scn, |master, slave| {
-            let rows = master.log.rows();
-            let m = master.log.values_from(sent).to_vec();
-            let s = slave.log.values_from(sent).to_vec();
-            sent = rows;
-            // The formatter only stops when this sender is dropped, so send cannot fail.
-            let _ = tx.send((m, s));
+            // A formatter only stops when its sender is dropped, so send cannot fail.
+            let _ = m_tx.send(master.log.values_from(sent).to_vec());
+            let _ = s_tx.send(slave.log.values_from(sent).to_vec());
+            sent = master.log.rows();
         });
-        drop(tx);
-        let (m, s) = formatter.join().unwrap_or_default();
-        (result, m, s)
+        drop((m_tx, s_tx));
+        let lost = |p: &std::path::PathBuf| {
+            let path = p.clone();
+            move |_| {
+                Err(SimError::Io {
+                    path,
+                    source: std::io::Error::other("formatter thread panicked"),
+                })
+            }
+        };
+        let mw = m.join().unwrap_or_else(lost(&m_path));
+        let sw = s.join().unwrap_or_else(lost(&s_path));
+        (result, mw, sw)
     });
-    let (result, m, s) = out;
     let run = result?;
-    std::thread::scope(|sc| {
-        let h = sc.spawn(|| std::fs::write(&m_path, &m).map_err(io(m_path.clone())));
-        let r = std::fs::write(&s_path, &s).map_err(io(s_path.clone()));
-        h.join().unwrap_or(Ok(())).and(r)
-    })?;
+    m_written?;
+    s_written?;
     write_summary(dir, scn, &run.summary).map_err(io(dir.to_path_buf()))?;
     Ok(run)
 }
 
+/// Writes `bytes` to a new file at `path`: an old file there is unlinked first rather than
+/// truncated, because ext4 flushes a truncated-and-rewritten file to disk at close
+/// (`auto_da_alloc`), which makes rerunning into the same directory wait on the disk.
+fn write_fresh(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    match std::fs::remove_file(path) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(e),
+    }
+    std::fs::write(path, bytes)
+}
+
 fn write_summary(dir: &std::path::Path, scn: &Scenario, summary: &Summary) -> std::io::Result<()> {
     let json = serde_json::to_vec_pretty(summary).map_err(std::io::Error::other)?;
-    std::fs::write(dir.join("summary.json"), json)?;
-    std::fs::write(dir.join("scenario.toml"), scn.to_toml())
+    write_fresh(&dir.join("summary.json"), &json)?;
+    write_fresh(&dir.join("scenario.toml"), scn.to_toml().as_bytes())
 }
 
 /// Writes `master.csv`, `slave.csv`, `summary.json` and `scenario.toml` into `dir`.
