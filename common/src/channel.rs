@@ -22,11 +22,11 @@
 
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, VecDeque};
-use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
 use crate::rng::Rng;
+use crate::stats::Hist;
 
 /// Stream numbers for [`Rng::derive`]; 0 is left unused on purpose.
 const JITTER_STREAM: u64 = 1;
@@ -500,121 +500,13 @@ pub struct ChannelStats {
 }
 
 /// Achieved delay `deliver_ns − sent_ns` (from the push, so it includes any wait in the
-/// rate limiter and any fifo hold-back), in milliseconds.
+/// rate limiter and any fifo hold-back), in milliseconds: count, mean, min, p50, p99, max.
 ///
-/// `count`, `mean`, `min` and `max` are exact (to the nanosecond). `p50` and `p99` are
-/// nearest-rank percentiles read from a log-linear histogram: within 0.4 % of the exact
-/// value (exact below 256 ns, and always clamped to `[min, max]`, so a constant delay
+/// Recorded in ns in a [`Hist`]: `count`, `mean`, `min` and `max` are exact (to the
+/// nanosecond); `p50` and `p99` are nearest-rank percentiles within 1/4096 of the exact
+/// value (exact below 8.192 µs, always clamped to `[min, max]`, so a constant delay
 /// reports exactly). With no delivery every field is 0.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct DelayStats {
-    pub count: u64,
-    pub mean: f64,
-    pub min: f64,
-    pub p50: f64,
-    pub p99: f64,
-    pub max: f64,
-}
-
-/// Fixed-size log-linear histogram of delays in ns: bounded memory whatever the run
-/// length (the emulator may run for hours), O(1) per sample.
-///
-/// Values below 256 have a bucket each; above, every octave `[2^e, 2^(e+1))` is split into
-/// 128 equal buckets, so a bucket is at most 1/128 of its values wide.
-#[derive(Clone)]
-struct DelayHistogram {
-    counts: Vec<u64>,
-    count: u64,
-    sum_ns: u128,
-    min_ns: u64,
-    max_ns: u64,
-}
-
-const HIST_LINEAR: u64 = 256;
-const HIST_SUB_BITS: u32 = 7;
-const HIST_SUB: usize = 1 << HIST_SUB_BITS;
-const HIST_BUCKETS: usize = HIST_LINEAR as usize + (64 - 8) * HIST_SUB;
-
-impl DelayHistogram {
-    fn new() -> Self {
-        Self {
-            counts: vec![0; HIST_BUCKETS],
-            count: 0,
-            sum_ns: 0,
-            min_ns: u64::MAX,
-            max_ns: 0,
-        }
-    }
-
-    fn bucket(v: u64) -> usize {
-        if v < HIST_LINEAR {
-            return v as usize;
-        }
-        let e = 63 - v.leading_zeros(); // >= 8
-        let m = (v >> (e - HIST_SUB_BITS)) as usize; // top 8 bits, in [128, 255]
-        HIST_LINEAR as usize + (e as usize - 8) * HIST_SUB + (m - HIST_SUB)
-    }
-
-    /// Midpoint of the integer values falling into bucket `i`.
-    fn representative(i: usize) -> f64 {
-        if i < HIST_LINEAR as usize {
-            return i as f64;
-        }
-        let k = i - HIST_LINEAR as usize;
-        let e = 8 + (k / HIST_SUB) as u32;
-        let m = (HIST_SUB + k % HIST_SUB) as u64;
-        let shift = e - HIST_SUB_BITS;
-        let lo = m << shift;
-        let width = 1u64 << shift;
-        lo as f64 + (width - 1) as f64 / 2.0
-    }
-
-    fn record(&mut self, v: u64) {
-        self.counts[Self::bucket(v)] += 1;
-        self.count += 1;
-        self.sum_ns += u128::from(v);
-        self.min_ns = self.min_ns.min(v);
-        self.max_ns = self.max_ns.max(v);
-    }
-
-    /// Nearest-rank percentile `q` in `(0, 1]`, in ns.
-    fn percentile_ns(&self, q: f64) -> f64 {
-        let rank = ((q * self.count as f64).ceil() as u64).clamp(1, self.count);
-        let mut seen = 0u64;
-        for (i, &c) in self.counts.iter().enumerate() {
-            seen += c;
-            if seen >= rank {
-                return Self::representative(i).clamp(self.min_ns as f64, self.max_ns as f64);
-            }
-        }
-        self.max_ns as f64
-    }
-
-    fn stats(&self) -> DelayStats {
-        if self.count == 0 {
-            return DelayStats::default();
-        }
-        const MS: f64 = 1e6;
-        DelayStats {
-            count: self.count,
-            mean: (self.sum_ns as f64 / self.count as f64) / MS,
-            min: self.min_ns as f64 / MS,
-            p50: self.percentile_ns(0.50) / MS,
-            p99: self.percentile_ns(0.99) / MS,
-            max: self.max_ns as f64 / MS,
-        }
-    }
-}
-
-impl fmt::Debug for DelayHistogram {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("DelayHistogram")
-            .field("count", &self.count)
-            .field("min_ns", &self.min_ns)
-            .field("max_ns", &self.max_ns)
-            .finish_non_exhaustive()
-    }
-}
+pub type DelayStats = crate::stats::Quantiles;
 
 /// A message between push and departure.
 #[derive(Debug)]
@@ -796,7 +688,7 @@ pub struct Impairment<T> {
     lost: u64,
     dropped_rate: u64,
     reordered: u64,
-    delays: DelayHistogram,
+    delays: Hist,
 }
 
 impl<T> Impairment<T> {
@@ -880,7 +772,7 @@ impl<T> Impairment<T> {
             lost: 0,
             dropped_rate: 0,
             reordered: 0,
-            delays: DelayHistogram::new(),
+            delays: Hist::new(),
         })
     }
 
@@ -979,7 +871,7 @@ impl<T> Impairment<T> {
             dropped_rate: self.dropped_rate,
             reordered: self.reordered,
             in_flight: self.queue.len() as u64 + u64::from(held),
-            delay_ms: self.delays.stats(),
+            delay_ms: self.delays.quantiles(1e-6),
         }
     }
 
@@ -1671,45 +1563,18 @@ mod tests {
     }
 
     #[test]
-    fn histogram_buckets_are_consistent_and_fine() {
-        let mut previous = None;
-        for i in 0..HIST_BUCKETS {
-            let r = DelayHistogram::representative(i);
-            assert_eq!(DelayHistogram::bucket(r as u64), i, "bucket {i}");
-            if let Some(p) = previous {
-                assert!(r > p);
-            }
-            previous = Some(r);
-        }
-        assert_eq!(DelayHistogram::bucket(u64::MAX), HIST_BUCKETS - 1);
-        for v in [
-            0u64,
-            1,
-            255,
-            256,
-            257,
-            1_000,
-            123_456,
-            20_000_000,
-            987_654_321_012,
-            u64::MAX / 3,
-        ] {
-            let r = DelayHistogram::representative(DelayHistogram::bucket(v));
-            assert!((r - v as f64).abs() <= v as f64 / 256.0 + 0.5, "{v} -> {r}");
-        }
-    }
-
-    #[test]
-    fn percentiles_are_nearest_rank() {
-        let mut h = DelayHistogram::new();
-        for v in 1..=100u64 {
-            h.record(v * 1_000_000); // 1..100 ms
-        }
-        let s = h.stats();
+    fn delay_stats_are_exact_at_the_extremes_and_close_in_between() {
+        // 1..=100 ms delays, one message each (a one-column trace is used per message).
+        let text: String = (1..=100).map(|d| format!("{d}\n")).collect();
+        let trace = DelayTrace::parse(&text).expect("trace");
+        let mut ch = Impairment::new(&cfg(r#"order = "reorder""#), Some(trace), 0).expect("valid");
+        let ds = drive(&mut ch, 100, 1);
+        assert_eq!(ds.len(), 100);
+        let s = ch.stats().delay_ms;
         assert_eq!((s.count, s.min, s.max), (100, 1.0, 100.0));
         assert!((s.mean - 50.5).abs() < 1e-9);
-        assert!((s.p50 - 50.0).abs() < 50.0 / 256.0, "{}", s.p50);
-        assert!((s.p99 - 99.0).abs() < 99.0 / 256.0, "{}", s.p99);
+        assert!((s.p50 - 50.0).abs() < 50.0 / 4096.0, "{}", s.p50);
+        assert!((s.p99 - 99.0).abs() < 99.0 / 4096.0, "{}", s.p99);
     }
 
     #[test]
@@ -1723,24 +1588,20 @@ mod tests {
     }
 
     #[test]
-    fn ten_simulated_seconds_at_two_khz_stay_cheap() {
-        // Both directions' worth of work for a 10 s run; the time bound is generous for
-        // debug builds and only guards against accidental quadratic behaviour.
+    fn ten_simulated_seconds_at_two_khz_keep_up() {
+        // Both directions' worth of work for a 10 s run. Speed is measured by
+        // `teleop bench`, not asserted here.
         let c = cfg(r#"
             delay_ms = 50
             order = "reorder"
             jitter = { kind = "normal", ms = 10, correlation = 0.5 }
             loss = { kind = "bernoulli", p = 0.01 }
         "#);
-        let start = std::time::Instant::now();
         let mut ch = channel(&c, 1);
         let ds = drive(&mut ch, 20_000, MS / 2);
         assert!(ds.len() > 19_000);
-        assert!(
-            start.elapsed() < std::time::Duration::from_millis(500),
-            "{:?}",
-            start.elapsed()
-        );
+        // Queue sizes stay bounded by what is in flight (no accumulation).
+        assert!(ch.stats().in_flight < 200, "{:?}", ch.stats());
     }
 
     fn arb_config() -> impl Strategy<Value = ChannelConfig> {

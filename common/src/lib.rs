@@ -15,6 +15,7 @@
 //! - [`scenario`]: typed TOML scenarios with `--set key=value` overrides.
 //! - [`log`]: CSV recording; [`metrics`]: settle times and parameter errors.
 //! - [`sim`]: the per-tick step of one side and the in-process run of both.
+//! - [`stats`]: bounded-memory histograms (delays, loop timing).
 //! - [`codec`]: the versioned wire format; [`keys`]: every Zenoh key expression.
 
 pub mod channel;
@@ -30,4 +31,5 @@ pub mod plant;
 pub mod rng;
 pub mod scenario;
 pub mod sim;
+pub mod stats;
 pub mod world;
