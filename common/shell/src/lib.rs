@@ -91,7 +91,11 @@ pub fn init_tracing() {
         .try_init();
 }
 
-/// One `progress` line on stdout per wall second: `progress <who> step=K/N t_s=T`.
+/// How often a process reports progress: several times per second, so that `teleop up`'s
+/// once-a-second line never shows a stale value (reports at a hair over 1 s alias with it).
+pub const PROGRESS_EVERY: Duration = Duration::from_millis(250);
+
+/// One `progress` line on stdout every [`PROGRESS_EVERY`]: `progress <who> step=K/N t_s=T`.
 /// `teleop up` reads these to show how far a run is.
 #[derive(Debug)]
 pub struct Progress {
@@ -102,21 +106,21 @@ pub struct Progress {
 }
 
 impl Progress {
-    /// Starts the clock; the first line comes after one second.
+    /// Starts the clock; the first line comes after [`PROGRESS_EVERY`].
     pub fn new(who: &'static str, steps: u64, dt_s: f64) -> Self {
         Self {
             who,
             steps,
             dt_s,
-            next: Instant::now() + Duration::from_secs(1),
+            next: Instant::now() + PROGRESS_EVERY,
         }
     }
 
-    /// Prints a line if a second has passed (and always for the last step).
+    /// Prints a line if [`PROGRESS_EVERY`] has passed (and always for the last step).
     pub fn tick(&mut self, k: u64) {
         let now = Instant::now();
         if now >= self.next || k == self.steps {
-            self.next = now + Duration::from_secs(1);
+            self.next = now + PROGRESS_EVERY;
             let mut out = std::io::stdout().lock();
             let _ = writeln!(
                 out,
