@@ -151,6 +151,21 @@ pub async fn run_side(
     result.map(|()| report)
 }
 
+/// What the realtime loop keeps about what it receives.
+struct RealtimeRx {
+    /// Start of the run, UNIX ns.
+    epoch: u64,
+    /// Newest sequence number accepted (survives a drop to the safe behaviour).
+    newest_seq: Option<u64>,
+    /// Arrival time minus sample time of accepted samples, µs.
+    e2e: Hist,
+    /// In the safe behaviour (remote sample dropped as too old).
+    in_safe: bool,
+    safe: SafeStats,
+    /// A stop message from the emulator.
+    stop: Option<StopReason>,
+}
+
 struct SideLoop {
     role: Role,
     cfg: SideConfig,
@@ -385,21 +400,24 @@ impl SideLoop {
         let dt_ns = scn.dt_ns();
         let epoch = self.epoch_unix_ns;
         let mut progress = Progress::new(self.name(), steps, scn.dt_s);
-        let mut safe = SafeStats {
-            max_age_s: self.max_age_s(),
-            ..SafeStats::default()
+        let mut rt = RealtimeRx {
+            epoch,
+            newest_seq: None,
+            e2e: Hist::new(),
+            in_safe: false,
+            safe: SafeStats {
+                max_age_s: self.max_age_s(),
+                ..SafeStats::default()
+            },
+            stop: None,
         };
         let (mut period, mut late, mut step_time) = (Hist::new(), Hist::new(), Hist::new());
         let mut missed = 0u64;
         let mut missed_at = Vec::new();
         let (mut episodes, mut was_missed) = (0u64, false);
-        let mut e2e = Hist::new();
-        let mut newest_seq: Option<u64> = None;
-        let mut in_safe = false;
         let mut prev_start: Option<Instant> = None;
         let mut put_errors = 0u64;
         let pending = std::mem::take(&mut self.pending);
-        let mut stop = None;
         let _awake = self
             .cfg
             .run
@@ -412,17 +430,9 @@ impl SideLoop {
             Err(e) => tracing::info!(reason = %e, "control loop at normal priority"),
         }
         for ev in pending {
-            self.realtime_event(
-                ev,
-                epoch,
-                &mut newest_seq,
-                &mut e2e,
-                &mut in_safe,
-                &mut safe,
-                &mut stop,
-            );
+            self.realtime_event(ev, &mut rt);
         }
-        while self.side.step_index() < steps && stop.is_none() {
+        while self.side.step_index() < steps && rt.stop.is_none() {
             let k = self.side.step_index();
             let deadline = self
                 .clock
@@ -474,24 +484,16 @@ impl SideLoop {
                 }
             }
             while let Ok(ev) = self.events.rx.try_recv() {
-                self.realtime_event(
-                    ev,
-                    epoch,
-                    &mut newest_seq,
-                    &mut e2e,
-                    &mut in_safe,
-                    &mut safe,
-                    &mut stop,
-                );
+                self.realtime_event(ev, &mut rt);
             }
             let t = self.side.time();
             if let Some(r) = self.side.remote() {
                 let age = t - r.t_s;
-                if age > safe.max_age_s {
+                if age > rt.safe.max_age_s {
                     self.side.forget_remote();
-                    safe.entries += 1;
-                    safe.first_at_s.get_or_insert(t);
-                    in_safe = true;
+                    rt.safe.entries += 1;
+                    rt.safe.first_at_s.get_or_insert(t);
+                    rt.in_safe = true;
                     tracing::warn!(
                         t,
                         age_s = age,
@@ -499,8 +501,8 @@ impl SideLoop {
                     );
                 }
             }
-            if in_safe {
-                safe.steps += 1;
+            if rt.in_safe {
+                rt.safe.steps += 1;
             }
             self.side.step();
             tracing::trace!(k, lateness_us = lateness.as_micros() as u64, "step");
@@ -520,31 +522,22 @@ impl SideLoop {
             missed_episodes: episodes,
             step_us: step_time.quantiles_us(),
         });
-        self.safe = Some(safe);
-        self.e2e = Some(e2e);
-        match stop {
+        self.safe = Some(rt.safe);
+        self.e2e = Some(rt.e2e);
+        match rt.stop {
             Some(r) => self.stopped(r),
             None => Ok(()),
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn realtime_event(
-        &mut self,
-        ev: Event,
-        epoch: u64,
-        newest_seq: &mut Option<u64>,
-        e2e: &mut Hist,
-        in_safe: &mut bool,
-        safe: &mut SafeStats,
-        stop: &mut Option<StopReason>,
-    ) {
+    /// Handles one event of the realtime loop (or one that came before the start).
+    fn realtime_event(&mut self, ev: Event, rt: &mut RealtimeRx) {
         match ev {
             Event::Data {
                 at_unix_ns, bytes, ..
             } => match codec::decode(&bytes) {
                 Ok(Message::State(s)) => {
-                    let since_ns = at_unix_ns.saturating_sub(epoch);
+                    let since_ns = at_unix_ns.saturating_sub(rt.epoch);
                     let arrival_s = since_ns as f64 / 1e9;
                     if s.t_s > arrival_s + FUTURE_TOLERANCE_S {
                         self.link.from_the_future += 1;
@@ -552,18 +545,18 @@ impl SideLoop {
                     }
                     // After a drop to the safe behaviour the side holds no sample to
                     // compare with: keep rejecting what is not newer than the newest seen.
-                    if self.side.remote().is_none() && newest_seq.is_some_and(|n| s.seq <= n) {
+                    if self.side.remote().is_none() && rt.newest_seq.is_some_and(|n| s.seq <= n) {
                         self.side.rx.stale += 1;
                         return;
                     }
                     if self.side.receive(&s) == Reception::Accepted {
-                        *newest_seq = Some(newest_seq.map_or(s.seq, |n| n.max(s.seq)));
+                        rt.newest_seq = Some(rt.newest_seq.map_or(s.seq, |n| n.max(s.seq)));
                         let sample_ns = (s.t_s * 1e9).max(0.0) as u64;
-                        e2e.record_ns(since_ns.saturating_sub(sample_ns));
-                        if *in_safe {
-                            *in_safe = false;
+                        rt.e2e.record_ns(since_ns.saturating_sub(sample_ns));
+                        if rt.in_safe {
+                            rt.in_safe = false;
                             let t = self.side.time();
-                            safe.last_resume_at_s = Some(t);
+                            rt.safe.last_resume_at_s = Some(t);
                             tracing::info!(t, "remote samples are back");
                         }
                     }
@@ -573,7 +566,7 @@ impl SideLoop {
             },
             Event::Control(bytes) => {
                 if let Some(r) = self.control(&bytes) {
-                    *stop = Some(r);
+                    rt.stop = Some(r);
                 }
             }
             Event::Presence(Participant::Emulator, alive) => {
