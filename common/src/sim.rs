@@ -570,7 +570,7 @@ pub fn write_run(dir: &std::path::Path, scn: &Scenario, out: &RunOutput) -> std:
         let s = out.slave.log.to_csv();
         (h.join().unwrap_or_default(), s)
     });
-    std::fs::write(dir.join("master.csv"), m)?;
-    std::fs::write(dir.join("slave.csv"), s)?;
+    write_fresh(&dir.join("master.csv"), &m)?;
+    write_fresh(&dir.join("slave.csv"), &s)?;
     write_summary(dir, scn, &out.summary)
 }
