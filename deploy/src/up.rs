@@ -79,8 +79,22 @@ pub fn run(a: UpArgs) -> Result<()> {
     Ok(())
 }
 
+/// The package selection every release build of the binaries uses: `cargo run --release -p
+/// teleop` (the README's main command), the build below and the integration tests' harness.
+/// Cargo unifies the features of shared dependencies over the packages it builds together,
+/// and `teleop` depends on everything the three processes depend on, so building the three
+/// with `teleop` among them reuses every dependency `cargo run -p teleop` just compiled
+/// (built alone, the three would ask for fewer features and recompile about 20 crates).
+pub const BIN_PACKAGES: [&str; 4] = [
+    "teleop",
+    "teleop-master",
+    "teleop-slave",
+    "teleop-channel-emulator",
+];
+
 /// Finds the three binaries beside this executable. Under `cargo run` (which builds only
-/// `teleop`) missing ones are built first with the same profile.
+/// `teleop`) missing ones are built first with the same profile and the same package
+/// selection as [`BIN_PACKAGES`].
 fn find_programs() -> Result<PathBuf> {
     let exe = std::env::current_exe().context("locating this executable")?;
     let dir = exe
@@ -92,15 +106,11 @@ fn find_programs() -> Result<PathBuf> {
         if let Some(cargo) = std::env::var_os("CARGO") {
             eprintln!("up: building teleop-master, teleop-slave and teleop-channel-emulator first");
             let mut c = Command::new(cargo);
-            c.args([
-                "build",
-                "-p",
-                "teleop-master",
-                "-p",
-                "teleop-slave",
-                "-p",
-                "teleop-channel-emulator",
-            ]);
+            let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("../Cargo.toml");
+            c.arg("build").arg("--manifest-path").arg(manifest);
+            for p in BIN_PACKAGES {
+                c.args(["-p", p]);
+            }
             if dir.file_name().is_some_and(|n| n == "release") {
                 c.arg("--release");
             }

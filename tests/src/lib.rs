@@ -4,7 +4,12 @@
 //! - [`bin_dir`] builds `teleop`, `teleop-master`, `teleop-slave` and
 //!   `teleop-channel-emulator` in release mode once per test process (a no-op when they
 //!   are fresh; `cargo test` alone does not build other packages' binaries) and returns
-//!   `target/release`. `TELEOP_BIN_DIR` points elsewhere and skips the build.
+//!   `target/release`. `TELEOP_BIN_DIR` points elsewhere and skips the build. It builds
+//!   them as `cargo build --release --workspace --all-targets`, the same package and target
+//!   selection as the README's test command (`cargo test --workspace --release`): Cargo
+//!   unifies dependency features over what it builds together and the tests'
+//!   dev-dependencies (proptest) add features to shared crates (regex-syntax, bitflags, ...),
+//!   so any other selection would compile zenoh and its dependents a second time.
 //! - [`Proc`] kills its child when dropped, so a failing test leaves nothing running.
 //! - [`free_port`] and [`run_id`] keep parallel tests apart: every run gets its own
 //!   OS-chosen loopback port and its own key prefix.
@@ -47,8 +52,7 @@ pub fn bin_dir() -> &'static Path {
             .unwrap_or_else(|| workspace().join("target"));
         let status = Command::new(env!("CARGO"))
             .current_dir(workspace())
-            .args(["build", "--release", "-p", "teleop", "-p", "teleop-master"])
-            .args(["-p", "teleop-slave", "-p", "teleop-channel-emulator"])
+            .args(["build", "--release", "--workspace", "--all-targets"])
             .status();
         let dir = target.join("release");
         match status {
