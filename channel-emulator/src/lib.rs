@@ -19,6 +19,7 @@
 use anyhow::Context;
 use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
+use teleop_common::admit::{self, Implausible};
 use teleop_common::channel::Delivery as Delivered;
 use teleop_common::codec::{self, ClockKind, Message, RunInfo, Step, Stop, StopReason};
 use teleop_common::keys::Participant;
@@ -87,6 +88,7 @@ pub async fn run(
         lateness: [Hist::new(), Hist::new()],
         pending: Vec::new(),
         realtime_priority: false,
+        their_fingerprints: Vec::new(),
     };
     std::thread::Builder::new()
         .name("emulator-loop".into())
@@ -134,6 +136,9 @@ struct Emulator {
     pending: Vec<Event>,
     /// The release loop got SCHED_FIFO.
     realtime_priority: bool,
+    /// Scenario fingerprints the sides answered with that differ from ours: a stop for a
+    /// mismatched start carries each of them too, so every side ends at once.
+    their_fingerprints: Vec<u64>,
 }
 
 impl Emulator {
@@ -168,14 +173,21 @@ impl Emulator {
         r
     }
 
+    /// Sends `Stop` for this run (our fingerprint and epoch; see `teleop_common::admit`),
+    /// and one per mismatched fingerprint a side reported, so that side stops too.
     fn stop(&self, reason: StopReason) {
-        let s = Stop {
-            seq: self.ticks,
-            t_s: 0.0,
-            reason,
-        };
-        if let Err(e) = put(&self.control, codec::encode_stop(&s)) {
-            tracing::warn!(error = %e, "cannot send the stop message");
+        let ours = self.mine().fingerprint;
+        for fingerprint in std::iter::once(ours).chain(self.their_fingerprints.iter().copied()) {
+            let s = Stop {
+                seq: self.ticks,
+                t_s: 0.0,
+                reason,
+                epoch_unix_ns: self.epoch_unix_ns,
+                fingerprint,
+            };
+            if let Err(e) = put(&self.control, codec::encode_stop(&s)) {
+                tracing::warn!(error = %e, "cannot send the stop message");
+            }
         }
     }
 
@@ -233,6 +245,11 @@ impl Emulator {
             match codec::decode(&sample.payload().to_bytes()) {
                 Ok(Message::RunInfo(theirs)) => {
                     answers += 1;
+                    if theirs.fingerprint != mine.fingerprint
+                        && !self.their_fingerprints.contains(&theirs.fingerprint)
+                    {
+                        self.their_fingerprints.push(theirs.fingerprint);
+                    }
                     check_run_info(&mine, &theirs, sample.key_expr().as_str())?;
                     if theirs.epoch_unix_ns != 0 || theirs.seq != 0 {
                         running = Some(theirs);
@@ -261,6 +278,9 @@ impl Emulator {
         } else if self.cfg.run.clock == ClockKind::Realtime {
             let lead = u64::try_from(self.cfg.start_lead.as_nanos()).unwrap_or(u64::MAX);
             self.epoch_unix_ns = self.clock.now_unix_ns().saturating_add(lead);
+        } else {
+            // Lockstep uses no clock: the epoch only names the run (a stop must carry it).
+            self.epoch_unix_ns = self.clock.now_unix_ns();
         }
         // Every subscription of the sides must be known before the first put.
         let deadline = Instant::now() + Duration::from_secs(5);
@@ -311,11 +331,24 @@ impl Emulator {
         }
     }
 
-    /// Decodes a side's sample; counts what is rejected.
-    fn sample(&mut self, from: Participant, bytes: &[u8]) -> Option<(usize, StateSample)> {
+    /// Decodes a side's sample and checks it against our clock `now_s` (s since the
+    /// epoch; see `teleop_common::admit`); counts what is rejected.
+    fn sample(
+        &mut self,
+        from: Participant,
+        bytes: &[u8],
+        now_s: f64,
+    ) -> Option<(usize, StateSample)> {
         let i = idx(from)?;
         match codec::decode(bytes) {
-            Ok(Message::State(s)) => Some((i, s)),
+            Ok(Message::State(s)) => {
+                match admit::check_sample(&s, self.cfg.run.scenario.dt_s, now_s) {
+                    Ok(()) => return Some((i, s)),
+                    Err(Implausible::Inconsistent) => self.rx_from[i].inconsistent += 1,
+                    Err(Implausible::FromTheFuture) => self.rx_from[i].from_the_future += 1,
+                }
+                None
+            }
             Ok(_) => {
                 self.link.wrong_kind += 1;
                 None
@@ -366,7 +399,9 @@ impl Emulator {
             };
             match ev {
                 Event::Data { from, bytes, .. } => {
-                    let Some((i, s)) = self.sample(from, &bytes) else {
+                    // Sample k is due at tick k (k = steps: the sides' last confirmation).
+                    let now_s = self.ticks as f64 * scn.dt_s;
+                    let Some((i, s)) = self.sample(from, &bytes, now_s) else {
                         continue;
                     };
                     let k = self.ticks;
@@ -502,10 +537,10 @@ impl Emulator {
                 at_unix_ns,
                 bytes,
             } => {
-                let Some((i, s)) = self.sample(from, &bytes) else {
+                let at = at_unix_ns.saturating_sub(epoch);
+                let Some((i, s)) = self.sample(from, &bytes, at as f64 / 1e9) else {
                     return;
                 };
-                let at = at_unix_ns.saturating_sub(epoch);
                 self.rx_from[i].accepted += 1;
                 if i == 0 {
                     self.net.to_slave.push(at, s.seq, s);

@@ -21,8 +21,10 @@ use crate::msg::StateSample;
 use bincode::Options;
 use serde::{Deserialize, Serialize};
 
-/// Wire-format version written into, and required of, every message.
-pub const VERSION: u16 = 1;
+/// Wire-format version written into, and required of, every message. Version 2 added the
+/// run's epoch and scenario fingerprint to [`Stop`], so a stop from another run is told
+/// apart.
+pub const VERSION: u16 = 2;
 
 /// Largest message accepted or produced, bytes: bounds what a hostile length prefix can
 /// make the decoder allocate, and keeps every message inside one Zenoh batch (64 KiB), which
@@ -40,7 +42,7 @@ pub const STEP_BASE_BYTES: usize = HEADER_BYTES + 8;
 /// Bytes of a [`Message::RunInfo`].
 pub const RUN_INFO_BYTES: usize = HEADER_BYTES + 34;
 /// Bytes of a [`Message::Stop`].
-pub const STOP_BYTES: usize = HEADER_BYTES + 2;
+pub const STOP_BYTES: usize = HEADER_BYTES + 18;
 /// Most deliveries one step message can carry within [`MAX_MESSAGE_BYTES`].
 pub const MAX_DELIVERIES: usize = (MAX_MESSAGE_BYTES - STEP_BASE_BYTES) / DELIVERY_BYTES;
 
@@ -114,7 +116,8 @@ pub struct RunInfo {
     pub seq: u64,
     /// Sender's time, s since the epoch (0 at start).
     pub t_s: f64,
-    /// Start of the run, UNIX time ns (0 when not started, and always 0 in lockstep).
+    /// Start of the run, UNIX time ns (0 when not started). In lockstep no clock uses it:
+    /// it only identifies the run (the emulator's start time).
     pub epoch_unix_ns: u64,
     /// [`fingerprint`] of the scenario the sender runs.
     pub fingerprint: u64,
@@ -163,6 +166,10 @@ pub struct Stop {
     pub t_s: f64,
     /// Why.
     pub reason: StopReason,
+    /// The run's epoch as announced in its [`RunInfo`] (0 before the start).
+    pub epoch_unix_ns: u64,
+    /// [`fingerprint`] of the scenario of the run being stopped.
+    pub fingerprint: u64,
 }
 
 /// Every message of the protocol.
@@ -297,6 +304,8 @@ struct WireRunInfo {
 struct WireStop {
     header: Header,
     reason: u16,
+    epoch_unix_ns: u64,
+    fingerprint: u64,
 }
 
 fn options() -> impl Options {
@@ -370,11 +379,13 @@ pub fn encode_run_info(r: &RunInfo) -> Vec<u8> {
     ser(&w).unwrap_or_default()
 }
 
-/// Encodes an early stop (22 bytes).
+/// Encodes an early stop (38 bytes).
 pub fn encode_stop(s: &Stop) -> Vec<u8> {
     let w = WireStop {
         header: header(Kind::Stop, s.seq, s.t_s),
         reason: s.reason.to_u16(),
+        epoch_unix_ns: s.epoch_unix_ns,
+        fingerprint: s.fingerprint,
     };
     ser(&w).unwrap_or_default()
 }
@@ -532,6 +543,8 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
                 seq: w.header.seq,
                 t_s: w.header.t_s,
                 reason: StopReason::from_u16(w.reason),
+                epoch_unix_ns: w.epoch_unix_ns,
+                fingerprint: w.fingerprint,
             }))
         }
     }
@@ -621,13 +634,22 @@ mod tests {
                         })
                     }
                 ),
-            (any::<u64>(), finite_f64(), 1u16..=2).prop_map(|(seq, t_s, r)| {
-                Message::Stop(Stop {
-                    seq,
-                    t_s,
-                    reason: StopReason::from_u16(r),
-                })
-            }),
+            (
+                any::<u64>(),
+                finite_f64(),
+                1u16..=2,
+                any::<u64>(),
+                any::<u64>()
+            )
+                .prop_map(|(seq, t_s, r, epoch_unix_ns, fingerprint)| {
+                    Message::Stop(Stop {
+                        seq,
+                        t_s,
+                        reason: StopReason::from_u16(r),
+                        epoch_unix_ns,
+                        fingerprint,
+                    })
+                }),
         ]
     }
 
@@ -680,20 +702,25 @@ mod tests {
             seq: 1,
             t_s: 0.0,
             reason: StopReason::Failed,
+            epoch_unix_ns: 21,
+            fingerprint: 22,
         });
         assert_eq!(b.len(), STOP_BYTES);
+        assert_eq!(b.len(), 38);
         assert_eq!(&b[20..22], &2u16.to_le_bytes());
+        assert_eq!(&b[22..30], &21u64.to_le_bytes());
+        assert_eq!(&b[30..38], &22u64.to_le_bytes());
     }
 
     #[test]
     fn wrong_version_kind_and_size_are_rejected() {
         let mut b = encode_state(&sample(1, 0.0, [0.0; 4]));
-        b[0] = 2;
+        b[0] = 1;
         assert_eq!(
             decode(&b),
             Err(CodecError::Version {
                 expected: VERSION,
-                got: 2
+                got: 1
             })
         );
         let mut b = encode_state(&sample(1, 0.0, [0.0; 4]));

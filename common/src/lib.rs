@@ -17,7 +17,9 @@
 //! - [`sim`]: the per-tick step of one side and the in-process run of both.
 //! - [`stats`]: bounded-memory histograms (delays, loop timing).
 //! - [`codec`]: the versioned wire format; [`keys`]: every Zenoh key expression.
+//! - [`admit`]: what a receiver accepts (content rules that hold without authentication).
 
+pub mod admit;
 pub mod channel;
 pub mod codec;
 pub mod control;

@@ -52,6 +52,10 @@ pub enum Reception {
     Stale,
     /// Non-finite q, q̇ or t: dropped.
     NonFinite,
+    /// Sequence number and time disagree ([`crate::admit`]): dropped.
+    Inconsistent,
+    /// Stamped ahead of the receiver's clock ([`crate::admit`]): dropped.
+    FromTheFuture,
 }
 
 /// Counters of what a side received.
@@ -65,6 +69,10 @@ pub struct RxStats {
     pub non_finite: u64,
     /// Messages that failed to decode (filled in by the process shells).
     pub undecodable: u64,
+    /// Samples whose sequence number and time disagree by more than half a step.
+    pub inconsistent: u64,
+    /// Samples stamped more than `admit::FUTURE_TOLERANCE_S` ahead of the receiver's clock.
+    pub from_the_future: u64,
 }
 
 /// Errors while running.
@@ -101,6 +109,9 @@ pub struct Side {
     ctrl: Bilateral<2, 3>,
     world: Surroundings,
     remote: Option<StateSample>,
+    /// Sequence number of the newest real sample accepted; kept when the remote sample is
+    /// forgotten, so only a newer one can take its place.
+    newest_seq: Option<u64>,
     ddq_prev: Option<Vector2<f64>>,
     k: u64,
     dt: f64,
@@ -166,6 +177,7 @@ impl Side {
             ctrl,
             world,
             remote,
+            newest_seq: None,
             ddq_prev: None,
             k: 0,
             dt: scn.dt_s,
@@ -196,26 +208,41 @@ impl Side {
         }
     }
 
-    /// Offers a received remote sample; keeps it when it is finite and newer.
+    /// Offers a sample delivered at this side's own step time ([`Side::time`]): what
+    /// `teleop sim` and lockstep do.
     pub fn receive(&mut self, s: &StateSample) -> Reception {
+        self.receive_at(s, self.time())
+    }
+
+    /// Offers a received remote sample that arrived at `now_s` (s since the epoch); keeps
+    /// it when it is finite, plausible ([`crate::admit::check_sample`]) and newer than
+    /// every sample accepted before. Nothing rejected changes the newest-sample mark.
+    pub fn receive_at(&mut self, s: &StateSample, now_s: f64) -> Reception {
         if !s.is_finite() {
             self.rx.non_finite += 1;
             return Reception::NonFinite;
         }
-        // A start-up prior (InitialState) is stamped seq 0 like the first real sample:
-        // the real sample 0 replaces it.
-        let newer = match &self.remote {
-            None => true,
-            Some(r) => s.seq > r.seq || (self.rx.accepted == 0 && s.seq == r.seq),
-        };
-        if newer {
-            self.remote = Some(*s);
-            self.rx.accepted += 1;
-            Reception::Accepted
-        } else {
-            self.rx.stale += 1;
-            Reception::Stale
+        match crate::admit::check_sample(s, self.dt, now_s) {
+            Ok(()) => {}
+            Err(crate::admit::Implausible::Inconsistent) => {
+                self.rx.inconsistent += 1;
+                return Reception::Inconsistent;
+            }
+            Err(crate::admit::Implausible::FromTheFuture) => {
+                self.rx.from_the_future += 1;
+                return Reception::FromTheFuture;
+            }
         }
+        // A start-up prior (InitialState) is stamped seq 0 like the first real sample and
+        // is not a real sample: the real sample 0 replaces it.
+        if self.newest_seq.is_some_and(|n| s.seq <= n) {
+            self.rx.stale += 1;
+            return Reception::Stale;
+        }
+        self.remote = Some(*s);
+        self.newest_seq = Some(s.seq);
+        self.rx.accepted += 1;
+        Reception::Accepted
     }
 
     /// The newest remote sample, if any.
@@ -225,9 +252,8 @@ impl Side {
 
     /// Drops the held remote sample, so the controller runs as before the first one
     /// (e = ė = 0: the arm only damps itself). The distributed processes call this when
-    /// the newest sample has grown too old (emulator dead or stalled); [`Side::receive`]
-    /// then accepts the next sample whatever its sequence number, so the caller must
-    /// filter stale ones itself.
+    /// the newest sample has grown too old (emulator dead or stalled); the newest-sample
+    /// mark stays, so only a sample newer than every one seen ends it.
     pub fn forget_remote(&mut self) {
         self.remote = None;
     }
@@ -573,4 +599,79 @@ pub fn write_run(dir: &std::path::Path, scn: &Scenario, out: &RunOutput) -> std:
     write_fresh(&dir.join("master.csv"), &m)?;
     write_fresh(&dir.join("slave.csv"), &s)?;
     write_summary(dir, scn, &out.summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(seq: u64, t_s: f64, q: f64) -> StateSample {
+        StateSample {
+            seq,
+            t_s,
+            q: [q; 2],
+            dq: [0.0; 2],
+        }
+    }
+
+    fn slave() -> Side {
+        let scn = Scenario::load(None, &[]).expect("the embedded scenario");
+        Side::new(&scn, Role::Slave)
+    }
+
+    #[test]
+    fn a_forged_future_sample_neither_steers_nor_locks_out() {
+        let mut side = slave();
+        assert_eq!(
+            side.receive_at(&sample(2000, 2.0, 0.3), 2.5),
+            Reception::Accepted
+        );
+        // seq = current + 10000 with a plausible time, then a consistent one 10 s ahead.
+        assert_eq!(
+            side.receive_at(&sample(12_000, 2.0, 1.0), 2.5),
+            Reception::Inconsistent
+        );
+        assert_eq!(
+            side.receive_at(&sample(12_000, 12.0, 1.0), 2.5),
+            Reception::FromTheFuture
+        );
+        assert_eq!(side.remote().map(|r| r.q[0]), Some(0.3));
+        // The real stream goes on.
+        assert_eq!(
+            side.receive_at(&sample(2001, 2.001, 0.31), 2.501),
+            Reception::Accepted
+        );
+        assert_eq!(side.rx.accepted, 2);
+        assert_eq!((side.rx.inconsistent, side.rx.from_the_future), (1, 1));
+    }
+
+    #[test]
+    fn the_newest_sample_mark_survives_forgetting() {
+        let mut side = slave();
+        assert_eq!(
+            side.receive_at(&sample(500, 0.5, 0.1), 1.0),
+            Reception::Accepted
+        );
+        side.forget_remote();
+        assert!(side.remote().is_none());
+        assert_eq!(
+            side.receive_at(&sample(400, 0.4, 0.2), 1.0),
+            Reception::Stale
+        );
+        assert!(side.remote().is_none());
+        assert_eq!(
+            side.receive_at(&sample(501, 0.501, 0.2), 1.0),
+            Reception::Accepted
+        );
+    }
+
+    #[test]
+    fn the_start_up_prior_is_replaced_by_the_real_sample_zero() {
+        let mut side = slave();
+        // paper-free: before_first_sample = initial_state, a prior stamped seq 0.
+        assert!(side.remote().is_some());
+        assert_eq!(side.receive(&sample(0, 0.0, 0.5)), Reception::Accepted);
+        assert_eq!(side.remote().map(|r| r.q[0]), Some(0.5));
+        assert_eq!(side.receive(&sample(0, 0.0, 0.6)), Reception::Stale);
+    }
 }

@@ -5,6 +5,7 @@
 
 mod bench;
 mod common_args;
+mod creds;
 mod paper;
 mod plot;
 mod report;
@@ -41,6 +42,12 @@ enum Cmd {
     Sweep(sweep::SweepArgs),
     /// Measure speed: whole-process runs against a baseline measured in the same run.
     Bench(bench::BenchArgs),
+    /// Write a run's credentials: a Zenoh user/password dictionary and one configuration
+    /// per identity (master, slave, emulator, observer, operator), for runs started by hand.
+    Creds(creds::KitArgs),
+    /// Write a CA, one certificate per identity and the matching Zenoh configurations, for
+    /// mutual-TLS runs (across hosts, through zenohd).
+    Certs(creds::CertsArgs),
 }
 
 fn main() -> ExitCode {
@@ -72,5 +79,7 @@ fn run() -> Result<()> {
         Some(Cmd::Paper(a)) => paper::run(a),
         Some(Cmd::Sweep(a)) => sweep::run(a),
         Some(Cmd::Bench(a)) => bench::run(a),
+        Some(Cmd::Creds(a)) => creds::run_creds(a),
+        Some(Cmd::Certs(a)) => creds::run_certs(a),
     }
 }

@@ -13,8 +13,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use teleop_common::keys::RunId;
 use teleop_shell::args::ClockArg;
 use teleop_shell::report::{RunSummary, SideReport};
+use teleop_shell::security::{
+    config_file, private_dir, write_kit, Auth, CertFiles, Credentials, Identity, Kit, Topology,
+};
 use teleop_shell::shutdown::Shutdown;
 
 /// `teleop up --scenario FILE [--set ...] --out DIR --clock sim|realtime [--run-id ID]`
@@ -42,6 +46,14 @@ pub struct UpArgs {
     /// thread (idle virtual CPUs wake slowly; see README "Distributed").
     #[arg(long)]
     pub keep_cpus_awake: bool,
+    /// No authentication and no access control (every process started with --insecure),
+    /// for experiments with foreign clients. The content checks stay on.
+    #[arg(long, conflicts_with = "tls")]
+    pub insecure: bool,
+    /// Mutual TLS instead of user/password: a fresh CA and certificates per run in
+    /// OUT/zenoh/, the emulator listening on tls/127.0.0.1:PORT.
+    #[arg(long)]
+    pub tls: bool,
 }
 
 impl Default for UpArgs {
@@ -54,6 +66,8 @@ impl Default for UpArgs {
             start_timeout_s: 30.0,
             quiet: false,
             keep_cpus_awake: false,
+            insecure: false,
+            tls: false,
         }
     }
 }
@@ -131,6 +145,28 @@ fn find_programs() -> Result<PathBuf> {
     Ok(dir)
 }
 
+/// Writes a run's security kit into `dir` (peer topology, the ACL for `run_id`): TLS
+/// certificates and configurations, or fresh user/password credentials. Returns `dir`
+/// made absolute.
+pub fn write_run_kit(dir: &Path, run_id: &str, endpoint: &str, tls: bool) -> Result<PathBuf> {
+    let auth = if tls {
+        private_dir(dir)?;
+        let dir = std::fs::canonicalize(dir)?;
+        crate::creds::make_certs(&dir, &[])?;
+        Auth::Tls(CertFiles { dir })
+    } else {
+        Auth::UsrPwd(Credentials::generate()?)
+    };
+    let kit = Kit {
+        run: run_id.to_string(),
+        endpoint: endpoint.to_string(),
+        auth,
+        topology: Topology::Peer,
+    };
+    write_kit(dir, &kit)
+        .with_context(|| format!("writing the run's credentials into {}", dir.display()))
+}
+
 /// A free TCP port on 127.0.0.1 (the OS picks it; it is released just before use).
 fn free_port() -> Result<u16> {
     let l = std::net::TcpListener::bind("127.0.0.1:0").context("finding a free port")?;
@@ -179,14 +215,28 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     let dir = find_programs()?;
     let shutdown = Shutdown::on_signals_in_thread().context("installing signal handlers")?;
     let port = free_port()?;
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let endpoint = if a.tls {
+        format!("tls/127.0.0.1:{port}")
+    } else {
+        format!("tcp/127.0.0.1:{port}")
+    };
     let run_id = a
         .run_id
         .clone()
         .unwrap_or_else(|| format!("up-{}-{port}", std::process::id()));
+    RunId::new(&run_id)?;
     let out = &a.out;
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
+    // Fresh credentials for this run, written before anything starts: the children read
+    // theirs from a 0600 file (never from the command line), observers get observer.json5.
+    let zenoh_dir = out.join("zenoh");
+    let _ = std::fs::remove_dir_all(&zenoh_dir);
+    let kit_dir = if a.insecure {
+        None
+    } else {
+        Some(write_run_kit(&zenoh_dir, &run_id, &endpoint, a.tls)?)
+    };
     for f in [
         "master.csv",
         "slave.csv",
@@ -222,6 +272,9 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     if a.keep_cpus_awake {
         common.push("--keep-cpus-awake".into());
     }
+    if a.insecure {
+        common.push("--insecure".into());
+    }
     if !a.quiet {
         println!(
             "up: {} ({clock} clock, {:.1} s) as run {run_id} on {endpoint}; logs in {}",
@@ -229,6 +282,14 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             scn.duration_s,
             logs.display()
         );
+        match &kit_dir {
+            Some(d) => println!(
+                "up: {} links; observe with {}",
+                if a.tls { "mutual-TLS" } else { "user/password" },
+                d.join(config_file(Identity::Observer)).display()
+            ),
+            None => println!("up: --insecure: no authentication, no access control"),
+        }
     }
     let started = Instant::now();
     let mut procs: Vec<Proc> = Vec::new();
@@ -238,10 +299,18 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
         let mut cmd = Command::new(dir.join(program));
         cmd.args(&common);
-        if name == "emulator" {
-            cmd.args(["--listen", &endpoint]);
-        } else {
-            cmd.args(["--connect", &endpoint]);
+        match &kit_dir {
+            // The endpoint is in the configuration.
+            Some(d) => {
+                let who = Identity::parse(name).context("an identity per process")?;
+                cmd.arg("--zenoh-config").arg(d.join(config_file(who)));
+            }
+            None if name == "emulator" => {
+                cmd.args(["--listen", &endpoint]);
+            }
+            None => {
+                cmd.args(["--connect", &endpoint]);
+            }
         }
         cmd.stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -431,13 +500,17 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
             println!("{l}");
         }
         println!(
-            "rx   {:<6}: accepted {}, stale {}, non-finite {}, undecodable {}, wrong kind {}",
+            "rx   {:<6}: accepted {}, stale {}, non-finite {}, undecodable {}, inconsistent {}, from the future {}, wrong kind {}, control ignored {}, queue overflow {}",
             role_name(r),
             r.rx.accepted,
             r.rx.stale,
             r.rx.non_finite,
             r.rx.undecodable,
-            r.link.wrong_kind
+            r.rx.inconsistent,
+            r.rx.from_the_future,
+            r.link.wrong_kind,
+            r.link.control_ignored,
+            r.link.queue_overflow,
         );
     }
     println!("logs in {}", out.display());

@@ -226,6 +226,9 @@ pub struct RunArgs {
     pub endpoint: String,
     /// `--start-timeout-s`.
     pub start_timeout_s: f64,
+    /// The run's security kit (`teleop creds`), each process started with its own
+    /// configuration from it; `None`: every process with `--insecure`.
+    pub kit: Option<PathBuf>,
 }
 
 impl RunArgs {
@@ -238,13 +241,63 @@ impl RunArgs {
         for s in sets {
             scenario.extend(["--set".to_string(), s.to_string()]);
         }
-        Self {
+        let mut run = Self {
             scenario,
             clock,
             run_id: run_id(name),
             out: out.to_path_buf(),
             endpoint: format!("tcp/127.0.0.1:{}", free_port()),
             start_timeout_s: 20.0,
+            kit: None,
+        };
+        run.kit = Some(run.write_kit(&[]));
+        run
+    }
+
+    /// Writes fresh credentials for this run with `teleop creds` (plus `extra` options).
+    fn write_kit(&self, extra: &[&str]) -> PathBuf {
+        std::fs::create_dir_all(&self.out).expect("creating the run directory");
+        let dir = self.out.join(format!("zenoh-{}", self.run_id));
+        let mut a: Vec<String> = ["creds", "--out", &dir.display().to_string()]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        a.extend(["--run-id".into(), self.run_id.clone()]);
+        a.extend(["--endpoint".into(), self.endpoint.clone()]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        teleop(&a, &self.out, "creds", Duration::from_secs(30));
+        dir
+    }
+
+    /// The same run without authentication (`--insecure`), for tests with foreign clients.
+    pub fn insecure(mut self) -> Self {
+        self.kit = None;
+        self
+    }
+
+    /// The same run with every process a client of the router at `endpoint`
+    /// (`teleop creds --router`; the router's configuration is `kit/router.json5`).
+    pub fn through_router(mut self, endpoint: String) -> Self {
+        self.endpoint = endpoint;
+        if self.kit.is_some() {
+            self.kit = Some(self.write_kit(&["--router"]));
+        }
+        self
+    }
+
+    /// How `who` reaches the others: its configuration from the kit, or `--insecure` with
+    /// `--listen` (the emulator without a router) or `--connect`.
+    fn zenoh_args(&self, who: &str, listens: bool) -> Vec<String> {
+        match &self.kit {
+            Some(d) => vec![
+                "--zenoh-config".into(),
+                d.join(format!("{who}.json5")).display().to_string(),
+            ],
+            None => vec![
+                "--insecure".into(),
+                if listens { "--listen" } else { "--connect" }.into(),
+                self.endpoint.clone(),
+            ],
         }
     }
 
@@ -266,22 +319,21 @@ impl RunArgs {
     /// Starts the emulator (listening on the run's endpoint).
     pub fn emulator(&self, name: &str) -> Proc {
         let mut a = self.common();
-        a.extend(["--listen".into(), self.endpoint.clone()]);
+        a.extend(self.zenoh_args("emulator", true));
         Proc::spawn(name, "teleop-channel-emulator", &a, &self.out)
     }
 
-    /// Starts `program` connecting (rather than listening) to the run's endpoint: a side, or
-    /// the emulator when every process is a client of a router.
-    pub fn side_like(&self, name: &str, program: &str) -> Proc {
+    /// Starts the emulator as a client of the run's router (see [`RunArgs::through_router`]).
+    pub fn emulator_client(&self, name: &str) -> Proc {
         let mut a = self.common();
-        a.extend(["--connect".into(), self.endpoint.clone()]);
-        Proc::spawn(name, program, &a, &self.out)
+        a.extend(self.zenoh_args("emulator", false));
+        Proc::spawn(name, "teleop-channel-emulator", &a, &self.out)
     }
 
     /// Starts a side (`master` or `slave`), connecting to the emulator, plus `extra` args.
     pub fn side(&self, role: &str, extra: &[String]) -> Proc {
         let mut a = self.common();
-        a.extend(["--connect".into(), self.endpoint.clone()]);
+        a.extend(self.zenoh_args(role, false));
         a.extend(extra.iter().cloned());
         Proc::spawn(role, &format!("teleop-{role}"), &a, &self.out)
     }
@@ -305,5 +357,56 @@ pub fn assert_no_panic(procs: &[&Proc]) {
     for p in procs {
         let err = p.stderr_text();
         assert!(!err.contains("panicked"), "{} panicked:\n{err}", p.name);
+    }
+}
+
+/// The Python interpreter of the test clients' virtual environment, `target/py-clients`,
+/// made on first use with the pinned packages of [`PYTHON_PACKAGES`] from the Python
+/// registry. Panics (the test fails) when it cannot be made: a test whose client is missing
+/// fails, it does not skip.
+pub fn python() -> PathBuf {
+    static PY: OnceLock<PathBuf> = OnceLock::new();
+    PY.get_or_init(|| {
+        let env = workspace().join("target/py-clients");
+        let py = env.join("bin/python");
+        let marker = env.join(format!("installed-{}", PYTHON_PACKAGES.join("+")));
+        if marker.is_file() && py.is_file() {
+            return py;
+        }
+        let run = |c: &mut Command, what: &str| {
+            let st = c.status().unwrap_or_else(|e| panic!("{what}: {e}"));
+            assert!(st.success(), "{what} failed ({st})");
+        };
+        run(
+            Command::new("python3").args(["-m", "venv"]).arg(&env),
+            "python3 -m venv target/py-clients",
+        );
+        run(
+            Command::new(&py)
+                .args([
+                    "-m",
+                    "pip",
+                    "install",
+                    "--quiet",
+                    "--disable-pip-version-check",
+                ])
+                .args(PYTHON_PACKAGES),
+            "pip install of the test clients",
+        );
+        std::fs::write(&marker, "").expect("writing the install marker");
+        py
+    })
+    .clone()
+}
+
+/// The Python packages the foreign-client tests use, pinned.
+pub const PYTHON_PACKAGES: &[&str] = &["eclipse-zenoh==1.10.2"];
+
+/// Waits until `path` exists (at most `limit`).
+pub fn wait_for_file(path: &Path, limit: Duration) {
+    let end = Instant::now() + limit;
+    while !path.is_file() {
+        assert!(Instant::now() < end, "{} never appeared", path.display());
+        std::thread::sleep(Duration::from_millis(20));
     }
 }

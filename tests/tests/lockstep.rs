@@ -146,8 +146,9 @@ fn mismatched_scenarios_are_refused() {
     );
 }
 
-/// The deployment across hosts goes through a zenohd router with `deploy/zenoh/client.json5`:
-/// here the router is a Zenoh session in router mode inside the test, on loopback.
+/// The deployment across hosts goes through a zenohd router with `deploy/zenoh/client.json5`
+/// (no authentication, hence `--insecure`): here the router is a Zenoh session in router
+/// mode inside the test, on loopback.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn through_a_router_with_the_shipped_client_config() {
     let dir = out_dir("lockstep-router");
@@ -158,37 +159,88 @@ async fn through_a_router_with_the_shipped_client_config() {
     cfg.insert_json5("listen/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
         .expect("listen");
     let router = zenoh::open(cfg).await.expect("router");
-    let mut run = RunArgs::new("paper-free", &["duration_s=1"], "sim", &dir.join("up"));
-    std::fs::create_dir_all(&run.out).expect("out dir");
-    run.endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut run = RunArgs::new("paper-free", &["duration_s=1"], "sim", &dir.join("up"))
+        .insecure()
+        .through_router(format!("tcp/127.0.0.1:{port}"));
     let client = teleop_tests::workspace()
         .join("deploy/zenoh/client.json5")
         .display()
         .to_string();
-    let zc = vec!["--zenoh-config".to_string(), client];
-    let mut a = run.scenario.clone();
-    a.extend(zc.clone());
-    run.scenario = a;
-    let mut emulator = run.side_like("emulator", "teleop-channel-emulator");
+    run.scenario.extend(["--zenoh-config".to_string(), client]);
+    let mut emulator = run.emulator_client("emulator");
     let mut master = run.side("master", &[]);
     let mut slave = run.side("slave", &[]);
     for p in [&mut emulator, &mut master, &mut slave] {
         p.expect_success(LIMIT);
     }
     router.close().await.expect("close");
+    assert_same_bytes(&sim_of(&dir, &["duration_s=1"]), &run.out);
+}
+
+/// `teleop sim` of paper-free with `sets`, into `dir/sim`.
+fn sim_of(dir: &Path, sets: &[&str]) -> std::path::PathBuf {
     let sim = dir.join("sim");
-    let mut a = args(&[
-        "sim",
-        "--out",
-        &sim.display().to_string(),
-        "-q",
-        "--set",
-        "duration_s=1",
-    ]);
+    let mut a = args(&["sim", "--out", &sim.display().to_string(), "-q"]);
+    for s in sets {
+        a.extend(args(&["--set", s]));
+    }
     a.extend(args(&[
         "--scenario",
         &scenario("paper-free").display().to_string(),
     ]));
-    teleop(&a, &dir, "sim", LIMIT);
-    assert_same_bytes(&sim, &run.out);
+    teleop(&a, dir, "sim", LIMIT);
+    sim
+}
+
+/// The multi-host TLS profile: a router loaded from the shipped `deploy/zenoh/router-tls.json5`
+/// (mutual TLS, ACL by certificate common name), certificates and client configurations from
+/// `teleop certs`, the three processes its clients. Lockstep equals `teleop sim`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tls_through_a_router_equals_teleop_sim() {
+    let dir = out_dir("lockstep-tls");
+    let port = teleop_tests::free_port();
+    let endpoint = format!("tls/127.0.0.1:{port}");
+    let mut run = RunArgs::new("paper-free", &["duration_s=1"], "sim", &dir.join("up"));
+    let certs = dir.join("certs");
+    teleop(
+        &args(&[
+            "certs",
+            "--out",
+            &certs.display().to_string(),
+            "--run-id",
+            &run.run_id,
+            "--endpoint",
+            &endpoint,
+            "--router",
+        ]),
+        &dir,
+        "certs",
+        LIMIT,
+    );
+    run.kit = Some(certs.clone());
+    run.endpoint = endpoint.clone();
+    let mut cfg =
+        zenoh::Config::from_file(teleop_tests::workspace().join("deploy/zenoh/router-tls.json5"))
+            .expect("router-tls.json5 parses");
+    let path = |f: &str| serde_json::to_string(&certs.join(f).display().to_string()).expect("json");
+    for (k, v) in [
+        ("listen/endpoints", format!("[\"{endpoint}\"]")),
+        ("transport/link/tls/root_ca_certificate", path("ca.pem")),
+        ("transport/link/tls/listen_certificate", path("router.pem")),
+        (
+            "transport/link/tls/listen_private_key",
+            path("router-key.pem"),
+        ),
+    ] {
+        cfg.insert_json5(k, &v).expect("router setting");
+    }
+    let router = zenoh::open(cfg).await.expect("router");
+    let mut emulator = run.emulator_client("emulator");
+    let mut master = run.side("master", &[]);
+    let mut slave = run.side("slave", &[]);
+    for p in [&mut emulator, &mut master, &mut slave] {
+        p.expect_success(LIMIT);
+    }
+    router.close().await.expect("close");
+    assert_same_bytes(&sim_of(&dir, &["duration_s=1"]), &run.out);
 }

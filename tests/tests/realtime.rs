@@ -142,7 +142,9 @@ fn sigterm_flushes_the_logs() {
 async fn garbage_and_nan_are_counted_and_ignored() {
     let _slot = realtime_slot();
     let dir = out_dir("rt-garbage");
-    let run = RunArgs::new("paper-free", &["duration_s=3"], "realtime", &dir);
+    // A foreign client that writes straight into the sides: --insecure (see tests/security.rs
+    // for what an authenticated run lets through).
+    let run = RunArgs::new("paper-free", &["duration_s=3"], "realtime", &dir).insecure();
     // The sides also listen, so this test can reach their inboxes directly.
     let side_ports = [free_port(), free_port()];
     let listen = |p: u16| vec!["--listen".to_string(), format!("tcp/127.0.0.1:{p}")];

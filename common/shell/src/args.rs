@@ -32,9 +32,11 @@ impl From<ClockArg> for ClockKind {
 /// Zenoh options, as in zenoh's own examples.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct ZenohArgs {
-    /// Zenoh configuration file (json5). Without it: peer mode, no multicast scouting,
-    /// no gossip autoconnect, low-latency transport, the emulator listening on
-    /// tcp/127.0.0.1:7447 and the sides connecting to it. --listen and --connect override the file's endpoints.
+    /// Zenoh configuration file (json5), e.g. one written by `teleop creds`. It must
+    /// authenticate every link (and, if it listens, enforce an ACL) unless --insecure.
+    /// Without it, only with --insecure: peer mode, no multicast scouting, no gossip
+    /// autoconnect, low-latency transport, the emulator listening on tcp/127.0.0.1:7447 and
+    /// the sides connecting to it. --listen and --connect override the file's endpoints.
     #[arg(long, value_name = "FILE.json5")]
     pub zenoh_config: Option<PathBuf>,
     /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
@@ -43,6 +45,10 @@ pub struct ZenohArgs {
     /// Endpoint to connect to, e.g. tcp/10.0.0.2:7447 (repeatable).
     #[arg(long, value_name = "ENDPOINT")]
     pub connect: Vec<String>,
+    /// No authentication and no access control (the defaults above, or the given file as
+    /// it is), for experiments with foreign clients. The content checks stay on.
+    #[arg(long)]
+    pub insecure: bool,
 }
 
 /// Options every process takes.

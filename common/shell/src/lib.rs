@@ -8,7 +8,9 @@
 //! - [`side`]: a side's life cycle and its lockstep and realtime loops;
 //! - [`clock`]: wall-clock epoch and precise (sleep, then spin) waits;
 //! - [`stats`]: bounded histograms; [`report`]: the per-process reports and `summary.json`;
-//! - [`shutdown`]: SIGINT/SIGTERM as a flag the loops poll.
+//! - [`shutdown`]: SIGINT/SIGTERM as a flag the loops poll;
+//! - [`security`]: identities, credentials, the access-control list and the check that a
+//!   process's Zenoh configuration is secure.
 //!
 //! The numerics are not here: every step is `teleop_common::sim::Side::step`, the channel
 //! is `teleop_common::sim::Network`, the bytes are `teleop_common::codec`.
@@ -17,6 +19,7 @@ pub mod args;
 pub mod clock;
 pub mod process;
 pub mod report;
+pub mod security;
 pub mod session;
 pub mod shutdown;
 pub mod side;

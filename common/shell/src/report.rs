@@ -25,11 +25,10 @@ pub struct LinkStats {
     pub wrong_kind: u64,
     /// Lockstep: step orders for a tick other than the next one (duplicates, strays).
     pub unexpected_steps: u64,
-    /// Realtime: samples stamped later than their arrival (implausible, dropped).
-    pub from_the_future: u64,
     /// Messages lost because a receive queue was full.
     pub queue_overflow: u64,
-    /// Control messages ignored (another run's start, unknown stop).
+    /// Control messages ignored: not for this run (another scenario's or epoch's start
+    /// or stop), or of a kind not expected then.
     pub control_ignored: u64,
 }
 

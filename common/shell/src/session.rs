@@ -36,39 +36,24 @@ fn set(c: &mut zenoh::Config, key: &str, json5: &str) -> Result<(), ShellError> 
         .map_err(|e| ShellError::Zenoh(format!("config {key} = {json5}: {e}")))
 }
 
-/// The Zenoh configuration of `who`: the file if given, else the router-less defaults,
-/// then `--listen`/`--connect` on top.
+/// The Zenoh configuration of `who`: the file if given (which must be secure unless
+/// `--insecure`), else, with `--insecure` only, the router-less defaults; then
+/// `--listen`/`--connect` on top.
 pub fn zenoh_config(z: &ZenohArgs, who: Participant) -> Result<zenoh::Config, ShellError> {
     let mut c = match &z.zenoh_config {
         Some(p) => zenoh::Config::from_file(p)
             .map_err(|e| ShellError::Zenoh(format!("reading {}: {e}", p.display())))?,
-        None => {
-            let mut c = zenoh::Config::default();
-            set(&mut c, "mode", "\"peer\"")?;
-            // Multicast scouting does not work everywhere (containers, CI): explicit
-            // endpoints only. Gossip stays on (zenoh wants it to de-duplicate) but
-            // connects to nobody, so the sides never link to each other.
-            set(&mut c, "scouting/multicast/enabled", "false")?;
-            set(&mut c, "scouting/gossip/autoconnect", "[]")?;
-            // Lockstep is one round trip per step: the low-latency transport writes each
-            // message straight to the socket (no batching queue), about 35% faster. It
-            // requires qos off and messages below one batch (codec::MAX_MESSAGE_BYTES).
-            set(&mut c, "transport/unicast/lowlatency", "true")?;
-            set(&mut c, "transport/unicast/qos/enabled", "false")?;
-            // Reconnect fast when the emulator comes back.
-            set(
-                &mut c,
-                "connect/retry",
-                "{ period_init_ms: 50, period_max_ms: 500, period_increase_factor: 2 }",
-            )?;
-            let (listen, connect) = match who {
-                Participant::Emulator => (vec![DEFAULT_ENDPOINT.to_string()], vec![]),
-                _ => (vec![], vec![DEFAULT_ENDPOINT.to_string()]),
-            };
-            set(&mut c, "listen/endpoints", &json_list(&listen))?;
-            set(&mut c, "connect/endpoints", &json_list(&connect))?;
-            c
+        None if !z.insecure => {
+            return Err(ShellError::Arg {
+                name: "--zenoh-config",
+                message: format!(
+                    "no credentials: a run is authenticated by default. Make them with `teleop creds --out DIR --run-id RUN` and start the {} with --zenoh-config DIR/{}.json5 (`teleop up` does this for you), or pass --insecure for a run without authentication",
+                    who.as_str(),
+                    who.as_str()
+                ),
+            });
         }
+        None => insecure_defaults(who)?,
     };
     if !z.listen.is_empty() {
         set(&mut c, "listen/endpoints", &json_list(&z.listen))?;
@@ -76,6 +61,52 @@ pub fn zenoh_config(z: &ZenohArgs, who: Participant) -> Result<zenoh::Config, Sh
     if !z.connect.is_empty() {
         set(&mut c, "connect/endpoints", &json_list(&z.connect))?;
     }
+    if z.insecure {
+        eprintln!(
+            "teleop-{}: --insecure: no authentication, no access control; anyone who can reach this process's endpoints can join the run",
+            who.as_str()
+        );
+    } else if let Err(why) = crate::security::check_secure(&c) {
+        let file = z
+            .zenoh_config
+            .as_ref()
+            .map_or(String::new(), |p| format!(" {}", p.display()));
+        return Err(ShellError::Arg {
+            name: "--zenoh-config",
+            message: format!(
+                "the Zenoh configuration{file} is not secure: {why}. Use the files `teleop creds --out DIR --run-id RUN` (or `teleop certs`) writes, or pass --insecure"
+            ),
+        });
+    }
+    Ok(c)
+}
+
+/// Today's router-less configuration without authentication (`--insecure`).
+fn insecure_defaults(who: Participant) -> Result<zenoh::Config, ShellError> {
+    let mut c = zenoh::Config::default();
+    set(&mut c, "mode", "\"peer\"")?;
+    // Multicast scouting does not work everywhere (containers, CI): explicit
+    // endpoints only. Gossip stays on (zenoh wants it to de-duplicate) but
+    // connects to nobody, so the sides never link to each other.
+    set(&mut c, "scouting/multicast/enabled", "false")?;
+    set(&mut c, "scouting/gossip/autoconnect", "[]")?;
+    // Lockstep is one round trip per step: the low-latency transport writes each
+    // message straight to the socket (no batching queue), about 35% faster. It
+    // requires qos off and messages below one batch (codec::MAX_MESSAGE_BYTES).
+    set(&mut c, "transport/unicast/lowlatency", "true")?;
+    set(&mut c, "transport/unicast/qos/enabled", "false")?;
+    // Reconnect fast when the emulator comes back.
+    set(
+        &mut c,
+        "connect/retry",
+        "{ period_init_ms: 50, period_max_ms: 500, period_increase_factor: 2 }",
+    )?;
+    let (listen, connect) = match who {
+        Participant::Emulator => (vec![DEFAULT_ENDPOINT.to_string()], vec![]),
+        _ => (vec![], vec![DEFAULT_ENDPOINT.to_string()]),
+    };
+    set(&mut c, "listen/endpoints", &json_list(&listen))?;
+    set(&mut c, "connect/endpoints", &json_list(&connect))?;
     Ok(c)
 }
 

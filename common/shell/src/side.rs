@@ -26,15 +26,12 @@ use crate::{Progress, ShellError};
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use teleop_common::admit::{self, RunIdentity, StartVerdict};
 use teleop_common::codec::{self, ClockKind, CodecError, Message, RunInfo, StopReason};
 use teleop_common::keys::Participant;
 use teleop_common::sim::{Reception, Role, RxStats, Side};
 use zenoh::pubsub::Publisher;
 use zenoh::{Session, Wait};
-
-/// A sample stamped this much later than its arrival is implausible (clock skew between
-/// hosts is expected to be far smaller).
-const FUTURE_TOLERANCE_S: f64 = 0.05;
 
 /// How many missed-deadline times a report keeps.
 const MISSED_KEPT: usize = 32;
@@ -70,11 +67,12 @@ pub async fn run_side(
         source,
     })?;
     let scn = &run.scenario;
+    let fingerprint = codec::fingerprint(&scn.to_toml());
     let info = Arc::new(Mutex::new(RunInfo {
         seq: 0,
         t_s: 0.0,
         epoch_unix_ns: 0,
-        fingerprint: codec::fingerprint(&scn.to_toml()),
+        fingerprint,
         steps: scn.steps(),
         dt_ns: scn.dt_ns(),
         clock: run.clock,
@@ -126,11 +124,12 @@ pub async fn run_side(
                 events,
                 publisher,
                 info,
+                fingerprint,
                 shutdown,
                 side,
                 link: LinkStats::default(),
                 interrupted: false,
-                epoch_unix_ns: 0,
+                epoch_unix_ns: None,
                 loop_stats: None,
                 safe: None,
                 e2e: None,
@@ -155,8 +154,6 @@ pub async fn run_side(
 struct RealtimeRx {
     /// Start of the run, UNIX ns.
     epoch: u64,
-    /// Newest sequence number accepted (survives a drop to the safe behaviour).
-    newest_seq: Option<u64>,
     /// Arrival time minus sample time of accepted samples, µs.
     e2e: Hist,
     /// In the safe behaviour (remote sample dropped as too old).
@@ -173,11 +170,14 @@ struct SideLoop {
     events: Events,
     publisher: Publisher<'static>,
     info: Arc<Mutex<RunInfo>>,
+    /// Fingerprint of our scenario: what every control message must carry.
+    fingerprint: u64,
     shutdown: Shutdown,
     side: Side,
     link: LinkStats,
     interrupted: bool,
-    epoch_unix_ns: u64,
+    /// The epoch of the start message we accepted (`None` before it).
+    epoch_unix_ns: Option<u64>,
     loop_stats: Option<LoopStats>,
     safe: Option<SafeStats>,
     e2e: Option<Hist>,
@@ -191,6 +191,18 @@ impl SideLoop {
         Participant::from(self.role).as_str()
     }
 
+    /// What a control message must carry to be for this run.
+    fn identity(&self) -> RunIdentity {
+        RunIdentity {
+            fingerprint: self.fingerprint,
+            epoch_unix_ns: self.epoch_unix_ns,
+        }
+    }
+
+    fn epoch(&self) -> u64 {
+        self.epoch_unix_ns.unwrap_or(0)
+    }
+
     fn run(&mut self) -> Result<(), ShellError> {
         let Some(start) = self.wait_for_start()? else {
             return Ok(());
@@ -198,7 +210,7 @@ impl SideLoop {
         if let Ok(mut i) = self.info.lock() {
             i.epoch_unix_ns = start.epoch_unix_ns;
         }
-        self.epoch_unix_ns = start.epoch_unix_ns;
+        self.epoch_unix_ns = Some(start.epoch_unix_ns);
         self.wait_for_matching()?;
         let t0 = Instant::now();
         let r = match self.cfg.run.clock {
@@ -212,11 +224,9 @@ impl SideLoop {
     /// Waits for the emulator's start message. `None`: interrupted before it came.
     fn wait_for_start(&mut self) -> Result<Option<RunInfo>, ShellError> {
         let deadline = Instant::now() + self.cfg.run.start_timeout;
-        let mine = self
-            .info
-            .lock()
-            .map(|i| *i)
-            .map_err(|_| ShellError::Internal("poisoned".into()))?;
+        let clock = self.cfg.run.clock;
+        // Start messages that were not ours, to explain a start that never comes.
+        let mut foreign: Option<RunInfo> = None;
         loop {
             if self.shutdown.is_requested() {
                 self.interrupted = true;
@@ -225,6 +235,16 @@ impl SideLoop {
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
                 let run = &self.cfg.run.run_id;
+                if let Some(i) = foreign {
+                    return Err(ShellError::Mismatch(format!(
+                        "within {:?} the only start messages of run {run} were for another run (scenario fingerprint {:016x}, clock {:?}; {} runs {:016x}, clock {clock:?}): give all three processes the same --scenario, --set and --clock",
+                        self.cfg.run.start_timeout,
+                        i.fingerprint,
+                        i.clock,
+                        self.name(),
+                        self.fingerprint,
+                    )));
+                }
                 return Err(if self.events.is_present(Participant::Emulator) {
                     ShellError::Timeout(format!(
                         "the emulator of run {run} is there but did not start the run within {:?}: is the other side running with --run-id {run}?",
@@ -240,11 +260,27 @@ impl SideLoop {
             match self.events.rx.recv_timeout(left.min(SLICE)) {
                 Ok(Event::Control(bytes)) => match codec::decode(&bytes) {
                     Ok(Message::RunInfo(i)) => {
-                        check_run_info(&mine, &i, self.name())?;
-                        tracing::info!(epoch_unix_ns = i.epoch_unix_ns, "run started");
-                        return Ok(Some(i));
+                        match admit::start_is_for(&i, self.fingerprint, clock) {
+                            StartVerdict::Ours => {
+                                tracing::info!(epoch_unix_ns = i.epoch_unix_ns, "run started");
+                                return Ok(Some(i));
+                            }
+                            StartVerdict::OtherScenario | StartVerdict::OtherClock => {
+                                self.link.control_ignored += 1;
+                                if foreign.is_none() {
+                                    tracing::warn!(
+                                        fingerprint = format!("{:016x}", i.fingerprint),
+                                        clock = ?i.clock,
+                                        "ignored a start message for another run (scenario or clock differs)"
+                                    );
+                                }
+                                foreign = Some(i);
+                            }
+                        }
                     }
-                    Ok(Message::Stop(s)) => return self.stopped(s.reason).map(|()| None),
+                    Ok(Message::Stop(s)) if admit::stop_is_for(&s, &self.identity()) => {
+                        return self.stopped(s.reason).map(|()| None)
+                    }
                     Ok(_) => self.link.control_ignored += 1,
                     Err(e) => count_rejection(&mut self.side.rx, &e),
                 },
@@ -359,11 +395,19 @@ impl SideLoop {
         Ok(())
     }
 
-    /// Handles a control message during the run; `Some` if it stops the run.
+    /// Handles a control message during the run; `Some` if it stops the run. A stop
+    /// must name this run (fingerprint and epoch, see [`admit`]); anything else not ours
+    /// is counted in `control_ignored` and changes nothing.
     fn control(&mut self, bytes: &[u8]) -> Option<StopReason> {
         match codec::decode(bytes) {
-            Ok(Message::Stop(s)) => Some(s.reason),
-            Ok(Message::RunInfo(i)) if i.epoch_unix_ns == self.epoch_unix_ns => None,
+            Ok(Message::Stop(s)) if admit::stop_is_for(&s, &self.identity()) => Some(s.reason),
+            // The start message again (a repeated put): nothing to do.
+            Ok(Message::RunInfo(i))
+                if Some(i.epoch_unix_ns) == self.epoch_unix_ns
+                    && i.fingerprint == self.fingerprint =>
+            {
+                None
+            }
             Ok(_) => {
                 self.link.control_ignored += 1;
                 None
@@ -398,11 +442,10 @@ impl SideLoop {
         let scn = &self.cfg.run.scenario;
         let steps = scn.steps();
         let dt_ns = scn.dt_ns();
-        let epoch = self.epoch_unix_ns;
+        let epoch = self.epoch();
         let mut progress = Progress::new(self.name(), steps, scn.dt_s);
         let mut rt = RealtimeRx {
             epoch,
-            newest_seq: None,
             e2e: Hist::new(),
             in_safe: false,
             safe: SafeStats {
@@ -539,18 +582,8 @@ impl SideLoop {
                 Ok(Message::State(s)) => {
                     let since_ns = at_unix_ns.saturating_sub(rt.epoch);
                     let arrival_s = since_ns as f64 / 1e9;
-                    if s.t_s > arrival_s + FUTURE_TOLERANCE_S {
-                        self.link.from_the_future += 1;
-                        return;
-                    }
-                    // After a drop to the safe behaviour the side holds no sample to
-                    // compare with: keep rejecting what is not newer than the newest seen.
-                    if self.side.remote().is_none() && rt.newest_seq.is_some_and(|n| s.seq <= n) {
-                        self.side.rx.stale += 1;
-                        return;
-                    }
-                    if self.side.receive(&s) == Reception::Accepted {
-                        rt.newest_seq = Some(rt.newest_seq.map_or(s.seq, |n| n.max(s.seq)));
+                    // Plausibility, staleness and the newest-sample mark: `Side::receive_at`.
+                    if self.side.receive_at(&s, arrival_s) == Reception::Accepted {
                         let sample_ns = (s.t_s * 1e9).max(0.0) as u64;
                         rt.e2e.record_ns(since_ns.saturating_sub(sample_ns));
                         if rt.in_safe {
@@ -592,7 +625,7 @@ impl SideLoop {
             role: self.role,
             clock: self.cfg.run.clock,
             run_id: self.cfg.run.run_id.to_string(),
-            epoch_unix_ns: self.epoch_unix_ns,
+            epoch_unix_ns: self.epoch(),
             steps: self.side.step_index(),
             steps_planned: self.cfg.run.scenario.steps(),
             interrupted: self.interrupted,
