@@ -30,7 +30,7 @@ use teleop_shell::clock::{WallClock, SPIN_MARGIN};
 use teleop_shell::report::{write_json, EmulatorReport, LinkStats, ReleaseStats, EMULATOR_JSON};
 use teleop_shell::session::{self, announce, put, Delivery, Event, Events};
 use teleop_shell::shutdown::Shutdown;
-use teleop_shell::side::{check_run_info, count_rejection};
+use teleop_shell::side::{check_run_info, count_rejection, LOCKSTEP_RESEND};
 use teleop_shell::stats::Hist;
 use teleop_shell::{Progress, ShellError};
 use zenoh::pubsub::Publisher;
@@ -102,6 +102,30 @@ pub async fn run(
     write_json(&run.out.join(EMULATOR_JSON), &report)?;
     result?;
     Ok(report)
+}
+
+/// The messages of one step order: the deliveries beyond what one `Step` holds go ahead as
+/// plain samples on the same key (in order, so they arrive first; the side applies them
+/// before the step's own), then the `Step`.
+fn step_messages(
+    k: u64,
+    t_s: f64,
+    ds: &[Delivered<StateSample>],
+) -> Result<Vec<Vec<u8>>, ShellError> {
+    let split = ds.len().saturating_sub(codec::MAX_DELIVERIES);
+    let mut out: Vec<Vec<u8>> = ds[..split]
+        .iter()
+        .map(|d| codec::encode_state(&d.payload))
+        .collect();
+    let step = Step {
+        k,
+        t_s,
+        deliveries: ds[split..].iter().map(|d| d.payload).collect(),
+    };
+    out.push(
+        codec::encode_step(&step).map_err(|e| ShellError::Internal(format!("tick {k}: {e}")))?,
+    );
+    Ok(out)
 }
 
 /// Index of a side in per-side arrays.
@@ -367,6 +391,10 @@ impl Emulator {
         let mut cur: [Option<StateSample>; 2] = [None, None];
         let (mut to_s, mut to_m) = (Vec::new(), Vec::new());
         let mut last = Instant::now();
+        let mut resent_at = Instant::now();
+        // The messages of the last step order to master and to slave, to send again after
+        // a silence (see `LOCKSTEP_RESEND`).
+        let mut sent: [Vec<Vec<u8>>; 2] = [Vec::new(), Vec::new()];
         // Past the last tick the sides answer with sample `steps`: wait for both, so the
         // last step orders are known to have arrived before this session closes.
         let mut done = [false; 2];
@@ -394,6 +422,28 @@ impl Emulator {
                         "no sample for {:?} at tick {}: a side is gone or stalled",
                         self.cfg.run.stall_timeout, self.ticks
                     )));
+                }
+                if last.elapsed() > LOCKSTEP_RESEND && resent_at.elapsed() > LOCKSTEP_RESEND {
+                    // Whoever we still wait for may have lost its step order.
+                    for i in 0..2 {
+                        let waiting = if self.ticks == steps {
+                            !done[i]
+                        } else {
+                            cur[i].is_none()
+                        };
+                        if waiting {
+                            let p = if i == 0 {
+                                &self.to_master
+                            } else {
+                                &self.to_slave
+                            };
+                            for m in &sent[i] {
+                                put(p, m.clone())?;
+                            }
+                            self.link.resent += 1;
+                        }
+                    }
+                    resent_at = Instant::now();
                 }
                 continue;
             };
@@ -432,8 +482,13 @@ impl Emulator {
                 to_s.clear();
                 to_m.clear();
                 sim::exchange(k * dt_ns, &mut self.net, &m, &s, &mut to_s, &mut to_m);
-                self.send_step(&self.to_slave, k, s.t_s, &to_s)?;
-                self.send_step(&self.to_master, k, m.t_s, &to_m)?;
+                sent[1] = step_messages(k, s.t_s, &to_s)?;
+                sent[0] = step_messages(k, m.t_s, &to_m)?;
+                for (i, p) in [(1, &self.to_slave), (0, &self.to_master)] {
+                    for b in &sent[i] {
+                        put(p, b.clone())?;
+                    }
+                }
                 tracing::trace!(k, to_slave = to_s.len(), to_master = to_m.len(), "tick");
                 cur = [None, None];
                 self.ticks += 1;
@@ -442,29 +497,6 @@ impl Emulator {
             }
         }
         Ok(())
-    }
-
-    fn send_step(
-        &self,
-        p: &Publisher<'static>,
-        k: u64,
-        t_s: f64,
-        ds: &[Delivered<StateSample>],
-    ) -> Result<(), ShellError> {
-        // More than one message can hold: the oldest go ahead as plain samples on the same
-        // key (in order, so they arrive first) and the side applies them before the step.
-        let split = ds.len().saturating_sub(codec::MAX_DELIVERIES);
-        for d in &ds[..split] {
-            put(p, codec::encode_state(&d.payload))?;
-        }
-        let step = Step {
-            k,
-            t_s,
-            deliveries: ds[split..].iter().map(|d| d.payload).collect(),
-        };
-        let bytes = codec::encode_step(&step)
-            .map_err(|e| ShellError::Internal(format!("tick {k}: {e}")))?;
-        put(p, bytes)
     }
 
     fn realtime(&mut self) -> Result<(), ShellError> {

@@ -6,10 +6,13 @@
 //!   implementation in `deploy/bench/numpy_baseline.py` when python3 with numpy is there.
 //! - `lockstep`, `realtime`: the three-process system (see `up`).
 
+use crate::common_args::ScenarioArgs;
+use crate::up::UpArgs;
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, Instant};
+use teleop_shell::args::ClockArg;
 
 /// What to measure.
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
@@ -20,6 +23,9 @@ pub enum What {
     Lockstep,
     /// Three processes, realtime clock: loop period error and missed deadlines.
     Realtime,
+    /// The cost of security: lockstep wall time and realtime end-to-end delay with
+    /// user/password + ACL and with mutual TLS, against `--insecure`, in one invocation.
+    Security,
     /// All of the above.
     All,
 }
@@ -186,5 +192,112 @@ pub fn run(a: BenchArgs) -> Result<()> {
     if matches!(a.what, What::Realtime | What::All) {
         crate::up::bench_realtime(a.realtime_s, a.keep_cpus_awake)?;
     }
+    if matches!(a.what, What::Security | What::All) {
+        bench_security(&a)?;
+    }
+    Ok(())
+}
+
+/// The three link modes `teleop up` has.
+const MODES: [(&str, bool, bool); 3] = [
+    ("insecure", true, false),
+    ("user/password + ACL", false, false),
+    ("mutual TLS + ACL", false, true),
+];
+
+/// Lockstep runs interleaved over the modes (so drifts of the machine hit them alike), then
+/// one realtime run of `--realtime-s` per mode.
+fn bench_security(a: &BenchArgs) -> Result<()> {
+    let tmp = scratch_dir("security");
+    let up = |insecure: bool, tls: bool, clock: ClockArg, sets: Vec<String>| UpArgs {
+        scn: ScenarioArgs {
+            scenario: a.scenario.clone(),
+            sets,
+        },
+        out: tmp.join("up"),
+        clock,
+        quiet: true,
+        insecure,
+        tls,
+        keep_cpus_awake: a.keep_cpus_awake,
+        ..UpArgs::default()
+    };
+    let runs = a.lockstep_runs.max(1);
+    let mut walls: Vec<Vec<f64>> = vec![Vec::new(); MODES.len()];
+    let scn = up(true, false, ClockArg::Sim, vec![]).scn.load()?;
+    let sim = teleop_common::sim::run(&scn)?;
+    let mut identical = true;
+    for _ in 0..runs {
+        for (i, (_, insecure, tls)) in MODES.iter().enumerate() {
+            let args = up(*insecure, *tls, ClockArg::Sim, vec![]);
+            let (_, wall) = crate::up::launch(&args)?;
+            walls[i].push(wall.as_secs_f64());
+            for (f, log) in [
+                ("master.csv", &sim.master.log),
+                ("slave.csv", &sim.slave.log),
+            ] {
+                identical &= std::fs::read(args.out.join(f))? == log.to_csv();
+            }
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (v[0], v[v.len() / 2])
+    };
+    let (_, base) = median(&mut walls[0].clone());
+    println!(
+        "security cost, lockstep {} ({:.0} s simulated, 3 processes), {runs} runs per mode, interleaved; logs byte-identical to teleop sim: {}",
+        scn.name,
+        scn.duration_s,
+        if identical { "yes" } else { "NO" }
+    );
+    for (i, (name, _, _)) in MODES.iter().enumerate() {
+        let (best, med) = median(&mut walls[i]);
+        println!(
+            "  {name:<20} wall best {best:.3} s, median {med:.3} s ({:+.1} % vs insecure median)",
+            100.0 * (med / base - 1.0)
+        );
+    }
+    let rt_s = a.realtime_s;
+    println!(
+        "security cost, realtime {} ({rt_s:.0} s each), end-to-end delay:",
+        scn.name
+    );
+    let mut base_p99 = [0.0; 2];
+    for (i, (name, insecure, tls)) in MODES.iter().enumerate() {
+        let args = up(
+            *insecure,
+            *tls,
+            ClockArg::Realtime,
+            vec![format!("duration_s={rt_s}")],
+        );
+        let (s, _) = crate::up::launch(&args)?;
+        let mut line = format!("  {name:<20}");
+        for (j, (dir, d)) in [("m→s", &s.delay_to_slave), ("s→m", &s.delay_to_master)]
+            .into_iter()
+            .enumerate()
+        {
+            let e = d.end_to_end_ms.clone().unwrap_or_default();
+            if i == 0 {
+                base_p99[j] = e.p99;
+            }
+            line.push_str(&format!(
+                " | {dir} p50 {:.3} / p99 {:.3} ms ({:+.3} ms p99 vs insecure)",
+                e.p50,
+                e.p99,
+                e.p99 - base_p99[j]
+            ));
+        }
+        let missed: Vec<String> = [&s.master, &s.slave]
+            .iter()
+            .map(|r| {
+                r.loop_stats
+                    .as_ref()
+                    .map_or("-".into(), |l| l.missed_deadlines.to_string())
+            })
+            .collect();
+        println!("{line} | missed deadlines m/s {}", missed.join("/"));
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }

@@ -75,8 +75,25 @@ fn rule(ingress: bool, messages: &'static [&'static str], keys: &[&str], p: &str
 
 const LIVELINESS_FOLLOW: &[&str] = &["declare_liveliness_subscriber", "liveliness_query"];
 
-/// What `who` may do at the listener. "ingress" is what the listener accepts from `who`,
-/// "egress" what it passes on to `who`; `p` is the key prefix `teleop/<run>`.
+/// Every kind of message the ACL knows.
+const ALL_MESSAGES: &[&str] = &[
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "reply",
+    "declare_queryable",
+    "liveliness_token",
+    "liveliness_query",
+    "declare_liveliness_subscriber",
+];
+
+/// What `who` may send to the listener (ingress), on the run's keys under `p`
+/// (`teleop/<run>`). What the listener passes on to `who` (egress) is anything of the run:
+/// authorization is on what each identity may *do*; no identity is promised secrecy of the
+/// run's samples (an observer may read all of them anyway), and filtering both directions
+/// made a router drop forwarded messages now and then (zenoh 1.10.2, lockstep through a
+/// router: 1 stall in 2 runs).
 fn rules_of(who: Identity, p: &str) -> Vec<Rule> {
     use Identity::*;
     let side = |me: &str| {
@@ -96,11 +113,6 @@ fn rules_of(who: Identity, p: &str) -> Vec<Rule> {
             ),
             rule(true, &["liveliness_token"], &[&format!("alive/{me}")], p),
             rule(true, LIVELINESS_FOLLOW, &["alive/*"], p),
-            rule(false, &["put"], &[&format!("inbox/{me}"), "control"], p),
-            rule(false, &["declare_subscriber"], &[&format!("state/{me}")], p),
-            rule(false, &["query"], &["run/*"], p),
-            rule(false, &["liveliness_token", "reply"], &["alive/*"], p),
-            rule(false, LIVELINESS_FOLLOW, &["alive/*"], p),
         ]
     };
     let observer = || {
@@ -108,12 +120,9 @@ fn rules_of(who: Identity, p: &str) -> Vec<Rule> {
             rule(true, &["declare_subscriber"], &["**"], p),
             rule(true, &["query"], &["run/*"], p),
             rule(true, LIVELINESS_FOLLOW, &["alive/*"], p),
-            rule(false, &["put"], &["**"], p),
-            rule(false, &["reply"], &["run/*", "alive/*"], p),
-            rule(false, &["liveliness_token"], &["alive/*"], p),
         ]
     };
-    match who {
+    let mut rules = match who {
         Master => side("master"),
         Slave => side("slave"),
         Emulator => vec![
@@ -133,26 +142,16 @@ fn rules_of(who: Identity, p: &str) -> Vec<Rule> {
             rule(true, &["declare_queryable", "reply"], &["channel/**"], p),
             rule(true, &["liveliness_token"], &["alive/emulator"], p),
             rule(true, LIVELINESS_FOLLOW, &["alive/*"], p),
-            rule(false, &["put"], &["state/master", "state/slave"], p),
-            rule(
-                false,
-                &["declare_subscriber"],
-                &["inbox/master", "inbox/slave", "control"],
-                p,
-            ),
-            rule(false, &["declare_queryable", "reply"], &["run/*"], p),
-            rule(false, &["query"], &["channel/**"], p),
-            rule(false, &["liveliness_token", "reply"], &["alive/*"], p),
-            rule(false, LIVELINESS_FOLLOW, &["alive/*"], p),
         ],
         Observer => observer(),
         Operator => {
             let mut r = observer();
             r.push(rule(true, &["query"], &["channel/**"], p));
-            r.push(rule(false, &["reply"], &["channel/**"], p));
             r
         }
-    }
+    };
+    rules.push(rule(false, ALL_MESSAGES, &["**"], p));
+    rules
 }
 
 /// How the listener tells identities apart.

@@ -39,6 +39,13 @@ const MISSED_KEPT: usize = 32;
 /// Lockstep: how long to poll for the next step order before blocking.
 pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(300);
 
+/// Lockstep: after this long without progress a process sends its last message again (a
+/// side its sample, the emulator its step order). Lockstep needs every message; a copy is
+/// recognised by its sequence number and changes nothing, so a message lost or held on the
+/// way (seen through a zenohd-style router with an access-control list) costs this long
+/// instead of the stall timeout.
+pub const LOCKSTEP_RESEND: Duration = Duration::from_millis(100);
+
 /// How often blocking waits look at the shutdown flag.
 const SLICE: Duration = Duration::from_millis(50);
 
@@ -332,6 +339,7 @@ impl SideLoop {
         let mut progress = Progress::new(self.name(), steps, self.cfg.run.scenario.dt_s);
         self.publish_sample()?;
         let mut last = Instant::now();
+        let mut resent_at = Instant::now();
         let pending = std::mem::take(&mut self.pending);
         let mut pending = pending.into_iter();
         let mut early = Vec::new();
@@ -351,6 +359,12 @@ impl SideLoop {
                                 self.cfg.run.stall_timeout,
                                 self.side.step_index()
                             )));
+                        }
+                        if last.elapsed() > LOCKSTEP_RESEND && resent_at.elapsed() > LOCKSTEP_RESEND
+                        {
+                            self.publish_sample()?;
+                            self.link.resent += 1;
+                            resent_at = Instant::now();
                         }
                         continue;
                     }
@@ -375,7 +389,14 @@ impl SideLoop {
                             i.seq = self.side.step_index();
                         }
                     }
-                    Ok(Message::Step(_)) => self.link.unexpected_steps += 1,
+                    Ok(Message::Step(s)) => {
+                        self.link.unexpected_steps += 1;
+                        // A copy of a step already run (the emulator resends after a
+                        // silence): the samples that came ahead of it are copies too.
+                        if s.k < self.side.step_index() {
+                            early.clear();
+                        }
+                    }
                     // Deliveries beyond what one step message holds come ahead of it.
                     Ok(Message::State(d)) => early.push(d),
                     Ok(_) => self.link.wrong_kind += 1,
