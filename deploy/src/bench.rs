@@ -277,7 +277,7 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
             .into_iter()
             .enumerate()
         {
-            let e = d.end_to_end_ms.clone().unwrap_or_default();
+            let e = d.end_to_end_ms.unwrap_or_default();
             if i == 0 {
                 base_p99[j] = e.p99;
             }
