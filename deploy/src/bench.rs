@@ -51,6 +51,9 @@ pub struct BenchArgs {
     /// Realtime bench duration, s.
     #[arg(long, default_value_t = 60.0)]
     pub realtime_s: f64,
+    /// Realtime runs per mode of `--what security` (interleaved; medians reported).
+    #[arg(long, default_value_t = 3)]
+    pub realtime_runs: usize,
     /// Realtime: keep the CPUs from idling (see `teleop up --keep-cpus-awake`).
     #[arg(long)]
     pub keep_cpus_awake: bool,
@@ -259,44 +262,45 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
         );
     }
     let rt_s = a.realtime_s;
+    let rt_runs = a.realtime_runs.max(1);
     println!(
-        "security cost, realtime {} ({rt_s:.0} s each), end-to-end delay:",
+        "security cost, realtime {} ({rt_s:.0} s each, {rt_runs} runs per mode, interleaved), end-to-end delay (median over runs of each run's p50 / p99, both directions pooled) and missed deadlines (master + slave):",
         scn.name
     );
-    let mut base_p99 = [0.0; 2];
-    for (i, (name, insecure, tls)) in MODES.iter().enumerate() {
-        let args = up(
-            *insecure,
-            *tls,
-            ClockArg::Realtime,
-            vec![format!("duration_s={rt_s}")],
-        );
-        let (s, _) = crate::up::launch(&args)?;
-        let mut line = format!("  {name:<20}");
-        for (j, (dir, d)) in [("m→s", &s.delay_to_slave), ("s→m", &s.delay_to_master)]
-            .into_iter()
-            .enumerate()
-        {
-            let e = d.end_to_end_ms.unwrap_or_default();
-            if i == 0 {
-                base_p99[j] = e.p99;
+    // Per mode: p50s, p99s, missed deadlines.
+    let mut rt: Vec<(Vec<f64>, Vec<f64>, Vec<u64>)> = vec![Default::default(); MODES.len()];
+    for _ in 0..rt_runs {
+        for (i, (_, insecure, tls)) in MODES.iter().enumerate() {
+            let args = up(
+                *insecure,
+                *tls,
+                ClockArg::Realtime,
+                vec![format!("duration_s={rt_s}")],
+            );
+            let (s, _) = crate::up::launch(&args)?;
+            for d in [&s.delay_to_slave, &s.delay_to_master] {
+                let e = d.end_to_end_ms.unwrap_or_default();
+                rt[i].0.push(e.p50);
+                rt[i].1.push(e.p99);
             }
-            line.push_str(&format!(
-                " | {dir} p50 {:.3} / p99 {:.3} ms ({:+.3} ms p99 vs insecure)",
-                e.p50,
-                e.p99,
-                e.p99 - base_p99[j]
-            ));
+            rt[i].2.push(
+                [&s.master, &s.slave]
+                    .iter()
+                    .filter_map(|r| r.loop_stats.as_ref().map(|l| l.missed_deadlines))
+                    .sum(),
+            );
         }
-        let missed: Vec<String> = [&s.master, &s.slave]
-            .iter()
-            .map(|r| {
-                r.loop_stats
-                    .as_ref()
-                    .map_or("-".into(), |l| l.missed_deadlines.to_string())
-            })
-            .collect();
-        println!("{line} | missed deadlines m/s {}", missed.join("/"));
+    }
+    let (_, base_p99) = median(&mut rt[0].1.clone());
+    for (i, (name, _, _)) in MODES.iter().enumerate() {
+        let (_, p50) = median(&mut rt[i].0);
+        let (lo, p99) = median(&mut rt[i].1);
+        let hi = rt[i].1.last().copied().unwrap_or(f64::NAN);
+        println!(
+            "  {name:<20} p50 {p50:.3} ms, p99 {p99:.3} ms (runs {lo:.3}–{hi:.3}; {:+.3} ms vs insecure) | missed deadlines {:?}",
+            p99 - base_p99,
+            rt[i].2
+        );
     }
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
