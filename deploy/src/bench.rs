@@ -245,7 +245,10 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
     }
     let median = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
-        (v[0], v[v.len() / 2])
+        (
+            v.first().copied().unwrap_or(f64::NAN),
+            v.get(v.len() / 2).copied().unwrap_or(f64::NAN),
+        )
     };
     let (_, base) = median(&mut walls[0].clone());
     println!(
@@ -269,6 +272,7 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
     );
     // Per mode: p50s, p99s, missed deadlines.
     let mut rt: Vec<(Vec<f64>, Vec<f64>, Vec<u64>)> = vec![Default::default(); MODES.len()];
+    let mut failures: Vec<Vec<String>> = vec![Vec::new(); MODES.len()];
     for _ in 0..rt_runs {
         for (i, (_, insecure, tls)) in MODES.iter().enumerate() {
             let args = up(
@@ -277,7 +281,14 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
                 ClockArg::Realtime,
                 vec![format!("duration_s={rt_s}")],
             );
-            let (s, _) = crate::up::launch(&args)?;
+            // A failing mode is a figure too (see the README on TLS in real time).
+            let s = match crate::up::launch(&args) {
+                Ok((s, _)) => s,
+                Err(e) => {
+                    failures[i].push(format!("{e:#}"));
+                    continue;
+                }
+            };
             for d in [&s.delay_to_slave, &s.delay_to_master] {
                 let e = d.end_to_end_ms.unwrap_or_default();
                 rt[i].0.push(e.p50);
@@ -293,6 +304,16 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
     }
     let (_, base_p99) = median(&mut rt[0].1.clone());
     for (i, (name, _, _)) in MODES.iter().enumerate() {
+        if !failures[i].is_empty() {
+            println!(
+                "  {name:<20} {} of {rt_runs} runs FAILED, first: {}",
+                failures[i].len(),
+                failures[i][0]
+            );
+        }
+        if rt[i].1.is_empty() {
+            continue;
+        }
         let (_, p50) = median(&mut rt[i].0);
         let (lo, p99) = median(&mut rt[i].1);
         let hi = rt[i].1.last().copied().unwrap_or(f64::NAN);
