@@ -290,11 +290,6 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             ),
             None => println!("up: --insecure: no authentication, no access control"),
         }
-        if a.tls && a.clock == ClockArg::Realtime {
-            println!(
-                "up: warning: zenoh 1.10.2's TLS link is not safe under the traffic of a realtime run (it has crashed the emulator within seconds; see README \"Security\"): prefer user/password, or --clock sim"
-            );
-        }
     }
     let started = Instant::now();
     let mut procs: Vec<Proc> = Vec::new();

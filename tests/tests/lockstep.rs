@@ -167,6 +167,12 @@ async fn through_a_router_with_the_shipped_client_config() {
         .display()
         .to_string();
     run.scenario.extend(["--zenoh-config".to_string(), client]);
+    run_through(&run, router, &dir).await;
+}
+
+/// Runs the three processes of `run` as clients of `router`, then compares their logs with
+/// `teleop sim` of the same 1 s of paper-free.
+async fn run_through(run: &RunArgs, router: zenoh::Session, dir: &Path) {
     let mut emulator = run.emulator_client("emulator");
     let mut master = run.side("master", &[]);
     let mut slave = run.side("slave", &[]);
@@ -174,7 +180,7 @@ async fn through_a_router_with_the_shipped_client_config() {
         p.expect_success(LIMIT);
     }
     router.close().await.expect("close");
-    assert_same_bytes(&sim_of(&dir, &["duration_s=1"]), &run.out);
+    assert_same_bytes(&sim_of(dir, &["duration_s=1"]), &run.out);
 }
 
 /// `teleop sim` of paper-free with `sets`, into `dir/sim`.
@@ -235,12 +241,5 @@ async fn tls_through_a_router_equals_teleop_sim() {
         cfg.insert_json5(k, &v).expect("router setting");
     }
     let router = zenoh::open(cfg).await.expect("router");
-    let mut emulator = run.emulator_client("emulator");
-    let mut master = run.side("master", &[]);
-    let mut slave = run.side("slave", &[]);
-    for p in [&mut emulator, &mut master, &mut slave] {
-        p.expect_success(LIMIT);
-    }
-    router.close().await.expect("close");
-    assert_same_bytes(&sim_of(&dir, &["duration_s=1"]), &run.out);
+    run_through(&run, router, &dir).await;
 }

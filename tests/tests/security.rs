@@ -91,6 +91,18 @@ async fn follow_master(session: &zenoh::Session, run: &RunId) -> (Arc<AtomicU64>
     (newest, sub)
 }
 
+/// Publishers on the slave's inbox and on the control key: where a forger puts.
+async fn forger(
+    session: &zenoh::Session,
+    run: &RunId,
+) -> (
+    zenoh::pubsub::Publisher<'static>,
+    zenoh::pubsub::Publisher<'static>,
+) {
+    let p = |key: String| async move { session.declare_publisher(key).await.expect("publisher") };
+    (p(run.inbox(Role::Slave)).await, p(run.control()).await)
+}
+
 /// The run's description as the slave answers it, once started (epoch set).
 async fn started_run_info(session: &zenoh::Session, run: &RunId) -> RunInfo {
     let end = Instant::now() + Duration::from_secs(30);
@@ -203,14 +215,7 @@ async fn without_credentials_nothing_reaches_a_side() {
     let peer = zenoh::open(bare_config("peer", &run.endpoint))
         .await
         .expect("a peer opens alone");
-    let inbox = peer
-        .declare_publisher(id.inbox(Role::Slave))
-        .await
-        .expect("publisher");
-    let control = peer
-        .declare_publisher(id.control())
-        .await
-        .expect("publisher");
+    let (inbox, control) = forger(&peer, &id).await;
     let t0 = Instant::now();
     let mut k = 0u64;
     while t0.elapsed() < Duration::from_secs(2) {
@@ -280,14 +285,7 @@ async fn an_observer_sees_the_run_and_steers_nothing() {
         .expect("an observer may subscribe");
     let (newest, _follow) = follow_master(&session, &id).await;
     let info = started_run_info(&session, &id).await;
-    let inbox = session
-        .declare_publisher(id.inbox(Role::Slave))
-        .await
-        .expect("publisher");
-    let control = session
-        .declare_publisher(id.control())
-        .await
-        .expect("publisher");
+    let (inbox, control) = forger(&session, &id).await;
     let t0 = Instant::now();
     let mut puts = 0u64;
     while t0.elapsed() < Duration::from_secs(3) {
@@ -351,14 +349,7 @@ async fn insecure_runs_keep_the_content_checks() {
     };
     let (newest, _follow) = follow_master(&session, &id).await;
     let info = started_run_info(&session, &id).await;
-    let inbox = session
-        .declare_publisher(id.inbox(Role::Slave))
-        .await
-        .expect("publisher");
-    let control = session
-        .declare_publisher(id.control())
-        .await
-        .expect("publisher");
+    let (inbox, control) = forger(&session, &id).await;
     let end = Instant::now() + Duration::from_secs(20);
     let mut rounds = 0u64;
     // Implausible forgeries until t = 2.5 s.

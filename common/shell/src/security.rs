@@ -323,13 +323,10 @@ pub fn config_of(kit: &Kit, who: Identity, dictionary: &Path) -> Value {
     } else {
         (vec![], endpoints)
     };
-    // User/password links use the processes' low-latency transport (one message straight
-    // to the socket, no batching queue; both ends of a link must agree). TLS links keep
-    // Zenoh's standard transport: its low-latency transport over TLS crashed the emulator
-    // (an out-of-bounds allocation inside rustls while writing, zenoh 1.10.2).
-    let lowlatency = matches!(kit.auth, Auth::UsrPwd(_));
+    // The processes' transport: one message straight to the socket, no batching queue.
+    // Both ends of a link must agree (see the README, "Security").
     let mut transport = json!({
-        "unicast": { "lowlatency": lowlatency, "qos": { "enabled": !lowlatency } },
+        "unicast": { "lowlatency": true, "qos": { "enabled": false } },
     });
     match &kit.auth {
         Auth::UsrPwd(c) => {
