@@ -188,7 +188,7 @@ pub struct RunData {
     pub links: (f64, f64),
     /// The slave's wall.
     pub wall: Wall,
-    /// Metrics of the logs (DESIGN §6).
+    /// Metrics of the logs (README, "Logs and metrics").
     pub metrics: Metrics,
     /// First non-finite plant state, if any.
     pub diverged_at: Option<f64>,

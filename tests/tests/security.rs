@@ -91,6 +91,27 @@ async fn follow_master(session: &zenoh::Session, run: &RunId) -> (Arc<AtomicU64>
     (newest, sub)
 }
 
+/// Starts `teleop up` (5 s of paper-free, authenticated) as run `run_id` into `out`, and
+/// waits for the observer configuration it writes before the first step.
+fn spawn_up(dir: &Path, out: &Path, run_id: &str) -> Proc {
+    let args: Vec<String> = [
+        "up",
+        "--set",
+        "duration_s=5",
+        "--run-id",
+        run_id,
+        "--out",
+        &out.display().to_string(),
+        "-q",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let up = Proc::spawn("up", "teleop", &args, dir);
+    wait_for_file(&out.join("zenoh/observer.json5"), Duration::from_secs(30));
+    up
+}
+
 /// Publishers on the slave's inbox and on the control key: where a forger puts.
 async fn forger(
     session: &zenoh::Session,
@@ -252,21 +273,8 @@ async fn an_observer_sees_the_run_and_steers_nothing() {
     let dir = out_dir("sec-observer");
     let out = dir.join("up");
     let run_id = teleop_tests::run_id("observer");
-    let args: Vec<String> = [
-        "up",
-        "--set",
-        "duration_s=5",
-        "--run-id",
-        &run_id,
-        "--out",
-        &out.display().to_string(),
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let mut up = Proc::spawn("up", "teleop", &args, &dir);
+    let mut up = spawn_up(&dir, &out, &run_id);
     let cfg_path = out.join("zenoh/observer.json5");
-    wait_for_file(&cfg_path, Duration::from_secs(30));
     let session = zenoh::open(zenoh::Config::from_file(&cfg_path).expect("observer.json5"))
         .await
         .expect("the observer connects");
@@ -458,22 +466,8 @@ fn the_readme_python_observer_runs() {
     std::fs::write(&script, code).expect("script");
     let out = dir.join("up");
     let run_id = teleop_tests::run_id("python");
-    let args: Vec<String> = [
-        "up",
-        "--set",
-        "duration_s=5",
-        "--run-id",
-        &run_id,
-        "--out",
-        &out.display().to_string(),
-        "-q",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let mut up = Proc::spawn("up", "teleop", &args, &dir);
+    let mut up = spawn_up(&dir, &out, &run_id);
     let cfg = out.join("zenoh/observer.json5");
-    wait_for_file(&cfg, Duration::from_secs(30));
     let o = std::process::Command::new(py)
         .arg(&script)
         .arg(&cfg)
