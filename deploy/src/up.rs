@@ -120,7 +120,7 @@ fn find_programs() -> Result<PathBuf> {
         if let Some(cargo) = std::env::var_os("CARGO") {
             eprintln!("up: building teleop-master, teleop-slave and teleop-channel-emulator first");
             let mut c = Command::new(cargo);
-            without_package_env(&mut c);
+            teleop_shell::process::without_package_env(&mut c);
             let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("../Cargo.toml");
             c.arg("build").arg("--manifest-path").arg(manifest);
             for p in BIN_PACKAGES {
@@ -166,33 +166,6 @@ pub fn write_run_kit(dir: &Path, run_id: &str, endpoint: &str, tls: bool) -> Res
     };
     write_kit(dir, &kit)
         .with_context(|| format!("writing the run's credentials into {}", dir.display()))
-}
-
-/// Removes from `c`'s environment what Cargo sets for the package it runs (`CARGO_PKG_*`,
-/// `CARGO_MANIFEST_DIR`, ...), keeping Cargo's configuration (`CARGO_HOME`,
-/// `CARGO_TARGET_DIR`, `CARGO_BUILD_*`, ...). Some build scripts (ring's) ask to be rerun when
-/// those variables change, so a nested `cargo build` that inherits them would rebuild ring
-/// and everything above it, zenoh included, and the outer build would rebuild them back.
-fn without_package_env(c: &mut Command) {
-    const KEEP: [&str; 10] = [
-        "CARGO_HOME",
-        "CARGO_TARGET_DIR",
-        "CARGO_BUILD_",
-        "CARGO_PROFILE_",
-        "CARGO_REGISTRIES_",
-        "CARGO_REGISTRY_",
-        "CARGO_NET_",
-        "CARGO_HTTP_",
-        "CARGO_TERM_",
-        "CARGO_INCREMENTAL",
-    ];
-    for (k, _) in std::env::vars_os() {
-        let Some(name) = k.to_str() else { continue };
-        let package = name.starts_with("CARGO_") && !KEEP.iter().any(|p| name.starts_with(p));
-        if package || name == "OUT_DIR" {
-            c.env_remove(&k);
-        }
-    }
 }
 
 /// A free TCP port on 127.0.0.1 (the OS picks it; it is released just before use).

@@ -51,7 +51,7 @@ pub fn bin_dir() -> &'static Path {
             .map(PathBuf::from)
             .unwrap_or_else(|| workspace().join("target"));
         let mut cargo = Command::new(env!("CARGO"));
-        without_package_env(&mut cargo);
+        teleop_shell::process::without_package_env(&mut cargo);
         let status = cargo
             .current_dir(workspace())
             .args(["build", "--release", "--workspace", "--all-targets"])
@@ -70,33 +70,6 @@ pub fn bin_dir() -> &'static Path {
         }
         dir
     })
-}
-
-/// Removes from `c`'s environment what Cargo sets for the package it runs (`CARGO_PKG_*`,
-/// `CARGO_MANIFEST_DIR`, ...), keeping Cargo's configuration (`CARGO_HOME`,
-/// `CARGO_TARGET_DIR`, `CARGO_BUILD_*`, ...). Some build scripts (ring's) ask to be rerun when
-/// those variables change, so a nested `cargo build` that inherits them would rebuild ring
-/// and everything above it, zenoh included, and the outer build would rebuild them back.
-fn without_package_env(c: &mut Command) {
-    const KEEP: [&str; 10] = [
-        "CARGO_HOME",
-        "CARGO_TARGET_DIR",
-        "CARGO_BUILD_",
-        "CARGO_PROFILE_",
-        "CARGO_REGISTRIES_",
-        "CARGO_REGISTRY_",
-        "CARGO_NET_",
-        "CARGO_HTTP_",
-        "CARGO_TERM_",
-        "CARGO_INCREMENTAL",
-    ];
-    for (k, _) in std::env::vars_os() {
-        let Some(name) = k.to_str() else { continue };
-        let package = name.starts_with("CARGO_") && !KEEP.iter().any(|p| name.starts_with(p));
-        if package || name == "OUT_DIR" {
-            c.env_remove(&k);
-        }
-    }
 }
 
 /// A fresh, empty directory for one test's outputs.

@@ -1,5 +1,6 @@
 //! The part of a side process's `main` that master and slave share: configuration,
 //! signal handling, the Zenoh session around the library's `run`, and the closing line.
+//! Also [`without_package_env`], for the tools that start a nested `cargo build`.
 
 use crate::args::{SideArgs, SideConfig};
 use crate::report::SideReport;
@@ -57,4 +58,31 @@ where
         out.join(format!("{name}.csv")).display()
     );
     Ok(())
+}
+
+/// Removes from `c`'s environment what Cargo sets for the package it runs (`CARGO_PKG_*`,
+/// `CARGO_MANIFEST_DIR`, ...), keeping Cargo's configuration (`CARGO_HOME`,
+/// `CARGO_TARGET_DIR`, `CARGO_BUILD_*`, ...). Some build scripts (ring's) ask to be rerun when
+/// those variables change, so a nested `cargo build` that inherits them would rebuild ring
+/// and everything above it, zenoh included, and the outer build would rebuild them back.
+pub fn without_package_env(c: &mut std::process::Command) {
+    const KEEP: [&str; 10] = [
+        "CARGO_HOME",
+        "CARGO_TARGET_DIR",
+        "CARGO_BUILD_",
+        "CARGO_PROFILE_",
+        "CARGO_REGISTRIES_",
+        "CARGO_REGISTRY_",
+        "CARGO_NET_",
+        "CARGO_HTTP_",
+        "CARGO_TERM_",
+        "CARGO_INCREMENTAL",
+    ];
+    for (k, _) in std::env::vars_os() {
+        let Some(name) = k.to_str() else { continue };
+        let package = name.starts_with("CARGO_") && !KEEP.iter().any(|p| name.starts_with(p));
+        if package || name == "OUT_DIR" {
+            c.env_remove(&k);
+        }
+    }
 }
