@@ -91,9 +91,10 @@ const ALL_MESSAGES: &[&str] = &[
 /// What `who` may send to the listener (ingress), on the run's keys under `p`
 /// (`teleop/<run>`). What the listener passes on to `who` (egress) is anything of the run:
 /// authorization is on what each identity may *do*; no identity is promised secrecy of the
-/// run's samples (an observer may read all of them anyway), and filtering both directions
-/// made a router drop forwarded messages now and then (zenoh 1.10.2, lockstep through a
-/// router: 1 stall in 2 runs).
+/// run's samples (an observer may read all of them anyway). (Through a router with any
+/// ACL, even one that allows everything, a forwarded message is held now and then; that is
+/// why lockstep resends after a silence, `side::LOCKSTEP_RESEND`. Opening egress did not
+/// change it.)
 fn rules_of(who: Identity, p: &str) -> Vec<Rule> {
     use Identity::*;
     let side = |me: &str| {
