@@ -9,7 +9,9 @@
 //!   does, and sends each side one `Step` message with its deliveries for tick k; the side
 //!   applies them, steps, and answers with sample k+1. The logs equal `teleop sim`'s.
 //! - **Realtime**: it announces a start epoch (UNIX ns, `--start-lead-ms` ahead), stamps
-//!   each arriving sample with its arrival time since the epoch, pushes it into the
+//!   each arriving sample with its arrival time since the epoch (the Zenoh callback judges
+//!   it, [`teleop_shell::ingress`]: only samples newer than every one before from that
+//!   side pass, so a flood of stale or forged ones costs the release loop nothing), pushes it into the
 //!   impairment, and a release loop on an OS thread (sleep, then spin) publishes every
 //!   delivery at its delivery time. Restarted in the middle of a realtime run, it asks the
 //!   sides for the run's epoch and carries on (with fresh impairment state).
@@ -17,7 +19,9 @@
 //! It writes `channel.json` ([`EmulatorReport`]) when it ends.
 
 use anyhow::Context;
+use std::sync::atomic::Ordering;
 use std::sync::mpsc::RecvTimeoutError;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use teleop_common::admit::{self, Implausible};
 use teleop_common::channel::Delivery as Delivered;
@@ -27,6 +31,7 @@ use teleop_common::msg::StateSample;
 use teleop_common::sim::{self, Network, RxStats};
 use teleop_shell::args::EmulatorConfig;
 use teleop_shell::clock::{WallClock, SPIN_MARGIN};
+use teleop_shell::ingress::{Handover, Inlet};
 use teleop_shell::report::{write_json, EmulatorReport, LinkStats, ReleaseStats, EMULATOR_JSON};
 use teleop_shell::session::{self, announce, put, Delivery, Event, Events};
 use teleop_shell::shutdown::Shutdown;
@@ -38,6 +43,10 @@ use zenoh::query::QueryTarget;
 use zenoh::{Session, Wait};
 
 const SLICE: Duration = Duration::from_millis(50);
+
+/// Realtime: admitted samples a side's inlet holds before the release loop takes them
+/// (4 s at 1 kHz; the loop takes them within a millisecond).
+const INLET_CAPACITY: usize = 4096;
 
 /// Runs the emulator until the run ends, then writes `channel.json` into the out dir.
 pub async fn run(
@@ -54,10 +63,34 @@ pub async fn run(
         ClockKind::Realtime => Delivery::NeverBlock,
     };
     let mut events = Events::new();
-    for role in [sim::Role::Master, sim::Role::Slave] {
-        events
-            .data(&session, run.run_id.state(role), role.into(), clock)
-            .await?;
+    // Realtime: each side's samples are judged in the callback into a FIFO (`ingress`);
+    // lockstep: every message, in order, through the queue.
+    let inlets = [
+        Arc::new(Inlet::new(
+            run.scenario.dt_s,
+            Handover::Fifo(INLET_CAPACITY),
+        )),
+        Arc::new(Inlet::new(
+            run.scenario.dt_s,
+            Handover::Fifo(INLET_CAPACITY),
+        )),
+    ];
+    for (role, inlet) in [sim::Role::Master, sim::Role::Slave]
+        .into_iter()
+        .zip(&inlets)
+    {
+        match run.clock {
+            ClockKind::Realtime => {
+                events
+                    .inlet(&session, run.run_id.state(role), inlet.clone(), clock)
+                    .await?
+            }
+            ClockKind::Sim => {
+                events
+                    .data(&session, run.run_id.state(role), role.into(), clock)
+                    .await?
+            }
+        }
     }
     events.presence(&session, &run.run_id).await?;
     let to_master =
@@ -74,6 +107,7 @@ pub async fn run(
         clock,
         session: session.clone(),
         events,
+        inlets,
         to_master,
         to_slave,
         control,
@@ -142,6 +176,8 @@ struct Emulator {
     clock: WallClock,
     session: Session,
     events: Events,
+    /// Realtime: the judged samples of master and slave.
+    inlets: [Arc<Inlet>; 2],
     to_master: Publisher<'static>,
     to_slave: Publisher<'static>,
     control: Publisher<'static>,
@@ -242,7 +278,10 @@ impl Emulator {
                 )));
             }
             match self.events.rx.recv_timeout(left.min(SLICE)) {
-                Ok(e @ Event::Data { .. }) => self.pending.push(e),
+                Ok(e @ Event::Data { .. }) if self.pending.len() < session::QUEUE_CAPACITY => {
+                    self.pending.push(e)
+                }
+                Ok(Event::Data { .. }) => self.link.queue_overflow += 1,
                 Ok(_) | Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => {
                     return Err(ShellError::Internal("event queue closed".into()))
@@ -332,10 +371,6 @@ impl Emulator {
             tracing::info!(epoch_unix_ns = self.epoch_unix_ns, "run started");
         }
         Ok(true)
-    }
-
-    fn next_event(&mut self, timeout: Duration) -> Result<Option<Event>, ShellError> {
-        self.next_event_spinning(Duration::ZERO, timeout)
     }
 
     fn next_event_spinning(
@@ -475,7 +510,7 @@ impl Emulator {
                         )));
                     }
                 }
-                Event::Presence(..) | Event::Control(_) => {}
+                Event::Presence(..) => {}
             }
             if let [Some(m), Some(s)] = cur {
                 let k = self.ticks;
@@ -506,9 +541,9 @@ impl Emulator {
         let mut out = Vec::new();
         let mut progress = Progress::new("emulator", scn.steps(), scn.dt_s);
         let dt_ns = scn.dt_ns().max(1);
-        let pending = std::mem::take(&mut self.pending);
-        for ev in pending {
-            self.realtime_event(ev, epoch);
+        for inlet in &self.inlets {
+            inlet.set_epoch(epoch);
+            inlet.wake(std::thread::current());
         }
         let _awake = self
             .cfg
@@ -533,6 +568,7 @@ impl Emulator {
             if now >= end_ns {
                 break;
             }
+            self.take_arrivals(epoch);
             self.release(now, &mut out);
             progress.tick(now / dt_ns);
             let next = [
@@ -545,50 +581,39 @@ impl Emulator {
             let target = next.unwrap_or(now + 10_000_000).min(end_ns);
             let wait = Duration::from_nanos(target.saturating_sub(self.clock.since_ns(epoch)));
             if wait > SPIN_MARGIN {
-                // Sleep on the queue: an arrival wakes us to push it, then we re-plan.
-                if let Some(ev) = self.next_event((wait - SPIN_MARGIN).min(SLICE))? {
-                    self.realtime_event(ev, epoch);
-                }
+                // Sleep until an arrival unparks us (to push it, then re-plan) or it is time.
+                std::thread::park_timeout((wait - SPIN_MARGIN).min(SLICE));
                 continue;
             }
             // Spin to the delivery time, still taking arrivals as they come.
             while self.clock.since_ns(epoch) < target {
-                match self.events.rx.try_recv() {
-                    Ok(ev) => self.realtime_event(ev, epoch),
-                    Err(_) => std::hint::spin_loop(),
+                if !self.take_arrivals(epoch) {
+                    std::hint::spin_loop();
                 }
             }
         }
         Ok(())
     }
 
-    fn realtime_event(&mut self, ev: Event, epoch: u64) {
-        match ev {
-            Event::Data {
-                from,
-                at_unix_ns,
-                bytes,
-            } => {
-                let at = at_unix_ns.saturating_sub(epoch);
-                let Some((i, s)) = self.sample(from, &bytes, at as f64 / 1e9) else {
-                    return;
-                };
+    /// Pushes every sample the inlets admitted into the channel; `false` if there was none.
+    /// Only samples newer than every one before pass an inlet, so this is bounded by the
+    /// run's steps, not by the traffic.
+    fn take_arrivals(&mut self, epoch: u64) -> bool {
+        let mut any = false;
+        for i in 0..2 {
+            while let Some(a) = self.inlets[i].take() {
+                any = true;
+                let at = a.at_unix_ns.saturating_sub(epoch);
                 self.rx_from[i].accepted += 1;
-                if i == 0 {
-                    self.net.to_slave.push(at, s.seq, s);
+                let ch = if i == 0 {
+                    &mut self.net.to_slave
                 } else {
-                    self.net.to_master.push(at, s.seq, s);
-                }
+                    &mut self.net.to_master
+                };
+                ch.push(at, a.sample.seq, a.sample);
             }
-            Event::Presence(who @ (Participant::Master | Participant::Slave), alive) => {
-                if alive {
-                    tracing::info!(who = who.as_str(), "side is back");
-                } else {
-                    tracing::warn!(who = who.as_str(), "side left; forwarding on");
-                }
-            }
-            Event::Presence(..) | Event::Control(_) => {}
         }
+        any
     }
 
     /// Publishes everything due at `now` (ns since the epoch).
@@ -617,6 +642,15 @@ impl Emulator {
     fn report(&self) -> EmulatorReport {
         let mut link = self.link;
         link.queue_overflow = self.events.overflowed();
+        let mut rx_from = self.rx_from;
+        if self.cfg.run.clock == ClockKind::Realtime {
+            for (rx, inlet) in rx_from.iter_mut().zip(&self.inlets) {
+                *rx = teleop_shell::ingress::combine(*rx, &inlet.rx);
+                link.wrong_kind += inlet.rx.wrong_kind.load(Ordering::Relaxed);
+                link.before_start += inlet.rx.before_start.load(Ordering::Relaxed);
+                link.queue_overflow += inlet.rx.overflow.load(Ordering::Relaxed);
+            }
+        }
         EmulatorReport {
             clock: self.cfg.run.clock,
             run_id: self.cfg.run.run_id.to_string(),
@@ -634,8 +668,8 @@ impl Emulator {
                 realtime_priority: self.realtime_priority,
                 lateness_us: self.lateness[1].quantiles_us(),
             },
-            rx_from_master: self.rx_from[0],
-            rx_from_slave: self.rx_from[1],
+            rx_from_master: rx_from[0],
+            rx_from_slave: rx_from[1],
             link,
         }
     }

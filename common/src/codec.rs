@@ -83,7 +83,8 @@ pub enum ClockKind {
 }
 
 impl ClockKind {
-    fn to_u16(self) -> u16 {
+    /// The reason as its wire code.
+    pub fn to_u16(self) -> u16 {
         match self {
             Self::Sim => 0,
             Self::Realtime => 1,
@@ -141,14 +142,16 @@ pub enum StopReason {
 }
 
 impl StopReason {
-    fn to_u16(self) -> u16 {
+    /// The reason as its wire code.
+    pub fn to_u16(self) -> u16 {
         match self {
             Self::Interrupted => 1,
             Self::Failed => 2,
             Self::Other(v) => v,
         }
     }
-    fn from_u16(v: u16) -> Self {
+    /// The reason of a wire code.
+    pub fn from_u16(v: u16) -> Self {
         match v {
             1 => Self::Interrupted,
             2 => Self::Failed,

@@ -73,6 +73,46 @@ pub struct RxStats {
     pub inconsistent: u64,
     /// Samples stamped more than `admit::FUTURE_TOLERANCE_S` ahead of the receiver's clock.
     pub from_the_future: u64,
+    /// Realtime processes: valid samples replaced in the receive slot by a newer one before
+    /// the control loop's next tick took it (newest wins; 0 in `teleop sim` and lockstep).
+    #[serde(default)]
+    pub superseded: u64,
+}
+
+impl RxStats {
+    /// Counts one reception.
+    pub fn count(&mut self, r: Reception) {
+        match r {
+            Reception::Accepted => self.accepted += 1,
+            Reception::Stale => self.stale += 1,
+            Reception::NonFinite => self.non_finite += 1,
+            Reception::Inconsistent => self.inconsistent += 1,
+            Reception::FromTheFuture => self.from_the_future += 1,
+        }
+    }
+}
+
+impl Reception {
+    /// The receive rule, as a pure function: what happens to sample `s` arriving at
+    /// `now_s` (s since the epoch) at a receiver with step `dt_s` whose newest accepted
+    /// sequence number is `newest`. [`Side::receive_at`] and the realtime receive path of
+    /// the processes (which judges in the network callback) both call it.
+    pub fn judge(s: &StateSample, dt_s: f64, now_s: f64, newest: Option<u64>) -> Self {
+        if !s.is_finite() {
+            return Self::NonFinite;
+        }
+        match crate::admit::check_sample(s, dt_s, now_s) {
+            Ok(()) => {}
+            Err(crate::admit::Implausible::Inconsistent) => return Self::Inconsistent,
+            Err(crate::admit::Implausible::FromTheFuture) => return Self::FromTheFuture,
+        }
+        // A start-up prior (InitialState) is stamped seq 0 like the first real sample and
+        // is not a real sample: the real sample 0 replaces it.
+        if newest.is_some_and(|n| s.seq <= n) {
+            return Self::Stale;
+        }
+        Self::Accepted
+    }
 }
 
 /// Errors while running.
@@ -218,31 +258,13 @@ impl Side {
     /// it when it is finite, plausible ([`crate::admit::check_sample`]) and newer than
     /// every sample accepted before. Nothing rejected changes the newest-sample mark.
     pub fn receive_at(&mut self, s: &StateSample, now_s: f64) -> Reception {
-        if !s.is_finite() {
-            self.rx.non_finite += 1;
-            return Reception::NonFinite;
+        let r = Reception::judge(s, self.dt, now_s, self.newest_seq);
+        self.rx.count(r);
+        if r == Reception::Accepted {
+            self.remote = Some(*s);
+            self.newest_seq = Some(s.seq);
         }
-        match crate::admit::check_sample(s, self.dt, now_s) {
-            Ok(()) => {}
-            Err(crate::admit::Implausible::Inconsistent) => {
-                self.rx.inconsistent += 1;
-                return Reception::Inconsistent;
-            }
-            Err(crate::admit::Implausible::FromTheFuture) => {
-                self.rx.from_the_future += 1;
-                return Reception::FromTheFuture;
-            }
-        }
-        // A start-up prior (InitialState) is stamped seq 0 like the first real sample and
-        // is not a real sample: the real sample 0 replaces it.
-        if self.newest_seq.is_some_and(|n| s.seq <= n) {
-            self.rx.stale += 1;
-            return Reception::Stale;
-        }
-        self.remote = Some(*s);
-        self.newest_seq = Some(s.seq);
-        self.rx.accepted += 1;
-        Reception::Accepted
+        r
     }
 
     /// The newest remote sample, if any.

@@ -17,8 +17,10 @@
 
 pub mod args;
 pub mod clock;
+pub mod ingress;
 pub mod process;
 pub mod report;
+pub mod rules;
 pub mod security;
 pub mod session;
 pub mod shutdown;

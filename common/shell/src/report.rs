@@ -33,6 +33,9 @@ pub struct LinkStats {
     /// Control messages ignored: not for this run (another scenario's or epoch's start
     /// or stop), or of a kind not expected then.
     pub control_ignored: u64,
+    /// Realtime: samples that came before the run's epoch was known (dropped).
+    #[serde(default)]
+    pub before_start: u64,
 }
 
 /// Timing of a realtime control loop.

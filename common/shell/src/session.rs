@@ -134,8 +134,6 @@ pub enum Event {
         /// The payload.
         bytes: Vec<u8>,
     },
-    /// Bytes on the control key.
-    Control(Vec<u8>),
     /// A participant's liveliness token appeared (`true`) or vanished.
     Presence(Participant, bool),
 }
@@ -199,18 +197,37 @@ impl Events {
         Ok(())
     }
 
-    /// Subscribes to the control key.
-    pub async fn control(&mut self, session: &Session, run: &RunId) -> Result<(), ShellError> {
-        let (tx, overflow) = self.sender();
+    /// Subscribes to a data key whose samples the callback judges into `inlet` (the
+    /// realtime receive path, [`crate::ingress`]).
+    pub async fn inlet(
+        &mut self,
+        session: &Session,
+        key: String,
+        inlet: Arc<crate::ingress::Inlet>,
+        clock: crate::clock::WallClock,
+    ) -> Result<(), ShellError> {
+        let sub = session
+            .declare_subscriber(key)
+            .callback(move |s| {
+                let at_unix_ns = clock.now_unix_ns();
+                inlet.offer(&s.payload().to_bytes(), at_unix_ns);
+            })
+            .await
+            .map_err(zerr("declaring a subscriber"))?;
+        self.subscribers.push(sub);
+        Ok(())
+    }
+
+    /// Subscribes to the control key; `control` judges each message in the callback.
+    pub async fn control(
+        &mut self,
+        session: &Session,
+        run: &RunId,
+        control: Arc<crate::ingress::Control>,
+    ) -> Result<(), ShellError> {
         let sub = session
             .declare_subscriber(run.control())
-            .callback(move |s| {
-                push(
-                    &tx,
-                    &overflow,
-                    Event::Control(s.payload().to_bytes().into_owned()),
-                )
-            })
+            .callback(move |s| control.offer(&s.payload().to_bytes()))
             .await
             .map_err(zerr("declaring the control subscriber"))?;
         self.subscribers.push(sub);
@@ -231,6 +248,11 @@ impl Events {
                     return;
                 };
                 let alive = s.kind() == SampleKind::Put;
+                if alive {
+                    tracing::info!(who = who.as_str(), "present");
+                } else {
+                    tracing::warn!(who = who.as_str(), "left");
+                }
                 if let Ok(mut p) = present.lock() {
                     if alive {
                         p.insert(who);

@@ -7,6 +7,11 @@
 //! run; write `<role>.csv` and `<role>.json` whatever happened (a signal, a stop message,
 //! a stall), with every row that exists.
 //!
+//! Receive path: in real time the Zenoh callbacks decode and judge every message
+//! ([`crate::ingress`]) and the loop takes, per tick, one stop flag and at most one sample
+//! (the newest valid one), so its cost does not depend on the traffic. Lockstep reads
+//! every message in order from the queue of [`Events`].
+//!
 //! Realtime safe behaviour: when the newest remote sample is older than its expected age
 //! (the incoming direction's `delay_ms` + 4·jitter + one rate-limit period) plus
 //! `--safe-timeout-ms`, the sample is dropped ([`Side::forget_remote`]) and the controller
@@ -18,23 +23,22 @@
 
 use crate::args::SideConfig;
 use crate::clock::WallClock;
+use crate::ingress::{Control, Handover, Inlet};
 use crate::report::{csv_name, json_name, write_json, LinkStats, LoopStats, SafeStats, SideReport};
+use crate::rules::{Deadlines, SafeAction, SafeRule};
 use crate::session::{self, announce, put, Delivery, Event, Events};
 use crate::shutdown::Shutdown;
 use crate::stats::Hist;
 use crate::{Progress, ShellError};
+use std::sync::atomic::Ordering;
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use teleop_common::admit::{self, RunIdentity, StartVerdict};
 use teleop_common::codec::{self, ClockKind, CodecError, Message, RunInfo, StopReason};
 use teleop_common::keys::Participant;
 use teleop_common::sim::{Reception, Role, RxStats, Side};
 use zenoh::pubsub::Publisher;
 use zenoh::{Session, Wait};
-
-/// How many missed-deadline times a report keeps.
-const MISSED_KEPT: usize = 32;
 
 /// Lockstep: how long to poll for the next step order before blocking.
 pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(300);
@@ -48,6 +52,9 @@ pub const LOCKSTEP_RESEND: Duration = Duration::from_millis(100);
 
 /// How often blocking waits look at the shutdown flag.
 const SLICE: Duration = Duration::from_millis(50);
+
+/// How often the wait for the start looks at the control judge.
+const START_POLL: Duration = Duration::from_millis(2);
 
 /// Counts a message the codec rejected.
 pub fn count_rejection(rx: &mut RxStats, e: &CodecError) {
@@ -90,15 +97,32 @@ pub async fn run_side(
     };
     // Subscriptions and queryable first, the token last (see `session`).
     let mut events = Events::new();
+    // Realtime: samples are judged in the callback and the newest handed over
+    // (`ingress`); lockstep: every message, in order, through the queue.
+    let inlet = match run.clock {
+        ClockKind::Realtime => {
+            let inlet = Arc::new(Inlet::new(scn.dt_s, Handover::Newest));
+            events
+                .inlet(&session, run.run_id.inbox(role), inlet.clone(), clock)
+                .await?;
+            Some(inlet)
+        }
+        ClockKind::Sim => {
+            events
+                .data(
+                    &session,
+                    run.run_id.inbox(role),
+                    Participant::Emulator,
+                    clock,
+                )
+                .await?;
+            None
+        }
+    };
+    let control = Arc::new(Control::new(fingerprint, run.clock, inlet.clone()));
     events
-        .data(
-            &session,
-            run.run_id.inbox(role),
-            Participant::Emulator,
-            clock,
-        )
+        .control(&session, &run.run_id, control.clone())
         .await?;
-    events.control(&session, &run.run_id).await?;
     events.presence(&session, &run.run_id).await?;
     let publisher = session::publisher(&session, run.run_id.state(role), delivery).await?;
     let (q_info, reply_key) = (info.clone(), run.run_id.run_info(role));
@@ -129,9 +153,10 @@ pub async fn run_side(
                 cfg: thread_cfg,
                 clock,
                 events,
+                inlet,
+                control,
                 publisher,
                 info,
-                fingerprint,
                 shutdown,
                 side,
                 link: LinkStats::default(),
@@ -157,28 +182,17 @@ pub async fn run_side(
     result.map(|()| report)
 }
 
-/// What the realtime loop keeps about what it receives.
-struct RealtimeRx {
-    /// Start of the run, UNIX ns.
-    epoch: u64,
-    /// Arrival time minus sample time of accepted samples, µs.
-    e2e: Hist,
-    /// In the safe behaviour (remote sample dropped as too old).
-    in_safe: bool,
-    safe: SafeStats,
-    /// A stop message from the emulator.
-    stop: Option<StopReason>,
-}
-
 struct SideLoop {
     role: Role,
     cfg: SideConfig,
     clock: WallClock,
     events: Events,
+    /// Realtime: the judged inbox.
+    inlet: Option<Arc<Inlet>>,
+    /// The control key, judged in its callback.
+    control: Arc<Control>,
     publisher: Publisher<'static>,
     info: Arc<Mutex<RunInfo>>,
-    /// Fingerprint of our scenario: what every control message must carry.
-    fingerprint: u64,
     shutdown: Shutdown,
     side: Side,
     link: LinkStats,
@@ -196,14 +210,6 @@ struct SideLoop {
 impl SideLoop {
     fn name(&self) -> &'static str {
         Participant::from(self.role).as_str()
-    }
-
-    /// What a control message must carry to be for this run.
-    fn identity(&self) -> RunIdentity {
-        RunIdentity {
-            fingerprint: self.fingerprint,
-            epoch_unix_ns: self.epoch_unix_ns,
-        }
     }
 
     fn epoch(&self) -> u64 {
@@ -232,24 +238,29 @@ impl SideLoop {
     fn wait_for_start(&mut self) -> Result<Option<RunInfo>, ShellError> {
         let deadline = Instant::now() + self.cfg.run.start_timeout;
         let clock = self.cfg.run.clock;
-        // Start messages that were not ours, to explain a start that never comes.
-        let mut foreign: Option<RunInfo> = None;
         loop {
             if self.shutdown.is_requested() {
                 self.interrupted = true;
                 return Ok(None);
             }
+            if let Some(r) = self.control.stop() {
+                return self.stopped(r).map(|()| None);
+            }
+            if let Some(i) = self.control.start() {
+                tracing::info!(epoch_unix_ns = i.epoch_unix_ns, "run started");
+                return Ok(Some(*i));
+            }
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
                 let run = &self.cfg.run.run_id;
-                if let Some(i) = foreign {
+                if let Some(i) = self.control.foreign() {
                     return Err(ShellError::Mismatch(format!(
                         "within {:?} the only start messages of run {run} were for another run (scenario fingerprint {:016x}, clock {:?}; {} runs {:016x}, clock {clock:?}): give all three processes the same --scenario, --set and --clock",
                         self.cfg.run.start_timeout,
                         i.fingerprint,
                         i.clock,
                         self.name(),
-                        self.fingerprint,
+                        self.control.identity().fingerprint,
                     )));
                 }
                 return Err(if self.events.is_present(Participant::Emulator) {
@@ -264,39 +275,13 @@ impl SideLoop {
                     ))
                 });
             }
-            match self.events.rx.recv_timeout(left.min(SLICE)) {
-                Ok(Event::Control(bytes)) => match codec::decode(&bytes) {
-                    Ok(Message::RunInfo(i)) => {
-                        match admit::start_is_for(&i, self.fingerprint, clock) {
-                            StartVerdict::Ours => {
-                                tracing::info!(epoch_unix_ns = i.epoch_unix_ns, "run started");
-                                return Ok(Some(i));
-                            }
-                            StartVerdict::OtherScenario | StartVerdict::OtherClock => {
-                                self.link.control_ignored += 1;
-                                if foreign.is_none() {
-                                    tracing::warn!(
-                                        fingerprint = format!("{:016x}", i.fingerprint),
-                                        clock = ?i.clock,
-                                        "ignored a start message for another run (scenario or clock differs)"
-                                    );
-                                }
-                                foreign = Some(i);
-                            }
-                        }
-                    }
-                    Ok(Message::Stop(s)) if admit::stop_is_for(&s, &self.identity()) => {
-                        return self.stopped(s.reason).map(|()| None)
-                    }
-                    Ok(_) => self.link.control_ignored += 1,
-                    Err(e) => count_rejection(&mut self.side.rx, &e),
-                },
-                Ok(Event::Presence(Participant::Emulator, alive)) => {
-                    tracing::info!(alive, "emulator presence");
+            // Lockstep data that comes before the start is kept for the run.
+            match self.events.rx.recv_timeout(left.min(START_POLL)) {
+                Ok(e @ Event::Data { .. }) if self.pending.len() < session::QUEUE_CAPACITY => {
+                    self.pending.push(e)
                 }
-                Ok(e @ Event::Data { .. }) => self.pending.push(e),
-                Ok(Event::Presence(..)) => {}
-                Err(RecvTimeoutError::Timeout) => {}
+                Ok(Event::Data { .. }) => self.link.queue_overflow += 1,
+                Ok(Event::Presence(..)) | Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => {
                     return Err(ShellError::Internal("event queue closed".into()))
                 }
@@ -347,6 +332,9 @@ impl SideLoop {
             if self.shutdown.is_requested() {
                 self.interrupted = true;
                 return Ok(());
+            }
+            if let Some(r) = self.control.stop() {
+                return self.stopped(r);
             }
             let ev = match pending.next() {
                 Some(e) => e,
@@ -402,42 +390,10 @@ impl SideLoop {
                     Ok(_) => self.link.wrong_kind += 1,
                     Err(e) => count_rejection(&mut self.side.rx, &e),
                 },
-                Event::Control(bytes) => {
-                    if let Some(r) = self.control(&bytes) {
-                        return self.stopped(r);
-                    }
-                }
-                Event::Presence(Participant::Emulator, false) => {
-                    tracing::warn!("the emulator left; waiting for step orders");
-                }
                 Event::Presence(..) => {}
             }
         }
         Ok(())
-    }
-
-    /// Handles a control message during the run; `Some` if it stops the run. A stop
-    /// must name this run (fingerprint and epoch, see [`admit`]); anything else not ours
-    /// is counted in `control_ignored` and changes nothing.
-    fn control(&mut self, bytes: &[u8]) -> Option<StopReason> {
-        match codec::decode(bytes) {
-            Ok(Message::Stop(s)) if admit::stop_is_for(&s, &self.identity()) => Some(s.reason),
-            // The start message again (a repeated put): nothing to do.
-            Ok(Message::RunInfo(i))
-                if Some(i.epoch_unix_ns) == self.epoch_unix_ns
-                    && i.fingerprint == self.fingerprint =>
-            {
-                None
-            }
-            Ok(_) => {
-                self.link.control_ignored += 1;
-                None
-            }
-            Err(e) => {
-                count_rejection(&mut self.side.rx, &e);
-                None
-            }
-        }
     }
 
     /// The expected age of the newest remote sample, s.
@@ -464,24 +420,17 @@ impl SideLoop {
         let steps = scn.steps();
         let dt_ns = scn.dt_ns();
         let epoch = self.epoch();
-        let mut progress = Progress::new(self.name(), steps, scn.dt_s);
-        let mut rt = RealtimeRx {
-            epoch,
-            e2e: Hist::new(),
-            in_safe: false,
-            safe: SafeStats {
-                max_age_s: self.max_age_s(),
-                ..SafeStats::default()
-            },
-            stop: None,
+        let Some(inlet) = self.inlet.clone() else {
+            return Err(ShellError::Internal(
+                "a realtime side without an inlet".into(),
+            ));
         };
-        let (mut period, mut late, mut step_time) = (Hist::new(), Hist::new(), Hist::new());
-        let mut missed = 0u64;
-        let mut missed_at = Vec::new();
-        let (mut episodes, mut was_missed) = (0u64, false);
-        let mut prev_start: Option<Instant> = None;
+        let mut progress = Progress::new(self.name(), steps, scn.dt_s);
+        let mut safe = SafeRule::new(self.max_age_s());
+        let mut e2e = Hist::new();
+        let mut deadlines = Deadlines::new(dt_ns);
+        let mut stop = None;
         let mut put_errors = 0u64;
-        let pending = std::mem::take(&mut self.pending);
         let _awake = self
             .cfg
             .run
@@ -493,14 +442,10 @@ impl SideLoop {
             Ok(()) => tracing::info!("control loop on SCHED_FIFO"),
             Err(e) => tracing::info!(reason = %e, "control loop at normal priority"),
         }
-        for ev in pending {
-            self.realtime_event(ev, &mut rt);
-        }
-        while self.side.step_index() < steps && rt.stop.is_none() {
+        while self.side.step_index() < steps {
             let k = self.side.step_index();
-            let deadline = self
-                .clock
-                .instant_of(epoch.saturating_add(k.saturating_mul(dt_ns)));
+            let deadline_ns = epoch.saturating_add(k.saturating_mul(dt_ns));
+            let deadline = self.clock.instant_of(deadline_ns);
             // Long waits (before the epoch) in slices, so a signal is seen.
             loop {
                 if self.shutdown.is_requested() {
@@ -517,29 +462,10 @@ impl SideLoop {
                 break;
             }
             let start = self.clock.sleep_until(deadline);
-            let lateness = start.saturating_duration_since(deadline);
-            late.record_ns(lateness.as_nanos() as u64);
-            let is_missed = lateness.as_nanos() as u64 > dt_ns;
-            if is_missed && !was_missed {
-                episodes += 1;
+            let t = self.side.time();
+            if deadlines.started(deadline_ns, self.clock.unix_ns_of(start), t) {
+                tracing::debug!(k, "missed deadline");
             }
-            was_missed = is_missed;
-            if is_missed {
-                missed += 1;
-                if missed_at.len() < MISSED_KEPT {
-                    missed_at.push(self.side.time());
-                }
-                tracing::debug!(
-                    k,
-                    lateness_us = lateness.as_micros() as u64,
-                    "missed deadline"
-                );
-            }
-            if let Some(p) = prev_start {
-                let d = start.saturating_duration_since(p).as_nanos() as i128 - dt_ns as i128;
-                period.record_ns(d.unsigned_abs() as u64);
-            }
-            prev_start = Some(start);
             // Our sample first: it is the one the peer waits for.
             if let Err(e) = self.publish_sample() {
                 put_errors += 1;
@@ -547,98 +473,53 @@ impl SideLoop {
                     tracing::warn!(error = %e, "cannot publish (counted, not fatal)");
                 }
             }
-            while let Ok(ev) = self.events.rx.try_recv() {
-                self.realtime_event(ev, &mut rt);
+            // Bounded work whatever arrived: one stop flag, at most one sample.
+            if let Some(r) = self.control.stop() {
+                stop = Some(r);
+                break;
             }
-            let t = self.side.time();
-            if let Some(r) = self.side.remote() {
-                let age = t - r.t_s;
-                if age > rt.safe.max_age_s {
-                    self.side.forget_remote();
-                    rt.safe.entries += 1;
-                    rt.safe.first_at_s.get_or_insert(t);
-                    rt.in_safe = true;
-                    tracing::warn!(
-                        t,
-                        age_s = age,
-                        "remote sample too old: safe behaviour (e = ė = 0) until samples return"
-                    );
+            if let Some(a) = inlet.take() {
+                let since_ns = a.at_unix_ns.saturating_sub(epoch);
+                if self.side.receive_at(&a.sample, since_ns as f64 / 1e9) == Reception::Accepted {
+                    let sample_ns = (a.sample.t_s * 1e9).max(0.0) as u64;
+                    e2e.record_ns(since_ns.saturating_sub(sample_ns));
+                    safe.fresh(t);
                 }
             }
-            if rt.in_safe {
-                rt.safe.steps += 1;
+            if safe.check(t, self.side.remote().map(|r| r.t_s)) == SafeAction::Forget {
+                self.side.forget_remote();
             }
             self.side.step();
-            tracing::trace!(k, lateness_us = lateness.as_micros() as u64, "step");
-            step_time.record_ns(start.elapsed().as_nanos() as u64);
+            tracing::trace!(k, "step");
+            deadlines.took(start.elapsed().as_nanos() as u64);
             progress.tick(self.side.step_index());
             if self.shutdown.is_requested() {
                 self.interrupted = true;
                 break;
             }
         }
-        self.loop_stats = Some(LoopStats {
-            realtime_priority: priority.is_ok(),
-            period_error_us: period.quantiles_us(),
-            lateness_us: late.quantiles_us(),
-            missed_deadlines: missed,
-            missed_at_s: missed_at,
-            missed_episodes: episodes,
-            step_us: step_time.quantiles_us(),
-        });
-        self.safe = Some(rt.safe);
-        self.e2e = Some(rt.e2e);
-        match rt.stop {
+        self.loop_stats = Some(deadlines.stats(priority.is_ok()));
+        self.safe = Some(safe.stats().clone());
+        self.e2e = Some(e2e);
+        match stop {
             Some(r) => self.stopped(r),
             None => Ok(()),
-        }
-    }
-
-    /// Handles one event of the realtime loop (or one that came before the start).
-    fn realtime_event(&mut self, ev: Event, rt: &mut RealtimeRx) {
-        match ev {
-            Event::Data {
-                at_unix_ns, bytes, ..
-            } => match codec::decode(&bytes) {
-                Ok(Message::State(s)) => {
-                    let since_ns = at_unix_ns.saturating_sub(rt.epoch);
-                    let arrival_s = since_ns as f64 / 1e9;
-                    // Plausibility, staleness and the newest-sample mark: `Side::receive_at`.
-                    if self.side.receive_at(&s, arrival_s) == Reception::Accepted {
-                        let sample_ns = (s.t_s * 1e9).max(0.0) as u64;
-                        rt.e2e.record_ns(since_ns.saturating_sub(sample_ns));
-                        if rt.in_safe {
-                            rt.in_safe = false;
-                            let t = self.side.time();
-                            rt.safe.last_resume_at_s = Some(t);
-                            tracing::info!(t, "remote samples are back");
-                        }
-                    }
-                }
-                Ok(_) => self.link.wrong_kind += 1,
-                Err(e) => count_rejection(&mut self.side.rx, &e),
-            },
-            Event::Control(bytes) => {
-                if let Some(r) = self.control(&bytes) {
-                    rt.stop = Some(r);
-                }
-            }
-            Event::Presence(Participant::Emulator, alive) => {
-                if alive {
-                    tracing::info!("the emulator is back");
-                } else {
-                    tracing::warn!(
-                        "the emulator left: integrating on, safe behaviour once samples age"
-                    );
-                }
-            }
-            Event::Presence(..) => {}
         }
     }
 
     /// Writes the log and the report, whatever state the run ended in.
     fn finish(mut self, out: &std::path::Path) -> Result<SideReport, ShellError> {
         self.link.queue_overflow = self.events.overflowed();
+        self.link.control_ignored += self.control.ignored();
+        let c = self.control.rx.snapshot();
+        self.side.rx.undecodable += c.undecodable;
+        self.side.rx.non_finite += c.non_finite;
+        if let Some(inlet) = &self.inlet {
+            self.side.rx = crate::ingress::combine(self.side.rx, &inlet.rx);
+            self.link.wrong_kind += inlet.rx.wrong_kind.load(Ordering::Relaxed);
+            self.link.before_start += inlet.rx.before_start.load(Ordering::Relaxed);
+            self.link.queue_overflow += inlet.rx.overflow.load(Ordering::Relaxed);
+        }
         let csv = out.join(csv_name(self.role));
         std::fs::write(&csv, self.side.log.to_csv())
             .map_err(|source| ShellError::Io { path: csv, source })?;
