@@ -56,8 +56,9 @@ pub async fn run(
 ) -> anyhow::Result<EmulatorReport> {
     let run = &cfg.run;
     let clock = WallClock::new();
-    std::fs::create_dir_all(&run.out).with_context(|| format!("creating {}", run.out.display()))?;
+    // The channel (delay trace included) is checked before anything is written.
     let net = Network::new(&run.scenario).context("building the channel")?;
+    std::fs::create_dir_all(&run.out).with_context(|| format!("creating {}", run.out.display()))?;
     let delivery = match run.clock {
         ClockKind::Sim => Delivery::Reliable,
         ClockKind::Realtime => Delivery::NeverBlock,
@@ -671,6 +672,7 @@ impl Emulator {
             rx_from_master: rx_from[0],
             rx_from_slave: rx_from[1],
             link,
+            lost: teleop_shell::report::departures(&self.events.departures(), self.epoch_unix_ns),
         }
     }
 }

@@ -23,6 +23,7 @@ async fn main() -> ExitCode {
 async fn run(args: EmulatorArgs) -> anyhow::Result<()> {
     let cfg = args.to_config().context("configuration")?;
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
+    teleop_shell::process::exit_with_parent(args.common.exit_with_parent, &shutdown)?;
     let session = teleop_shell::session::open(&args.common.zenoh, Participant::Emulator)
         .await
         .context("opening the Zenoh session")?;

@@ -76,6 +76,18 @@ impl Log {
         self.data.extend_from_slice(row);
     }
 
+    /// Drops every row, keeping the room (a streaming writer empties the log it has
+    /// written out).
+    pub fn clear(&mut self) {
+        self.data.clear();
+    }
+
+    /// The last row, if any.
+    pub fn last_row(&self) -> Option<&[f64]> {
+        let w = self.header.len();
+        (self.data.len() >= w && w > 0).then(|| &self.data[self.data.len() - w..])
+    }
+
     /// Row `i`.
     pub fn row(&self, i: usize) -> &[f64] {
         let w = self.header.len();
@@ -170,6 +182,91 @@ impl Log {
             source,
         })?;
         Self::parse_csv(&text, &p)
+    }
+}
+
+/// Reads a numeric CSV with a header row by row, in constant memory.
+#[derive(Debug)]
+pub struct RowReader<R> {
+    input: R,
+    path: String,
+    header: Vec<String>,
+    line: usize,
+    buf: String,
+}
+
+impl<R: std::io::BufRead> RowReader<R> {
+    /// Reads the header of `input` (`path` names it in errors).
+    pub fn new(mut input: R, path: &str) -> Result<Self, LogError> {
+        let mut buf = String::new();
+        let io = |source| LogError::Io {
+            path: path.into(),
+            source,
+        };
+        if input.read_line(&mut buf).map_err(io)? == 0 {
+            return Err(LogError::Parse {
+                path: path.into(),
+                line: 1,
+                message: "empty file".into(),
+            });
+        }
+        let header = buf
+            .trim_end()
+            .split(',')
+            .map(|s| s.trim().to_string())
+            .collect();
+        Ok(Self {
+            input,
+            path: path.into(),
+            header,
+            line: 1,
+            buf,
+        })
+    }
+
+    /// Column names.
+    pub fn header(&self) -> &[String] {
+        &self.header
+    }
+
+    /// Reads the next row into `row`; `false` at the end. A last line without its newline
+    /// (a log cut off mid-write) is the end too, not an error.
+    pub fn next_row(&mut self, row: &mut Vec<f64>) -> Result<bool, LogError> {
+        loop {
+            self.buf.clear();
+            let n = self
+                .input
+                .read_line(&mut self.buf)
+                .map_err(|source| LogError::Io {
+                    path: self.path.clone(),
+                    source,
+                })?;
+            self.line += 1;
+            if n == 0 || !self.buf.ends_with('\n') {
+                return Ok(false);
+            }
+            let line = self.buf.trim();
+            if line.is_empty() {
+                continue;
+            }
+            row.clear();
+            for field in line.split(',') {
+                let v: f64 = field.trim().parse().map_err(|_| LogError::Parse {
+                    path: self.path.clone(),
+                    line: self.line,
+                    message: format!("`{field}` is not a number"),
+                })?;
+                row.push(v);
+            }
+            if row.len() != self.header.len() {
+                return Err(LogError::Parse {
+                    path: self.path.clone(),
+                    line: self.line,
+                    message: format!("expected {} fields, got {}", self.header.len(), row.len()),
+                });
+            }
+            return Ok(true);
+        }
     }
 }
 

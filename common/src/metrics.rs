@@ -43,9 +43,10 @@ pub fn settle_time(t: &[f64], err: &[f64], tol: f64) -> Option<f64> {
     first_ok.map(|i| t[i])
 }
 
-/// Value of `v` at the last sample with `t ≤ at`.
+/// Value of `v` at the last sample with `t ≤ at` (over the samples both series have).
 pub fn value_at(t: &[f64], v: &[f64], at: f64) -> Option<f64> {
-    let i = t.partition_point(|x| *x <= at + 1e-12);
+    let n = t.len().min(v.len());
+    let i = t[..n].partition_point(|x| *x <= at + 1e-12);
     (i > 0).then(|| v[i - 1])
 }
 
@@ -105,51 +106,177 @@ pub struct Metrics {
 }
 
 impl Metrics {
-    /// Computes every metric from the two logs.
+    /// Computes every metric from the two logs, over the rows both have.
     pub fn from_logs(master: &Log, slave: &Log, theta: [f64; 3]) -> Result<Self, LogError> {
-        let t = slave.column("t").ok_or_else(|| LogError::MissingColumn {
-            path: "slave".into(),
-            column: "t".into(),
-        })?;
-        let err = sync_error_deg(master, slave)?;
-        let pm = param_error(master, theta)?;
-        let ps = param_error(slave, theta)?;
-        let last = |v: &[f64]| v.last().copied();
-        let mut m = Self {
-            settle_2deg_s: settle_time(&t, &err, 2.0),
-            settle_0_2deg_s: settle_time(&t, &err, 0.2),
-            sync_error_at_1_8s_deg: value_at(&t, &err, 1.8),
-            sync_error_end_deg: last(&err),
-            sync_error_max_deg: err.iter().copied().fold(0.0, f64::max),
-            param_error_master_at_2s: value_at(&t, &pm, 2.0),
-            param_error_slave_at_2s: value_at(&t, &ps, 2.0),
-            param_error_master_end: last(&pm),
-            param_error_slave_end: last(&ps),
-            ..Self::default()
-        };
-        if let (Some(fx), Some(fy), Some(xs), Some(xm)) = (
-            slave.column("fx"),
-            slave.column("fy"),
-            slave.column("x"),
-            master.column("x"),
-        ) {
-            let dt = if t.len() > 1 { t[1] - t[0] } else { 0.0 };
-            let mut pmax: Option<f64> = None;
-            let mut along: Option<f64> = None;
-            for i in 0..fx.len().min(xm.len()).min(ps.len()) {
-                let f = fx[i].hypot(fy[i]);
-                m.peak_contact_force_n = m.peak_contact_force_n.max(f);
-                if f > 0.0 {
-                    m.contact_time_s += dt;
-                    pmax = Some(pmax.map_or(ps[i], |p: f64| p.max(ps[i])));
-                    let d = (xm[i] - xs[i]).abs();
-                    along = Some(along.map_or(d, |a: f64| a.max(d)));
-                }
-            }
-            m.param_error_slave_max_in_contact = pmax;
-            m.along_wall_error_max_in_contact_m = along;
+        let mc = Columns::of(master.header(), "master")?;
+        let sc = Columns::of(slave.header(), "slave")?;
+        let mut acc = MetricsAcc::new(theta, mc, sc);
+        for i in 0..master.rows().min(slave.rows()) {
+            acc.push(master.row(i), slave.row(i));
         }
-        Ok(m)
+        Ok(acc.finish())
+    }
+}
+
+/// Where the columns the metrics need are in a log's rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Columns {
+    t: usize,
+    q: [usize; 2],
+    theta: [usize; 3],
+    /// x, fx, fy (optional: a log without them has no contact metrics).
+    contact: Option<[usize; 3]>,
+}
+
+impl Columns {
+    /// The columns of the standard log ([`crate::log::COLUMNS`]).
+    pub fn standard() -> Self {
+        let h: Vec<String> = crate::log::COLUMNS.iter().map(|s| s.to_string()).collect();
+        // The standard header holds every column.
+        Self::of(&h, "log").unwrap_or(Self {
+            t: 0,
+            q: [1, 2],
+            theta: [16, 17, 18],
+            contact: Some([19, 21, 22]),
+        })
+    }
+
+    /// Finds the columns in `header` (`who` names the log in errors).
+    pub fn of(header: &[String], who: &str) -> Result<Self, LogError> {
+        let find = |c: &str| {
+            header
+                .iter()
+                .position(|h| h == c)
+                .ok_or_else(|| LogError::MissingColumn {
+                    path: who.into(),
+                    column: c.into(),
+                })
+        };
+        let opt = |c: &str| header.iter().position(|h| h == c);
+        Ok(Self {
+            t: find("t")?,
+            q: [find("q1")?, find("q2")?],
+            theta: [find("theta1")?, find("theta2")?, find("theta3")?],
+            contact: match (opt("x"), opt("fx"), opt("fy")) {
+                (Some(x), Some(fx), Some(fy)) => Some([x, fx, fy]),
+                _ => None,
+            },
+        })
+    }
+}
+
+/// The metrics computed row by row, in constant memory: what `teleop sim` feeds while it
+/// runs and what reading a run's logs back feeds line by line. Both logs' rows go in
+/// pairs (row k of master with row k of slave); the time is the slave's.
+#[derive(Debug, Clone)]
+pub struct MetricsAcc {
+    theta: [f64; 3],
+    theta_min: f64,
+    mc: Columns,
+    sc: Columns,
+    rows: u64,
+    t_first: Option<f64>,
+    t_second: Option<f64>,
+    settle_2: Option<f64>,
+    settle_0_2: Option<f64>,
+    contact_rows: u64,
+    pmax: Option<f64>,
+    along: Option<f64>,
+    m: Metrics,
+}
+
+impl MetricsAcc {
+    /// An empty accumulator for logs with columns `mc` (master) and `sc` (slave).
+    pub fn new(theta: [f64; 3], mc: Columns, sc: Columns) -> Self {
+        Self {
+            theta,
+            theta_min: theta.iter().copied().fold(f64::INFINITY, f64::min),
+            mc,
+            sc,
+            rows: 0,
+            t_first: None,
+            t_second: None,
+            settle_2: None,
+            settle_0_2: None,
+            contact_rows: 0,
+            pmax: None,
+            along: None,
+            m: Metrics::default(),
+        }
+    }
+
+    /// Rows taken so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    fn param_error(&self, row: &[f64], c: &Columns) -> f64 {
+        (0..3)
+            .map(|k| (row[c.theta[k]] - self.theta[k]).abs())
+            .fold(0.0, f64::max)
+            / self.theta_min
+    }
+
+    /// Takes row k of both logs.
+    pub fn push(&mut self, master: &[f64], slave: &[f64]) {
+        let (mc, sc) = (self.mc, self.sc);
+        let t = slave[sc.t];
+        match (self.t_first, self.t_second) {
+            (None, _) => self.t_first = Some(t),
+            (Some(_), None) => self.t_second = Some(t),
+            _ => {}
+        }
+        let err = (0..2)
+            .map(|j| (master[mc.q[j]] - slave[sc.q[j]]).abs())
+            .fold(0.0, f64::max)
+            .to_degrees();
+        for (settle, tol) in [(&mut self.settle_2, 2.0), (&mut self.settle_0_2, 0.2)] {
+            if err <= tol {
+                settle.get_or_insert(t);
+            } else {
+                *settle = None;
+            }
+        }
+        let pm = self.param_error(master, &mc);
+        let ps = self.param_error(slave, &sc);
+        let m = &mut self.m;
+        if t <= 1.8 + 1e-12 {
+            m.sync_error_at_1_8s_deg = Some(err);
+        }
+        if t <= 2.0 + 1e-12 {
+            m.param_error_master_at_2s = Some(pm);
+            m.param_error_slave_at_2s = Some(ps);
+        }
+        m.sync_error_end_deg = Some(err);
+        m.sync_error_max_deg = m.sync_error_max_deg.max(err);
+        m.param_error_master_end = Some(pm);
+        m.param_error_slave_end = Some(ps);
+        if let (Some([xs, fx, fy]), Some([xm, _, _])) = (sc.contact, mc.contact) {
+            let f = slave[fx].hypot(slave[fy]);
+            m.peak_contact_force_n = m.peak_contact_force_n.max(f);
+            if f > 0.0 {
+                self.contact_rows += 1;
+                self.pmax = Some(self.pmax.map_or(ps, |p| p.max(ps)));
+                let d = (master[xm] - slave[xs]).abs();
+                self.along = Some(self.along.map_or(d, |a| a.max(d)));
+            }
+        }
+        self.rows += 1;
+    }
+
+    /// The metrics of the rows taken.
+    pub fn finish(&self) -> Metrics {
+        let mut m = self.m.clone();
+        m.settle_2deg_s = self.settle_2;
+        m.settle_0_2deg_s = self.settle_0_2;
+        let dt = match (self.t_first, self.t_second) {
+            (Some(a), Some(b)) => b - a,
+            _ => 0.0,
+        };
+        m.contact_time_s = self.contact_rows as f64 * dt;
+        m.param_error_slave_max_in_contact = self.pmax;
+        m.along_wall_error_max_in_contact_m = self.along;
+        m
     }
 }
 

@@ -318,6 +318,18 @@ impl Scenario {
                 return bad(key, format!("expected a non-negative number, got {v}"));
             }
         }
+        for (dir, ch) in [
+            ("to_slave", &self.channel.to_slave),
+            ("to_master", &self.channel.to_master),
+        ] {
+            if let Err(e) = ch.validate() {
+                let field = match &e {
+                    crate::channel::ChannelError::Invalid { field, .. } => *field,
+                    _ => "delay_trace",
+                };
+                return bad(&format!("channel.{dir}.{field}"), e.to_string());
+            }
+        }
         for (key, arr) in [
             ("master.q0_deg", self.master.q0_deg),
             ("master.dq0_deg_s", self.master.dq0_deg_s),

@@ -14,7 +14,7 @@
 use crate::channel::{ChannelStats, Delivery, Impairment};
 use crate::control::Bilateral;
 use crate::log::Log;
-use crate::metrics::Metrics;
+use crate::metrics::{Columns, Metrics, MetricsAcc};
 use crate::model::{RobotModel, TwoLink};
 use crate::msg::StateSample;
 use crate::plant::{integrate, ArmState};
@@ -224,7 +224,8 @@ impl Side {
             substeps: scn.substeps,
             diverged_at: None,
             rx: RxStats::default(),
-            log: Log::standard(scn.steps() as usize),
+            // Room for one streamed chunk; a log kept whole grows as it goes.
+            log: Log::standard((scn.steps() as usize).min(CHUNK_ROWS as usize)),
         }
     }
 
@@ -363,6 +364,72 @@ pub struct Summary {
     pub slave_rx: RxStats,
     /// First time a plant state was not finite, per side.
     pub diverged_at_s: Option<f64>,
+    /// Whether the run went to its planned end and every row counts: `false` when it was
+    /// interrupted, a process was lost or stopped it, or a side ended in the safe
+    /// behaviour. The metrics then cover only the valid part (`metrics_until_s`).
+    #[serde(default = "complete_default")]
+    pub complete: bool,
+    /// Why the run is incomplete (`null` when complete).
+    #[serde(default)]
+    pub why_incomplete: Option<String>,
+    /// The metrics are computed over the rows with t < this, s (both logs' rows).
+    #[serde(default)]
+    pub metrics_until_s: f64,
+}
+
+fn complete_default() -> bool {
+    true
+}
+
+/// What a summary is made of, however the run was made (in process or by three).
+#[derive(Debug, Clone)]
+pub struct RunFacts {
+    /// Control steps run (the slave's).
+    pub steps: u64,
+    /// Metrics over the valid rows.
+    pub metrics: Metrics,
+    /// How many rows of both logs the metrics cover.
+    pub metrics_rows: u64,
+    /// Master → slave channel statistics.
+    pub channel_to_slave: ChannelStats,
+    /// Slave → master channel statistics.
+    pub channel_to_master: ChannelStats,
+    /// What the master received.
+    pub master_rx: RxStats,
+    /// What the slave received.
+    pub slave_rx: RxStats,
+    /// First non-finite state of master and slave.
+    pub diverged_at_s: [Option<f64>; 2],
+    /// Why the run is incomplete, if it is.
+    pub why_incomplete: Option<String>,
+}
+
+impl Summary {
+    /// The one place a summary is made: `teleop sim` and the distributed run's
+    /// `combine` both call it.
+    pub fn new(scn: &Scenario, f: RunFacts) -> Self {
+        let theta = Side::new(scn, Role::Slave).theta();
+        Self {
+            scenario: scn.name.clone(),
+            controller: scn.controller.kind,
+            regressor: scn.controller.regressor,
+            seed: scn.seed,
+            steps: f.steps,
+            theta,
+            metrics: f.metrics,
+            channel_to_slave: f.channel_to_slave,
+            channel_to_master: f.channel_to_master,
+            master_rx: f.master_rx,
+            slave_rx: f.slave_rx,
+            diverged_at_s: match f.diverged_at_s {
+                [Some(a), Some(b)] => Some(a.min(b)),
+                [a, b] => a.or(b),
+            },
+            complete: f.why_incomplete.is_none(),
+            why_incomplete: f.why_incomplete,
+            metrics_until_s: f.metrics_rows as f64 * scn.dt_s,
+        }
+    }
 }
 
 /// Both channel directions of a scenario.
@@ -439,34 +506,6 @@ pub struct RunOutput {
     pub summary: Summary,
 }
 
-/// Builds the summary of a run from its sides and channel statistics.
-pub fn summarize(
-    scn: &Scenario,
-    master: &Side,
-    slave: &Side,
-    to_slave: ChannelStats,
-    to_master: ChannelStats,
-) -> Summary {
-    let theta = slave.theta();
-    Summary {
-        scenario: scn.name.clone(),
-        controller: scn.controller.kind,
-        regressor: scn.controller.regressor,
-        seed: scn.seed,
-        steps: slave.step_index(),
-        theta,
-        metrics: Metrics::from_logs(&master.log, &slave.log, theta).unwrap_or_default(),
-        channel_to_slave: to_slave,
-        channel_to_master: to_master,
-        master_rx: master.rx,
-        slave_rx: slave.rx,
-        diverged_at_s: match (master.diverged_at, slave.diverged_at) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
-        },
-    }
-}
-
 /// One lockstep step of the whole system, shared by the in-process run and the emulator:
 /// publish both samples at t_k, deliver what is due at t_k.
 pub fn exchange(
@@ -483,19 +522,36 @@ pub fn exchange(
     net.to_master.poll(now_ns, to_master);
 }
 
-/// Runs the whole scenario in this process.
+/// Runs the whole scenario in this process and keeps both logs in memory.
 pub fn run(scn: &Scenario) -> Result<RunOutput, SimError> {
-    run_with(scn, |_, _| {})
+    run_with(scn, true, |_, _| Ok(()))
 }
 
-/// [`run`], calling `chunk(master, slave)` with both logs every [`CHUNK_ROWS`] steps and at
-/// the end, so a caller can stream rows out while the simulation goes on.
-fn run_with<F: FnMut(&Side, &Side)>(scn: &Scenario, mut chunk: F) -> Result<RunOutput, SimError> {
+/// Runs the scenario, calling `chunk(master_rows, slave_rows)` (row-major, the rows since
+/// the last call) every [`CHUNK_ROWS`] steps and at the end. With `keep_logs` false the
+/// logs are emptied after each chunk, so memory does not grow with the run's length. An
+/// error from `chunk` ends the run with it.
+pub fn run_with<F>(scn: &Scenario, keep_logs: bool, mut chunk: F) -> Result<RunOutput, SimError>
+where
+    F: FnMut(&[f64], &[f64]) -> Result<(), SimError>,
+{
     let mut net = Network::new(scn)?;
     let mut master = Side::new(scn, Role::Master);
     let mut slave = Side::new(scn, Role::Slave);
+    let mut acc = MetricsAcc::new(slave.theta(), Columns::standard(), Columns::standard());
     let dt_ns = scn.dt_ns();
     let (mut to_s, mut to_m) = (Vec::new(), Vec::new());
+    let mut sent = 0usize;
+    let mut flush = |master: &mut Side, slave: &mut Side, sent: &mut usize| {
+        chunk(master.log.values_from(*sent), slave.log.values_from(*sent))?;
+        if keep_logs {
+            *sent = master.log.rows();
+        } else {
+            master.log.clear();
+            slave.log.clear();
+        }
+        Ok::<(), SimError>(())
+    };
     for k in 0..scn.steps() {
         to_s.clear();
         to_m.clear();
@@ -515,17 +571,27 @@ fn run_with<F: FnMut(&Side, &Side)>(scn: &Scenario, mut chunk: F) -> Result<RunO
         }
         master.step();
         slave.step();
+        if let (Some(m), Some(s)) = (master.log.last_row(), slave.log.last_row()) {
+            acc.push(m, s);
+        }
         if (k + 1) % CHUNK_ROWS == 0 {
-            chunk(&master, &slave);
+            flush(&mut master, &mut slave, &mut sent)?;
         }
     }
-    chunk(&master, &slave);
-    let summary = summarize(
+    flush(&mut master, &mut slave, &mut sent)?;
+    let summary = Summary::new(
         scn,
-        &master,
-        &slave,
-        net.to_slave.stats(),
-        net.to_master.stats(),
+        RunFacts {
+            steps: slave.step_index(),
+            metrics: acc.finish(),
+            metrics_rows: acc.rows(),
+            channel_to_slave: net.to_slave.stats(),
+            channel_to_master: net.to_master.stats(),
+            master_rx: master.rx,
+            slave_rx: slave.rx,
+            diverged_at_s: [master.diverged_at, slave.diverged_at],
+            why_incomplete: None,
+        },
     );
     Ok(RunOutput {
         master,
@@ -534,94 +600,8 @@ fn run_with<F: FnMut(&Side, &Side)>(scn: &Scenario, mut chunk: F) -> Result<RunO
     })
 }
 
-/// Rows per streamed chunk in [`run_and_write`].
+/// Rows per streamed chunk in [`run_with`].
 pub const CHUNK_ROWS: u64 = 500;
-
-/// Runs the scenario and writes `master.csv`, `slave.csv`, `summary.json` and
-/// `scenario.toml` into `dir`. The CSVs are formatted on a second thread while the
-/// simulation runs (same bytes as [`write_run`]).
-pub fn run_and_write(scn: &Scenario, dir: &std::path::Path) -> Result<RunOutput, SimError> {
-    let io = |path: std::path::PathBuf| move |source| SimError::Io { path, source };
-    std::fs::create_dir_all(dir).map_err(io(dir.to_path_buf()))?;
-    let width = crate::log::COLUMNS.len();
-    let (m_path, s_path) = (dir.join("master.csv"), dir.join("slave.csv"));
-    let rows = scn.steps() as usize;
-    // One formatter thread per log, each writing its file when its channel closes: the
-    // simulation and the two formatters share the cores.
-    let formatter = |rx: std::sync::mpsc::Receiver<Vec<f64>>, path: std::path::PathBuf| {
-        move || {
-            let mut out = Vec::with_capacity(rows * width * 20);
-            Log::standard(0).format_header(&mut out);
-            for chunk in rx {
-                crate::log::format_rows(&chunk, width, &mut out);
-            }
-            write_fresh(&path, &out).map_err(io(path.clone()))
-        }
-    };
-    let (m_tx, m_rx) = std::sync::mpsc::sync_channel::<Vec<f64>>(64);
-    let (s_tx, s_rx) = std::sync::mpsc::sync_channel::<Vec<f64>>(64);
-    let (result, m_written, s_written) = std::thread::scope(|sc| {
-        let m = sc.spawn(formatter(m_rx, m_path.clone()));
-        let s = sc.spawn(formatter(s_rx, s_path.clone()));
-        let mut sent = 0usize;
-        let result = run_with(scn, |master, slave| {
-            // A formatter only stops when its sender is dropped, so send cannot fail.
-            let _ = m_tx.send(master.log.values_from(sent).to_vec());
-            let _ = s_tx.send(slave.log.values_from(sent).to_vec());
-            sent = master.log.rows();
-        });
-        drop((m_tx, s_tx));
-        let lost = |p: &std::path::PathBuf| {
-            let path = p.clone();
-            move |_| {
-                Err(SimError::Io {
-                    path,
-                    source: std::io::Error::other("formatter thread panicked"),
-                })
-            }
-        };
-        let mw = m.join().unwrap_or_else(lost(&m_path));
-        let sw = s.join().unwrap_or_else(lost(&s_path));
-        (result, mw, sw)
-    });
-    let run = result?;
-    m_written?;
-    s_written?;
-    write_summary(dir, scn, &run.summary).map_err(io(dir.to_path_buf()))?;
-    Ok(run)
-}
-
-/// Writes `bytes` to a new file at `path`: an old file there is unlinked first rather than
-/// truncated, because ext4 flushes a truncated-and-rewritten file to disk at close
-/// (`auto_da_alloc`), which makes rerunning into the same directory wait on the disk.
-fn write_fresh(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
-    match std::fs::remove_file(path) {
-        Ok(()) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => return Err(e),
-    }
-    std::fs::write(path, bytes)
-}
-
-fn write_summary(dir: &std::path::Path, scn: &Scenario, summary: &Summary) -> std::io::Result<()> {
-    let json = serde_json::to_vec_pretty(summary).map_err(std::io::Error::other)?;
-    write_fresh(&dir.join("summary.json"), &json)?;
-    write_fresh(&dir.join("scenario.toml"), scn.to_toml().as_bytes())
-}
-
-/// Writes `master.csv`, `slave.csv`, `summary.json` and `scenario.toml` into `dir`.
-pub fn write_run(dir: &std::path::Path, scn: &Scenario, out: &RunOutput) -> std::io::Result<()> {
-    std::fs::create_dir_all(dir)?;
-    // The two CSVs are independent: format them on two threads.
-    let (m, s) = std::thread::scope(|sc| {
-        let h = sc.spawn(|| out.master.log.to_csv());
-        let s = out.slave.log.to_csv();
-        (h.join().unwrap_or_default(), s)
-    });
-    write_fresh(&dir.join("master.csv"), &m)?;
-    write_fresh(&dir.join("slave.csv"), &s)?;
-    write_summary(dir, scn, &out.summary)
-}
 
 #[cfg(test)]
 mod tests {

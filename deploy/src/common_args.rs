@@ -32,7 +32,15 @@ pub fn describe(s: &teleop_common::sim::Summary) -> String {
         Some(x) if x.is_nan() || x.abs() >= 100.0 => format!("{:.1e}%", 100.0 * x),
         Some(x) => format!("{:.2}%", 100.0 * x),
     };
-    let mut line = format!(
+    let mut line = String::new();
+    if !s.complete {
+        line.push_str(&format!(
+            "INCOMPLETE: {}. Figures below cover only t < {:.3} s and are not the run's result.\n",
+            s.why_incomplete.as_deref().unwrap_or("unknown"),
+            s.metrics_until_s
+        ));
+    }
+    line += &format!(
         "{} [{:?}/{:?}] settle(2°)={} s settle(0.2°)={} s | param err @2s master={} slave={} | end master={} slave={}",
         s.scenario,
         s.controller,

@@ -149,7 +149,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
             let out = teleop_common::sim::run(scn).with_context(|| format!("running {id}"))?;
             if let Some(dir) = &a.runs {
                 let d = dir.join(&id);
-                teleop_common::sim::write_run(&d, scn, &out)
+                teleop_shell::rundir::write_run(&d, scn, &out)
                     .with_context(|| format!("writing {}", d.display()))?;
             }
             let name = format!("{} ({})", case.group.describe(), case.kind.to_uppercase());

@@ -20,7 +20,7 @@ pub struct SimArgs {
 /// Runs the scenario in-process and writes the run directory.
 pub fn run(a: SimArgs) -> Result<()> {
     let scenario = a.scn.load()?;
-    let run = teleop_common::sim::run_and_write(&scenario, &a.out)
+    let run = teleop_shell::rundir::run_and_write(&scenario, &a.out)
         .with_context(|| format!("running {} into {}", scenario.name, a.out.display()))?;
     if !a.quiet {
         println!("{}", describe(&run.summary));

@@ -401,7 +401,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
 fn run_in_process(scn: &Scenario, keep: Option<&Path>) -> Result<Summary> {
     let out = teleop_common::sim::run(scn).context("running the scenario")?;
     if let Some(dir) = keep {
-        teleop_common::sim::write_run(dir, scn, &out)
+        teleop_shell::rundir::write_run(dir, scn, &out)
             .with_context(|| format!("writing {}", dir.display()))?;
     }
     Ok(out.summary)

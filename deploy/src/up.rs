@@ -15,7 +15,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use teleop_common::keys::RunId;
 use teleop_shell::args::ClockArg;
-use teleop_shell::report::{RunSummary, SideReport};
+use teleop_shell::report::{LinkStats, RunSummary, SideReport};
+use teleop_shell::rundir::Staging;
 use teleop_shell::security::{
     config_file, private_dir, write_kit, Auth, CertFiles, Credentials, Identity, Kit, Topology,
 };
@@ -238,16 +239,9 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     } else {
         Some(write_run_kit(&zenoh_dir, &run_id, &endpoint, a.tls)?)
     };
-    for f in [
-        "master.csv",
-        "slave.csv",
-        "master.json",
-        "slave.json",
-        "channel.json",
-        "summary.json",
-    ] {
-        let _ = std::fs::remove_file(out.join(f));
-    }
+    // The processes write into a staging directory; its files replace the previous
+    // run's only once the run is combined (`rundir`).
+    let staging = Staging::new(out).with_context(|| format!("staging in {}", out.display()))?;
     let clock = match a.clock {
         ClockArg::Sim => "sim",
         ClockArg::Realtime => "realtime",
@@ -261,8 +255,10 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
         common.extend(["--set".into(), s.clone()]);
     }
     common.extend([
+        "--exit-with-parent".into(),
+        std::process::id().to_string(),
         "--out".into(),
-        out.display().to_string(),
+        staging.dir().display().to_string(),
         "--clock".into(),
         clock.into(),
         "--run-id".into(),
@@ -386,22 +382,44 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             format!("{} ({st}; see {})", p.name, p.log.display())
         })
         .collect();
+    // What the processes wrote, combined even after a failure when enough is there.
+    let combined = teleop_shell::report::combine(staging.dir(), &scn);
     if !bad.is_empty() {
         let tail = procs
             .iter()
             .filter(|p| !p.status.is_some_and(|s| s.success()))
             .filter_map(|p| last_error_line(&p.log).map(|l| format!("\n  {}: {l}", p.name)))
             .collect::<String>();
+        let kept = match combined {
+            Ok(summary) => {
+                staging
+                    .commit()
+                    .context("moving the run's files into place")?;
+                print_summary(&summary, out);
+                format!("the run's files (INCOMPLETE) are in {}", out.display())
+            }
+            Err(e) => {
+                let d = staging.keep();
+                format!(
+                    "no summary ({e}); the previous run's files in {} are untouched, this run's partial files are in {}",
+                    out.display(),
+                    d.display()
+                )
+            }
+        };
         if started.elapsed() > limit {
             bail!(
-                "the run took longer than {limit:?}; stopped {}{tail}",
+                "the run took longer than {limit:?}; stopped {}{tail}\n{kept}",
                 bad.join(", ")
             );
         }
-        bail!("failed: {}{tail}", bad.join(", "));
+        bail!("failed: {}{tail}\n{kept}", bad.join(", "));
     }
-    let summary = teleop_shell::report::combine(out, &scn)
-        .with_context(|| format!("combining the outputs in {}", out.display()))?;
+    let summary = combined
+        .with_context(|| format!("combining the outputs in {}", staging.dir().display()))?;
+    staging
+        .commit()
+        .context("moving the run's files into place")?;
     if shutdown.is_requested() || summary.master.interrupted || summary.slave.interrupted {
         print_summary(&summary, out);
         bail!("interrupted: the logs hold the rows run so far");
@@ -477,6 +495,26 @@ fn role_name(r: &SideReport) -> &'static str {
     }
 }
 
+/// Every receive counter of one receiver, in one line.
+fn rx_line(rx: &teleop_common::sim::RxStats, l: &LinkStats) -> String {
+    format!(
+        "accepted {}, superseded {}, stale {}, non-finite {}, undecodable {}, inconsistent {}, from the future {}, wrong kind {}, before start {}, control ignored {}, queue overflow {}, unexpected steps {}, resent {}",
+        rx.accepted,
+        rx.superseded,
+        rx.stale,
+        rx.non_finite,
+        rx.undecodable,
+        rx.inconsistent,
+        rx.from_the_future,
+        l.wrong_kind,
+        l.before_start,
+        l.control_ignored,
+        l.queue_overflow,
+        l.unexpected_steps,
+        l.resent,
+    )
+}
+
 /// The short summary: metrics, delays, loop statistics, receive counters.
 pub fn print_summary(s: &RunSummary, out: &Path) {
     println!("{}", describe(&s.summary));
@@ -500,20 +538,29 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
         if let Some(l) = loop_line(r) {
             println!("{l}");
         }
+        println!("rx   {:<6}: {}", role_name(r), rx_line(&r.rx, &r.link));
+        if r.log_rows_lost > 0 {
+            println!(
+                "log  {:<6}: {} ROWS LOST (the disk did not keep up)",
+                role_name(r),
+                r.log_rows_lost
+            );
+        }
+    }
+    for (name, rx) in [
+        ("from master", &s.emulator.rx_from_master),
+        ("from slave", &s.emulator.rx_from_slave),
+    ] {
         println!(
-            "rx   {:<6}: accepted {}, stale {}, non-finite {}, undecodable {}, inconsistent {}, from the future {}, wrong kind {}, control ignored {}, queue overflow {}",
-            role_name(r),
-            r.rx.accepted,
-            r.rx.stale,
-            r.rx.non_finite,
-            r.rx.undecodable,
-            r.rx.inconsistent,
-            r.rx.from_the_future,
-            r.link.wrong_kind,
-            r.link.control_ignored,
-            r.link.queue_overflow,
+            "rx   emulator {name}: {}",
+            rx_line(rx, &LinkStats::default())
         );
     }
+    let l = &s.emulator.link;
+    println!(
+        "link emulator: wrong kind {}, before start {}, queue overflow {}, unexpected steps {}, resent {}",
+        l.wrong_kind, l.before_start, l.queue_overflow, l.unexpected_steps, l.resent
+    );
     println!("logs in {}", out.display());
 }
 

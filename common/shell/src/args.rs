@@ -81,6 +81,10 @@ pub struct CommonArgs {
     /// deadlines there, at the cost of power and host CPU time.
     #[arg(long)]
     pub keep_cpus_awake: bool,
+    /// End as on SIGTERM (logs and reports written) when process PID exits, even by
+    /// SIGKILL (Linux: the parent-death signal). `teleop up` passes its own pid.
+    #[arg(long, value_name = "PID")]
+    pub exit_with_parent: Option<u32>,
     #[command(flatten)]
     pub zenoh: ZenohArgs,
 }

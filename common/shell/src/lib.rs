@@ -21,6 +21,7 @@ pub mod ingress;
 pub mod process;
 pub mod report;
 pub mod rules;
+pub mod rundir;
 pub mod security;
 pub mod session;
 pub mod shutdown;

@@ -37,6 +37,7 @@ where
     let name = Participant::from(role).as_str();
     let cfg = args.to_config().context("configuration")?;
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
+    exit_with_parent(args.common.exit_with_parent, &shutdown)?;
     let session = crate::session::open(&args.common.zenoh, Participant::from(role))
         .await
         .context("opening the Zenoh session")?;
@@ -58,6 +59,28 @@ where
         out.join(format!("{name}.csv")).display()
     );
     Ok(())
+}
+
+/// `--exit-with-parent PID`: asks the kernel for SIGTERM (which [`Shutdown`] handles) when
+/// our parent exits, and ends at once if `PID` is already gone (it died before the ask).
+pub fn exit_with_parent(pid: Option<u32>, shutdown: &Shutdown) -> anyhow::Result<()> {
+    let Some(pid) = pid else { return Ok(()) };
+    #[cfg(target_os = "linux")]
+    {
+        rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::TERM))
+            .context("asking for the parent-death signal")?;
+        let parent = rustix::process::getppid().map_or(0, |p| p.as_raw_nonzero().get());
+        if u32::try_from(parent).ok() != Some(pid) {
+            tracing::warn!(pid, parent, "the parent is gone: ending");
+            shutdown.request();
+        }
+        Ok(())
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = (pid, shutdown);
+        anyhow::bail!("--exit-with-parent needs Linux")
+    }
 }
 
 /// Removes from `c`'s environment what Cargo sets for the package it runs (`CARGO_PKG_*`,

@@ -13,10 +13,10 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use teleop_common::channel::ChannelStats;
 use teleop_common::codec::ClockKind;
-use teleop_common::log::Log;
-use teleop_common::metrics::Metrics;
+use teleop_common::log::RowReader;
+use teleop_common::metrics::{Columns, Metrics, MetricsAcc};
 use teleop_common::scenario::Scenario;
-use teleop_common::sim::{Role, RxStats, Side, Summary};
+use teleop_common::sim::{Role, RunFacts, RxStats, Side, Summary};
 
 /// Messages a process received and dropped for reasons outside [`RxStats`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -76,6 +76,10 @@ pub struct SafeStats {
     pub first_at_s: Option<f64>,
     /// Last return to normal (a fresh sample accepted), s since the epoch.
     pub last_resume_at_s: Option<f64>,
+    /// The run ended in the safe behaviour, entered at this time (s): the rows from here
+    /// on are not teleoperation and no metric counts them.
+    #[serde(default)]
+    pub in_safe_at_end_since_s: Option<f64>,
 }
 
 /// `<role>.json`: what one side saw.
@@ -110,6 +114,26 @@ pub struct SideReport {
     pub e2e_delay_ms: Option<Quantiles>,
     /// Wall time of the run (from start message to last step), s.
     pub wall_s: f64,
+    /// Why the run ended before its last step other than a signal (a stop from the
+    /// emulator, a stall, an error); `null` otherwise.
+    #[serde(default)]
+    pub ended_early: Option<String>,
+    /// Participants whose presence vanished during the run.
+    #[serde(default)]
+    pub lost: Vec<Departure>,
+    /// Log rows dropped because the disk did not keep up (a realtime loop never waits).
+    #[serde(default)]
+    pub log_rows_lost: u64,
+}
+
+impl SideReport {
+    /// `master` or `slave`.
+    pub fn role_name(&self) -> &'static str {
+        match self.role {
+            Role::Master => "master",
+            Role::Slave => "slave",
+        }
+    }
 }
 
 /// Per-direction timing of the emulator's releases.
@@ -150,6 +174,9 @@ pub struct EmulatorReport {
     pub rx_from_slave: RxStats,
     /// Other drops.
     pub link: LinkStats,
+    /// Sides whose presence vanished during the run.
+    #[serde(default)]
+    pub lost: Vec<Departure>,
 }
 
 /// One direction's delays, side by side.
@@ -190,7 +217,7 @@ pub struct RunSummary {
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), ShellError> {
     let json = serde_json::to_vec_pretty(value)
         .map_err(|e| ShellError::Report(format!("{}: {e}", path.display())))?;
-    std::fs::write(path, json).map_err(|source| ShellError::Io {
+    crate::rundir::write_atomic(path, &json).map_err(|source| ShellError::Io {
         path: path.into(),
         source,
     })
@@ -205,24 +232,112 @@ fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, ShellError>
         .map_err(|e| ShellError::Report(format!("{}: {e}", path.display())))
 }
 
-/// File name of a side's log.
-pub fn csv_name(role: Role) -> &'static str {
-    match role {
-        Role::Master => "master.csv",
-        Role::Slave => "slave.csv",
-    }
+pub use crate::rundir::{csv_name, json_name, CHANNEL_JSON as EMULATOR_JSON};
+
+/// A participant whose liveliness token vanished during the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Departure {
+    /// `master`, `slave` or `emulator`.
+    pub who: String,
+    /// When, s since the run's epoch (negative: before it).
+    pub at_s: f64,
 }
 
-/// File name of a side's report.
-pub fn json_name(role: Role) -> &'static str {
-    match role {
-        Role::Master => "master.json",
-        Role::Slave => "slave.json",
-    }
+/// Turns the departures a process saw into report entries.
+pub fn departures(
+    seen: &[(teleop_common::keys::Participant, u64)],
+    epoch_unix_ns: u64,
+) -> Vec<Departure> {
+    seen.iter()
+        .map(|(who, at)| Departure {
+            who: who.as_str().into(),
+            at_s: (*at as f64 - epoch_unix_ns as f64) / 1e9,
+        })
+        .collect()
 }
 
-/// File name of the emulator's report.
-pub const EMULATOR_JSON: &str = "channel.json";
+/// Reads a log pair row by row into the metrics, stopping at `until_rows` rows.
+fn stream_metrics(
+    dir: &Path,
+    theta: [f64; 3],
+    until_rows: u64,
+) -> Result<(Metrics, u64), ShellError> {
+    let open = |role: Role| -> Result<_, ShellError> {
+        let p = dir.join(csv_name(role));
+        let f = std::fs::File::open(&p).map_err(|source| ShellError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        Ok(RowReader::new(
+            std::io::BufReader::with_capacity(1 << 16, f),
+            &p.display().to_string(),
+        )?)
+    };
+    let (mut m, mut s) = (open(Role::Master)?, open(Role::Slave)?);
+    let mut acc = MetricsAcc::new(
+        theta,
+        Columns::of(m.header(), "master.csv")?,
+        Columns::of(s.header(), "slave.csv")?,
+    );
+    let (mut mr, mut sr) = (Vec::new(), Vec::new());
+    while acc.rows() < until_rows && m.next_row(&mut mr)? && s.next_row(&mut sr)? {
+        acc.push(&mr, &sr);
+    }
+    Ok((acc.finish(), acc.rows()))
+}
+
+/// Why a distributed run is incomplete, and how many rows from the start are valid.
+fn validity(
+    scn: &Scenario,
+    master: &SideReport,
+    slave: &SideReport,
+    emulator: &EmulatorReport,
+) -> (Option<String>, u64) {
+    let planned = scn.steps();
+    let mut why: Vec<String> = Vec::new();
+    let mut rows = master.steps.min(slave.steps).min(planned);
+    for r in [master, slave] {
+        let name = r.role_name();
+        if let Some(e) = &r.ended_early {
+            why.push(format!("the {name} {e}"));
+        } else if r.interrupted {
+            why.push(format!(
+                "the {name} was interrupted at t = {:.3} s",
+                r.steps as f64 * scn.dt_s
+            ));
+        } else if r.steps < planned {
+            why.push(format!(
+                "the {name} stopped at step {} of {planned}",
+                r.steps
+            ));
+        }
+        if let Some(since) = r.safe.as_ref().and_then(|s| s.in_safe_at_end_since_s) {
+            why.push(format!(
+                "the {name} ended in the safe behaviour (no fresh remote sample since t = {since:.3} s)"
+            ));
+            rows = rows.min((since / scn.dt_s).floor().max(0.0) as u64);
+        }
+        for d in &r.lost {
+            if d.who != name {
+                why.push(format!(
+                    "the {name} saw the {} leave at t = {:.3} s",
+                    d.who, d.at_s
+                ));
+            }
+        }
+    }
+    if emulator.interrupted {
+        why.push("the emulator was interrupted".into());
+    }
+    for d in &emulator.lost {
+        why.push(format!(
+            "the emulator saw the {} leave at t = {:.3} s",
+            d.who, d.at_s
+        ));
+    }
+    why.dedup();
+    ((!why.is_empty()).then(|| why.join("; ")), rows)
+}
 
 /// Reads the three processes' outputs in `dir` and writes `summary.json` and
 /// `scenario.toml` there.
@@ -230,26 +345,23 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
     let master: SideReport = read_json(&dir.join(json_name(Role::Master)))?;
     let slave: SideReport = read_json(&dir.join(json_name(Role::Slave)))?;
     let emulator: EmulatorReport = read_json(&dir.join(EMULATOR_JSON))?;
-    let mlog = Log::read(&dir.join(csv_name(Role::Master)))?;
-    let slog = Log::read(&dir.join(csv_name(Role::Slave)))?;
     let theta = Side::new(scn, Role::Slave).theta();
-    let summary = Summary {
-        scenario: scn.name.clone(),
-        controller: scn.controller.kind,
-        regressor: scn.controller.regressor,
-        seed: scn.seed,
-        steps: slave.steps,
-        theta,
-        metrics: Metrics::from_logs(&mlog, &slog, theta).unwrap_or_default(),
-        channel_to_slave: emulator.channel_to_slave.clone(),
-        channel_to_master: emulator.channel_to_master.clone(),
-        master_rx: master.rx,
-        slave_rx: slave.rx,
-        diverged_at_s: match (master.diverged_at_s, slave.diverged_at_s) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
+    let (why_incomplete, valid_rows) = validity(scn, &master, &slave, &emulator);
+    let (metrics, metrics_rows) = stream_metrics(dir, theta, valid_rows)?;
+    let summary = Summary::new(
+        scn,
+        RunFacts {
+            steps: slave.steps,
+            metrics,
+            metrics_rows,
+            channel_to_slave: emulator.channel_to_slave.clone(),
+            channel_to_master: emulator.channel_to_master.clone(),
+            master_rx: master.rx,
+            slave_rx: slave.rx,
+            diverged_at_s: [master.diverged_at_s, slave.diverged_at_s],
+            why_incomplete,
         },
-    };
+    );
     let ms = |q: &teleop_common::channel::DelayStats| Quantiles {
         count: q.count,
         mean: q.mean,
@@ -276,10 +388,13 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
         slave,
         emulator,
     };
-    write_json(&dir.join("summary.json"), &out)?;
-    std::fs::write(dir.join("scenario.toml"), scn.to_toml()).map_err(|source| ShellError::Io {
-        path: dir.join("scenario.toml"),
-        source,
+    write_json(&dir.join(crate::rundir::SUMMARY_JSON), &out)?;
+    let toml = dir.join(crate::rundir::SCENARIO_TOML);
+    crate::rundir::write_atomic(&toml, scn.to_toml().as_bytes()).map_err(|source| {
+        ShellError::Io {
+            path: toml.clone(),
+            source,
+        }
     })?;
     Ok(out)
 }

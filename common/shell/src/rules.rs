@@ -102,6 +102,8 @@ pub enum SafeAction {
 #[derive(Debug, Clone)]
 pub struct SafeRule {
     in_safe: bool,
+    /// Entry time of the current episode.
+    since: Option<f64>,
     stats: SafeStats,
 }
 
@@ -110,6 +112,7 @@ impl SafeRule {
     pub fn new(max_age_s: f64) -> Self {
         Self {
             in_safe: false,
+            since: None,
             stats: SafeStats {
                 max_age_s,
                 ..SafeStats::default()
@@ -132,6 +135,7 @@ impl SafeRule {
                     );
                 }
                 self.in_safe = true;
+                self.since = Some(t_s);
                 action = SafeAction::Forget;
             }
         }
@@ -155,9 +159,12 @@ impl SafeRule {
         self.in_safe
     }
 
-    /// The counts.
-    pub fn stats(&self) -> &SafeStats {
-        &self.stats
+    /// The counts, as at the end of the run.
+    pub fn stats(&self) -> SafeStats {
+        SafeStats {
+            in_safe_at_end_since_s: if self.in_safe { self.since } else { None },
+            ..self.stats
+        }
     }
 }
 
@@ -203,6 +210,7 @@ mod tests {
         assert!(!r.in_safe());
         assert_eq!(r.check(1.401, Some(0.9)), SafeAction::Keep);
         let s = r.stats();
+        assert_eq!(s.in_safe_at_end_since_s, None);
         assert_eq!(s.entries, 1);
         assert_eq!(s.steps, 101);
         assert_eq!(s.first_at_s, Some(1.2));

@@ -146,6 +146,8 @@ pub struct Events {
     tx: SyncSender<Event>,
     overflow: Arc<AtomicU64>,
     present: Arc<Mutex<HashSet<Participant>>>,
+    /// Tokens that vanished: who, when (UNIX ns). Read after the loops end.
+    departures: Arc<Mutex<Vec<(Participant, u64)>>>,
     // Kept alive for as long as the events are read.
     subscribers: Vec<Subscriber<()>>,
 }
@@ -159,6 +161,7 @@ impl Events {
             tx,
             overflow: Arc::new(AtomicU64::new(0)),
             present: Arc::new(Mutex::new(HashSet::new())),
+            departures: Arc::new(Mutex::new(Vec::new())),
             subscribers: Vec::new(),
         }
     }
@@ -238,6 +241,8 @@ impl Events {
     pub async fn presence(&mut self, session: &Session, run: &RunId) -> Result<(), ShellError> {
         let (tx, overflow) = self.sender();
         let present = self.present.clone();
+        let departures = self.departures.clone();
+        let clock = crate::clock::WallClock::new();
         let run2 = run.clone();
         let sub = session
             .liveliness()
@@ -249,9 +254,14 @@ impl Events {
                 };
                 let alive = s.kind() == SampleKind::Put;
                 if alive {
-                    tracing::info!(who = who.as_str(), "present");
+                    tracing::debug!(who = who.as_str(), "present");
                 } else {
                     tracing::warn!(who = who.as_str(), "left");
+                    if let Ok(mut d) = departures.lock() {
+                        if d.len() < 64 {
+                            d.push((who, clock.now_unix_ns()));
+                        }
+                    }
                 }
                 if let Ok(mut p) = present.lock() {
                     if alive {
@@ -274,6 +284,14 @@ impl Events {
             .lock()
             .map(|p| p.contains(&who))
             .unwrap_or(false)
+    }
+
+    /// Participants whose token vanished, with the time (UNIX ns), in order.
+    pub fn departures(&self) -> Vec<(Participant, u64)> {
+        self.departures
+            .lock()
+            .map(|d| d.clone())
+            .unwrap_or_default()
     }
 
     /// Events lost because the queue was full.

@@ -24,8 +24,9 @@
 use crate::args::SideConfig;
 use crate::clock::WallClock;
 use crate::ingress::{Control, Handover, Inlet};
-use crate::report::{csv_name, json_name, write_json, LinkStats, LoopStats, SafeStats, SideReport};
+use crate::report::{write_json, LinkStats, LoopStats, SafeStats, SideReport};
 use crate::rules::{Deadlines, SafeAction, SafeRule};
+use crate::rundir::{csv_name, json_name, CsvWriter};
 use crate::session::{self, announce, put, Delivery, Event, Events};
 use crate::shutdown::Shutdown;
 use crate::stats::Hist;
@@ -143,6 +144,8 @@ pub async fn run_side(
     tracing::info!(role = me.as_str(), run_id = %run.run_id, clock = ?run.clock, "waiting for the emulator");
 
     let side = Side::new(scn, role);
+    let csv = run.out.join(csv_name(role));
+    let writer = CsvWriter::create(&csv).map_err(|source| ShellError::Io { path: csv, source })?;
     let (tx, rx) = tokio::sync::oneshot::channel();
     let thread_cfg = cfg.clone();
     std::thread::Builder::new()
@@ -159,6 +162,7 @@ pub async fn run_side(
                 info,
                 shutdown,
                 side,
+                writer,
                 link: LinkStats::default(),
                 interrupted: false,
                 epoch_unix_ns: None,
@@ -178,7 +182,8 @@ pub async fn run_side(
     let (l, result) = rx
         .await
         .map_err(|_| ShellError::Internal("the side loop panicked".into()))?;
-    let report = l.finish(&run.out)?;
+    let ended_early = result.as_ref().err().map(|e| e.to_string());
+    let report = l.finish(&run.out, ended_early)?;
     result.map(|()| report)
 }
 
@@ -195,6 +200,8 @@ struct SideLoop {
     info: Arc<Mutex<RunInfo>>,
     shutdown: Shutdown,
     side: Side,
+    /// The log, streamed to disk as the run goes.
+    writer: CsvWriter,
     link: LinkStats,
     interrupted: bool,
     /// The epoch of the start message we accepted (`None` before it).
@@ -315,6 +322,18 @@ impl SideLoop {
         Ok(())
     }
 
+    /// Hands the row the last step logged to the writer and empties the in-memory log.
+    fn log_row(&mut self, wait: bool) {
+        if let Some(row) = self.side.log.last_row() {
+            if wait {
+                self.writer.push_waiting(row);
+            } else {
+                self.writer.push(row);
+            }
+        }
+        self.side.log.clear();
+    }
+
     fn publish_sample(&mut self) -> Result<(), ShellError> {
         put(&self.publisher, codec::encode_state(&self.side.sample()))
     }
@@ -368,6 +387,7 @@ impl SideLoop {
                             self.side.receive(&d);
                         }
                         self.side.step();
+                        self.log_row(true);
                         tracing::trace!(k = s.k, deliveries = s.deliveries.len(), "step");
                         self.publish_sample()?;
                         last = Instant::now();
@@ -490,6 +510,7 @@ impl SideLoop {
                 self.side.forget_remote();
             }
             self.side.step();
+            self.log_row(false);
             tracing::trace!(k, "step");
             deadlines.took(start.elapsed().as_nanos() as u64);
             progress.tick(self.side.step_index());
@@ -499,7 +520,7 @@ impl SideLoop {
             }
         }
         self.loop_stats = Some(deadlines.stats(priority.is_ok()));
-        self.safe = Some(safe.stats().clone());
+        self.safe = Some(safe.stats());
         self.e2e = Some(e2e);
         match stop {
             Some(r) => self.stopped(r),
@@ -508,7 +529,11 @@ impl SideLoop {
     }
 
     /// Writes the log and the report, whatever state the run ended in.
-    fn finish(mut self, out: &std::path::Path) -> Result<SideReport, ShellError> {
+    fn finish(
+        mut self,
+        out: &std::path::Path,
+        ended_early: Option<String>,
+    ) -> Result<SideReport, ShellError> {
         self.link.queue_overflow = self.events.overflowed();
         self.link.control_ignored += self.control.ignored();
         let c = self.control.rx.snapshot();
@@ -520,14 +545,18 @@ impl SideLoop {
             self.link.before_start += inlet.rx.before_start.load(Ordering::Relaxed);
             self.link.queue_overflow += inlet.rx.overflow.load(Ordering::Relaxed);
         }
+        let log_rows_lost = self.writer.lost();
+        let epoch = self.epoch();
+        let lost = crate::report::departures(&self.events.departures(), epoch);
         let csv = out.join(csv_name(self.role));
-        std::fs::write(&csv, self.side.log.to_csv())
+        self.writer
+            .finish()
             .map_err(|source| ShellError::Io { path: csv, source })?;
         let report = SideReport {
             role: self.role,
             clock: self.cfg.run.clock,
             run_id: self.cfg.run.run_id.to_string(),
-            epoch_unix_ns: self.epoch(),
+            epoch_unix_ns: epoch,
             steps: self.side.step_index(),
             steps_planned: self.cfg.run.scenario.steps(),
             interrupted: self.interrupted,
@@ -538,6 +567,9 @@ impl SideLoop {
             safe: self.safe,
             e2e_delay_ms: self.e2e.as_ref().map(Hist::quantiles_ms),
             wall_s: self.wall_s,
+            ended_early,
+            lost,
+            log_rows_lost,
         };
         write_json(&out.join(json_name(self.role)), &report)?;
         tracing::info!(

@@ -1,0 +1,459 @@
+//! A run directory: the names of its files (one place), and writing them so that a crash
+//! or an error never leaves a half-written or mixed directory.
+//!
+//! Every writer puts its files in a staging directory inside the run directory
+//! (`.partial-<pid>-<n>/`) and [`Staging::commit`] renames them into place when the run is
+//! complete, then removes the run files the new run did not produce (so an old
+//! `channel.json` cannot sit beside a new in-process run). A run that fails before it
+//! commits leaves the previous run's files untouched; its staging directory is removed on
+//! drop (or, after a SIGKILL, left behind under its dotted name, never mixed in).
+//!
+//! A process started by hand writes each of its files under a temporary name beside the
+//! final one and renames it when complete ([`write_atomic`], [`CsvWriter`]).
+
+use crossbeam_queue::ArrayQueue;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use teleop_common::log::{format_rows, Log, COLUMNS};
+use teleop_common::scenario::Scenario;
+use teleop_common::sim::{self, Role, RunOutput, SimError};
+
+/// The master's log.
+pub const MASTER_CSV: &str = "master.csv";
+/// The slave's log.
+pub const SLAVE_CSV: &str = "slave.csv";
+/// The master's report.
+pub const MASTER_JSON: &str = "master.json";
+/// The slave's report.
+pub const SLAVE_JSON: &str = "slave.json";
+/// The emulator's report.
+pub const CHANNEL_JSON: &str = "channel.json";
+/// The run's summary.
+pub const SUMMARY_JSON: &str = "summary.json";
+/// The scenario as run (normalised, overrides applied).
+pub const SCENARIO_TOML: &str = "scenario.toml";
+/// Every file a run writes.
+pub const RUN_FILES: [&str; 7] = [
+    MASTER_CSV,
+    SLAVE_CSV,
+    MASTER_JSON,
+    SLAVE_JSON,
+    CHANNEL_JSON,
+    SUMMARY_JSON,
+    SCENARIO_TOML,
+];
+
+/// File name of a side's log.
+pub fn csv_name(role: Role) -> &'static str {
+    match role {
+        Role::Master => MASTER_CSV,
+        Role::Slave => SLAVE_CSV,
+    }
+}
+
+/// File name of a side's report.
+pub fn json_name(role: Role) -> &'static str {
+    match role {
+        Role::Master => MASTER_JSON,
+        Role::Slave => SLAVE_JSON,
+    }
+}
+
+fn io_err(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
+    move |source| SimError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The temporary name `path` is written under before [`write_atomic`] renames it.
+pub fn partial_name(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.partial-{}", std::process::id()))
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename: readers see the old
+/// file or the new one, never a part.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = partial_name(path);
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path)
+}
+
+/// A staging directory for a run's files.
+#[derive(Debug)]
+pub struct Staging {
+    dir: PathBuf,
+    tmp: PathBuf,
+    committed: bool,
+}
+
+static STAGING_SEQ: AtomicU64 = AtomicU64::new(0);
+
+impl Staging {
+    /// Creates `dir` (if needed) and a fresh staging directory in it.
+    pub fn new(dir: &Path) -> std::io::Result<Self> {
+        std::fs::create_dir_all(dir)?;
+        let n = STAGING_SEQ.fetch_add(1, Ordering::Relaxed);
+        let tmp = dir.join(format!(".partial-{}-{n}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir(&tmp)?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            tmp,
+            committed: false,
+        })
+    }
+
+    /// Where to write file `name` now.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.tmp.join(name)
+    }
+
+    /// The staging directory (what the processes of `teleop up` get as `--out`).
+    pub fn dir(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// The run directory the files go to.
+    pub fn target(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Leaves the staging directory in place (a failed run's partial files, for
+    /// inspection; never mixed into the run directory) and returns it.
+    pub fn keep(mut self) -> PathBuf {
+        self.committed = true;
+        self.tmp.clone()
+    }
+
+    /// Moves every staged file into the run directory and removes the run files it did
+    /// not stage.
+    pub fn commit(mut self) -> std::io::Result<()> {
+        let mut staged = Vec::new();
+        for e in std::fs::read_dir(&self.tmp)? {
+            let e = e?;
+            let name = e.file_name();
+            // An old file of the same name is unlinked first rather than replaced in
+            // place: ext4 flushes a truncated-and-rewritten file at close.
+            std::fs::rename(e.path(), self.dir.join(&name))?;
+            staged.push(name.to_string_lossy().into_owned());
+        }
+        for f in RUN_FILES {
+            if !staged.iter().any(|s| s == f) {
+                match std::fs::remove_file(self.dir.join(f)) {
+                    Ok(()) => {}
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                    Err(e) => return Err(e),
+                }
+            }
+        }
+        self.committed = true;
+        std::fs::remove_dir_all(&self.tmp)
+    }
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_dir_all(&self.tmp);
+        }
+    }
+}
+
+fn write_summary(st: &Staging, scn: &Scenario, summary: &sim::Summary) -> Result<(), SimError> {
+    let p = st.path(SUMMARY_JSON);
+    let json = serde_json::to_vec_pretty(summary).map_err(|e| SimError::Io {
+        path: p.clone(),
+        source: std::io::Error::other(e),
+    })?;
+    std::fs::write(&p, json).map_err(io_err(&p))?;
+    let p = st.path(SCENARIO_TOML);
+    std::fs::write(&p, scn.to_toml()).map_err(io_err(&p))
+}
+
+/// Runs the scenario in this process and writes `master.csv`, `slave.csv`,
+/// `summary.json` and `scenario.toml` into `dir`, streaming: rows are formatted on two
+/// threads while the simulation runs and memory does not grow with `duration_s`. The
+/// scenario and channel are checked before `dir` is touched; nothing in `dir` changes
+/// unless the run completes.
+pub fn run_and_write(scn: &Scenario, dir: &Path) -> Result<RunOutput, SimError> {
+    scn.validate()?;
+    // Builds (and so checks) the channel, delay trace included, before any file exists.
+    sim::Network::new(scn)?;
+    let st = Staging::new(dir).map_err(io_err(dir))?;
+    let width = COLUMNS.len();
+    let (m_path, s_path) = (st.path(MASTER_CSV), st.path(SLAVE_CSV));
+    let formatter = |rx: std::sync::mpsc::Receiver<Vec<f64>>, path: PathBuf| {
+        move || -> Result<(), SimError> {
+            let f = std::fs::File::create(&path).map_err(io_err(&path))?;
+            let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
+            let mut out = Vec::with_capacity(1 << 16);
+            Log::standard(0).format_header(&mut out);
+            for chunk in rx {
+                format_rows(&chunk, width, &mut out);
+                w.write_all(&out).map_err(io_err(&path))?;
+                out.clear();
+            }
+            w.write_all(&out).map_err(io_err(&path))?;
+            w.flush().map_err(io_err(&path))
+        }
+    };
+    let (m_tx, m_rx) = std::sync::mpsc::sync_channel::<Vec<f64>>(8);
+    let (s_tx, s_rx) = std::sync::mpsc::sync_channel::<Vec<f64>>(8);
+    let (result, m_written, s_written) = std::thread::scope(|sc| {
+        let m = sc.spawn(formatter(m_rx, m_path.clone()));
+        let s = sc.spawn(formatter(s_rx, s_path.clone()));
+        let result = sim::run_with(scn, false, |mr, sr| {
+            // A formatter that stopped (an I/O error) drops its receiver: say so now.
+            let gone = |p: &Path| SimError::Io {
+                path: p.to_path_buf(),
+                source: std::io::Error::other("the log writer stopped"),
+            };
+            m_tx.send(mr.to_vec()).map_err(|_| gone(&m_path))?;
+            s_tx.send(sr.to_vec()).map_err(|_| gone(&s_path))
+        });
+        drop((m_tx, s_tx));
+        let lost = |p: &Path| {
+            let path = p.to_path_buf();
+            move |_| {
+                Err(SimError::Io {
+                    path,
+                    source: std::io::Error::other("the log formatter thread panicked"),
+                })
+            }
+        };
+        let mw = m.join().unwrap_or_else(lost(&m_path));
+        let sw = s.join().unwrap_or_else(lost(&s_path));
+        (result, mw, sw)
+    });
+    // A writer's own error says more than the run's "writer stopped".
+    m_written?;
+    s_written?;
+    let run = result?;
+    write_summary(&st, scn, &run.summary)?;
+    st.commit().map_err(io_err(dir))?;
+    Ok(run)
+}
+
+/// Writes a finished in-process run (logs kept in memory) into `dir`, staged.
+pub fn write_run(dir: &Path, scn: &Scenario, out: &RunOutput) -> Result<(), SimError> {
+    let st = Staging::new(dir).map_err(io_err(dir))?;
+    // The two CSVs are independent: format them on two threads.
+    let (m, s) = std::thread::scope(|sc| {
+        let h = sc.spawn(|| out.master.log.to_csv());
+        let s = out.slave.log.to_csv();
+        (h.join(), s)
+    });
+    let m = m.map_err(|_| SimError::Io {
+        path: st.path(MASTER_CSV),
+        source: std::io::Error::other("the log formatter thread panicked"),
+    })?;
+    for (name, bytes) in [(MASTER_CSV, &m), (SLAVE_CSV, &s)] {
+        let p = st.path(name);
+        std::fs::write(&p, bytes).map_err(io_err(&p))?;
+    }
+    write_summary(&st, scn, &out.summary)?;
+    st.commit().map_err(io_err(dir))
+}
+
+/// Rows a [`CsvWriter`] holds between the loop and its writer thread (16 s at 1 kHz).
+pub const ROW_QUEUE: usize = 16_384;
+
+type Row = [f64; COLUMNS.len()];
+
+/// A side's log written while the run goes: the loop hands each row to a lock-free,
+/// preallocated queue; a writer thread formats and writes it to a temporary file, renamed
+/// to the final name by [`CsvWriter::finish`]. Memory does not grow with the run.
+#[derive(Debug)]
+pub struct CsvWriter {
+    queue: Arc<ArrayQueue<Row>>,
+    done: Arc<AtomicBool>,
+    lost: u64,
+    path: PathBuf,
+    tmp: PathBuf,
+    thread: Option<std::thread::JoinHandle<std::io::Result<u64>>>,
+}
+
+impl CsvWriter {
+    /// Starts writing `path` (under its partial name until finished).
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        let tmp = partial_name(path);
+        let f = std::fs::File::create(&tmp)?;
+        let queue = Arc::new(ArrayQueue::<Row>::new(ROW_QUEUE));
+        let done = Arc::new(AtomicBool::new(false));
+        let (q, d) = (queue.clone(), done.clone());
+        let thread = std::thread::Builder::new()
+            .name("log-writer".into())
+            .spawn(move || -> std::io::Result<u64> {
+                let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
+                let mut out = Vec::with_capacity(1 << 16);
+                Log::standard(0).format_header(&mut out);
+                let mut rows = 0u64;
+                loop {
+                    let finished = d.load(Ordering::Acquire);
+                    while let Some(r) = q.pop() {
+                        format_rows(&r, r.len(), &mut out);
+                        rows += 1;
+                        if out.len() >= 1 << 15 {
+                            w.write_all(&out)?;
+                            out.clear();
+                        }
+                    }
+                    if finished {
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                w.write_all(&out)?;
+                w.flush()?;
+                Ok(rows)
+            })?;
+        Ok(Self {
+            queue,
+            done,
+            lost: 0,
+            path: path.to_path_buf(),
+            tmp,
+            thread: Some(thread),
+        })
+    }
+
+    /// Hands one row on without blocking; a full queue (the disk stalled for
+    /// [`ROW_QUEUE`] steps) drops the row and counts it.
+    pub fn push(&mut self, row: &[f64]) -> bool {
+        let mut r: Row = [0.0; COLUMNS.len()];
+        let n = row.len().min(r.len());
+        r[..n].copy_from_slice(&row[..n]);
+        if self.queue.push(r).is_err() {
+            self.lost += 1;
+            return false;
+        }
+        true
+    }
+
+    /// Hands one row on, waiting for room (lockstep: no deadline, no row may be lost).
+    pub fn push_waiting(&mut self, row: &[f64]) {
+        let mut r: Row = [0.0; COLUMNS.len()];
+        let n = row.len().min(r.len());
+        r[..n].copy_from_slice(&row[..n]);
+        while let Err(back) = self.queue.push(r) {
+            r = back;
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Rows dropped because the queue was full.
+    pub fn lost(&self) -> u64 {
+        self.lost
+    }
+
+    /// Writes the rest, renames the file into place; returns the rows written.
+    pub fn finish(mut self) -> std::io::Result<u64> {
+        self.done.store(true, Ordering::Release);
+        let rows = match self.thread.take().map(|t| t.join()) {
+            Some(Ok(r)) => r?,
+            Some(Err(_)) => return Err(std::io::Error::other("the log writer thread panicked")),
+            None => 0,
+        };
+        std::fs::rename(&self.tmp, &self.path)?;
+        Ok(rows)
+    }
+}
+
+impl Drop for CsvWriter {
+    fn drop(&mut self) {
+        if let Some(t) = self.thread.take() {
+            self.done.store(true, Ordering::Release);
+            let _ = t.join();
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmpdir(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("teleop-rundir-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    #[test]
+    fn a_bad_channel_setting_touches_nothing_in_the_run_directory() {
+        let d = tmpdir("bad");
+        let good = Scenario::load(None, &["duration_s=0.05".into()]).expect("scenario");
+        run_and_write(&good, &d).expect("first run");
+        let before: Vec<Vec<u8>> = [MASTER_CSV, SUMMARY_JSON, SCENARIO_TOML]
+            .iter()
+            .map(|f| std::fs::read(d.join(f)).expect("file"))
+            .collect();
+        let err = Scenario::load(
+            None,
+            &["duration_s=0.05".into(), "channel.to_slave.loss.p=2".into()],
+        )
+        .expect_err("loss.p = 2 is rejected");
+        assert!(err.to_string().contains("channel.to_slave.loss.p"), "{err}");
+        // Even a scenario built around the check is refused before any file is made.
+        let mut bad = good.clone();
+        bad.channel.to_slave.loss.p = 2.0;
+        assert!(run_and_write(&bad, &d).is_err());
+        let after: Vec<Vec<u8>> = [MASTER_CSV, SUMMARY_JSON, SCENARIO_TOML]
+            .iter()
+            .map(|f| std::fs::read(d.join(f)).expect("file"))
+            .collect();
+        assert_eq!(before, after);
+        let leftovers: Vec<_> = std::fs::read_dir(&d)
+            .expect("dir")
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+            .collect();
+        assert!(leftovers.is_empty(), "{leftovers:?}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn streamed_logs_equal_the_logs_kept_in_memory() {
+        let d = tmpdir("stream");
+        let scn = Scenario::load(None, &["duration_s=1.3".into()]).expect("scenario");
+        let whole = sim::run(&scn).expect("run");
+        let streamed = run_and_write(&scn, &d).expect("run");
+        assert_eq!(
+            std::fs::read(d.join(MASTER_CSV)).expect("csv"),
+            whole.master.log.to_csv()
+        );
+        assert_eq!(
+            std::fs::read(d.join(SLAVE_CSV)).expect("csv"),
+            whole.slave.log.to_csv()
+        );
+        assert_eq!(streamed.summary, whole.summary);
+        assert_eq!(streamed.master.log.rows(), 0);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_csv_writer_writes_every_row_and_renames_at_the_end() {
+        let d = tmpdir("writer");
+        std::fs::create_dir_all(&d).expect("dir");
+        let p = d.join(MASTER_CSV);
+        let mut w = CsvWriter::create(&p).expect("writer");
+        for k in 0..40_000 {
+            let mut row = [0.0; COLUMNS.len()];
+            row[0] = k as f64 * 1e-3;
+            w.push_waiting(&row);
+        }
+        assert!(!p.exists(), "only the partial file exists while writing");
+        assert_eq!(w.finish().expect("finish"), 40_000);
+        let log = Log::read(&p).expect("read");
+        assert_eq!(log.rows(), 40_000);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
