@@ -160,7 +160,7 @@ fn bench_sim(a: &BenchArgs) -> Result<()> {
         let o = Command::new("python3")
             .arg(&script)
             .arg("--scenario")
-            .arg(ran.join("scenario.toml"))
+            .arg(ran.join(teleop_shell::rundir::SCENARIO_TOML))
             .arg("--out")
             .arg(&np_out)
             .output()
@@ -236,8 +236,8 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
             let (_, wall) = crate::up::launch(&args)?;
             walls[i].push(wall.as_secs_f64());
             for (f, log) in [
-                ("master.csv", &sim.master.log),
-                ("slave.csv", &sim.slave.log),
+                (teleop_shell::rundir::MASTER_CSV, &sim.master.log),
+                (teleop_shell::rundir::SLAVE_CSV, &sim.slave.log),
             ] {
                 identical &= std::fs::read(args.out.join(f))? == log.to_csv();
             }

@@ -209,8 +209,11 @@ impl RunData {
             let p = dir.join(f);
             Log::read(&p).with_context(|| format!("reading the run log {}", p.display()))
         };
-        let (master, slave) = (read("master.csv")?, read("slave.csv")?);
-        let scn = match std::fs::read_to_string(dir.join("scenario.toml")) {
+        let (master, slave) = (
+            read(teleop_shell::rundir::MASTER_CSV)?,
+            read(teleop_shell::rundir::SLAVE_CSV)?,
+        );
+        let scn = match std::fs::read_to_string(dir.join(teleop_shell::rundir::SCENARIO_TOML)) {
             Ok(text) => match Scenario::from_toml(&text, &[], "run", Some(dir.to_path_buf())) {
                 Ok(s) => Some(s),
                 Err(e) => {
@@ -220,16 +223,17 @@ impl RunData {
             },
             Err(_) => None,
         };
-        let summary: Option<serde_json::Value> = match std::fs::read(dir.join("summary.json")) {
-            Ok(bytes) => match serde_json::from_slice(&bytes) {
-                Ok(v) => Some(v),
-                Err(e) => {
-                    tracing::warn!(error = %e, "summary.json unreadable; ignoring it");
-                    None
-                }
-            },
-            Err(_) => None,
-        };
+        let summary: Option<serde_json::Value> =
+            match std::fs::read(dir.join(teleop_shell::rundir::SUMMARY_JSON)) {
+                Ok(bytes) => match serde_json::from_slice(&bytes) {
+                    Ok(v) => Some(v),
+                    Err(e) => {
+                        tracing::warn!(error = %e, "summary.json unreadable; ignoring it");
+                        None
+                    }
+                },
+                Err(_) => None,
+            };
         let robot = scn.as_ref().map(|s| s.robot.clone()).unwrap_or_default();
         let wall = scn
             .as_ref()
@@ -298,11 +302,11 @@ impl RunData {
         wall: Wall,
         diverged_at: Option<f64>,
     ) -> Result<Self> {
-        let m = ArmLog::from_log(master, "master.csv")?;
-        let s = ArmLog::from_log(slave, "slave.csv")?;
+        let m = ArmLog::from_log(master, teleop_shell::rundir::MASTER_CSV)?;
+        let s = ArmLog::from_log(slave, teleop_shell::rundir::SLAVE_CSV)?;
         let force = [
-            column(slave, "slave.csv", "fx")?,
-            column(slave, "slave.csv", "fy")?,
+            column(slave, teleop_shell::rundir::SLAVE_CSV, "fx")?,
+            column(slave, teleop_shell::rundir::SLAVE_CSV, "fy")?,
         ];
         let metrics = Metrics::from_logs(master, slave, theta).context("computing metrics")?;
         Ok(Self {

@@ -438,7 +438,7 @@ fn run_distributed(
             tail.join("\n")
         );
     }
-    let path = dir.join("summary.json");
+    let path = dir.join(teleop_shell::rundir::SUMMARY_JSON);
     let bytes = std::fs::read(&path)
         .with_context(|| format!("`teleop up` succeeded but left no {}", path.display()))?;
     serde_json::from_slice(&bytes).with_context(|| format!("parsing {}", path.display()))

@@ -586,8 +586,8 @@ pub fn bench_lockstep(scenario: Option<&Path>, runs: usize) -> Result<()> {
         let (_, wall) = launch(&a)?;
         walls.push(wall.as_secs_f64());
         for (f, log) in [
-            ("master.csv", &sim.master.log),
-            ("slave.csv", &sim.slave.log),
+            (teleop_shell::rundir::MASTER_CSV, &sim.master.log),
+            (teleop_shell::rundir::SLAVE_CSV, &sim.slave.log),
         ] {
             let got = std::fs::read(a.out.join(f)).with_context(|| format!("reading {f}"))?;
             identical &= got == log.to_csv();

@@ -185,6 +185,14 @@ impl Proc {
             .status();
     }
 
+    /// Sends `signal` (`STOP`, `CONT`, ...) with kill(1).
+    pub fn signal(&self, signal: &str) {
+        let _ = Command::new("kill")
+            .arg(format!("-{signal}"))
+            .arg(self.id().to_string())
+            .status();
+    }
+
     /// Everything it wrote on stderr so far.
     pub fn stderr_text(&self) -> String {
         read(&self.stderr)
@@ -338,6 +346,40 @@ impl RunArgs {
         a.extend(self.zenoh_args(role, false));
         a.extend(extra.iter().cloned());
         Proc::spawn(role, &format!("teleop-{role}"), &a, &self.out)
+    }
+}
+
+/// The ids of the running processes whose parent is `ppid` (from /proc).
+pub fn children_of(ppid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    let Ok(rd) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for e in rd.flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+            continue;
+        };
+        if let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+            // pid (comm) state ppid ...: comm may hold spaces, so split after the last ')'.
+            let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+            let mut f = rest.split_whitespace();
+            let state = f.next().unwrap_or("");
+            if f.next().and_then(|p| p.parse::<u32>().ok()) == Some(ppid) && state != "Z" {
+                out.push(pid);
+            }
+        }
+    }
+    out
+}
+
+/// Whether process `pid` is still running (not gone, not a zombie).
+pub fn is_running(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => {
+            let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+            rest.split_whitespace().next() != Some("Z")
+        }
+        Err(_) => false,
     }
 }
 

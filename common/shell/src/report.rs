@@ -276,8 +276,8 @@ fn stream_metrics(
     let (mut m, mut s) = (open(Role::Master)?, open(Role::Slave)?);
     let mut acc = MetricsAcc::new(
         theta,
-        Columns::of(m.header(), "master.csv")?,
-        Columns::of(s.header(), "slave.csv")?,
+        Columns::of(m.header(), crate::rundir::MASTER_CSV)?,
+        Columns::of(s.header(), crate::rundir::SLAVE_CSV)?,
     );
     let (mut mr, mut sr) = (Vec::new(), Vec::new());
     while acc.rows() < until_rows && m.next_row(&mut mr)? && s.next_row(&mut sr)? {
@@ -312,8 +312,12 @@ fn validity(
             ));
         }
         if let Some(since) = r.safe.as_ref().and_then(|s| s.in_safe_at_end_since_s) {
+            let peer = match r.role {
+                Role::Master => "slave",
+                Role::Slave => "master",
+            };
             why.push(format!(
-                "the {name} ended in the safe behaviour (no fresh remote sample since t = {since:.3} s)"
+                "the {name} ended in the safe behaviour (no fresh sample from the {peer} since t = {since:.3} s)"
             ));
             rows = rows.min((since / scn.dt_s).floor().max(0.0) as u64);
         }

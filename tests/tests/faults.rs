@@ -1,0 +1,137 @@
+//! Faults in real time, one smoke test each with generous bounds (the rules themselves,
+//! safe behaviour and deadline accounting, have deterministic tests in
+//! `teleop_shell::rules`): a frozen emulator, a side killed outright, and `teleop up`
+//! killed outright.
+
+use std::time::{Duration, Instant};
+use teleop_common::log::Log;
+use teleop_common::metrics::sync_error_deg;
+use teleop_tests::{
+    assert_no_panic, children_of, is_running, json, out_dir, realtime_slot, Proc, RunArgs,
+};
+
+const LIMIT: Duration = Duration::from_secs(60);
+
+#[test]
+fn a_frozen_emulator_is_ridden_out_in_the_safe_behaviour() {
+    let _slot = realtime_slot();
+    let dir = out_dir("fault-sigstop");
+    let run = RunArgs::new("paper-free", &["duration_s=8"], "realtime", &dir);
+    let mut emulator = run.emulator("emulator");
+    let mut master = run.side("master", &[]);
+    let mut slave = run.side("slave", &[]);
+    // Settled (≈ 2.1 s after the epoch), then frozen for 2 s.
+    std::thread::sleep(Duration::from_millis(3500));
+    emulator.signal("STOP");
+    std::thread::sleep(Duration::from_millis(2000));
+    emulator.signal("CONT");
+    for p in [&mut emulator, &mut master, &mut slave] {
+        p.expect_success(LIMIT);
+    }
+    assert_no_panic(&[&emulator, &master, &slave]);
+    for side in ["master", "slave"] {
+        let r = json(&dir.join(format!("{side}.json")));
+        assert_eq!(r["steps"], 8000, "{side}");
+        let safe = &r["safe"];
+        assert!(safe["entries"].as_u64() >= Some(1), "{side}: {safe}");
+        let (first, back) = (
+            safe["first_at_s"].as_f64(),
+            safe["last_resume_at_s"].as_f64(),
+        );
+        assert!(
+            first.zip(back).is_some_and(|(f, b)| b > f),
+            "{side} did not resume: {safe}"
+        );
+        assert!(safe["in_safe_at_end_since_s"].is_null(), "{side}: {safe}");
+    }
+    let m = Log::read(&dir.join("master.csv")).expect("master.csv");
+    let s = Log::read(&dir.join("slave.csv")).expect("slave.csv");
+    let err = sync_error_deg(&m, &s).expect("sync error");
+    let end = *err.last().expect("rows");
+    println!("sync error at the end after the freeze: {end:.4}°");
+    assert!(end < 1.0, "the arms did not come back together: {end}°");
+}
+
+#[test]
+fn a_killed_side_is_named_by_the_survivors_which_end_on_time() {
+    let _slot = realtime_slot();
+    let dir = out_dir("fault-sigkill-side");
+    let run = RunArgs::new("paper-free", &["duration_s=6"], "realtime", &dir);
+    let mut emulator = run.emulator("emulator");
+    let mut master = run.side("master", &[]);
+    let mut slave = run.side("slave", &[]);
+    std::thread::sleep(Duration::from_millis(3000));
+    slave.kill();
+    let killed = Instant::now();
+    for p in [&mut emulator, &mut master] {
+        p.expect_success(LIMIT);
+    }
+    let ended = killed.elapsed().as_secs_f64();
+    assert_no_panic(&[&emulator, &master]);
+    // Both end at duration_s (≈ 3 s after the kill), not at a timeout.
+    assert!(
+        ended < 15.0,
+        "the survivors took {ended:.1} s after the kill"
+    );
+    let m = json(&dir.join("master.json"));
+    assert_eq!(m["steps"], 6000);
+    // In peer mode the sides are not linked to each other and see only the emulator's
+    // presence: the master knows its peer's loss by its samples stopping.
+    assert!(
+        m["safe"]["in_safe_at_end_since_s"].as_f64().is_some(),
+        "the master did not end in the safe behaviour: {}",
+        m["safe"]
+    );
+    let c = json(&dir.join("channel.json"));
+    let lost = c["lost"].as_array().cloned().unwrap_or_default();
+    assert!(
+        lost.iter()
+            .any(|d| d["who"] == "slave"
+                && d["at_s"].as_f64().is_some_and(|t| (0.0..6.0).contains(&t))),
+        "channel.json does not name the lost slave: {}",
+        c["lost"]
+    );
+}
+
+#[test]
+fn the_children_of_a_killed_teleop_up_exit_within_a_second() {
+    let _slot = realtime_slot();
+    let dir = out_dir("fault-sigkill-up");
+    let out = dir.join("up");
+    let args: Vec<String> = ["up", "--set", "duration_s=60", "--out"]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.display().to_string()])
+        .collect();
+    let mut up = Proc::spawn("up", "teleop", &args, &dir);
+    // Wait for its three processes.
+    let start = Instant::now();
+    let mut kids = Vec::new();
+    while start.elapsed() < Duration::from_secs(30) {
+        kids = children_of(up.id());
+        if kids.len() >= 3 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(kids.len(), 3, "teleop up did not start three processes");
+    std::thread::sleep(Duration::from_millis(1500));
+    up.kill();
+    let killed = Instant::now();
+    while kids.iter().any(|p| is_running(*p)) && killed.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let took = killed.elapsed().as_secs_f64();
+    let left: Vec<u32> = kids.iter().copied().filter(|p| is_running(*p)).collect();
+    for p in &left {
+        let _ = std::process::Command::new("kill")
+            .args(["-KILL", &p.to_string()])
+            .status();
+    }
+    println!("children of the killed teleop up gone after {took:.3} s");
+    assert!(left.is_empty(), "still running 10 s after: {left:?}");
+    // Generous bound (the figure is in the note): the contract is 1 s.
+    assert!(took < 3.0, "children took {took:.3} s to exit");
+    // A killed run never committed: nothing of it in the run directory.
+    assert!(!out.join("summary.json").exists());
+}
