@@ -133,6 +133,7 @@ impl Hist {
             min: self.min as f64 * scale,
             p50: self.percentile(50.0) * scale,
             p99: self.percentile(99.0) * scale,
+            p999: Some(self.percentile(99.9) * scale),
             max: self.max as f64 * scale,
         }
     }
@@ -151,6 +152,9 @@ pub struct Quantiles {
     pub p50: f64,
     /// 99th percentile (nearest rank).
     pub p99: f64,
+    /// 99.9th percentile (nearest rank; `null` where the source keeps none).
+    #[serde(default)]
+    pub p999: Option<f64>,
     /// Largest.
     pub max: f64,
 }

@@ -26,7 +26,13 @@ pub enum What {
     /// The cost of security: lockstep wall time and realtime end-to-end delay with
     /// user/password + ACL and with mutual TLS, against `--insecure`, in one invocation.
     Security,
-    /// All of the above.
+    /// A flooding client pushing stale `State`s (copies of delivered ones) at the slave's inbox (insecure runs) at
+    /// 1k, 10k and as fast as it can, against a clean run in the same invocation.
+    Flood,
+    /// One long realtime run (`--soak-s`): RSS of the three processes over time, file
+    /// sizes, lateness and the drift of t.
+    Soak,
+    /// All of the above but flood and soak.
     All,
 }
 
@@ -57,6 +63,12 @@ pub struct BenchArgs {
     /// Realtime: keep the CPUs from idling (see `teleop up --keep-cpus-awake`).
     #[arg(long)]
     pub keep_cpus_awake: bool,
+    /// Duration of each flood run, s.
+    #[arg(long, default_value_t = 6.0)]
+    pub flood_s: f64,
+    /// Duration of the soak run, s.
+    #[arg(long, default_value_t = 600.0)]
+    pub soak_s: f64,
 }
 
 fn stats(mut v: Vec<Duration>) -> (f64, f64, f64) {
@@ -198,6 +210,293 @@ pub fn run(a: BenchArgs) -> Result<()> {
     if matches!(a.what, What::Security | What::All) {
         bench_security(&a)?;
     }
+    if a.what == What::Flood {
+        bench_flood(&a)?;
+    }
+    if a.what == What::Soak {
+        bench_soak(&a)?;
+    }
+    Ok(())
+}
+
+/// Pushes stale, genuine `State`s (copies of what it hears on `key`) at `key` on `endpoint` at `rate` per second (0: as
+/// fast as it can) until `stop`; returns how many it sent.
+fn flood(
+    endpoint: &str,
+    key: &str,
+    rate: u64,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<u64> {
+    use std::sync::atomic::Ordering;
+    use zenoh::Wait;
+    let mut c = zenoh::Config::default();
+    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+        c.insert_json5(k, v)
+            .map_err(|e| anyhow::anyhow!("flood client config {k}: {e}"))
+    };
+    set(&mut c, "mode", "\"client\"")?;
+    set(&mut c, "connect/endpoints", &format!("[\"{endpoint}\"]"))?;
+    set(&mut c, "scouting/multicast/enabled", "false")?;
+    let session = zenoh::open(c)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("flood client: {e}"))?;
+    let publisher = session
+        .declare_publisher(key.to_string())
+        .congestion_control(zenoh::qos::CongestionControl::Drop)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("flood publisher: {e}"))?;
+    // Stale and genuine: copies of the newest sample the emulator delivered to the slave
+    // (the flooder hears it on the same key), which the slave already has, so only the
+    // newest-sample rule rejects them and nothing forged ever steers the arm.
+    let newest: std::sync::Arc<std::sync::Mutex<Option<Vec<u8>>>> = Default::default();
+    let keep = newest.clone();
+    let _sub = session
+        .declare_subscriber(key.to_string())
+        .callback(move |s| {
+            if let Ok(mut n) = keep.lock() {
+                *n = Some(s.payload().to_bytes().into_owned());
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("flood subscriber: {e}"))?;
+    let t0 = Instant::now();
+    let mut sent = 0u64;
+    while !stop.load(Ordering::Relaxed) {
+        let Some(msg) = newest.lock().ok().and_then(|n| n.clone()) else {
+            std::thread::sleep(Duration::from_millis(1));
+            continue;
+        };
+        if rate > 0 {
+            let due = (t0.elapsed().as_secs_f64() * rate as f64) as u64;
+            if sent >= due {
+                std::thread::sleep(Duration::from_micros(200));
+                continue;
+            }
+        }
+        if publisher.put(msg).wait().is_ok() {
+            sent += 1;
+        }
+    }
+    let _ = session.close().wait();
+    Ok(sent)
+}
+
+/// Clean realtime run, then runs with a flooder at 1k, 10k and as fast as it can.
+fn bench_flood(a: &BenchArgs) -> Result<()> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let tmp = scratch_dir("flood");
+    let dur = a.flood_s;
+    println!(
+        "flood: paper-free realtime {dur:.0} s, insecure, a client pushing stale States at the slave's inbox; slave loop figures:"
+    );
+    for rate in [None, Some(1_000u64), Some(10_000), Some(0)] {
+        let port = crate::up::free_port()?;
+        let run_id = format!("flood-{}-{port}", std::process::id());
+        let args = UpArgs {
+            scn: ScenarioArgs {
+                scenario: None,
+                sets: vec![format!("duration_s={dur}")],
+            },
+            out: tmp.join("up"),
+            quiet: true,
+            insecure: true,
+            port: Some(port),
+            run_id: Some(run_id.clone()),
+            keep_cpus_awake: a.keep_cpus_awake,
+            ..UpArgs::default()
+        };
+        let stop = AtomicBool::new(false);
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let key = format!("teleop/{run_id}/inbox/slave");
+        let (run, sent, secs) = std::thread::scope(|sc| {
+            let flooder = rate.map(|r| {
+                let (endpoint, key, stop) = (&endpoint, &key, &stop);
+                sc.spawn(move || {
+                    // The emulator listens a moment after launch starts.
+                    std::thread::sleep(Duration::from_millis(300));
+                    let t0 = Instant::now();
+                    let mut sent = 0;
+                    while !stop.load(Ordering::Relaxed) {
+                        match flood(endpoint, key, r, stop) {
+                            Ok(n) => sent += n,
+                            Err(_) => std::thread::sleep(Duration::from_millis(100)),
+                        }
+                    }
+                    (sent, t0.elapsed().as_secs_f64())
+                })
+            });
+            let run = crate::up::launch(&args);
+            stop.store(true, Ordering::Relaxed);
+            let (sent, secs) = flooder
+                .map(|h| h.join().unwrap_or((0, 1.0)))
+                .unwrap_or((0, 1.0));
+            (run, sent, secs)
+        });
+        let label = match rate {
+            None => "clean".to_string(),
+            Some(0) => "as fast as it can".to_string(),
+            Some(r) => format!("{r}/s"),
+        };
+        let (s, _) = match run {
+            Ok(r) => r,
+            Err(e) => {
+                println!("  {label:<18} FAILED: {e:#}");
+                continue;
+            }
+        };
+        let l = s.slave.loop_stats.clone().unwrap_or_default();
+        println!(
+            "  {label:<18} flood {:>7.0} msg/s ({} sent, slave rx stale {}) | missed deadlines {} | period error p99 {:.0} / max {:.0} µs | step p99.9 {:.1} / max {:.1} µs | settle(0.2°) {}",
+            sent as f64 / secs.max(1e-9),
+            sent,
+            s.slave.rx.stale,
+            l.missed_deadlines,
+            l.period_error_us.p99,
+            l.period_error_us.max,
+            l.step_us.p999.unwrap_or(f64::NAN),
+            l.step_us.max,
+            s.summary
+                .metrics
+                .settle_0_2deg_s
+                .map_or("never".to_string(), |t| format!("{t:.3} s")),
+        );
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(())
+}
+
+/// Resident set size of process `pid`, kB.
+fn rss_kb(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+}
+
+/// Our child processes: (pid, command name).
+fn children() -> Vec<(u32, String)> {
+    let me = std::process::id();
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        let Some((head, rest)) = stat.rsplit_once(')') else {
+            continue;
+        };
+        let comm = head.split_once('(').map_or("", |(_, c)| c).to_string();
+        if rest
+            .split_whitespace()
+            .nth(1)
+            .and_then(|p| p.parse::<u32>().ok())
+            == Some(me)
+        {
+            out.push((pid, comm));
+        }
+    }
+    out
+}
+
+/// One long realtime run; RSS of each process sampled every second.
+fn bench_soak(a: &BenchArgs) -> Result<()> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let tmp = scratch_dir("soak");
+    let dur = a.soak_s;
+    let args = UpArgs {
+        scn: ScenarioArgs {
+            scenario: None,
+            sets: vec![format!("duration_s={dur}")],
+        },
+        out: tmp.join("up"),
+        quiet: true,
+        keep_cpus_awake: a.keep_cpus_awake,
+        ..UpArgs::default()
+    };
+    let stop = AtomicBool::new(false);
+    // name → (RSS at 5 s, at 60 s, at the last sample, max), kB.
+    type Rss = std::collections::BTreeMap<String, (u64, u64, u64, u64)>;
+    let (run, rss): (Result<_>, Rss) = std::thread::scope(|sc| {
+        let sampler = sc.spawn(|| {
+            let mut rss = Rss::new();
+            let t0 = Instant::now();
+            while !stop.load(Ordering::Relaxed) {
+                let t = t0.elapsed().as_secs_f64();
+                for (pid, name) in children() {
+                    if let Some(kb) = rss_kb(pid) {
+                        let e = rss.entry(name).or_insert((0, 0, 0, 0));
+                        if t < 5.0 || e.0 == 0 {
+                            e.0 = kb;
+                        }
+                        if t < 60.0 || e.1 == 0 {
+                            e.1 = kb;
+                        }
+                        e.2 = kb;
+                        e.3 = e.3.max(kb);
+                    }
+                }
+                std::thread::sleep(Duration::from_secs(1));
+            }
+            rss
+        });
+        let run = crate::up::launch(&args);
+        stop.store(true, Ordering::Relaxed);
+        (run, sampler.join().unwrap_or_default())
+    });
+    let (s, wall) = run?;
+    println!(
+        "soak: paper-free realtime {dur:.0} s, 3 processes (wall {:.1} s):",
+        wall.as_secs_f64()
+    );
+    for (name, (first, at60, last, max)) in &rss {
+        println!(
+            "  RSS {name:<24} at start {:.1} MB, at 60 s {:.1} MB, at the end {:.1} MB (growth after the first minute {:+.1} MB), max {:.1} MB",
+            *first as f64 / 1024.0,
+            *at60 as f64 / 1024.0,
+            *last as f64 / 1024.0,
+            (*last as f64 - *at60 as f64) / 1024.0,
+            *max as f64 / 1024.0
+        );
+    }
+    for f in teleop_shell::rundir::RUN_FILES {
+        if let Ok(m) = std::fs::metadata(args.out.join(f)) {
+            println!("  file {f:<14} {:.1} MB", m.len() as f64 / 1e6);
+        }
+    }
+    for r in [&s.master, &s.slave] {
+        if let Some(l) = &r.loop_stats {
+            println!(
+                "  loop {:<6} steps {} of {} | lateness p50 {:.0} / p99 {:.0} / max {:.0} µs, last step {:.0} µs late | missed deadlines {} in {} stalls | step p99.9 {:.1} / max {:.1} µs",
+                r.role_name(),
+                r.steps,
+                r.steps_planned,
+                l.lateness_us.p50,
+                l.lateness_us.p99,
+                l.lateness_us.max,
+                l.final_lateness_us,
+                l.missed_deadlines,
+                l.missed_episodes,
+                l.step_us.p999.unwrap_or(f64::NAN),
+                l.step_us.max,
+            );
+        }
+    }
+    println!(
+        "  {} | settle(0.2°) {}",
+        if s.summary.complete {
+            "complete"
+        } else {
+            "INCOMPLETE"
+        },
+        s.summary
+            .metrics
+            .settle_0_2deg_s
+            .map_or("never".into(), |t| format!("{t:.3} s"))
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }
 

@@ -55,6 +55,9 @@ pub struct UpArgs {
     /// OUT/zenoh/, the emulator listening on tls/127.0.0.1:PORT.
     #[arg(long)]
     pub tls: bool,
+    /// Loopback port of the emulator's listener (default: one the OS picks).
+    #[arg(long)]
+    pub port: Option<u16>,
 }
 
 impl Default for UpArgs {
@@ -69,6 +72,7 @@ impl Default for UpArgs {
             keep_cpus_awake: false,
             insecure: false,
             tls: false,
+            port: None,
         }
     }
 }
@@ -170,7 +174,7 @@ pub fn write_run_kit(dir: &Path, run_id: &str, endpoint: &str, tls: bool) -> Res
 }
 
 /// A free TCP port on 127.0.0.1 (the OS picks it; it is released just before use).
-fn free_port() -> Result<u16> {
+pub fn free_port() -> Result<u16> {
     let l = std::net::TcpListener::bind("127.0.0.1:0").context("finding a free port")?;
     Ok(l.local_addr()?.port())
 }
@@ -216,7 +220,10 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     let scn = a.scn.load()?;
     let dir = find_programs()?;
     let shutdown = Shutdown::on_signals_in_thread().context("installing signal handlers")?;
-    let port = free_port()?;
+    let port = match a.port {
+        Some(p) => p,
+        None => free_port()?,
+    };
     let endpoint = if a.tls {
         format!("tls/127.0.0.1:{port}")
     } else {

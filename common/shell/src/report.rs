@@ -61,6 +61,10 @@ pub struct LoopStats {
     pub missed_episodes: u64,
     /// Time spent in one step (receive, control, integrate, publish), µs.
     pub step_us: Quantiles,
+    /// Lateness of the last step run, µs: how far t has drifted behind the wall clock
+    /// by the end (the loop never skips a step, so a drift would show here).
+    #[serde(default)]
+    pub final_lateness_us: f64,
 }
 
 /// The realtime safe behaviour's record.
@@ -372,6 +376,7 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
         min: q.min,
         p50: q.p50,
         p99: q.p99,
+        p999: None,
         max: q.max,
     };
     let out = RunSummary {

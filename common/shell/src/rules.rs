@@ -21,6 +21,7 @@ pub struct Deadlines {
     episodes: u64,
     was_missed: bool,
     prev_start_ns: Option<u64>,
+    last_lateness_ns: u64,
 }
 
 impl Deadlines {
@@ -36,6 +37,7 @@ impl Deadlines {
             episodes: 0,
             was_missed: false,
             prev_start_ns: None,
+            last_lateness_ns: 0,
         }
     }
 
@@ -44,6 +46,7 @@ impl Deadlines {
     /// one period late).
     pub fn started(&mut self, deadline_ns: u64, start_ns: u64, t_s: f64) -> bool {
         let lateness = start_ns.saturating_sub(deadline_ns);
+        self.last_lateness_ns = lateness;
         self.late.record_ns(lateness);
         let missed = lateness > self.dt_ns;
         if missed && !self.was_missed {
@@ -84,6 +87,7 @@ impl Deadlines {
             missed_at_s: self.missed_at.clone(),
             missed_episodes: self.episodes,
             step_us: self.step.quantiles_us(),
+            final_lateness_us: self.last_lateness_ns as f64 / 1e3,
         }
     }
 }

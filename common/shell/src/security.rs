@@ -324,10 +324,10 @@ pub fn config_of(kit: &Kit, who: Identity, dictionary: &Path) -> Value {
     } else {
         (vec![], endpoints)
     };
-    // The processes' transport: one message straight to the socket, no batching queue.
-    // Both ends of a link must agree (see the README, "Security").
+    // The stock transport, which stock clients and zenohd speak too; only the depth of
+    // our real-time transmission queue differs, a local setting (see `session`).
     let mut transport = json!({
-        "unicast": { "lowlatency": true, "qos": { "enabled": false } },
+        "link": { "tx": { "queue": { "size": { "real_time": crate::session::TX_QUEUE_REAL_TIME } } } },
     });
     match &kit.auth {
         Auth::UsrPwd(c) => {

@@ -81,6 +81,22 @@ pub fn zenoh_config(z: &ZenohArgs, who: Participant) -> Result<zenoh::Config, Sh
     Ok(c)
 }
 
+/// Batches the transmission queue of our `RealTime` priority holds (the stock default is
+/// 2, the most Zenoh allows is 16). An express put takes one batch; with 2, a tx task that
+/// is not scheduled for a millisecond (a preempted virtual CPU) made the 1 kHz publishers
+/// drop samples (`CongestionControl::Drop` waits at most `wait_before_drop`, 1 ms): 10–29
+/// of 6000 per side in a 6 s run, measured. With 16, none in the same runs. Local to each
+/// process: nothing on the wire changes.
+pub const TX_QUEUE_REAL_TIME: usize = 16;
+
+fn set_tx_queue(c: &mut zenoh::Config) -> Result<(), ShellError> {
+    set(
+        c,
+        "transport/link/tx/queue/size/real_time",
+        &TX_QUEUE_REAL_TIME.to_string(),
+    )
+}
+
 /// Today's router-less configuration without authentication (`--insecure`).
 fn insecure_defaults(who: Participant) -> Result<zenoh::Config, ShellError> {
     let mut c = zenoh::Config::default();
@@ -90,11 +106,9 @@ fn insecure_defaults(who: Participant) -> Result<zenoh::Config, ShellError> {
     // connects to nobody, so the sides never link to each other.
     set(&mut c, "scouting/multicast/enabled", "false")?;
     set(&mut c, "scouting/gossip/autoconnect", "[]")?;
-    // Lockstep is one round trip per step: the low-latency transport writes each
-    // message straight to the socket (no batching queue), about 35% faster. It
-    // requires qos off and messages below one batch (codec::MAX_MESSAGE_BYTES).
-    set(&mut c, "transport/unicast/lowlatency", "true")?;
-    set(&mut c, "transport/unicast/qos/enabled", "false")?;
+    // The stock transport (no `lowlatency`, QoS on), which a stock Zenoh client or
+    // zenohd also speaks: a link whose ends disagree on it loses the stream silently.
+    set_tx_queue(&mut c)?;
     // Reconnect fast when the emulator comes back.
     set(
         &mut c,

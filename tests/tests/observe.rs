@@ -1,0 +1,96 @@
+//! A foreign client with Zenoh's default configuration sees every sample of a run: the
+//! README's stock-client snippet, run as it stands against an `--insecure` realtime run.
+
+use std::time::{Duration, Instant};
+use teleop_tests::{
+    assert_no_panic, out_dir, python, realtime_slot, wait_for_file, workspace, Proc, RunArgs,
+};
+
+const LIMIT: Duration = Duration::from_secs(60);
+
+fn snippet() -> String {
+    let readme = std::fs::read_to_string(workspace().join("README.md")).expect("README");
+    let start = readme
+        .find("<!-- stock-snippet:start -->")
+        .expect("snippet start marker");
+    readme[start..]
+        .split("```python\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .expect("a python block after the marker")
+        .to_string()
+}
+
+#[test]
+fn stock_clients_see_every_sample() {
+    let _slot = realtime_slot();
+    let py = python();
+    for attempt in 0..2 {
+        let dir = out_dir(&format!("observe-stock-{attempt}"));
+        let script = dir.join("stock.py");
+        std::fs::write(&script, snippet()).expect("script");
+        let steps = 3000u64;
+        let run = RunArgs::new("paper-free", &["duration_s=3"], "realtime", &dir).insecure();
+        let mut emulator = run.emulator("emulator");
+        // The client connects to the emulator's listener: wait for it.
+        let port = run.endpoint.rsplit(':').next().expect("port").to_string();
+        let t0 = Instant::now();
+        while std::net::TcpStream::connect(format!("127.0.0.1:{port}")).is_err() {
+            assert!(
+                t0.elapsed() < Duration::from_secs(20),
+                "the emulator never listened"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let client = Proc::spawn(
+            "stock-client",
+            py.to_str().expect("utf-8 path"),
+            &[
+                script.display().to_string(),
+                run.endpoint.clone(),
+                run.run_id.clone(),
+                "12".into(),
+            ],
+            &dir,
+        );
+        wait_for_file(&client.stdout, Duration::from_secs(20));
+        let t0 = Instant::now();
+        while !client.stdout_text().contains("subscribed") {
+            assert!(
+                t0.elapsed() < Duration::from_secs(20),
+                "{}",
+                client.stderr_text()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // Let the subscription reach the emulator before any sample exists.
+        std::thread::sleep(Duration::from_millis(500));
+        let mut master = run.side("master", &[]);
+        let mut slave = run.side("slave", &[]);
+        for p in [&mut emulator, &mut master, &mut slave] {
+            p.expect_success(LIMIT);
+        }
+        let mut client = client;
+        client.expect_success(LIMIT);
+        assert_no_panic(&[&emulator, &master, &slave]);
+        let out = client.stdout_text();
+        println!("{out}");
+        for side in ["master", "slave"] {
+            let key = format!("teleop/{}/state/{side}", run.run_id);
+            let line = out
+                .lines()
+                .find(|l| l.starts_with(&format!("{key} ")))
+                .unwrap_or_else(|| panic!("nothing on {key}:\n{out}"));
+            let f: Vec<u64> = line
+                .split_whitespace()
+                .skip(1)
+                .filter_map(|w| w.parse().ok())
+                .collect();
+            assert_eq!(
+                f,
+                vec![steps, 0, steps - 1],
+                "{key}: count, first, last seq (attempt {attempt})"
+            );
+        }
+    }
+}
