@@ -293,17 +293,10 @@ fn bench_flood(a: &BenchArgs) -> Result<()> {
         let port = crate::up::free_port()?;
         let run_id = format!("flood-{}-{port}", std::process::id());
         let args = UpArgs {
-            scn: ScenarioArgs {
-                scenario: None,
-                sets: vec![format!("duration_s={dur}")],
-            },
-            out: tmp.join("up"),
-            quiet: true,
             insecure: true,
             port: Some(port),
             run_id: Some(run_id.clone()),
-            keep_cpus_awake: a.keep_cpus_awake,
-            ..UpArgs::default()
+            ..UpArgs::paper_free_realtime(dur, tmp.join("up"), a.keep_cpus_awake)
         };
         let stop = AtomicBool::new(false);
         let endpoint = format!("tcp/127.0.0.1:{port}");
@@ -406,16 +399,7 @@ fn bench_soak(a: &BenchArgs) -> Result<()> {
     use std::sync::atomic::{AtomicBool, Ordering};
     let tmp = scratch_dir("soak");
     let dur = a.soak_s;
-    let args = UpArgs {
-        scn: ScenarioArgs {
-            scenario: None,
-            sets: vec![format!("duration_s={dur}")],
-        },
-        out: tmp.join("up"),
-        quiet: true,
-        keep_cpus_awake: a.keep_cpus_awake,
-        ..UpArgs::default()
-    };
+    let args = UpArgs::paper_free_realtime(dur, tmp.join("up"), a.keep_cpus_awake);
     let stop = AtomicBool::new(false);
     // name → (RSS at 5 s, at 60 s, at the last sample, max), kB.
     type Rss = std::collections::BTreeMap<String, (u64, u64, u64, u64)>;
@@ -469,10 +453,11 @@ fn bench_soak(a: &BenchArgs) -> Result<()> {
     for r in [&s.master, &s.slave] {
         if let Some(l) = &r.loop_stats {
             println!(
-                "  loop {:<6} steps {} of {} | lateness p50 {:.0} / p99 {:.0} / max {:.0} µs, last step {:.0} µs late | missed deadlines {} in {} stalls | step p99.9 {:.1} / max {:.1} µs",
+                "  loop {:<6} steps {} of {}, log rows lost {} | lateness p50 {:.0} / p99 {:.0} / max {:.0} µs, last step {:.0} µs late | missed deadlines {} in {} stalls | step p99.9 {:.1} / max {:.1} µs",
                 r.role_name(),
                 r.steps,
                 r.steps_planned,
+                r.log_rows_lost,
                 l.lateness_us.p50,
                 l.lateness_us.p99,
                 l.lateness_us.max,
@@ -486,10 +471,9 @@ fn bench_soak(a: &BenchArgs) -> Result<()> {
     }
     println!(
         "  {} | settle(0.2°) {}",
-        if s.summary.complete {
-            "complete"
-        } else {
-            "INCOMPLETE"
+        match &s.summary.why_incomplete {
+            None => "complete".to_string(),
+            Some(why) => format!("INCOMPLETE: {why}"),
         },
         s.summary
             .metrics

@@ -100,7 +100,11 @@ pub fn figures(d: &RunData) -> Vec<(&'static str, Figure)> {
 pub fn summary_line(d: &RunData) -> String {
     let m = &d.metrics;
     let s = |v: Option<f64>| v.map_or("never".to_string(), |x| format!("{x:.3} s"));
-    let mut line = format!(
+    let mut line = match &d.incomplete {
+        Some(why) => format!("INCOMPLETE: {why}. "),
+        None => String::new(),
+    };
+    line += &format!(
         "{}: settle(2°) {}, settle(0.2°) {}, peak contact force {:.1} N",
         d.name,
         s(m.settle_2deg_s),
@@ -192,6 +196,9 @@ pub struct RunData {
     pub metrics: Metrics,
     /// First non-finite plant state, if any.
     pub diverged_at: Option<f64>,
+    /// Why these logs are not a whole run (logs of unequal length, or an incomplete run
+    /// by its `summary.json`), if they are not.
+    pub incomplete: Option<String>,
 }
 
 impl RunData {
@@ -273,7 +280,11 @@ impl RunData {
             .as_ref()
             .and_then(|v| v.get("diverged_at_s"))
             .and_then(|t| t.as_f64());
-        Self::build(name, &master, &slave, theta, &robot, wall, diverged_at)
+        let mut d = Self::build(name, &master, &slave, theta, &robot, wall, diverged_at)?;
+        if let Some(why) = text("why_incomplete") {
+            d.incomplete = Some(why);
+        }
+        Ok(d)
     }
 
     /// Wraps an in-process run (no files involved).
@@ -309,7 +320,18 @@ impl RunData {
             column(slave, teleop_shell::rundir::SLAVE_CSV, "fy")?,
         ];
         let metrics = Metrics::from_logs(master, slave, theta).context("computing metrics")?;
+        let incomplete = (master.rows() != slave.rows()).then(|| {
+            format!(
+                "{} has {} rows and {} has {}: the metrics cover the first {}",
+                teleop_shell::rundir::MASTER_CSV,
+                master.rows(),
+                teleop_shell::rundir::SLAVE_CSV,
+                slave.rows(),
+                master.rows().min(slave.rows())
+            )
+        });
         Ok(Self {
+            incomplete,
             name,
             master: m,
             slave: s,

@@ -82,6 +82,20 @@ impl UpArgs {
     pub fn default_job() -> Self {
         Self::default()
     }
+
+    /// A quiet realtime paper-free run of `duration_s` into `out` (the benches' runs).
+    pub fn paper_free_realtime(duration_s: f64, out: PathBuf, keep_cpus_awake: bool) -> Self {
+        Self {
+            scn: ScenarioArgs {
+                scenario: None,
+                sets: vec![format!("duration_s={duration_s}")],
+            },
+            out,
+            quiet: true,
+            keep_cpus_awake,
+            ..Self::default()
+        }
+    }
 }
 
 /// The three programs, in start order.
@@ -618,16 +632,7 @@ pub fn bench_lockstep(scenario: Option<&Path>, runs: usize) -> Result<()> {
 /// and achieved delays (`keep_cpus_awake`: see [`UpArgs::keep_cpus_awake`]).
 pub fn bench_realtime(duration_s: f64, keep_cpus_awake: bool) -> Result<()> {
     let tmp = std::env::temp_dir().join(format!("teleop-bench-realtime-{}", std::process::id()));
-    let a = UpArgs {
-        scn: ScenarioArgs {
-            scenario: None,
-            sets: vec![format!("duration_s={duration_s}")],
-        },
-        out: tmp.join("up"),
-        quiet: true,
-        keep_cpus_awake,
-        ..UpArgs::default()
-    };
+    let a = UpArgs::paper_free_realtime(duration_s, tmp.join("up"), keep_cpus_awake);
     let (s, _) = launch(&a)?;
     println!(
         "realtime {} ({duration_s:.0} s, 3 processes):",

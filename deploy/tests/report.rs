@@ -223,3 +223,40 @@ fn tiny_sweep_writes_one_row_per_point_and_heat_maps() {
     check_png(&out.join(format!("{map}.png")));
     check_svg(&out.join(format!("{map}.svg")), "<rect");
 }
+
+#[test]
+fn report_on_logs_of_unequal_length_says_so_and_does_not_panic() {
+    let tmp = TempDir::new("report-truncated");
+    let run = tmp.0.join("run");
+    let run_s = run.to_str().expect("utf-8");
+    teleop(&["sim", "--quiet", "--set", "duration_s=2", "--out", run_s]);
+    // A master log cut off after 1000 rows, mid-line.
+    let text = std::fs::read_to_string(run.join("master.csv")).expect("log");
+    let cut: String = text.lines().take(1001).collect::<Vec<_>>().join("\n") + "\n0.1,0.";
+    std::fs::write(run.join("master.csv"), cut).expect("write");
+    let out = Command::new(TELEOP)
+        .args(["report", run_s])
+        .output()
+        .expect("run");
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    // The cut line is malformed: a clear error naming the file and line, or a report that
+    // says the logs are unequal.
+    if out.status.success() {
+        assert!(stdout.contains("INCOMPLETE"), "{stdout}");
+    } else {
+        assert!(stderr.contains("master.csv"), "{stderr}");
+    }
+    // Whole lines only: the report runs and says INCOMPLETE.
+    let whole: String = text.lines().take(1001).collect::<Vec<_>>().join("\n") + "\n";
+    std::fs::write(run.join("master.csv"), whole).expect("write");
+    let out = teleop(&["report", run_s]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("INCOMPLETE: master.csv has 1000 rows and slave.csv has 2000"),
+        "{stdout}"
+    );
+}

@@ -349,6 +349,27 @@ impl RunArgs {
     }
 }
 
+/// Asserts that `side`'s report in `dir` ran all `steps`, entered the safe behaviour and
+/// came back from it (`context` goes into the messages).
+pub fn assert_safe_and_resumed(dir: &Path, side: &str, steps: u64, context: &str) {
+    let r = json(&dir.join(format!("{side}.json")));
+    assert_eq!(r["steps"], steps, "{side}");
+    let safe = &r["safe"];
+    assert!(
+        safe["entries"].as_u64() >= Some(1),
+        "{side} never went to the safe behaviour: {safe}"
+    );
+    let (first, back) = (
+        safe["first_at_s"].as_f64(),
+        safe["last_resume_at_s"].as_f64(),
+    );
+    assert!(
+        first.zip(back).is_some_and(|(f, b)| b > f),
+        "{side}: no resume after the safe behaviour ({safe}; {context})"
+    );
+    assert!(safe["in_safe_at_end_since_s"].is_null(), "{side}: {safe}");
+}
+
 /// The ids of the running processes whose parent is `ppid` (from /proc).
 pub fn children_of(ppid: u32) -> Vec<u32> {
     let mut out = Vec::new();

@@ -30,19 +30,7 @@ fn a_frozen_emulator_is_ridden_out_in_the_safe_behaviour() {
     }
     assert_no_panic(&[&emulator, &master, &slave]);
     for side in ["master", "slave"] {
-        let r = json(&dir.join(format!("{side}.json")));
-        assert_eq!(r["steps"], 8000, "{side}");
-        let safe = &r["safe"];
-        assert!(safe["entries"].as_u64() >= Some(1), "{side}: {safe}");
-        let (first, back) = (
-            safe["first_at_s"].as_f64(),
-            safe["last_resume_at_s"].as_f64(),
-        );
-        assert!(
-            first.zip(back).is_some_and(|(f, b)| b > f),
-            "{side} did not resume: {safe}"
-        );
-        assert!(safe["in_safe_at_end_since_s"].is_null(), "{side}: {safe}");
+        teleop_tests::assert_safe_and_resumed(&dir, side, 8000, "frozen for 2 s");
     }
     let m = Log::read(&dir.join("master.csv")).expect("master.csv");
     let s = Log::read(&dir.join("slave.csv")).expect("slave.csv");

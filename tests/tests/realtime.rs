@@ -82,20 +82,11 @@ fn the_emulator_can_die_and_come_back() {
         "the second emulator did not resume: {c}"
     );
     for side in ["master", "slave"] {
-        let r = json(&dir.join(format!("{side}.json")));
-        assert_eq!(r["steps"], 9000, "{side}");
-        let safe = &r["safe"];
-        assert!(
-            safe["entries"].as_u64() >= Some(1),
-            "{side} never went to the safe behaviour: {safe}"
-        );
-        let (first, back) = (
-            safe["first_at_s"].as_f64(),
-            safe["last_resume_at_s"].as_f64(),
-        );
-        assert!(
-            first.zip(back).is_some_and(|(f, b)| b > f),
-            "{side}: no resume after the safe behaviour ({safe}; restart {restarted:.1} s after the kill)"
+        teleop_tests::assert_safe_and_resumed(
+            &dir,
+            side,
+            9000,
+            &format!("restart {restarted:.1} s after the kill"),
         );
     }
     // Resynchronised: the arms agree again at the end.

@@ -102,40 +102,70 @@ pub fn init_tracing() {
 pub const PROGRESS_EVERY: Duration = Duration::from_millis(250);
 
 /// One `progress` line on stdout every [`PROGRESS_EVERY`]: `progress <who> step=K/N t_s=T`.
-/// `teleop up` reads these to show how far a run is.
+/// `teleop up` reads these to show how far a run is. The lines are printed by a thread of
+/// their own: a loop's [`Progress::tick`] is one atomic store, so a stalled reader of
+/// stdout (a full pipe) or the stdout lock can never hold up a realtime loop.
 #[derive(Debug)]
 pub struct Progress {
-    who: &'static str,
-    steps: u64,
-    dt_s: f64,
-    next: Instant,
+    k: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Progress {
-    /// Starts the clock; the first line comes after [`PROGRESS_EVERY`].
+    /// Starts the printer; the first line comes after [`PROGRESS_EVERY`].
     pub fn new(who: &'static str, steps: u64, dt_s: f64) -> Self {
-        Self {
-            who,
-            steps,
-            dt_s,
-            next: Instant::now() + PROGRESS_EVERY,
-        }
-    }
-
-    /// Prints a line if [`PROGRESS_EVERY`] has passed (and always for the last step).
-    pub fn tick(&mut self, k: u64) {
-        let now = Instant::now();
-        if now >= self.next || k == self.steps {
-            self.next = now + PROGRESS_EVERY;
+        use std::sync::atomic::Ordering;
+        let k = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (k2, stop2) = (k.clone(), stop.clone());
+        let print = move |k: u64| {
             let mut out = std::io::stdout().lock();
             let _ = writeln!(
                 out,
-                "progress {} step={k}/{} t_s={:.3}",
-                self.who,
-                self.steps,
-                k as f64 * self.dt_s
+                "progress {who} step={k}/{steps} t_s={:.3}",
+                k as f64 * dt_s
             );
             let _ = out.flush();
+        };
+        let thread = std::thread::Builder::new()
+            .name("progress".into())
+            .spawn(move || {
+                let mut next = Instant::now() + PROGRESS_EVERY;
+                let mut last = None;
+                loop {
+                    let done = stop2.load(Ordering::Acquire);
+                    let now = k2.load(Ordering::Relaxed);
+                    if done || now >= steps {
+                        // The last line, always.
+                        if last != Some(now) {
+                            print(now);
+                        }
+                        return;
+                    }
+                    if Instant::now() >= next {
+                        next += PROGRESS_EVERY;
+                        print(now);
+                        last = Some(now);
+                    }
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+            })
+            .ok();
+        Self { k, stop, thread }
+    }
+
+    /// Records that `k` steps are done.
+    pub fn tick(&mut self, k: u64) {
+        self.k.store(k, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
         }
     }
 }

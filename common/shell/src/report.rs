@@ -325,19 +325,27 @@ fn validity(
             ));
             rows = rows.min((since / scn.dt_s).floor().max(0.0) as u64);
         }
-        for d in &r.lost {
-            if d.who != name {
-                why.push(format!(
-                    "the {name} saw the {} leave at t = {:.3} s",
-                    d.who, d.at_s
-                ));
-            }
+        for d in r
+            .lost
+            .iter()
+            .filter(|d| d.who == "emulator" && emulator.interrupted)
+        {
+            why.push(format!(
+                "the {name} saw the {} leave at t = {:.3} s",
+                d.who, d.at_s
+            ));
         }
     }
     if emulator.interrupted {
         why.push("the emulator was interrupted".into());
     }
-    for d in &emulator.lost {
+    // A side that ran every step leaves at the end: that is no loss.
+    let finished = |who: &str| {
+        [master, slave]
+            .iter()
+            .any(|r| r.role_name() == who && r.steps >= planned && r.ended_early.is_none())
+    };
+    for d in emulator.lost.iter().filter(|d| !finished(&d.who)) {
         why.push(format!(
             "the emulator saw the {} leave at t = {:.3} s",
             d.who, d.at_s
