@@ -157,8 +157,6 @@ async fn garbage_and_nan_are_counted_and_ignored() {
             "connect/endpoints",
             serde_json::to_string(&connect).expect("json"),
         ),
-        ("transport/unicast/lowlatency", "true".into()),
-        ("transport/unicast/qos/enabled", "false".into()),
     ] {
         cfg.insert_json5(k, &v).expect("config");
     }

@@ -20,7 +20,7 @@ const DT: f64 = 1e-3;
 /// The joint angle every forged sample carries: no real sample of paper-free comes near it.
 const FORGED_Q: f64 = 1.0;
 
-/// A client configuration with no credentials whose transport matches the processes' (so
+/// A client configuration with no credentials and the stock transport, as the processes (so
 /// that a refusal is the authentication's doing, not a transport mismatch).
 fn bare_config(mode: &str, endpoint: &str) -> zenoh::Config {
     let mut c = zenoh::Config::default();
@@ -29,8 +29,6 @@ fn bare_config(mode: &str, endpoint: &str) -> zenoh::Config {
         ("scouting/multicast/enabled", "false".into()),
         ("listen/endpoints", "[]".into()),
         ("connect/endpoints", format!("[\"{endpoint}\"]")),
-        ("transport/unicast/lowlatency", "true".into()),
-        ("transport/unicast/qos/enabled", "false".into()),
     ] {
         c.insert_json5(k, &v).expect("config");
     }

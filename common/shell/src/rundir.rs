@@ -89,8 +89,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 /// A staging directory for a run's files.
 #[derive(Debug)]
 pub struct Staging {
-    dir: PathBuf,
-    tmp: PathBuf,
+    target: PathBuf,
+    stage: PathBuf,
     committed: bool,
 }
 
@@ -101,53 +101,53 @@ impl Staging {
     pub fn new(dir: &Path) -> std::io::Result<Self> {
         std::fs::create_dir_all(dir)?;
         let n = STAGING_SEQ.fetch_add(1, Ordering::Relaxed);
-        let tmp = dir.join(format!(".partial-{}-{n}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&tmp);
-        std::fs::create_dir(&tmp)?;
+        let stage = dir.join(format!(".partial-{}-{n}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&stage);
+        std::fs::create_dir(&stage)?;
         Ok(Self {
-            dir: dir.to_path_buf(),
-            tmp,
+            target: dir.to_path_buf(),
+            stage,
             committed: false,
         })
     }
 
     /// Where to write file `name` now.
     pub fn path(&self, name: &str) -> PathBuf {
-        self.tmp.join(name)
+        self.stage.join(name)
     }
 
     /// The staging directory (what the processes of `teleop up` get as `--out`).
     pub fn dir(&self) -> &Path {
-        &self.tmp
+        &self.stage
     }
 
     /// The run directory the files go to.
     pub fn target(&self) -> &Path {
-        &self.dir
+        &self.target
     }
 
     /// Leaves the staging directory in place (a failed run's partial files, for
     /// inspection; never mixed into the run directory) and returns it.
     pub fn keep(mut self) -> PathBuf {
         self.committed = true;
-        self.tmp.clone()
+        self.stage.clone()
     }
 
     /// Moves every staged file into the run directory and removes the run files it did
     /// not stage.
     pub fn commit(mut self) -> std::io::Result<()> {
         let mut staged = Vec::new();
-        for e in std::fs::read_dir(&self.tmp)? {
+        for e in std::fs::read_dir(&self.stage)? {
             let e = e?;
             let name = e.file_name();
             // An old file of the same name is unlinked first rather than replaced in
             // place: ext4 flushes a truncated-and-rewritten file at close.
-            std::fs::rename(e.path(), self.dir.join(&name))?;
+            std::fs::rename(e.path(), self.target.join(&name))?;
             staged.push(name.to_string_lossy().into_owned());
         }
         for f in RUN_FILES {
             if !staged.iter().any(|s| s == f) {
-                match std::fs::remove_file(self.dir.join(f)) {
+                match std::fs::remove_file(self.target.join(f)) {
                     Ok(()) => {}
                     Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
                     Err(e) => return Err(e),
@@ -155,14 +155,14 @@ impl Staging {
             }
         }
         self.committed = true;
-        std::fs::remove_dir_all(&self.tmp)
+        std::fs::remove_dir_all(&self.stage)
     }
 }
 
 impl Drop for Staging {
     fn drop(&mut self) {
         if !self.committed {
-            let _ = std::fs::remove_dir_all(&self.tmp);
+            let _ = std::fs::remove_dir_all(&self.stage);
         }
     }
 }

@@ -351,7 +351,8 @@ pub fn config_of(kit: &Kit, who: Identity, dictionary: &Path) -> Value {
                 tls["connect_certificate"] = json!(path_str(&certs.cert(name)));
                 tls["connect_private_key"] = json!(path_str(&certs.key(name)));
             }
-            transport["link"] = json!({ "protocols": ["tls"], "tls": tls });
+            transport["link"]["protocols"] = json!(["tls"]);
+            transport["link"]["tls"] = tls;
         }
     }
     let mut c = json!({
@@ -745,7 +746,14 @@ mod tests {
             ..kit(Topology::Peer)
         };
         for who in IDENTITIES {
-            let c = zenoh_config(&config_of(&k, who, dict));
+            let v = config_of(&k, who, dict);
+            // The stock transport, with the deeper real-time queue, TLS or not.
+            assert_eq!(
+                v["transport"]["link"]["tx"]["queue"]["size"]["real_time"],
+                crate::session::TX_QUEUE_REAL_TIME
+            );
+            assert!(v["transport"]["unicast"].is_null(), "{v}");
+            let c = zenoh_config(&v);
             assert_eq!(check_secure(&c), Ok(()), "{who:?} with TLS");
         }
     }
