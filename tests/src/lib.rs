@@ -370,6 +370,15 @@ pub fn assert_safe_and_resumed(dir: &Path, side: &str, steps: u64, context: &str
     assert!(safe["in_safe_at_end_since_s"].is_null(), "{side}: {safe}");
 }
 
+/// The sync error (degrees) at the last row of the run in `dir`, and the master's rows.
+pub fn last_rows_synchronised(dir: &Path) -> (f64, usize) {
+    use teleop_common::log::Log;
+    let m = Log::read(&dir.join("master.csv")).expect("master.csv");
+    let s = Log::read(&dir.join("slave.csv")).expect("slave.csv");
+    let e = teleop_common::metrics::sync_error_deg(&m, &s).expect("sync error");
+    (*e.last().expect("rows"), m.rows())
+}
+
 /// The ids of the running processes whose parent is `ppid` (from /proc).
 pub fn children_of(ppid: u32) -> Vec<u32> {
     let mut out = Vec::new();

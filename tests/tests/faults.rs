@@ -4,8 +4,6 @@
 //! killed outright.
 
 use std::time::{Duration, Instant};
-use teleop_common::log::Log;
-use teleop_common::metrics::sync_error_deg;
 use teleop_tests::{
     assert_no_panic, children_of, is_running, json, out_dir, realtime_slot, Proc, RunArgs,
 };
@@ -32,10 +30,7 @@ fn a_frozen_emulator_is_ridden_out_in_the_safe_behaviour() {
     for side in ["master", "slave"] {
         teleop_tests::assert_safe_and_resumed(&dir, side, 8000, "frozen for 2 s");
     }
-    let m = Log::read(&dir.join("master.csv")).expect("master.csv");
-    let s = Log::read(&dir.join("slave.csv")).expect("slave.csv");
-    let err = sync_error_deg(&m, &s).expect("sync error");
-    let end = *err.last().expect("rows");
+    let (end, _) = teleop_tests::last_rows_synchronised(&dir);
     println!("sync error at the end after the freeze: {end:.4}°");
     assert!(end < 1.0, "the arms did not come back together: {end}°");
 }

@@ -7,7 +7,6 @@ use std::time::{Duration, Instant};
 use teleop_common::codec;
 use teleop_common::keys::RunId;
 use teleop_common::log::Log;
-use teleop_common::metrics::sync_error_deg;
 use teleop_common::msg::StateSample;
 use teleop_common::sim::Role;
 use teleop_tests::{assert_no_panic, free_port, json, out_dir, realtime_slot, teleop, RunArgs};
@@ -50,13 +49,6 @@ fn a_realtime_run_converges() {
     }
 }
 
-fn last_rows_synchronised(dir: &std::path::Path) -> (f64, usize) {
-    let m = Log::read(&dir.join("master.csv")).expect("master.csv");
-    let s = Log::read(&dir.join("slave.csv")).expect("slave.csv");
-    let e = sync_error_deg(&m, &s).expect("sync error");
-    (*e.last().expect("rows"), m.rows())
-}
-
 #[test]
 fn the_emulator_can_die_and_come_back() {
     let _slot = realtime_slot();
@@ -90,7 +82,7 @@ fn the_emulator_can_die_and_come_back() {
         );
     }
     // Resynchronised: the arms agree again at the end.
-    let (err, rows) = last_rows_synchronised(&dir);
+    let (err, rows) = teleop_tests::last_rows_synchronised(&dir);
     assert_eq!(rows, 9000);
     assert!(err < 0.2, "sync error at the end {err}°");
 }
@@ -232,6 +224,6 @@ async fn garbage_and_nan_are_counted_and_ignored() {
             r["rx"]
         );
     }
-    let (err, _) = last_rows_synchronised(&dir);
+    let (err, _) = teleop_tests::last_rows_synchronised(&dir);
     assert!(err < 0.2, "sync error at the end {err}°");
 }
