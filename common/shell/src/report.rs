@@ -65,6 +65,9 @@ pub struct LoopStats {
     /// by the end (the loop never skips a step, so a drift would show here).
     #[serde(default)]
     pub final_lateness_us: f64,
+    /// The part of `step_us` spent publishing the step's sample (the Zenoh put), µs.
+    #[serde(default)]
+    pub publish_us: Quantiles,
 }
 
 /// The realtime safe behaviour's record.

@@ -16,6 +16,7 @@ pub struct Deadlines {
     period: Hist,
     late: Hist,
     step: Hist,
+    publish: Hist,
     missed: u64,
     missed_at: Vec<f64>,
     episodes: u64,
@@ -32,6 +33,7 @@ impl Deadlines {
             period: Hist::new(),
             late: Hist::new(),
             step: Hist::new(),
+            publish: Hist::new(),
             missed: 0,
             missed_at: Vec::with_capacity(MISSED_KEPT),
             episodes: 0,
@@ -72,6 +74,11 @@ impl Deadlines {
         self.step.record_ns(ns);
     }
 
+    /// Publishing the step's sample (the Zenoh put) took `ns`.
+    pub fn published(&mut self, ns: u64) {
+        self.publish.record_ns(ns);
+    }
+
     /// Missed deadlines so far.
     pub fn missed(&self) -> u64 {
         self.missed
@@ -88,6 +95,7 @@ impl Deadlines {
             missed_episodes: self.episodes,
             step_us: self.step.quantiles_us(),
             final_lateness_us: self.last_lateness_ns as f64 / 1e3,
+            publish_us: self.publish.quantiles_us(),
         }
     }
 }

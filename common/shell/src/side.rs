@@ -487,12 +487,14 @@ impl SideLoop {
                 tracing::debug!(k, "missed deadline");
             }
             // Our sample first: it is the one the peer waits for.
+            let put_at = Instant::now();
             if let Err(e) = self.publish_sample() {
                 put_errors += 1;
                 if put_errors == 1 {
                     tracing::warn!(error = %e, "cannot publish (counted, not fatal)");
                 }
             }
+            deadlines.published(put_at.elapsed().as_nanos() as u64);
             // Bounded work whatever arrived: one stop flag, at most one sample.
             if let Some(r) = self.control.stop() {
                 stop = Some(r);
