@@ -453,7 +453,7 @@ fn bench_soak(a: &BenchArgs) -> Result<()> {
     for r in [&s.master, &s.slave] {
         if let Some(l) = &r.loop_stats {
             println!(
-                "  loop {:<6} steps {} of {}, log rows lost {} | lateness p50 {:.0} / p99 {:.0} / max {:.0} µs, last step {:.0} µs late | missed deadlines {} in {} stalls | step p99.9 {:.1} / max {:.1} µs, of which publishing p99.9 {:.1} / max {:.1} µs",
+                "  loop {:<6} steps {} of {}, log rows lost {} | lateness p50 {:.0} / p99 {:.0} / max {:.0} µs, last step {:.0} µs late | missed deadlines {} in {} stalls | step p99.9 {:.1} / max {:.1} µs, of which the hand-over to the publisher p99.9 {:.1} / max {:.1} µs; the put on its own thread p99.9 {:.1} / max {:.1} µs",
                 r.role_name(),
                 r.steps,
                 r.steps_planned,
@@ -468,6 +468,8 @@ fn bench_soak(a: &BenchArgs) -> Result<()> {
                 l.step_us.max,
                 l.publish_us.p999.unwrap_or(f64::NAN),
                 l.publish_us.max,
+                l.put_us.p999.unwrap_or(f64::NAN),
+                l.put_us.max,
             );
         }
     }

@@ -560,6 +560,14 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
             println!("{l}");
         }
         println!("rx   {:<6}: {}", role_name(r), rx_line(&r.rx, &r.link));
+        if r.link.send_superseded + r.link.put_errors > 0 {
+            println!(
+                "send {:<6}: {} samples dropped before the publisher sent them, {} puts failed",
+                role_name(r),
+                r.link.send_superseded,
+                r.link.put_errors
+            );
+        }
         if r.log_rows_lost > 0 {
             println!(
                 "log  {:<6}: {} ROWS LOST (the disk did not keep up)",

@@ -36,6 +36,13 @@ pub struct LinkStats {
     /// Realtime: samples that came before the run's epoch was known (dropped).
     #[serde(default)]
     pub before_start: u64,
+    /// Realtime: own samples dropped from the full send queue (64) before the publisher
+    /// thread sent them (not sent).
+    #[serde(default)]
+    pub send_superseded: u64,
+    /// Realtime: puts that failed (not sent).
+    #[serde(default)]
+    pub put_errors: u64,
 }
 
 /// Timing of a realtime control loop.
@@ -65,9 +72,12 @@ pub struct LoopStats {
     /// by the end (the loop never skips a step, so a drift would show here).
     #[serde(default)]
     pub final_lateness_us: f64,
-    /// The part of `step_us` spent publishing the step's sample (the Zenoh put), µs.
+    /// The part of `step_us` spent handing the step's sample to the publisher thread, µs.
     #[serde(default)]
     pub publish_us: Quantiles,
+    /// The Zenoh put of each sample on the publisher thread, µs (off the loop).
+    #[serde(default)]
+    pub put_us: Quantiles,
 }
 
 /// The realtime safe behaviour's record.

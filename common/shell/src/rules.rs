@@ -96,6 +96,7 @@ impl Deadlines {
             step_us: self.step.quantiles_us(),
             final_lateness_us: self.last_lateness_ns as f64 / 1e3,
             publish_us: self.publish.quantiles_us(),
+            put_us: Default::default(),
         }
     }
 }

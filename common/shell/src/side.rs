@@ -31,12 +31,14 @@ use crate::session::{self, announce, put, Delivery, Event, Events};
 use crate::shutdown::Shutdown;
 use crate::stats::Hist;
 use crate::{Progress, ShellError};
-use std::sync::atomic::Ordering;
+use crossbeam_queue::ArrayQueue;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use teleop_common::codec::{self, ClockKind, CodecError, Message, RunInfo, StopReason};
 use teleop_common::keys::Participant;
+use teleop_common::msg::StateSample;
 use teleop_common::sim::{Reception, Role, RxStats, Side};
 use zenoh::pubsub::Publisher;
 use zenoh::{Session, Wait};
@@ -125,7 +127,7 @@ pub async fn run_side(
         .control(&session, &run.run_id, control.clone())
         .await?;
     events.presence(&session, &run.run_id).await?;
-    let publisher = session::publisher(&session, run.run_id.state(role), delivery).await?;
+    let publisher = Arc::new(session::publisher(&session, run.run_id.state(role), delivery).await?);
     let (q_info, reply_key) = (info.clone(), run.run_id.run_info(role));
     let _queryable = session
         .declare_queryable(run.run_id.run_info(role))
@@ -187,6 +189,85 @@ pub async fn run_side(
     result.map(|()| report)
 }
 
+/// Realtime: samples the publisher thread may fall behind by (64 ms at 1 kHz).
+const OUTBOX: usize = 64;
+
+/// Realtime: the way out for the loop's samples. The Zenoh put runs on a thread of its own
+/// (it took up to 78 ms now and then on the loop thread, measured); the loop hands each
+/// sample over through a lock-free queue of [`OUTBOX`] samples and wakes the thread, which
+/// sends them in order. A publisher that falls further behind than that loses the oldest
+/// (counted), never the loop's time.
+struct Outbox {
+    slot: Arc<ArrayQueue<StateSample>>,
+    done: Arc<AtomicBool>,
+    errors: Arc<AtomicU64>,
+    /// Samples dropped from a full queue before the thread sent them (not sent).
+    superseded: u64,
+    thread: Option<std::thread::JoinHandle<Hist>>,
+}
+
+impl Outbox {
+    fn start(publisher: Arc<Publisher<'static>>) -> Result<Self, ShellError> {
+        let slot = Arc::new(ArrayQueue::<StateSample>::new(OUTBOX));
+        let done = Arc::new(AtomicBool::new(false));
+        let errors = Arc::new(AtomicU64::new(0));
+        let (q, d, e) = (slot.clone(), done.clone(), errors.clone());
+        let thread = std::thread::Builder::new()
+            .name("publisher".into())
+            .spawn(move || {
+                let mut put_time = Hist::new();
+                loop {
+                    while let Some(s) = q.pop() {
+                        let t0 = Instant::now();
+                        if let Err(err) = put(&publisher, codec::encode_state(&s)) {
+                            if e.fetch_add(1, Ordering::Relaxed) == 0 {
+                                tracing::warn!(error = %err, "cannot publish (counted, not fatal)");
+                            }
+                        }
+                        put_time.record_ns(t0.elapsed().as_nanos() as u64);
+                    }
+                    if d.load(Ordering::Acquire) {
+                        return put_time;
+                    }
+                    std::thread::park_timeout(Duration::from_millis(5));
+                }
+            })
+            .map_err(|source| ShellError::Io {
+                path: "publisher thread".into(),
+                source,
+            })?;
+        Ok(Self {
+            slot,
+            done,
+            errors,
+            superseded: 0,
+            thread: Some(thread),
+        })
+    }
+
+    /// Hands `s` over (no lock, no allocation) and wakes the publisher.
+    fn send(&mut self, s: StateSample) {
+        if self.slot.force_push(s).is_some() {
+            self.superseded += 1;
+        }
+        if let Some(t) = &self.thread {
+            t.thread().unpark();
+        }
+    }
+
+    /// Sends what is left, stops the thread; returns the put times.
+    fn finish(mut self) -> Hist {
+        self.done.store(true, Ordering::Release);
+        match self.thread.take() {
+            Some(t) => {
+                t.thread().unpark();
+                t.join().unwrap_or_else(|_| Hist::new())
+            }
+            None => Hist::new(),
+        }
+    }
+}
+
 struct SideLoop {
     role: Role,
     cfg: SideConfig,
@@ -196,7 +277,7 @@ struct SideLoop {
     inlet: Option<Arc<Inlet>>,
     /// The control key, judged in its callback.
     control: Arc<Control>,
-    publisher: Publisher<'static>,
+    publisher: Arc<Publisher<'static>>,
     info: Arc<Mutex<RunInfo>>,
     shutdown: Shutdown,
     side: Side,
@@ -450,7 +531,7 @@ impl SideLoop {
         let mut e2e = Hist::new();
         let mut deadlines = Deadlines::new(dt_ns);
         let mut stop = None;
-        let mut put_errors = 0u64;
+        let mut outbox = Outbox::start(self.publisher.clone())?;
         let _awake = self
             .cfg
             .run
@@ -488,12 +569,7 @@ impl SideLoop {
             }
             // Our sample first: it is the one the peer waits for.
             let put_at = Instant::now();
-            if let Err(e) = self.publish_sample() {
-                put_errors += 1;
-                if put_errors == 1 {
-                    tracing::warn!(error = %e, "cannot publish (counted, not fatal)");
-                }
-            }
+            outbox.send(self.side.sample());
             deadlines.published(put_at.elapsed().as_nanos() as u64);
             // Bounded work whatever arrived: one stop flag, at most one sample.
             if let Some(r) = self.control.stop() {
@@ -521,7 +597,14 @@ impl SideLoop {
                 break;
             }
         }
-        self.loop_stats = Some(deadlines.stats(priority.is_ok()));
+        let superseded = outbox.superseded;
+        let errors = outbox.errors.load(Ordering::Relaxed);
+        let put_time = outbox.finish();
+        self.link.send_superseded += superseded;
+        self.link.put_errors += errors;
+        let mut stats = deadlines.stats(priority.is_ok());
+        stats.put_us = put_time.quantiles_us();
+        self.loop_stats = Some(stats);
         self.safe = Some(safe.stats());
         self.e2e = Some(e2e);
         match stop {
