@@ -243,7 +243,7 @@ pub struct Control {
     /// 0: no stop; else 1 + the reason's code.
     stop: AtomicU32,
     /// Control messages not for this run, or of a kind not expected.
-    pub ignored: AtomicU64,
+    ignored: AtomicU64,
     /// Control messages the codec rejected.
     pub rx: AtomicRx,
 }

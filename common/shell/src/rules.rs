@@ -79,11 +79,6 @@ impl Deadlines {
         self.publish.record_ns(ns);
     }
 
-    /// Missed deadlines so far.
-    pub fn missed(&self) -> u64 {
-        self.missed
-    }
-
     /// The report.
     pub fn stats(&self, realtime_priority: bool) -> LoopStats {
         LoopStats {

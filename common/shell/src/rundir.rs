@@ -140,8 +140,7 @@ impl Staging {
         for e in std::fs::read_dir(&self.stage)? {
             let e = e?;
             let name = e.file_name();
-            // An old file of the same name is unlinked first rather than replaced in
-            // place: ext4 flushes a truncated-and-rewritten file at close.
+            // rename(2) replaces an old file of the same name atomically.
             std::fs::rename(e.path(), self.target.join(&name))?;
             staged.push(name.to_string_lossy().into_owned());
         }
