@@ -39,10 +39,20 @@ use teleop_shell::side::{check_run_info, count_rejection, LOCKSTEP_RESEND};
 use teleop_shell::stats::Hist;
 use teleop_shell::{Progress, ShellError};
 use zenoh::pubsub::Publisher;
-use zenoh::query::QueryTarget;
+use crossbeam_queue::ArrayQueue;
+use teleop_common::channel::schedule;
+use teleop_common::codec::Bound;
+use zenoh::query::{Query, QueryTarget};
 use zenoh::{Session, Wait};
 
 const SLICE: Duration = Duration::from_millis(50);
+
+/// Live-control queries that may wait for the loop; more are refused as busy.
+const QUERIES_WAITING: usize = 16;
+
+/// Realtime: the emulator repeats the bounds this often (a side that missed one, or a
+/// restarted emulator, is back in step within this time).
+const BOUND_REPEAT: Duration = Duration::from_secs(1);
 
 /// Realtime: admitted samples a side's inlet holds before the release loop takes them
 /// (4 s at 1 kHz; the loop takes them within a millisecond).
@@ -99,6 +109,27 @@ pub async fn run(
     let to_slave =
         session::publisher(&session, run.run_id.inbox(sim::Role::Slave), delivery).await?;
     let control = session::publisher(&session, run.run_id.control(), Delivery::Reliable).await?;
+    // Live control: the queries wait in a small queue for the loop, which owns the channel.
+    let queries: Arc<ArrayQueue<Query>> = Arc::new(ArrayQueue::new(QUERIES_WAITING));
+    let loop_thread: Arc<std::sync::OnceLock<std::thread::Thread>> = Arc::default();
+    let mut queryables = Vec::new();
+    for key in [run.run_id.channel_config(), run.run_id.channel_set()] {
+        let (q, wake) = (queries.clone(), loop_thread.clone());
+        let qa = session
+            .declare_queryable(key.clone())
+            .callback(move |query| {
+                if let Err(query) = q.push(query) {
+                    let _ = query
+                        .reply_err("the emulator is busy with other changes: try again")
+                        .wait();
+                } else if let Some(t) = wake.get() {
+                    t.unpark();
+                }
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring {key}: {e}"))?;
+        queryables.push(qa);
+    }
     let _token = announce(&session, &run.run_id, Participant::Emulator).await?;
     tracing::info!(run_id = %run.run_id, clock = ?run.clock, "waiting for master and slave");
 
@@ -124,34 +155,40 @@ pub async fn run(
         pending: Vec::new(),
         realtime_priority: false,
         their_fingerprints: Vec::new(),
+        queries,
+        live_refused: Vec::new(),
     };
     std::thread::Builder::new()
         .name("emulator-loop".into())
         .spawn(move || {
+            let _ = loop_thread.set(std::thread::current());
             let r = emu.run();
             let _ = tx.send((emu, r));
         })
         .context("spawning the emulator thread")?;
     let (emu, result) = rx.await.context("the emulator loop panicked")?;
+    drop(queryables);
     let report = emu.report();
     write_json(&run.out.join(EMULATOR_JSON), &report)?;
     result?;
     Ok(report)
 }
 
-/// The messages of one step order: the deliveries beyond what one `Step` holds go ahead as
-/// plain samples on the same key (in order, so they arrive first; the side applies them
-/// before the step's own), then the `Step`.
+/// The messages of one step order: the tick's new bound if there is one, the deliveries
+/// beyond what one `Step` holds as plain samples on the same key (in order, so they arrive
+/// first; the side applies them before the step's own), then the `Step`.
 fn step_messages(
     k: u64,
     t_s: f64,
+    bound_s: Option<f64>,
     ds: &[Delivered<StateSample>],
 ) -> Result<Vec<Vec<u8>>, ShellError> {
     let split = ds.len().saturating_sub(codec::MAX_DELIVERIES);
-    let mut out: Vec<Vec<u8>> = ds[..split]
-        .iter()
-        .map(|d| codec::encode_state(&d.payload))
+    let mut out: Vec<Vec<u8>> = bound_s
+        .map(|bound_s| codec::encode_bound(&Bound { k, t_s, bound_s }))
+        .into_iter()
         .collect();
+    out.extend(ds[..split].iter().map(|d| codec::encode_state(&d.payload)));
     let step = Step {
         k,
         t_s,
@@ -200,6 +237,10 @@ struct Emulator {
     /// Scenario fingerprints the sides answered with that differ from ours: a stop for a
     /// mismatched start carries each of them too, so every side ends at once.
     their_fingerprints: Vec<u64>,
+    /// Live-control queries waiting for the loop.
+    queries: Arc<ArrayQueue<Query>>,
+    /// Live changes refused, with why.
+    live_refused: Vec<String>,
 }
 
 impl Emulator {
@@ -278,6 +319,7 @@ impl Emulator {
                     self.cfg.run.start_timeout
                 )));
             }
+            self.serve_queries(0);
             match self.events.rx.recv_timeout(left.min(SLICE)) {
                 Ok(e @ Event::Data { .. }) if self.pending.len() < session::QUEUE_CAPACITY => {
                     self.pending.push(e)
@@ -451,6 +493,8 @@ impl Emulator {
                 self.stop(StopReason::Interrupted);
                 return Ok(());
             }
+            // A live change applies at the tick not exchanged yet.
+            self.serve_queries(self.ticks);
             let Some(ev) = self.next_event_spinning(teleop_shell::side::LOCKSTEP_SPIN, SLICE)?
             else {
                 if last.elapsed() > self.cfg.run.stall_timeout {
@@ -518,8 +562,11 @@ impl Emulator {
                 to_s.clear();
                 to_m.clear();
                 sim::exchange(k * dt_ns, &mut self.net, &m, &s, &mut to_s, &mut to_m);
-                sent[1] = step_messages(k, s.t_s, &to_s)?;
-                sent[0] = step_messages(k, m.t_s, &to_m)?;
+                // The tick's bounds go ahead of its step order, as `sim::run` hands them
+                // to the sides before their deliveries.
+                let [for_slave, for_master] = self.net.bound_updates(k * dt_ns);
+                sent[1] = step_messages(k, s.t_s, for_slave, &to_s)?;
+                sent[0] = step_messages(k, m.t_s, for_master, &to_m)?;
                 for (i, p) in [(1, &self.to_slave), (0, &self.to_master)] {
                     for b in &sent[i] {
                         put(p, b.clone())?;
@@ -559,6 +606,7 @@ impl Emulator {
             Err(e) => tracing::info!(reason = %e, "release loop at normal priority"),
         }
         self.realtime_priority = priority.is_ok();
+        let mut bounds_sent_at = Instant::now();
         loop {
             if self.shutdown.is_requested() {
                 // The sides integrate on (safe behaviour) and may get a new emulator.
@@ -569,12 +617,20 @@ impl Emulator {
             if now >= end_ns {
                 break;
             }
+            // A live change applies at the next tick.
+            self.serve_queries(now / dt_ns + 1);
             self.take_arrivals(epoch);
+            self.net.apply_due(now);
+            // (A trace's steps are seen within one wake-up, at most `SLICE`.)
+            if self.send_bounds(now, bounds_sent_at.elapsed() >= BOUND_REPEAT) {
+                bounds_sent_at = Instant::now();
+            }
             self.release(now, &mut out);
             progress.tick(now / dt_ns);
             let next = [
                 self.net.to_slave.next_event_ns(),
                 self.net.to_master.next_event_ns(),
+                self.net.next_change_ns(),
             ]
             .into_iter()
             .flatten()
@@ -606,6 +662,8 @@ impl Emulator {
                 any = true;
                 let at = a.at_unix_ns.saturating_sub(epoch);
                 self.rx_from[i].accepted += 1;
+                // Changes due by the arrival apply before it enters the channel.
+                self.net.apply_due(at);
                 let ch = if i == 0 {
                     &mut self.net.to_slave
                 } else {
@@ -615,6 +673,88 @@ impl Emulator {
             }
         }
         any
+    }
+
+    /// Realtime: sends each side the bound of its incoming channel when it changed, or
+    /// both when `repeat`; returns whether it sent anything.
+    fn send_bounds(&mut self, now: u64, repeat: bool) -> bool {
+        let updates = self.net.bound_updates(now);
+        let current = self.net.bounds();
+        let dt_ns = self.cfg.run.scenario.dt_ns().max(1);
+        let k = now / dt_ns;
+        let t_s = (k * dt_ns) as f64 / 1e9;
+        let mut sent = false;
+        for (i, p) in [(0, &self.to_slave), (1, &self.to_master)] {
+            let b = if repeat { current[i] } else { updates[i] };
+            if let Some(bound_s) = b {
+                if let Err(e) = put(p, codec::encode_bound(&Bound { k, t_s, bound_s })) {
+                    tracing::debug!(error = %e, "cannot send a bound");
+                }
+                sent = true;
+            }
+        }
+        sent
+    }
+
+    /// Answers the live-control queries waiting: `channel/config` with the settings in
+    /// force, `channel/set` by queueing its `KEY=VALUE` lines for `tick` (or refusing them
+    /// with the key at fault).
+    fn serve_queries(&mut self, tick: u64) {
+        while let Some(q) = self.queries.pop() {
+            let key = q.key_expr().clone();
+            if key.as_str().ends_with("/channel/config") {
+                let body = format!(
+                    "# the channel in force at tick {tick} of run {}\n{}",
+                    self.cfg.run.run_id,
+                    self.net.config_toml()
+                );
+                if let Err(e) = q.reply(key, body).wait() {
+                    tracing::warn!(error = %e, "cannot answer a channel query");
+                }
+                continue;
+            }
+            let text = q
+                .payload()
+                .map(|p| String::from_utf8_lossy(&p.to_bytes()).into_owned())
+                .unwrap_or_default();
+            let dt_s = self.cfg.run.scenario.dt_s;
+            let result = schedule::parse_live(&text, tick, "live")
+                .map_err(|e| schedule::SetError {
+                    key: e.key,
+                    message: e.message,
+                })
+                .and_then(|changes| {
+                    let applied: Vec<_> = changes.iter().map(|c| c.applied(dt_s)).collect();
+                    self.net.queue_live(changes).map(|()| applied)
+                });
+            match result {
+                Ok(applied) => {
+                    tracing::info!(tick, changes = ?applied, "live change");
+                    let body = serde_json::json!({
+                        "tick": tick,
+                        "t_s": tick as f64 * dt_s,
+                        "changes": applied,
+                    });
+                    if let Err(e) = q.reply(key, body.to_string()).wait() {
+                        tracing::warn!(error = %e, "cannot answer a channel change");
+                    }
+                }
+                Err(e) => {
+                    let why = if e.key.is_empty() {
+                        e.message.clone()
+                    } else {
+                        format!("{}: {}", e.key, e.message)
+                    };
+                    tracing::warn!(%why, "live change refused");
+                    if self.live_refused.len() < 64 {
+                        self.live_refused.push(format!("{:?}: {why}", text.trim()));
+                    }
+                    if let Err(e) = q.reply_err(why).wait() {
+                        tracing::warn!(error = %e, "cannot answer a channel change");
+                    }
+                }
+            }
+        }
     }
 
     /// Publishes everything due at `now` (ns since the epoch).
@@ -673,6 +813,8 @@ impl Emulator {
             rx_from_slave: rx_from[1],
             link,
             lost: teleop_shell::report::departures(&self.events.departures(), self.epoch_unix_ns),
+            changes: self.net.applied().to_vec(),
+            live_refused: self.live_refused.clone(),
         }
     }
 }

@@ -43,6 +43,8 @@ pub const STEP_BASE_BYTES: usize = HEADER_BYTES + 8;
 pub const RUN_INFO_BYTES: usize = HEADER_BYTES + 34;
 /// Bytes of a [`Message::Stop`].
 pub const STOP_BYTES: usize = HEADER_BYTES + 18;
+/// Bytes of a [`Message::Bound`].
+pub const BOUND_BYTES: usize = HEADER_BYTES + 8;
 /// Most deliveries one step message can carry within [`MAX_MESSAGE_BYTES`].
 pub const MAX_DELIVERIES: usize = (MAX_MESSAGE_BYTES - STEP_BASE_BYTES) / DELIVERY_BYTES;
 
@@ -58,6 +60,8 @@ pub enum Kind {
     RunInfo = 3,
     /// The emulator ends the run early.
     Stop = 4,
+    /// Emulator → side: the incoming channel's bound from tick `seq` on (the safe rule).
+    Bound = 5,
 }
 
 impl Kind {
@@ -67,6 +71,7 @@ impl Kind {
             2 => Some(Self::Step),
             3 => Some(Self::RunInfo),
             4 => Some(Self::Stop),
+            5 => Some(Self::Bound),
             _ => None,
         }
     }
@@ -175,6 +180,18 @@ pub struct Stop {
     pub fingerprint: u64,
 }
 
+/// The incoming channel's bound for the safe behaviour (`teleop_common::safe`): the
+/// largest age a fresh sample can have from tick `k` on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bound {
+    /// The tick it holds from (header `seq`).
+    pub k: u64,
+    /// `k · dt`, s (header `t_s`).
+    pub t_s: f64,
+    /// The bound, s; finite, `>= 0`.
+    pub bound_s: f64,
+}
+
 /// Every message of the protocol.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Message {
@@ -186,6 +203,8 @@ pub enum Message {
     RunInfo(RunInfo),
     /// Early stop.
     Stop(Stop),
+    /// The incoming channel's bound.
+    Bound(Bound),
 }
 
 /// Why bytes are not a message.
@@ -311,6 +330,12 @@ struct WireStop {
     fingerprint: u64,
 }
 
+#[derive(Serialize, Deserialize)]
+struct WireBound {
+    header: Header,
+    bound_s: f64,
+}
+
 fn options() -> impl Options {
     bincode::DefaultOptions::new()
         .with_fixint_encoding()
@@ -393,6 +418,15 @@ pub fn encode_stop(s: &Stop) -> Vec<u8> {
     ser(&w).unwrap_or_default()
 }
 
+/// Encodes a bound (28 bytes).
+pub fn encode_bound(b: &Bound) -> Vec<u8> {
+    let w = WireBound {
+        header: header(Kind::Bound, b.k, b.t_s),
+        bound_s: b.bound_s,
+    };
+    ser(&w).unwrap_or_default()
+}
+
 /// Encodes any message.
 pub fn encode(m: &Message) -> Result<Vec<u8>, CodecError> {
     match m {
@@ -400,6 +434,7 @@ pub fn encode(m: &Message) -> Result<Vec<u8>, CodecError> {
         Message::Step(s) => encode_step(s),
         Message::RunInfo(r) => Ok(encode_run_info(r)),
         Message::Stop(s) => Ok(encode_stop(s)),
+        Message::Bound(b) => Ok(encode_bound(b)),
     }
 }
 
@@ -550,6 +585,23 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
                 fingerprint: w.fingerprint,
             }))
         }
+        Kind::Bound => {
+            exact(kind, BOUND_BYTES, n)?;
+            let w: WireBound = de(bytes)?;
+            finite("t_s", w.header.t_s)?;
+            finite("bound_s", w.bound_s)?;
+            if w.bound_s < 0.0 {
+                return Err(CodecError::BadValue {
+                    field: "bound_s",
+                    got: 0,
+                });
+            }
+            Ok(Message::Bound(Bound {
+                k: w.header.seq,
+                t_s: w.header.t_s,
+                bound_s: w.bound_s,
+            }))
+        }
     }
 }
 
@@ -653,7 +705,28 @@ mod tests {
                         fingerprint,
                     })
                 }),
+            (any::<u64>(), finite_f64(), 0.0f64..1e6)
+                .prop_map(|(k, t_s, bound_s)| Message::Bound(Bound { k, t_s, bound_s })),
         ]
+    }
+
+    #[test]
+    fn bound_layout_is_the_documented_one() {
+        let b = encode_bound(&Bound {
+            k: 3000,
+            t_s: 3.0,
+            bound_s: 1.5,
+        });
+        assert_eq!(b.len(), BOUND_BYTES);
+        assert_eq!(&b[2..4], &5u16.to_le_bytes());
+        assert_eq!(&b[4..12], &3000u64.to_le_bytes());
+        assert_eq!(&b[20..28], &1.5f64.to_le_bytes());
+        let mut bad = b.clone();
+        bad[20..28].copy_from_slice(&(-1.0f64).to_le_bytes());
+        assert!(decode(&bad).is_err());
+        bad[20..28].copy_from_slice(&f64::NAN.to_le_bytes());
+        assert!(decode(&bad).unwrap_err().is_non_finite());
+        assert!(matches!(decode(&b[..27]), Err(CodecError::Size { .. })));
     }
 
     #[test]

@@ -68,10 +68,12 @@ pub struct AcgtConfig {
     pub v_min_rad_s: f64,
 }
 
+/// The single source of the ACGT constants: the values every shipped scenario uses (a
+/// scenario names only what differs; a test checks that none repeats a default).
 impl Default for AcgtConfig {
     fn default() -> Self {
         Self {
-            mu: 1.0,
+            mu: 5.0,
             eta: 1.0,
             xi2: 50.0,
             alpha: 0.1,
@@ -113,6 +115,11 @@ pub struct ControllerConfig {
     pub cac_kappa: f64,
 }
 
+/// The single source of the controller defaults: the paper's free-motion settings. ACGT with
+/// the filtered regressor (Remark 3: no acceleration needed, what the processes run),
+/// θ̂0 = [4.1 1.9 1.7] as in the paper, and gains chosen by a grid search over
+/// k ∈ {100..300}, λ ∈ {1..3}, β ∈ {0.1..0.5}: the lowest k that meets settle(2°) ≤ 1.5 s
+/// and settle(0.2°) ≤ 2.5 s with margin (k = 150, λ = 1.2, β = 0.15).
 impl Default for ControllerConfig {
     fn default() -> Self {
         Self {
@@ -120,8 +127,8 @@ impl Default for ControllerConfig {
             regressor: RegressorKind::Filtered,
             theta0: [4.1, 1.9, 1.7],
             k: 150.0,
-            lambda: 1.5,
-            beta: 0.2,
+            lambda: 1.2,
+            beta: 0.15,
             lambda_f: 20.0,
             acgt: AcgtConfig::default(),
             ac_gamma: [2.0; 3],

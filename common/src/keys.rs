@@ -140,6 +140,17 @@ impl RunId {
         self.key("run/*")
     }
 
+    /// The emulator's queryable answering with the channel settings in force (a `get`).
+    pub fn channel_config(&self) -> String {
+        self.key("channel/config")
+    }
+
+    /// The emulator's queryable that changes the channel (a `get` whose payload is
+    /// `KEY=VALUE` lines; only the `operator` identity may).
+    pub fn channel_set(&self) -> String {
+        self.key("channel/set")
+    }
+
     /// Liveliness token of `who`.
     pub fn alive(&self, who: Participant) -> String {
         self.key(&format!("alive/{}", who.as_str()))

@@ -31,6 +31,7 @@ pub mod model;
 pub mod msg;
 pub mod plant;
 pub mod rng;
+pub mod safe;
 pub mod scenario;
 pub mod sim;
 pub mod stats;

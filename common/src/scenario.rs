@@ -3,7 +3,9 @@
 //! Unknown keys and bad values are errors that name the dotted key and what was expected.
 //! Defaults live in the `Default` impls of the embedded types (one place each).
 
+use crate::channel::schedule::ScheduleEntry;
 use crate::channel::ChannelConfig;
+use crate::safe::SafeConfig;
 use crate::control::ControllerConfig;
 use crate::model::TwoLinkParams;
 use crate::world::{Operator, Wall};
@@ -103,6 +105,9 @@ pub struct Channels {
     pub to_slave: ChannelConfig,
     /// Slave → master.
     pub to_master: ChannelConfig,
+    /// Changes during the run, applied at exact ticks ([`crate::channel::schedule`]).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub schedule: Vec<ScheduleEntry>,
 }
 
 /// What a controller uses before the first remote sample arrives.
@@ -110,10 +115,10 @@ pub struct Channels {
 #[serde(rename_all = "snake_case")]
 pub enum BeforeFirstSample {
     /// e = ė = 0: the arm only damps its own motion (logged `tr`, `qr`, `dqr` are NaN).
-    #[default]
     Hold,
     /// The remote's configured initial state, stamped t = 0, known from the shared
-    /// scenario (a start-up handshake).
+    /// scenario (a start-up handshake). The default: every shipped scenario uses it.
+    #[default]
     InitialState,
 }
 
@@ -154,6 +159,9 @@ pub struct Scenario {
     /// The network.
     #[serde(default)]
     pub channel: Channels,
+    /// The safe behaviour when remote samples grow old ([`crate::safe`]).
+    #[serde(default)]
+    pub safe: SafeConfig,
     /// Directory the scenario came from (for relative paths such as delay traces).
     #[serde(skip)]
     pub base_dir: Option<PathBuf>,
@@ -190,7 +198,9 @@ impl Scenario {
             .parse()
             .map_err(|e: toml::de::Error| ScenarioError::Syntax(e.to_string()))?;
         for arg in sets {
-            apply_set(&mut doc, arg)?;
+            for a in expand_set_arg(arg) {
+                apply_set(&mut doc, &a)?;
+            }
         }
         let value = toml::Value::Table(doc);
         let mut scn: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
@@ -330,6 +340,21 @@ impl Scenario {
                 return bad(&format!("channel.{dir}.{field}"), e.to_string());
             }
         }
+        if let Err((key, message)) = crate::channel::schedule::build(
+            &self.channel.schedule,
+            &self.channel.to_slave,
+            &self.channel.to_master,
+            self.dt_s,
+            self.duration_s,
+        ) {
+            return bad(&key, message);
+        }
+        if !(self.safe.margin_ms.is_finite() && self.safe.margin_ms >= 0.0) {
+            return bad(
+                "safe.margin_ms",
+                format!("expected a finite number of ms >= 0, got {}", self.safe.margin_ms),
+            );
+        }
         for (key, arr) in [
             ("master.q0_deg", self.master.q0_deg),
             ("master.dq0_deg_s", self.master.dq0_deg_s),
@@ -381,8 +406,51 @@ impl Scenario {
     }
 }
 
+const DIRECTIONS: [&str; 2] = ["to_slave", "to_master"];
+
+/// Rewrites one `KEY=VALUE` into scenario overrides, expanding two conveniences:
+/// `channel.X` without a direction (`channel.delay_ms`, `channel.jitter.ms`, ...) sets `X`
+/// in both directions, and `channel.loss_p=P` means Bernoulli loss P in both.
+/// `channel.schedule...` is left alone. Every command that takes `--set` expands them.
+pub fn expand_set(key: &str, value: &str) -> Vec<String> {
+    if let Some(rest) = key.strip_prefix("channel.") {
+        let directed = DIRECTIONS
+            .iter()
+            .chain(&["schedule"])
+            .any(|d| rest == *d || rest.starts_with(&format!("{d}.")) || rest.starts_with(&format!("{d}[")));
+        if !directed {
+            if rest == "loss_p" {
+                return DIRECTIONS
+                    .iter()
+                    .flat_map(|d| {
+                        [
+                            format!("channel.{d}.loss.kind=bernoulli"),
+                            format!("channel.{d}.loss.p={value}"),
+                        ]
+                    })
+                    .collect();
+            }
+            return DIRECTIONS
+                .iter()
+                .map(|d| format!("channel.{d}.{rest}={value}"))
+                .collect();
+        }
+    }
+    vec![format!("{key}={value}")]
+}
+
+/// [`expand_set`] for a raw `KEY=VALUE` (a malformed one passes through, so
+/// [`apply_set`] reports it in its own words).
+pub fn expand_set_arg(arg: &str) -> Vec<String> {
+    match arg.split_once('=') {
+        Some((k, v)) => expand_set(k.trim(), v.trim()),
+        None => vec![arg.to_string()],
+    }
+}
+
 /// Applies one `KEY=VALUE` override to a TOML table. The value is parsed as TOML; a bare
-/// word that is not valid TOML (`ac`, `filtered`) is taken as a string.
+/// word that is not valid TOML (`ac`, `filtered`) is taken as a string. A part of the key
+/// may index an array of tables: `channel.schedule[0].outage_s=2`.
 pub fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
     let Some((key, raw)) = arg.split_once('=') else {
         return Err(ScenarioError::SetSyntax {
@@ -405,17 +473,47 @@ pub fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> 
     let parts: Vec<&str> = key.split('.').collect();
     let mut table = doc;
     for (i, part) in parts[..parts.len() - 1].iter().enumerate() {
-        let entry = table
-            .entry(part.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let path_err = || ScenarioError::SetPath {
+            key: key.to_string(),
+            prefix: parts[..=i].join("."),
+        };
+        let (name, index) = match part.split_once('[') {
+            Some((name, rest)) => {
+                let index = rest
+                    .strip_suffix(']')
+                    .and_then(|n| n.parse::<usize>().ok())
+                    .ok_or_else(|| ScenarioError::SetSyntax {
+                        arg: arg.to_string(),
+                    })?;
+                (name, Some(index))
+            }
+            None => (*part, None),
+        };
+        let entry = match index {
+            None => table
+                .entry(name.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new())),
+            Some(n) => {
+                let len = match table.get(name) {
+                    Some(toml::Value::Array(a)) => a.len(),
+                    _ => 0,
+                };
+                match table.get_mut(name) {
+                    Some(toml::Value::Array(a)) if n < len => &mut a[n],
+                    _ => {
+                        return Err(ScenarioError::Key {
+                            key: parts[..=i].join("."),
+                            message: format!(
+                                "no such entry: `{name}` has {len} (indices from 0)"
+                            ),
+                        })
+                    }
+                }
+            }
+        };
         table = match entry {
             toml::Value::Table(t) => t,
-            _ => {
-                return Err(ScenarioError::SetPath {
-                    key: key.to_string(),
-                    prefix: parts[..=i].join("."),
-                })
-            }
+            _ => return Err(path_err()),
         };
     }
     table.insert(parts[parts.len() - 1].to_string(), value);

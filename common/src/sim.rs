@@ -11,13 +11,17 @@
 //! With zero delay a sample is used in the same step it is sent. Before the first remote
 //! sample the controller follows [`BeforeFirstSample`] (default: e = ė = 0).
 
-use crate::channel::{ChannelStats, Delivery, Impairment};
+use crate::channel::schedule::{self, Applied, Change, Direction, SetError};
+use crate::channel::{ChannelConfig, ChannelError, ChannelStats, DelayTrace, Delivery, Impairment};
+use std::collections::{HashMap, VecDeque};
+use std::path::{Path, PathBuf};
 use crate::control::Bilateral;
 use crate::log::Log;
 use crate::metrics::{Columns, Metrics, MetricsAcc};
 use crate::model::{RobotModel, TwoLink};
 use crate::msg::StateSample;
 use crate::plant::{integrate, ArmState};
+use crate::safe::{SafeAction, SafeRule, SafeStats};
 use crate::scenario::{BeforeFirstSample, Scenario, ScenarioError};
 use crate::world::Surroundings;
 use nalgebra::{Vector2, Vector3};
@@ -160,6 +164,8 @@ pub struct Side {
     pub diverged_at: Option<f64>,
     /// Reception counters.
     pub rx: RxStats,
+    /// The safe behaviour ([`crate::safe`]).
+    safe: SafeRule,
     /// One row per step.
     pub log: Log,
 }
@@ -224,6 +230,7 @@ impl Side {
             substeps: scn.substeps,
             diverged_at: None,
             rx: RxStats::default(),
+            safe: SafeRule::new(&scn.safe),
             // Room for one streamed chunk; a log kept whole grows as it goes.
             log: Log::standard((scn.steps() as usize).min(CHUNK_ROWS as usize)),
         }
@@ -257,15 +264,36 @@ impl Side {
 
     /// Offers a received remote sample that arrived at `now_s` (s since the epoch); keeps
     /// it when it is finite, plausible ([`crate::admit::check_sample`]) and newer than
-    /// every sample accepted before. Nothing rejected changes the newest-sample mark.
+    /// every sample accepted before. Nothing rejected changes the newest-sample mark. In
+    /// the safe behaviour an accepted sample is used only if it is fresh enough to end it
+    /// ([`SafeRule::fresh`]); its sequence number raises the mark either way.
     pub fn receive_at(&mut self, s: &StateSample, now_s: f64) -> Reception {
         let r = Reception::judge(s, self.dt, now_s, self.newest_seq);
         self.rx.count(r);
         if r == Reception::Accepted {
-            self.remote = Some(*s);
             self.newest_seq = Some(s.seq);
+            if self.safe.fresh(now_s, s.t_s) {
+                self.remote = Some(*s);
+            }
         }
         r
+    }
+
+    /// The incoming channel's bound (the largest age a fresh sample can have, s) from
+    /// `t_s` on; see [`crate::safe`]. The channel's driver calls it at the start and at
+    /// every change, before delivering that tick's samples.
+    pub fn incoming_bound(&mut self, t_s: f64, bound_s: f64) {
+        self.safe.set_bound(t_s, bound_s);
+    }
+
+    /// The safe behaviour's counts so far.
+    pub fn safe(&self) -> SafeStats {
+        self.safe.stats()
+    }
+
+    /// In the safe behaviour now.
+    pub fn in_safe(&self) -> bool {
+        self.safe.in_safe()
     }
 
     /// The newest remote sample, if any.
@@ -273,17 +301,13 @@ impl Side {
         self.remote.as_ref()
     }
 
-    /// Drops the held remote sample, so the controller runs as before the first one
-    /// (e = ė = 0: the arm only damps itself). The distributed processes call this when
-    /// the newest sample has grown too old (emulator dead or stalled); the newest-sample
-    /// mark stays, so only a sample newer than every one seen ends it.
-    pub fn forget_remote(&mut self) {
-        self.remote = None;
-    }
-
-    /// Runs one control step: measure, control, log, integrate.
+    /// Runs one control step: the safe rule, measure, control, log, integrate.
     pub fn step(&mut self) {
         let t = self.time();
+        if self.safe.check(t, self.remote.map(|r| r.t_s)) != SafeAction::Keep {
+            // e = ė = 0 from here until a fresh sample: the arm only damps itself.
+            self.remote = None;
+        }
         let (q, dq) = (self.x.q, self.x.dq);
         let model = &self.model;
         let world = &self.world;
@@ -375,6 +399,15 @@ pub struct Summary {
     /// The metrics are computed over the rows with t < this, s (both logs' rows).
     #[serde(default)]
     pub metrics_until_s: f64,
+    /// The master's safe behaviour ([`crate::safe`]).
+    #[serde(default)]
+    pub master_safe: SafeStats,
+    /// The slave's safe behaviour.
+    #[serde(default)]
+    pub slave_safe: SafeStats,
+    /// Every change of the channel applied during the run (schedule and live), in order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub channel_changes: Vec<Applied>,
 }
 
 fn complete_default() -> bool {
@@ -402,6 +435,10 @@ pub struct RunFacts {
     pub diverged_at_s: [Option<f64>; 2],
     /// Why the run is incomplete, if it is.
     pub why_incomplete: Option<String>,
+    /// The safe behaviour of master and slave.
+    pub safe: [SafeStats; 2],
+    /// The changes of the channel applied during the run.
+    pub channel_changes: Vec<Applied>,
 }
 
 impl Summary {
@@ -428,51 +465,108 @@ impl Summary {
             complete: f.why_incomplete.is_none(),
             why_incomplete: f.why_incomplete,
             metrics_until_s: f.metrics_rows as f64 * scn.dt_s,
+            master_safe: f.safe[0],
+            slave_safe: f.safe[1],
+            channel_changes: f.channel_changes,
         }
     }
 }
 
-/// Both channel directions of a scenario.
+/// Why a run whose side `role` ended in the safe behaviour (entered at `since_s`) is
+/// incomplete: one wording for `teleop sim` and the distributed runs.
+pub fn ended_in_safe(role: Role, since_s: f64) -> String {
+    let (name, peer) = match role {
+        Role::Master => ("master", "slave"),
+        Role::Slave => ("slave", "master"),
+    };
+    format!(
+        "the {name} ended in the safe behaviour (no fresh sample from the {peer} since t = {since_s:.3} s)"
+    )
+}
+
+/// Both channel directions of a scenario, and the changes the run makes to them.
 #[derive(Debug)]
 pub struct Network {
     /// Master → slave.
     pub to_slave: Impairment<StateSample>,
     /// Slave → master.
     pub to_master: Impairment<StateSample>,
+    /// The scenario's schedule, in the order it applies, and the next one to apply.
+    schedule: Vec<Change>,
+    next: usize,
+    /// Live changes waiting for their tick.
+    live: VecDeque<Change>,
+    /// Delay traces by the path given in the scenario.
+    traces: HashMap<String, DelayTrace>,
+    base_dir: Option<PathBuf>,
+    dt_ns: u64,
+    dt_s: f64,
+    applied: Vec<Applied>,
+    /// The bound last handed to the slave and to the master, ns.
+    bounds: [Option<u64>; 2],
 }
 
 /// Stream ids for the two directions' random draws.
 const STREAM_TO_SLAVE: u64 = 0x6d32_7300;
 const STREAM_TO_MASTER: u64 = 0x7332_6d00;
 
+fn load_trace(base_dir: Option<&Path>, p: &str) -> Result<DelayTrace, ChannelError> {
+    let path = match base_dir {
+        Some(d) => d.join(p),
+        None => PathBuf::from(p),
+    };
+    let text = std::fs::read_to_string(&path).map_err(|e| ChannelError::Invalid {
+        field: "delay_trace",
+        expected: "a readable CSV file",
+        got: format!("{}: {e}", path.display()),
+    })?;
+    DelayTrace::parse(&text)
+}
+
 impl Network {
-    /// Builds both directions, seeded from the scenario.
+    /// Builds both directions, seeded from the scenario, with its schedule; reads every
+    /// delay trace the scenario or its schedule names.
     pub fn new(scn: &Scenario) -> Result<Self, SimError> {
         let seed_of = |stream: u64| scn.seed ^ stream.wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        let load_trace = |cfg: &crate::channel::ChannelConfig, direction: &'static str| {
-            cfg.delay_trace
-                .as_ref()
-                .map(|p| {
-                    let path = match &scn.base_dir {
-                        Some(d) => d.join(p),
-                        None => std::path::PathBuf::from(p),
-                    };
-                    let text = std::fs::read_to_string(&path).map_err(|e| SimError::Channel {
-                        direction,
-                        source: crate::channel::ChannelError::Invalid {
-                            field: "delay_trace",
-                            expected: "a readable CSV file",
-                            got: format!("{}: {e}", path.display()),
-                        },
-                    })?;
-                    crate::channel::DelayTrace::parse(&text)
-                        .map_err(|source| SimError::Channel { direction, source })
-                })
-                .transpose()
+        let schedule = schedule::build(
+            &scn.channel.schedule,
+            &scn.channel.to_slave,
+            &scn.channel.to_master,
+            scn.dt_s,
+            scn.duration_s,
+        )
+        .map_err(|(key, message)| ScenarioError::Key { key, message })?;
+        let base = scn.base_dir.as_deref();
+        let mut traces = HashMap::new();
+        let mut want = |cfg: &ChannelConfig, direction: &'static str| -> Result<(), SimError> {
+            if let Some(p) = cfg.trace_path() {
+                if !traces.contains_key(p) {
+                    let t = load_trace(base, p)
+                        .map_err(|source| SimError::Channel { direction, source })?;
+                    traces.insert(p.to_string(), t);
+                }
+            }
+            Ok(())
         };
+        want(&scn.channel.to_slave, "to_slave")?;
+        want(&scn.channel.to_master, "to_master")?;
+        for c in &schedule {
+            for (k, v) in &c.set {
+                if let (true, Some(p)) = (k == "delay_trace", v.as_str()) {
+                    if !p.is_empty() {
+                        let cfg = ChannelConfig {
+                            delay_trace: Some(p.to_string()),
+                            ..ChannelConfig::default()
+                        };
+                        want(&cfg, "schedule")?;
+                    }
+                }
+            }
+        }
+        let trace_of = |cfg: &ChannelConfig| cfg.trace_path().and_then(|p| traces.get(p).cloned());
         let to_slave = Impairment::new(
             &scn.channel.to_slave,
-            load_trace(&scn.channel.to_slave, "to_slave")?,
+            trace_of(&scn.channel.to_slave),
             seed_of(STREAM_TO_SLAVE),
         )
         .map_err(|source| SimError::Channel {
@@ -481,7 +575,7 @@ impl Network {
         })?;
         let to_master = Impairment::new(
             &scn.channel.to_master,
-            load_trace(&scn.channel.to_master, "to_master")?,
+            trace_of(&scn.channel.to_master),
             seed_of(STREAM_TO_MASTER),
         )
         .map_err(|source| SimError::Channel {
@@ -491,7 +585,177 @@ impl Network {
         Ok(Self {
             to_slave,
             to_master,
+            schedule,
+            next: 0,
+            live: VecDeque::new(),
+            traces,
+            base_dir: scn.base_dir.clone(),
+            dt_ns: scn.dt_ns(),
+            dt_s: scn.dt_s,
+            applied: Vec::new(),
+            bounds: [None, None],
         })
+    }
+
+    /// Applies every change whose tick is at or before `now_ns` (the scenario's first,
+    /// then live ones). `teleop sim` and lockstep call it at each tick before the tick's
+    /// messages are sent, the realtime emulator before every push and poll.
+    pub fn apply_due(&mut self, now_ns: u64) {
+        loop {
+            let sched = self.schedule.get(self.next).map(|c| c.tick);
+            let live = self.live.front().map(|c| c.tick);
+            let dt = self.dt_ns;
+            let due = |t: Option<u64>| t.is_some_and(|t| t.saturating_mul(dt) <= now_ns);
+            let (s_due, l_due) = (due(sched), due(live));
+            let change = if s_due && (!l_due || sched <= live) {
+                self.next += 1;
+                self.schedule[self.next - 1].clone()
+            } else if l_due {
+                match self.live.pop_front() {
+                    Some(c) => c,
+                    None => break,
+                }
+            } else {
+                break;
+            };
+            // Checked when it was scheduled or queued; applied as far as it still fits
+            // (a live change behind a scheduled one of the same tick may not).
+            let _ = self.apply(&change);
+        }
+    }
+
+    /// The time (ns) of the next change waiting, if any.
+    pub fn next_change_ns(&self) -> Option<u64> {
+        let a = self.schedule.get(self.next).map(|c| c.tick);
+        let b = self.live.front().map(|c| c.tick);
+        match (a, b) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+        .map(|t| t.saturating_mul(self.dt_ns))
+    }
+
+    /// Checks live changes against the settings in force (and reads any delay trace they
+    /// name) and queues them for their tick, which must not be before the last change
+    /// applied. The error names the key (`channel.to_slave.delay_ms`).
+    pub fn queue_live(&mut self, changes: Vec<Change>) -> Result<(), SetError> {
+        for c in &changes {
+            for (to_slave, name) in [(true, "to_slave"), (false, "to_master")] {
+                if !c.direction.covers(to_slave) || c.set.is_empty() {
+                    continue;
+                }
+                let key = |k: &str| {
+                    if c.direction == Direction::Both {
+                        format!("channel.{k}")
+                    } else {
+                        format!("channel.{name}.{k}")
+                    }
+                };
+                let cfg = self.config(to_slave);
+                let new = schedule::apply(cfg, &c.set).map_err(|e| SetError {
+                    key: key(&e.key),
+                    message: e.message,
+                })?;
+                if let Some(p) = new.trace_path() {
+                    if !self.traces.contains_key(p) {
+                        let t =
+                            load_trace(self.base_dir.as_deref(), p).map_err(|e| SetError {
+                                key: key("delay_trace"),
+                                message: e.to_string(),
+                            })?;
+                        self.traces.insert(p.to_string(), t);
+                    }
+                }
+            }
+        }
+        self.live.extend(changes);
+        Ok(())
+    }
+
+    fn config(&self, to_slave: bool) -> &ChannelConfig {
+        if to_slave {
+            self.to_slave.config()
+        } else {
+            self.to_master.config()
+        }
+    }
+
+    fn apply(&mut self, c: &Change) -> Result<(), SetError> {
+        let at_ns = c.tick.saturating_mul(self.dt_ns);
+        for to_slave in [true, false] {
+            if !c.direction.covers(to_slave) {
+                continue;
+            }
+            if !c.set.is_empty() {
+                let new = schedule::apply(self.config(to_slave), &c.set)?;
+                let trace = new.trace_path().and_then(|p| self.traces.get(p).cloned());
+                let ch = if to_slave {
+                    &mut self.to_slave
+                } else {
+                    &mut self.to_master
+                };
+                ch.reconfigure(at_ns, &new, trace).map_err(|e| SetError {
+                    key: "delay_trace".into(),
+                    message: e.to_string(),
+                })?;
+            }
+            if let Some(o) = c.outage_s {
+                let ch = if to_slave {
+                    &mut self.to_slave
+                } else {
+                    &mut self.to_master
+                };
+                ch.outage(at_ns, (o * 1e9).round() as u64);
+            }
+        }
+        self.applied.push(c.applied(self.dt_s));
+        Ok(())
+    }
+
+    /// The changes applied so far, in order.
+    pub fn applied(&self) -> &[Applied] {
+        &self.applied
+    }
+
+    /// The bounds ([`Impairment::bound_ns`], s) for the slave (of master → slave) and the
+    /// master (of slave → master) at `now_ns`, each only if it differs from the last one
+    /// returned: what the driver hands the sides ([`Side::incoming_bound`]).
+    pub fn bound_updates(&mut self, now_ns: u64) -> [Option<f64>; 2] {
+        let now = [self.to_slave.bound_ns(now_ns), self.to_master.bound_ns(now_ns)];
+        let mut out = [None, None];
+        for i in 0..2 {
+            if self.bounds[i] != Some(now[i]) {
+                self.bounds[i] = Some(now[i]);
+                out[i] = Some(now[i] as f64 / 1e9);
+            }
+        }
+        out
+    }
+
+    /// The bounds last returned by [`Network::bound_updates`], s (slave's, master's).
+    pub fn bounds(&self) -> [Option<f64>; 2] {
+        self.bounds.map(|b| b.map(|b| b as f64 / 1e9))
+    }
+
+    /// Both directions' settings in force, as the `[channel.to_slave]` and
+    /// `[channel.to_master]` tables of a scenario.
+    pub fn config_toml(&self) -> String {
+        #[derive(Serialize)]
+        struct Both<'a> {
+            to_slave: &'a ChannelConfig,
+            to_master: &'a ChannelConfig,
+        }
+        #[derive(Serialize)]
+        struct Doc<'a> {
+            channel: Both<'a>,
+        }
+        toml::to_string(&Doc {
+            channel: Both {
+                to_slave: self.to_slave.config(),
+                to_master: self.to_master.config(),
+            },
+        })
+        .unwrap_or_default()
     }
 }
 
@@ -507,7 +771,8 @@ pub struct RunOutput {
 }
 
 /// One lockstep step of the whole system, shared by the in-process run and the emulator:
-/// publish both samples at t_k, deliver what is due at t_k.
+/// apply the changes due at t_k, publish both samples at t_k, deliver what is due at t_k.
+/// The driver then hands the sides [`Network::bound_updates`] before their deliveries.
 pub fn exchange(
     now_ns: u64,
     net: &mut Network,
@@ -516,6 +781,7 @@ pub fn exchange(
     to_slave: &mut Vec<Delivery<StateSample>>,
     to_master: &mut Vec<Delivery<StateSample>>,
 ) {
+    net.apply_due(now_ns);
     net.to_slave.push(now_ns, master.seq, *master);
     net.to_master.push(now_ns, slave.seq, *slave);
     net.to_slave.poll(now_ns, to_slave);
@@ -552,25 +818,43 @@ where
         }
         Ok::<(), SimError>(())
     };
+    // The metrics as they stood when each side last entered the safe behaviour: a run
+    // that ends in it counts only the rows before (as the distributed runs do).
+    let mut at_entry: [Option<(f64, MetricsAcc)>; 2] = [None, None];
     for k in 0..scn.steps() {
         to_s.clear();
         to_m.clear();
+        let now_ns = k * dt_ns;
         exchange(
-            k * dt_ns,
+            now_ns,
             &mut net,
             &master.sample(),
             &slave.sample(),
             &mut to_s,
             &mut to_m,
         );
+        let t = master.time();
+        let [for_slave, for_master] = net.bound_updates(now_ns);
+        if let Some(b) = for_slave {
+            slave.incoming_bound(t, b);
+        }
+        if let Some(b) = for_master {
+            master.incoming_bound(t, b);
+        }
         for d in &to_s {
             slave.receive(&d.payload);
         }
         for d in &to_m {
             master.receive(&d.payload);
         }
+        let before = [master.safe().entries, slave.safe().entries];
         master.step();
         slave.step();
+        for (i, side) in [&master, &slave].into_iter().enumerate() {
+            if side.safe().entries > before[i] {
+                at_entry[i] = Some((t, acc.clone()));
+            }
+        }
         if let (Some(m), Some(s)) = (master.log.last_row(), slave.log.last_row()) {
             acc.push(m, s);
         }
@@ -579,6 +863,17 @@ where
         }
     }
     flush(&mut master, &mut slave, &mut sent)?;
+    let mut why: Vec<String> = Vec::new();
+    let mut cut: Option<(f64, MetricsAcc)> = None;
+    for (i, side) in [&master, &slave].into_iter().enumerate() {
+        if let (true, Some((since, snap))) = (side.in_safe(), at_entry[i].take()) {
+            why.push(ended_in_safe(side.role, since));
+            if cut.as_ref().is_none_or(|(c, _)| since < *c) {
+                cut = Some((since, snap));
+            }
+        }
+    }
+    let acc = cut.map_or(acc, |(_, snap)| snap);
     let summary = Summary::new(
         scn,
         RunFacts {
@@ -590,7 +885,9 @@ where
             master_rx: master.rx,
             slave_rx: slave.rx,
             diverged_at_s: [master.diverged_at, slave.diverged_at],
-            why_incomplete: None,
+            why_incomplete: (!why.is_empty()).then(|| why.join("; ")),
+            safe: [master.safe(), slave.safe()],
+            channel_changes: net.applied().to_vec(),
         },
     );
     Ok(RunOutput {
@@ -648,23 +945,29 @@ mod tests {
     }
 
     #[test]
-    fn the_newest_sample_mark_survives_forgetting() {
-        let mut side = slave();
-        assert_eq!(
-            side.receive_at(&sample(500, 0.5, 0.1), 1.0),
-            Reception::Accepted
-        );
-        side.forget_remote();
-        assert!(side.remote().is_none());
-        assert_eq!(
-            side.receive_at(&sample(400, 0.4, 0.2), 1.0),
-            Reception::Stale
-        );
-        assert!(side.remote().is_none());
-        assert_eq!(
-            side.receive_at(&sample(501, 0.501, 0.2), 1.0),
-            Reception::Accepted
-        );
+    fn the_newest_sample_mark_survives_the_safe_behaviour() {
+        let scn = Scenario::load(None, &["safe.margin_ms=100".into()]).expect("scenario");
+        let mut side = Side::new(&scn, Role::Slave);
+        side.incoming_bound(0.0, 0.5);
+        assert_eq!(side.receive(&sample(0, 0.0, 0.1)), Reception::Accepted);
+        for _ in 0..700 {
+            side.step();
+        }
+        // Older than 0.5 + 0.1 s since t = 0.601 s: dropped.
+        assert!(side.in_safe() && side.remote().is_none());
+        assert_eq!(side.safe().entries, 1);
+        assert_eq!(side.safe().first_at_s, Some(0.601));
+        assert_eq!(side.receive_at(&sample(0, 0.0, 0.2), 0.7), Reception::Stale);
+        // Newer but older than the exit limit (0.5 + 0.05 s): not used, mark raised.
+        assert_eq!(side.receive_at(&sample(100, 0.1, 0.2), 0.7), Reception::Accepted);
+        assert!(side.in_safe() && side.remote().is_none());
+        assert_eq!(side.safe().too_old_to_resume, 1);
+        assert_eq!(side.receive_at(&sample(90, 0.09, 0.2), 0.7), Reception::Stale);
+        // Fresh: back to normal.
+        assert_eq!(side.receive_at(&sample(650, 0.65, 0.3), 0.7), Reception::Accepted);
+        assert!(!side.in_safe());
+        assert_eq!(side.remote().map(|r| r.q[0]), Some(0.3));
+        assert_eq!(side.safe().last_resume_at_s, Some(0.7));
     }
 
     #[test]

@@ -23,7 +23,25 @@ pub fn run(a: SimArgs) -> Result<()> {
     let run = teleop_shell::rundir::run_and_write(&scenario, &a.out)
         .with_context(|| format!("running {} into {}", scenario.name, a.out.display()))?;
     if !a.quiet {
-        println!("{}", describe(&run.summary));
+        let s = &run.summary;
+        println!("{}", describe(s));
+        for c in &s.channel_changes {
+            println!(
+                "change t={:.3} s (tick {}) {}: {}",
+                c.t_s,
+                c.tick,
+                c.direction.as_str(),
+                crate::up::change_text(c)
+            );
+        }
+        if !s.channel_changes.is_empty() || s.master_safe.entries + s.slave_safe.entries > 0 {
+            for (name, safe) in [("master", &s.master_safe), ("slave", &s.slave_safe)] {
+                println!("safe {name:<6}: {}", crate::up::safe_text(safe));
+            }
+        }
+        if let Some(why) = &s.why_incomplete {
+            println!("INCOMPLETE: {why}");
+        }
         println!("logs in {}", a.out.display());
     }
     Ok(())

@@ -160,44 +160,11 @@ pub fn parse_axis(arg: &str) -> Result<Axis> {
     })
 }
 
-const DIRECTIONS: [&str; 2] = ["to_slave", "to_master"];
+use teleop_common::scenario::expand_set;
 
-/// Rewrites one `KEY=VALUE` into scenario `--set` arguments, expanding the sweep's
-/// conveniences: `channel.X` without a direction sets `X` in both directions, and
-/// `channel.loss_p` means Bernoulli loss with that probability in both.
-pub fn expand_set(key: &str, value: &str) -> Vec<String> {
-    if let Some(rest) = key.strip_prefix("channel.") {
-        let directed = DIRECTIONS
-            .iter()
-            .any(|d| rest == *d || rest.starts_with(&format!("{d}.")));
-        if !directed {
-            if rest == "loss_p" {
-                return DIRECTIONS
-                    .iter()
-                    .flat_map(|d| {
-                        [
-                            format!("channel.{d}.loss.kind=bernoulli"),
-                            format!("channel.{d}.loss.p={value}"),
-                        ]
-                    })
-                    .collect();
-            }
-            return DIRECTIONS
-                .iter()
-                .map(|d| format!("channel.{d}.{rest}={value}"))
-                .collect();
-        }
-    }
-    vec![format!("{key}={value}")]
-}
-
-/// [`expand_set`] for a raw `--set KEY=VALUE` (malformed ones pass through, so the
-/// scenario loader reports them in its own words).
+/// [`expand_set`] for a raw `--set KEY=VALUE`.
 fn expand_raw(arg: &str) -> Vec<String> {
-    match arg.split_once('=') {
-        Some((k, v)) => expand_set(k.trim(), v.trim()),
-        None => vec![arg.to_string()],
-    }
+    teleop_common::scenario::expand_set_arg(arg)
 }
 
 /// One point of the product.

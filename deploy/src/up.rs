@@ -516,6 +516,34 @@ fn role_name(r: &SideReport) -> &'static str {
     }
 }
 
+/// What a change did, in words: `delay_ms=1500, outage 2 s (source schedule[0])`.
+pub fn change_text(c: &teleop_common::channel::schedule::Applied) -> String {
+    let mut parts: Vec<String> = c.set.iter().map(|(k, v)| format!("{k}={v}")).collect();
+    if let Some(o) = c.outage_s {
+        parts.push(format!("outage {o} s"));
+    }
+    format!("{} ({})", parts.join(", "), c.source)
+}
+
+/// The safe behaviour's counts, in words.
+pub fn safe_text(s: &teleop_common::safe::SafeStats) -> String {
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3} s"));
+    let mut t = format!(
+        "entries {}, steps {}, first {}, last resume {}, age limit up to {:.3} s, bounds {}, too old to resume {}",
+        s.entries,
+        s.steps,
+        opt(s.first_at_s),
+        opt(s.last_resume_at_s),
+        s.max_age_s,
+        s.bound_changes,
+        s.too_old_to_resume
+    );
+    if let Some(since) = s.in_safe_at_end_since_s {
+        t.push_str(&format!(", IN SAFE AT THE END since {since:.3} s"));
+    }
+    t
+}
+
 /// Every receive counter of one receiver, in one line.
 fn rx_line(rx: &teleop_common::sim::RxStats, l: &LinkStats) -> String {
     format!(
@@ -544,8 +572,8 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
         ("slave→master", &s.delay_to_master),
     ] {
         let mut line = format!(
-            "delay {name}: configured {:.1} ms | emulator p50 {:.3} / p99 {:.3} ms",
-            d.configured_ms, d.emulator_ms.p50, d.emulator_ms.p99
+            "delay {name}: configured {} | emulator p50 {:.3} / p99 {:.3} ms",
+            d.configured, d.emulator_ms.p50, d.emulator_ms.p99
         );
         if let Some(e) = &d.end_to_end_ms {
             line.push_str(&format!(
@@ -554,6 +582,27 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
             ));
         }
         println!("{line}");
+        for g in &d.segments {
+            let mut line = format!(
+                "  sent from {:7.3} s: emulator p50 {:.3} / p99 {:.3} ms ({} delivered)",
+                g.from_s, g.emulator_ms.p50, g.emulator_ms.p99, g.emulator_ms.count
+            );
+            if let Some(e) = &g.end_to_end_ms {
+                line.push_str(&format!(
+                    " | end to end p50 {:.3} / p99 {:.3} ms",
+                    e.p50, e.p99
+                ));
+            }
+            println!("{line}");
+        }
+    }
+    for c in &s.summary.channel_changes {
+        println!("change t={:.3} s (tick {}) {}: {}", c.t_s, c.tick, c.direction.as_str(), change_text(c));
+    }
+    for r in [&s.master, &s.slave] {
+        if let Some(safe) = &r.safe {
+            println!("safe {:<6}: {}", role_name(r), safe_text(safe));
+        }
     }
     for r in [&s.master, &s.slave] {
         if let Some(l) = loop_line(r) {

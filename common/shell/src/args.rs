@@ -94,11 +94,10 @@ pub struct CommonArgs {
 pub struct SideArgs {
     #[command(flatten)]
     pub common: CommonArgs,
-    /// Realtime safe behaviour: once the newest remote sample is older than its expected
-    /// age (delay + 4·jitter + one rate-limit period) plus this many milliseconds, it is
-    /// dropped and the controller runs with e = ė = 0 until samples return.
-    #[arg(long, default_value_t = 1000.0)]
-    pub safe_timeout_ms: f64,
+    /// Moved to the scenario (`--set safe.margin_ms=MS`), so `teleop sim`, lockstep and
+    /// real time share it; given here it is an error that says so.
+    #[arg(long, hide = true)]
+    pub safe_timeout_ms: Option<f64>,
 }
 
 /// The command line of `teleop-channel-emulator`.
@@ -136,8 +135,6 @@ pub struct RunConfig {
 pub struct SideConfig {
     /// The run.
     pub run: RunConfig,
-    /// See [`SideArgs::safe_timeout_ms`].
-    pub safe_timeout: Duration,
 }
 
 /// The emulator's configuration.
@@ -179,9 +176,16 @@ impl CommonArgs {
 impl SideArgs {
     /// Typed configuration.
     pub fn to_config(&self) -> Result<SideConfig, ShellError> {
+        if let Some(ms) = self.safe_timeout_ms {
+            return Err(ShellError::Arg {
+                name: "--safe-timeout-ms",
+                message: format!(
+                    "the safe behaviour's margin is a scenario key now, shared by every clock: use --set safe.margin_ms={ms}"
+                ),
+            });
+        }
         Ok(SideConfig {
             run: self.common.to_config()?,
-            safe_timeout: seconds("--safe-timeout-ms", self.safe_timeout_ms / 1e3)?,
         })
     }
 }

@@ -25,7 +25,7 @@ use crossbeam_queue::ArrayQueue;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, OnceLock};
 use teleop_common::admit::{self, RunIdentity, StartVerdict};
-use teleop_common::codec::{self, ClockKind, Message, RunInfo, StopReason};
+use teleop_common::codec::{self, Bound, ClockKind, Message, RunInfo, StopReason};
 use teleop_common::msg::StateSample;
 use teleop_common::sim::{Reception, RxStats};
 
@@ -135,7 +135,14 @@ pub struct Inlet {
     /// Counters.
     pub rx: AtomicRx,
     wake: OnceLock<std::thread::Thread>,
+    /// The emulator's bounds for the safe rule ([`Bound`]), newest kept when full.
+    bounds: ArrayQueue<Bound>,
+    /// Bounds dropped from a full queue.
+    pub bounds_dropped: AtomicU64,
 }
+
+/// Bounds a side's inlet holds between two ticks.
+const BOUNDS_KEPT: usize = 16;
 
 impl Inlet {
     /// An inlet for a run with step `dt_s`.
@@ -152,6 +159,8 @@ impl Inlet {
             handover,
             rx: AtomicRx::default(),
             wake: OnceLock::new(),
+            bounds: ArrayQueue::new(BOUNDS_KEPT),
+            bounds_dropped: AtomicU64::new(0),
         }
     }
 
@@ -182,6 +191,12 @@ impl Inlet {
     pub fn offer(&self, bytes: &[u8], at_unix_ns: u64) {
         let s = match codec::decode(bytes) {
             Ok(Message::State(s)) => s,
+            Ok(Message::Bound(b)) if self.handover == Handover::Newest => {
+                if self.bounds.force_push(b).is_some() {
+                    inc(&self.bounds_dropped);
+                }
+                return;
+            }
             Ok(_) => return inc(&self.rx.wrong_kind),
             Err(e) => return self.rx.count_rejection(&e),
         };
@@ -224,6 +239,11 @@ impl Inlet {
     /// Takes the oldest admitted sample (for [`Handover::Newest`]: the newest one).
     pub fn take(&self) -> Option<Arrival> {
         self.queue.pop()
+    }
+
+    /// Takes the oldest bound the emulator sent that the loop has not taken yet.
+    pub fn take_bound(&self) -> Option<Bound> {
+        self.bounds.pop()
     }
 }
 

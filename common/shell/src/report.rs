@@ -80,23 +80,15 @@ pub struct LoopStats {
     pub put_us: Quantiles,
 }
 
-/// The realtime safe behaviour's record.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct SafeStats {
-    /// Remote samples older than this (s) are dropped.
-    pub max_age_s: f64,
-    /// Times the held remote sample was dropped as too old.
-    pub entries: u64,
-    /// Steps run without a remote sample after such a drop.
-    pub steps: u64,
-    /// First entry, s since the epoch.
-    pub first_at_s: Option<f64>,
-    /// Last return to normal (a fresh sample accepted), s since the epoch.
-    pub last_resume_at_s: Option<f64>,
-    /// The run ended in the safe behaviour, entered at this time (s): the rows from here
-    /// on are not teleoperation and no metric counts them.
-    #[serde(default)]
-    pub in_safe_at_end_since_s: Option<f64>,
+pub use teleop_common::safe::SafeStats;
+
+/// The end-to-end delay of the samples sent from `from_s` to the next segment's start.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct E2eSegment {
+    /// Start, s since the epoch (the tick of a change of the incoming channel).
+    pub from_s: f64,
+    /// Arrival − sample time of the accepted samples sent in it, ms.
+    pub delay_ms: Quantiles,
 }
 
 /// `<role>.json`: what one side saw.
@@ -124,11 +116,15 @@ pub struct SideReport {
     pub link: LinkStats,
     /// Realtime loop timing.
     pub loop_stats: Option<LoopStats>,
-    /// Realtime safe behaviour.
+    /// The safe behaviour (both clocks).
     pub safe: Option<SafeStats>,
     /// Realtime: arrival time minus sample time of accepted remote samples, ms: the
     /// achieved one-way delay end to end (sender loop → emulator → this side).
     pub e2e_delay_ms: Option<Quantiles>,
+    /// Realtime: the same, split at each change of the incoming channel (empty when it
+    /// never changed).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub e2e_segments: Vec<E2eSegment>,
     /// Wall time of the run (from start message to last step), s.
     pub wall_s: f64,
     /// Why the run ended before its last step other than a signal (a stop from the
@@ -194,17 +190,42 @@ pub struct EmulatorReport {
     /// Sides whose presence vanished during the run.
     #[serde(default)]
     pub lost: Vec<Departure>,
+    /// Every change of the channel applied during the run (the scenario's schedule and
+    /// live changes), in order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub changes: Vec<teleop_common::channel::schedule::Applied>,
+    /// Live changes refused (the query's text and why).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub live_refused: Vec<String>,
 }
 
 /// One direction's delays, side by side.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct DirectionDelay {
-    /// Configured base delay, ms.
+    /// The scenario's `delay_ms` at the start, ms (a trace replaces it: see `configured`).
     pub configured_ms: f64,
+    /// The direction's settings at the start, in words (`500 ms`, `trace x.csv`, ...).
+    #[serde(default)]
+    pub configured: String,
     /// Scheduled delay in the emulator (delivery − arrival at the emulator), ms: the
     /// impairment model's achieved delay, as `teleop sim` reports it.
     pub emulator_ms: Quantiles,
     /// Realtime: sample time to arrival at the receiving side, ms.
+    pub end_to_end_ms: Option<Quantiles>,
+    /// The same between changes of the channel, by send time (empty when nothing
+    /// changed): the emulator's from its model, end to end from the receiving side.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub segments: Vec<DelaySegment>,
+}
+
+/// A direction's delays from `from_s` to the next change.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DelaySegment {
+    /// Start, s.
+    pub from_s: f64,
+    /// The impairment model's achieved delay, ms.
+    pub emulator_ms: Quantiles,
+    /// Realtime: end to end, ms (the receiving side's segment starting at the same tick).
     pub end_to_end_ms: Option<Quantiles>,
 }
 
@@ -329,13 +350,7 @@ fn validity(
             ));
         }
         if let Some(since) = r.safe.as_ref().and_then(|s| s.in_safe_at_end_since_s) {
-            let peer = match r.role {
-                Role::Master => "slave",
-                Role::Slave => "master",
-            };
-            why.push(format!(
-                "the {name} ended in the safe behaviour (no fresh sample from the {peer} since t = {since:.3} s)"
-            ));
+            why.push(teleop_common::sim::ended_in_safe(r.role, since));
             rows = rows.min((since / scn.dt_s).floor().max(0.0) as u64);
         }
         for d in r
@@ -389,6 +404,11 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
             slave_rx: slave.rx,
             diverged_at_s: [master.diverged_at_s, slave.diverged_at_s],
             why_incomplete,
+            safe: [
+                master.safe.unwrap_or_default(),
+                slave.safe.unwrap_or_default(),
+            ],
+            channel_changes: emulator.changes.clone(),
         },
     );
     let ms = |q: &teleop_common::channel::DelayStats| Quantiles {
@@ -400,19 +420,42 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
         p999: None,
         max: q.max,
     };
+    let direction = |cfg: &teleop_common::channel::ChannelConfig,
+                     ch: &teleop_common::channel::ChannelStats,
+                     side: &SideReport| DirectionDelay {
+        configured_ms: cfg.delay_ms,
+        configured: cfg.describe(),
+        emulator_ms: ms(&ch.delay_ms),
+        end_to_end_ms: side.e2e_delay_ms,
+        segments: ch
+            .segments
+            .iter()
+            .map(|g| DelaySegment {
+                from_s: g.from_s,
+                emulator_ms: ms(&g.delay_ms),
+                end_to_end_ms: side
+                    .e2e_segments
+                    .iter()
+                    .find(|e| (e.from_s - g.from_s).abs() < scn.dt_s / 2.0)
+                    .map(|e| e.delay_ms),
+            })
+            .collect(),
+    };
+    // The run's scenario, with every live change as a schedule entry at the tick it was
+    // applied: `teleop sim --scenario` on it replays the session's channel.
+    let mut replay = scn.clone();
+    replay.channel.schedule.extend(
+        emulator
+            .changes
+            .iter()
+            .filter(|c| c.is_live())
+            .map(|c| c.to_entry(scn.dt_s)),
+    );
     let out = RunSummary {
         clock: emulator.clock,
         run_id: emulator.run_id.clone(),
-        delay_to_slave: DirectionDelay {
-            configured_ms: scn.channel.to_slave.delay_ms,
-            emulator_ms: ms(&emulator.channel_to_slave.delay_ms),
-            end_to_end_ms: slave.e2e_delay_ms,
-        },
-        delay_to_master: DirectionDelay {
-            configured_ms: scn.channel.to_master.delay_ms,
-            emulator_ms: ms(&emulator.channel_to_master.delay_ms),
-            end_to_end_ms: master.e2e_delay_ms,
-        },
+        delay_to_slave: direction(&scn.channel.to_slave, &emulator.channel_to_slave, &slave),
+        delay_to_master: direction(&scn.channel.to_master, &emulator.channel_to_master, &master),
         summary,
         master,
         slave,
@@ -420,7 +463,7 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
     };
     write_json(&dir.join(crate::rundir::SUMMARY_JSON), &out)?;
     let toml = dir.join(crate::rundir::SCENARIO_TOML);
-    crate::rundir::write_atomic(&toml, scn.to_toml().as_bytes()).map_err(|source| {
+    crate::rundir::write_atomic(&toml, replay.to_toml().as_bytes()).map_err(|source| {
         ShellError::Io {
             path: toml.clone(),
             source,

@@ -1,9 +1,9 @@
-//! The realtime loop's rules as plain state machines over times given to them, so tests
-//! drive them with any clock they like: deadline accounting ([`Deadlines`]) and the safe
-//! behaviour when the remote sample grows old ([`SafeRule`]). The loop in
-//! [`crate::side`] reads the wall clock and feeds them; nothing here reads a clock.
+//! The realtime loop's deadline accounting ([`Deadlines`]) as a plain state machine over
+//! times given to it, so tests drive it with any clock they like. The loop in
+//! [`crate::side`] reads the wall clock and feeds it; nothing here reads a clock. (The
+//! safe behaviour is in the core, `teleop_common::safe`, for every clock.)
 
-use crate::report::{LoopStats, SafeStats};
+use crate::report::LoopStats;
 use crate::stats::Hist;
 
 /// How many missed-deadline times a report keeps.
@@ -96,85 +96,6 @@ impl Deadlines {
     }
 }
 
-/// What [`SafeRule::check`] asks of the loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SafeAction {
-    /// Nothing to change.
-    Keep,
-    /// The remote sample is too old: drop it (e = ė = 0 until a fresh one comes).
-    Forget,
-}
-
-/// The realtime safe behaviour: when the newest remote sample is older than `max_age_s`,
-/// drop it; a fresh sample (newer than anything seen) ends it.
-#[derive(Debug, Clone)]
-pub struct SafeRule {
-    in_safe: bool,
-    /// Entry time of the current episode.
-    since: Option<f64>,
-    stats: SafeStats,
-}
-
-impl SafeRule {
-    /// A rule that allows samples up to `max_age_s` old.
-    pub fn new(max_age_s: f64) -> Self {
-        Self {
-            in_safe: false,
-            since: None,
-            stats: SafeStats {
-                max_age_s,
-                ..SafeStats::default()
-            },
-        }
-    }
-
-    /// Before step `t_s`, with the remote sample's time `remote_t_s` (`None`: none held).
-    pub fn check(&mut self, t_s: f64, remote_t_s: Option<f64>) -> SafeAction {
-        let mut action = SafeAction::Keep;
-        if let Some(r) = remote_t_s {
-            if t_s - r > self.stats.max_age_s {
-                self.stats.entries += 1;
-                self.stats.first_at_s.get_or_insert(t_s);
-                if !self.in_safe {
-                    tracing::warn!(
-                        t = t_s,
-                        age_s = t_s - r,
-                        "remote sample too old: safe behaviour (e = ė = 0) until samples return"
-                    );
-                }
-                self.in_safe = true;
-                self.since = Some(t_s);
-                action = SafeAction::Forget;
-            }
-        }
-        if self.in_safe {
-            self.stats.steps += 1;
-        }
-        action
-    }
-
-    /// A fresh remote sample was accepted before step `t_s`.
-    pub fn fresh(&mut self, t_s: f64) {
-        if self.in_safe {
-            self.in_safe = false;
-            self.stats.last_resume_at_s = Some(t_s);
-            tracing::info!(t = t_s, "remote samples are back");
-        }
-    }
-
-    /// In the safe behaviour now.
-    pub fn in_safe(&self) -> bool {
-        self.in_safe
-    }
-
-    /// The counts, as at the end of the run.
-    pub fn stats(&self) -> SafeStats {
-        SafeStats {
-            in_safe_at_end_since_s: if self.in_safe { self.since } else { None },
-            ..self.stats
-        }
-    }
-}
 
 #[cfg(test)]
 mod tests {
@@ -202,26 +123,5 @@ mod tests {
         assert_eq!(st.missed_episodes, 1);
         assert_eq!(st.missed_at_s.len(), 4);
         assert!((st.missed_at_s[0] - 0.010).abs() < 1e-12);
-    }
-
-    #[test]
-    fn the_safe_rule_enters_once_counts_steps_and_resumes() {
-        let mut r = SafeRule::new(0.6);
-        assert_eq!(r.check(1.0, Some(0.5)), SafeAction::Keep);
-        assert_eq!(r.check(1.2, Some(0.5)), SafeAction::Forget);
-        assert!(r.in_safe());
-        // The sample is gone: no new entry while none comes.
-        for k in 0..100 {
-            assert_eq!(r.check(1.2 + k as f64 * 1e-3, None), SafeAction::Keep);
-        }
-        r.fresh(1.4);
-        assert!(!r.in_safe());
-        assert_eq!(r.check(1.401, Some(0.9)), SafeAction::Keep);
-        let s = r.stats();
-        assert_eq!(s.in_safe_at_end_since_s, None);
-        assert_eq!(s.entries, 1);
-        assert_eq!(s.steps, 101);
-        assert_eq!(s.first_at_s, Some(1.2));
-        assert_eq!(s.last_resume_at_s, Some(1.4));
     }
 }

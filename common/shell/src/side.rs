@@ -12,20 +12,17 @@
 //! (the newest valid one), so its cost does not depend on the traffic. Lockstep reads
 //! every message in order from the queue of [`Events`].
 //!
-//! Realtime safe behaviour: when the newest remote sample is older than its expected age
-//! (the incoming direction's `delay_ms` + 4·jitter + one rate-limit period) plus
-//! `--safe-timeout-ms`, the sample is dropped ([`Side::forget_remote`]) and the controller
-//! runs with e = ė = 0, as before the first sample: the arm damps itself and stays where it
-//! is; the adaptive law keeps running on local data. The first fresh sample (newer than
-//! anything seen) ends it. Entries, steps and times are counted in `safe`. Lockstep has no
-//! such rule (it would change the bytes): a lockstep side waits for its step order and
+//! Safe behaviour: the rule of [`teleop_common::safe`] runs inside [`Side`] in both clocks,
+//! on the bounds the emulator sends ([`codec::Bound`], on the inbox key: in lockstep ahead
+//! of the tick's step order, so the bytes equal `teleop sim`'s; in real time at the start,
+//! at every change and once a second). A lockstep side also waits for its step order and
 //! gives up after `--stall-timeout-s`.
 
 use crate::args::SideConfig;
 use crate::clock::WallClock;
 use crate::ingress::{Control, Handover, Inlet};
-use crate::report::{write_json, LinkStats, LoopStats, SafeStats, SideReport};
-use crate::rules::{Deadlines, SafeAction, SafeRule};
+use crate::report::{write_json, LinkStats, LoopStats, SideReport};
+use crate::rules::Deadlines;
 use crate::rundir::{csv_name, json_name, CsvWriter};
 use crate::session::{self, announce, put, Delivery, Event, Events};
 use crate::shutdown::Shutdown;
@@ -169,7 +166,6 @@ pub async fn run_side(
                 interrupted: false,
                 epoch_unix_ns: None,
                 loop_stats: None,
-                safe: None,
                 e2e: None,
                 wall_s: 0.0,
                 pending: Vec::new(),
@@ -288,8 +284,7 @@ struct SideLoop {
     /// The epoch of the start message we accepted (`None` before it).
     epoch_unix_ns: Option<u64>,
     loop_stats: Option<LoopStats>,
-    safe: Option<SafeStats>,
-    e2e: Option<Hist>,
+    e2e: Option<E2e>,
     wall_s: f64,
     /// Data that arrived before the start message.
     pending: Vec<Event>,
@@ -488,6 +483,8 @@ impl SideLoop {
                     }
                     // Deliveries beyond what one step message holds come ahead of it.
                     Ok(Message::State(d)) => early.push(d),
+                    // The bound of the tick comes ahead of its step order.
+                    Ok(Message::Bound(b)) => self.side.incoming_bound(b.t_s, b.bound_s),
                     Ok(_) => self.link.wrong_kind += 1,
                     Err(e) => count_rejection(&mut self.side.rx, &e),
                 },
@@ -495,25 +492,6 @@ impl SideLoop {
             }
         }
         Ok(())
-    }
-
-    /// The expected age of the newest remote sample, s.
-    fn max_age_s(&self) -> f64 {
-        let scn = &self.cfg.run.scenario;
-        let ch = match self.role {
-            Role::Master => &scn.channel.to_master,
-            Role::Slave => &scn.channel.to_slave,
-        };
-        let jitter = match ch.jitter.kind {
-            teleop_common::channel::JitterKind::None => 0.0,
-            _ => 4.0 * ch.jitter.ms,
-        };
-        let rate = if ch.rate_hz > 0.0 {
-            1e3 / ch.rate_hz
-        } else {
-            0.0
-        };
-        (ch.delay_ms + jitter + rate) / 1e3 + self.cfg.safe_timeout.as_secs_f64()
     }
 
     fn realtime(&mut self) -> Result<(), ShellError> {
@@ -527,8 +505,8 @@ impl SideLoop {
             ));
         };
         let mut progress = Progress::new(self.name(), steps, scn.dt_s);
-        let mut safe = SafeRule::new(self.max_age_s());
-        let mut e2e = Hist::new();
+        let mut e2e = E2e::default();
+        let mut safe_entries = 0;
         let mut deadlines = Deadlines::new(dt_ns);
         let mut stop = None;
         let mut outbox = Outbox::start(self.publisher.clone())?;
@@ -576,18 +554,32 @@ impl SideLoop {
                 stop = Some(r);
                 break;
             }
+            // The emulator's bounds (a handful per change at most, bounded per tick).
+            for _ in 0..4 {
+                let Some(b) = inlet.take_bound() else { break };
+                self.side.incoming_bound(t, b.bound_s);
+                e2e.phase(b.t_s);
+            }
             if let Some(a) = inlet.take() {
                 let since_ns = a.at_unix_ns.saturating_sub(epoch);
+                let was_safe = self.side.in_safe();
                 if self.side.receive_at(&a.sample, since_ns as f64 / 1e9) == Reception::Accepted {
                     let sample_ns = (a.sample.t_s * 1e9).max(0.0) as u64;
-                    e2e.record_ns(since_ns.saturating_sub(sample_ns));
-                    safe.fresh(t);
+                    e2e.record(a.sample.t_s, since_ns.saturating_sub(sample_ns));
+                    if was_safe && !self.side.in_safe() {
+                        tracing::info!(t, "remote samples are back");
+                    }
                 }
             }
-            if safe.check(t, self.side.remote().map(|r| r.t_s)) == SafeAction::Forget {
-                self.side.forget_remote();
-            }
             self.side.step();
+            let entries = self.side.safe().entries;
+            if entries > safe_entries {
+                safe_entries = entries;
+                tracing::warn!(
+                    t,
+                    "remote sample too old: safe behaviour (e = ė = 0) until fresh samples return"
+                );
+            }
             self.log_row(false);
             tracing::trace!(k, "step");
             deadlines.took(start.elapsed().as_nanos() as u64);
@@ -605,7 +597,6 @@ impl SideLoop {
         let mut stats = deadlines.stats(priority.is_ok());
         stats.put_us = put_time.quantiles_us();
         self.loop_stats = Some(stats);
-        self.safe = Some(safe.stats());
         self.e2e = Some(e2e);
         match stop {
             Some(r) => self.stopped(r),
@@ -649,8 +640,13 @@ impl SideLoop {
             rx: self.side.rx,
             link: self.link,
             loop_stats: self.loop_stats,
-            safe: self.safe,
-            e2e_delay_ms: self.e2e.as_ref().map(Hist::quantiles_ms),
+            safe: Some(self.side.safe()),
+            e2e_delay_ms: self.e2e.as_ref().map(|e| e.all.quantiles_ms()),
+            e2e_segments: self
+                .e2e
+                .as_ref()
+                .map(E2e::segments)
+                .unwrap_or_default(),
             wall_s: self.wall_s,
             ended_early,
             lost,
@@ -663,6 +659,49 @@ impl SideLoop {
             "logs written"
         );
         Ok(report)
+    }
+}
+
+/// Most segments of the end-to-end delay a side keeps (later changes share the last).
+const E2E_SEGMENTS: usize = 256;
+
+/// Realtime end-to-end delay (arrival − sample time) of the accepted samples, overall and
+/// split at each bound the emulator sent after the first, by the samples' send time.
+#[derive(Debug, Default)]
+struct E2e {
+    all: Hist,
+    segments: Vec<(f64, Hist)>,
+    bounds: u64,
+}
+
+impl E2e {
+    /// A bound for tick time `from_s` arrived: a new segment from then on.
+    fn phase(&mut self, from_s: f64) {
+        self.bounds += 1;
+        if self.bounds == 1 || self.segments.len() >= E2E_SEGMENTS {
+            return;
+        }
+        if self.segments.is_empty() {
+            self.segments.push((0.0, Hist::new()));
+        }
+        self.segments.push((from_s, Hist::new()));
+    }
+
+    fn record(&mut self, sample_t_s: f64, ns: u64) {
+        self.all.record_ns(ns);
+        if let Some(i) = self.segments.iter().rposition(|(a, _)| *a <= sample_t_s) {
+            self.segments[i].1.record_ns(ns);
+        }
+    }
+
+    fn segments(&self) -> Vec<crate::report::E2eSegment> {
+        self.segments
+            .iter()
+            .map(|(from_s, h)| crate::report::E2eSegment {
+                from_s: *from_s,
+                delay_ms: h.quantiles_ms(),
+            })
+            .collect()
     }
 }
 

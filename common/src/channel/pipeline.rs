@@ -1,4 +1,4 @@
-//! One direction of the network impairment model: pure, seeded, in simulated time.
+//! The impairment pipeline of one direction: pure, seeded, in simulated time.
 //!
 //! Both the in-process simulator and the `teleop-channel-emulator` process drive an
 //! [`Impairment`] per direction (`channel.to_slave`, `channel.to_master`). Nothing here
@@ -25,448 +25,14 @@ use std::collections::{BinaryHeap, VecDeque};
 
 use serde::{Deserialize, Serialize};
 
+use super::config::*;
+use super::trace::DelayTrace;
 use crate::rng::Rng;
 use crate::stats::Hist;
 
 /// Stream numbers for [`Rng::derive`]; 0 is left unused on purpose.
 const JITTER_STREAM: u64 = 1;
 const LOSS_STREAM: u64 = 2;
-
-/// Largest accepted `rate_hz`: the slot period must stay at least 1 ns.
-const MAX_RATE_HZ: f64 = 1e9;
-
-/// Settings of one direction of the channel, as found under `channel.to_slave` and
-/// `channel.to_master` in a scenario. Every field has a default: an empty table is a
-/// perfect channel (no delay, no jitter, no rate limit, no loss, in order).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ChannelConfig {
-    /// Constant base delay in milliseconds, finite and `>= 0`. Default 0.
-    pub delay_ms: f64,
-    /// Random extra delay added to `delay_ms` per message. Default none.
-    pub jitter: JitterConfig,
-    /// At most this many messages per second leave the sender; `0` (the default) means
-    /// unlimited. Finite, in `[0, 1e9]`. The slot period is `round(1e9 / rate_hz)` ns.
-    pub rate_hz: f64,
-    /// What the rate limiter does with messages that exceed `rate_hz`. Default `latest`.
-    pub rate_mode: RateMode,
-    /// Message loss. Default none.
-    pub loss: LossConfig,
-    /// Whether a message may overtake an earlier one. Default `fifo`.
-    pub order: Order,
-    /// Path of a CSV file of delays (see [`DelayTrace::parse`] for the format). When set
-    /// the trace replaces `delay_ms` and `jitter` entirely. The file is read by the
-    /// caller, which passes the parsed trace to [`Impairment::new`]; a relative path is
-    /// resolved by the caller too (typically against the scenario file's directory).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub delay_trace: Option<String>,
-}
-
-/// Distribution of the per-message jitter.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum JitterKind {
-    /// No jitter: every message gets exactly `delay_ms`.
-    #[default]
-    None,
-    /// Uniform on `[−ms, +ms]`.
-    Uniform,
-    /// Normal with mean 0 and standard deviation `ms`.
-    Normal,
-    /// Laplace with mean 0 and standard deviation `ms` (scale `ms / √2`).
-    Laplace,
-    /// Heavy-tailed, non-negative: Pareto type I with `x_m = ms` and the given `shape`,
-    /// shifted to start at 0, i.e. `ms · (U^(−1/shape) − 1)`. Its mean is
-    /// `ms / (shape − 1)`, so it *adds* to the average delay.
-    Pareto,
-}
-
-/// Per-message jitter added to the base delay.
-///
-/// The delay of a message is `max(0, delay_ms + j_k)` (never negative), where
-/// `j_k = c · j_{k−1} + √(1 − c²) · fresh_k` is an AR(1) process over the departing
-/// messages with `c = correlation` and `fresh_k` drawn from `kind` (the first message
-/// gets `j_0 = fresh_0`). For the zero-mean kinds this keeps the standard deviation at
-/// `ms` whatever `c` is; for `pareto` the mean of `j` grows to `√((1+c)/(1−c))` times the
-/// uncorrelated mean.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct JitterConfig {
-    /// Distribution of the fresh draws (`none`, `uniform`, `normal`, `laplace`,
-    /// `pareto`). Default `none`.
-    pub kind: JitterKind,
-    /// Size in milliseconds, finite and `>= 0`: half-width for `uniform`, standard
-    /// deviation for `normal` and `laplace`, `x_m` for `pareto`. Default 0.
-    pub ms: f64,
-    /// AR(1) coefficient between successive jitter values, in `[0, 1)`. Default 0
-    /// (independent draws).
-    pub correlation: f64,
-    /// Pareto shape `a > 0` (only used by `pareto`; the variance is finite for `a > 2`).
-    /// Default 3.
-    pub shape: f64,
-}
-
-impl Default for JitterConfig {
-    fn default() -> Self {
-        Self {
-            kind: JitterKind::None,
-            ms: 0.0,
-            correlation: 0.0,
-            shape: 3.0,
-        }
-    }
-}
-
-/// Loss model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LossKind {
-    /// Nothing is lost.
-    #[default]
-    None,
-    /// Each departing message is lost independently with probability `p`.
-    Bernoulli,
-    /// Two-state Markov chain (Good/Bad), netem's `gemodel` convention.
-    GilbertElliott,
-}
-
-/// Message loss, applied to every message that leaves the rate limiter.
-///
-/// `gilbert_elliott` follows netem's `gemodel`: the chain starts in Good; each departing
-/// message is lost with probability `1 − k` in Good or `1 − h` in Bad (the state the
-/// chain is in when the message departs), then the chain moves Good→Bad with probability
-/// `p` or Bad→Good with probability `r`. The long-run loss rate is
-/// `π_B (1 − h) + π_G (1 − k)` with `π_B = p / (p + r)`. With the defaults `h = 0`,
-/// `k = 1` every message sent in Bad is lost and none in Good (the Gilbert model).
-///
-/// All four probabilities are validated to lie in `[0, 1]` whatever `kind` is.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LossConfig {
-    /// `none` (default), `bernoulli` or `gilbert_elliott`.
-    pub kind: LossKind,
-    /// Bernoulli: loss probability. Gilbert–Elliott: P(Good→Bad). Default 0.
-    pub p: f64,
-    /// Gilbert–Elliott: P(Bad→Good). Default 1.
-    pub r: f64,
-    /// Gilbert–Elliott: probability that a message sent in Bad gets through. Default 0.
-    pub h: f64,
-    /// Gilbert–Elliott: probability that a message sent in Good gets through. Default 1.
-    pub k: f64,
-}
-
-impl Default for LossConfig {
-    fn default() -> Self {
-        Self {
-            kind: LossKind::None,
-            p: 0.0,
-            r: 1.0,
-            h: 0.0,
-            k: 1.0,
-        }
-    }
-}
-
-/// What the rate limiter does when messages come faster than `rate_hz`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum RateMode {
-    /// Sample and hold, the space-link behaviour. Slot boundaries lie at `n · period`
-    /// (`n >= 0`) since the run's start; at each boundary `T` the newest message pushed
-    /// at a time `<= T` that has not departed yet departs at `T`. Older pending messages
-    /// are superseded and counted in [`ChannelStats::dropped_rate`]; if nothing new was
-    /// pushed, nothing departs. A message pushed at exactly `T` makes that slot unless
-    /// the slot was already processed by a [`Impairment::poll`] at `T` before the push.
-    #[default]
-    Latest,
-    /// A message departs at once if at least one period has passed since the last
-    /// departure (the first always departs); otherwise it is dropped and counted in
-    /// [`ChannelStats::dropped_rate`].
-    Drop,
-}
-
-/// Whether messages may overtake each other.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Order {
-    /// Never reorder: a message is delivered no earlier than the one that departed
-    /// before it, `deliver = max(departure + delay, previous deliver)`.
-    #[default]
-    Fifo,
-    /// Deliver by `departure + delay` (ties by sequence number), so a message with a
-    /// short delay can overtake one with a long delay.
-    Reorder,
-}
-
-/// What went wrong building a channel or reading a delay trace.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ChannelError {
-    /// A setting is out of range. `field` is the key relative to the direction's table
-    /// (for example `loss.p`).
-    #[error("channel setting `{field}`: expected {expected}, got {got}")]
-    Invalid {
-        field: &'static str,
-        expected: &'static str,
-        got: String,
-    },
-    /// A delay-trace line could not be used. Lines count from 1.
-    #[error("delay trace line {line}: expected {expected}, got {got:?}")]
-    Trace {
-        line: usize,
-        expected: &'static str,
-        got: String,
-    },
-    /// The delay trace holds no data row.
-    #[error("delay trace: expected at least one row of `delay_ms` or `t_s,delay_ms`, got none")]
-    TraceEmpty,
-    /// `delay_trace` is set but no parsed trace was handed to [`Impairment::new`].
-    #[error("channel setting `delay_trace`: the file {path:?} must be read and parsed by the caller (DelayTrace::parse) and passed to Impairment::new")]
-    TraceNotLoaded { path: String },
-}
-
-fn invalid(field: &'static str, expected: &'static str, got: f64) -> ChannelError {
-    ChannelError::Invalid {
-        field,
-        expected,
-        got: got.to_string(),
-    }
-}
-
-fn check(
-    ok: bool,
-    field: &'static str,
-    expected: &'static str,
-    got: f64,
-) -> Result<(), ChannelError> {
-    if ok {
-        Ok(())
-    } else {
-        Err(invalid(field, expected, got))
-    }
-}
-
-impl ChannelConfig {
-    /// Checks every numeric setting; the error names the first offending field.
-    ///
-    /// Everything is checked whether or not the current `kind`s use it, so a typo in an
-    /// unused field does not wait to bite until the kind changes.
-    pub fn validate(&self) -> Result<(), ChannelError> {
-        const NON_NEG_MS: &str = "a finite number of milliseconds >= 0";
-        const PROB: &str = "a probability in [0, 1]";
-        check(
-            self.delay_ms.is_finite() && self.delay_ms >= 0.0,
-            "delay_ms",
-            NON_NEG_MS,
-            self.delay_ms,
-        )?;
-        let j = &self.jitter;
-        check(
-            j.ms.is_finite() && j.ms >= 0.0,
-            "jitter.ms",
-            NON_NEG_MS,
-            j.ms,
-        )?;
-        check(
-            (0.0..1.0).contains(&j.correlation),
-            "jitter.correlation",
-            "a number in [0, 1)",
-            j.correlation,
-        )?;
-        check(
-            j.shape.is_finite() && j.shape > 0.0,
-            "jitter.shape",
-            "a finite number > 0",
-            j.shape,
-        )?;
-        check(
-            (0.0..=MAX_RATE_HZ).contains(&self.rate_hz),
-            "rate_hz",
-            "a rate in Hz in [0, 1e9] (0 = unlimited)",
-            self.rate_hz,
-        )?;
-        let l = &self.loss;
-        check((0.0..=1.0).contains(&l.p), "loss.p", PROB, l.p)?;
-        check((0.0..=1.0).contains(&l.r), "loss.r", PROB, l.r)?;
-        check((0.0..=1.0).contains(&l.h), "loss.h", PROB, l.h)?;
-        check((0.0..=1.0).contains(&l.k), "loss.k", PROB, l.k)?;
-        Ok(())
-    }
-}
-
-/// Milliseconds to nanoseconds, rounded; negative or NaN gives 0, huge saturates.
-fn ms_to_ns(ms: f64) -> u64 {
-    // `as` from f64 saturates and maps NaN to 0, which is exactly what is wanted here.
-    (ms * 1e6).round() as u64
-}
-
-/// Delays read from a CSV file, replacing `delay_ms` + jitter when given.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DelayTrace {
-    kind: TraceKind,
-}
-
-#[derive(Debug, Clone, PartialEq)]
-enum TraceKind {
-    /// Delays in ns, used cyclically, one per departing message.
-    PerMessage(Vec<u64>),
-    /// Piecewise constant: `delay_ns[i]` from `t_ns[i]` on; `t_ns` non-decreasing.
-    ByTime { t_ns: Vec<u64>, delay_ns: Vec<u64> },
-}
-
-impl DelayTrace {
-    /// Parses a delay trace.
-    ///
-    /// Format: comma-separated, fields trimmed, blank lines and lines starting with `#`
-    /// ignored. The first remaining line is a header if any of its fields is not a
-    /// number (its content is free, its column count must match the data). Then either
-    ///
-    /// - one column `delay_ms`: the delays of successive departing messages, reused
-    ///   cyclically (message `k` gets row `k mod n`); or
-    /// - two columns `t_s,delay_ms`: a piecewise-constant delay over the departure time
-    ///   (seconds since the run's start, non-decreasing, `>= 0`): a message gets the value
-    ///   of the last row with `t_s <= departure time`, or the first row's before it.
-    ///
-    /// The departure time is the push time unless `rate_mode = "latest"` holds the
-    /// message to a slot boundary. Delays must be finite and `>= 0`; they are rounded to
-    /// whole nanoseconds.
-    pub fn parse(text: &str) -> Result<Self, ChannelError> {
-        const NUMBER: &str = "a number";
-        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        let mut header_cols: Option<usize> = None;
-        let mut seen_row = false;
-        let mut columns: Option<usize> = None;
-        let mut t_ns: Vec<u64> = Vec::new();
-        let mut delay_ns: Vec<u64> = Vec::new();
-        let mut last_t_s = f64::NEG_INFINITY;
-
-        for (i, raw) in text.lines().enumerate() {
-            let line = i + 1;
-            let trimmed = raw.trim();
-            if trimmed.is_empty() || trimmed.starts_with('#') {
-                continue;
-            }
-            let fields: Vec<&str> = trimmed.split(',').map(str::trim).collect();
-            let first_row = !seen_row;
-            seen_row = true;
-            let parsed: Vec<Option<f64>> = fields.iter().map(|f| f.parse::<f64>().ok()).collect();
-            if first_row && parsed.iter().any(Option::is_none) {
-                header_cols = Some(fields.len());
-                continue;
-            }
-            if let Some(bad) = fields.iter().zip(&parsed).find(|(_, p)| p.is_none()) {
-                return Err(ChannelError::Trace {
-                    line,
-                    expected: NUMBER,
-                    got: (*bad.0).to_string(),
-                });
-            }
-            let values: Vec<f64> = parsed.into_iter().flatten().collect();
-            match columns {
-                None => {
-                    if values.len() > 2 {
-                        return Err(ChannelError::Trace {
-                            line,
-                            expected: "one column (delay_ms) or two columns (t_s,delay_ms)",
-                            got: trimmed.to_string(),
-                        });
-                    }
-                    if header_cols.is_some_and(|h| h != values.len()) {
-                        return Err(ChannelError::Trace {
-                            line,
-                            expected: "as many columns as the header",
-                            got: trimmed.to_string(),
-                        });
-                    }
-                    columns = Some(values.len());
-                }
-                Some(1) if values.len() != 1 => {
-                    return Err(ChannelError::Trace {
-                        line,
-                        expected: "one column (delay_ms), like the first data row",
-                        got: trimmed.to_string(),
-                    });
-                }
-                Some(2) if values.len() != 2 => {
-                    return Err(ChannelError::Trace {
-                        line,
-                        expected: "two columns (t_s,delay_ms), like the first data row",
-                        got: trimmed.to_string(),
-                    });
-                }
-                Some(_) => {}
-            }
-            let d = values[values.len() - 1];
-            if !(d.is_finite() && d >= 0.0) {
-                return Err(ChannelError::Trace {
-                    line,
-                    expected: "a finite delay_ms >= 0",
-                    got: fields[fields.len() - 1].to_string(),
-                });
-            }
-            if values.len() == 2 {
-                let t = values[0];
-                if !(t.is_finite() && t >= 0.0) {
-                    return Err(ChannelError::Trace {
-                        line,
-                        expected: "a finite t_s >= 0",
-                        got: fields[0].to_string(),
-                    });
-                }
-                if t < last_t_s {
-                    return Err(ChannelError::Trace {
-                        line,
-                        expected: "t_s not less than the previous row's",
-                        got: fields[0].to_string(),
-                    });
-                }
-                last_t_s = t;
-                t_ns.push((t * 1e9).round() as u64);
-            }
-            delay_ns.push(ms_to_ns(d));
-        }
-
-        match columns {
-            None => Err(ChannelError::TraceEmpty),
-            Some(1) => Ok(Self {
-                kind: TraceKind::PerMessage(delay_ns),
-            }),
-            Some(_) => Ok(Self {
-                kind: TraceKind::ByTime { t_ns, delay_ns },
-            }),
-        }
-    }
-
-    /// Number of data rows.
-    pub fn len(&self) -> usize {
-        match &self.kind {
-            TraceKind::PerMessage(d) => d.len(),
-            TraceKind::ByTime { delay_ns, .. } => delay_ns.len(),
-        }
-    }
-
-    /// Always false for a parsed trace (parsing rejects empty ones).
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Delay in ns for the `index`-th departing message, departing at `depart_ns`.
-    fn delay_ns(&self, index: u64, depart_ns: u64) -> u64 {
-        match &self.kind {
-            TraceKind::PerMessage(d) => {
-                let n = d.len() as u64;
-                if n == 0 {
-                    0
-                } else {
-                    d[(index % n) as usize]
-                }
-            }
-            TraceKind::ByTime { t_ns, delay_ns } => {
-                let after = t_ns.partition_point(|&t| t <= depart_ns);
-                delay_ns.get(after.saturating_sub(1)).copied().unwrap_or(0)
-            }
-        }
-    }
-}
 
 /// A message handed back by [`Impairment::poll`].
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -480,7 +46,7 @@ pub struct Delivery<T> {
     pub payload: T,
 }
 
-/// Counters of one direction. `sent = delivered + lost + dropped_rate + in_flight`.
+/// Counters of one direction. `sent = delivered + lost + dropped_rate + outage + in_flight`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ChannelStats {
     /// Messages pushed.
@@ -495,7 +61,24 @@ pub struct ChannelStats {
     pub reordered: u64,
     /// Messages held by the rate limiter or on their way.
     pub in_flight: u64,
+    /// Messages sent while the link was down (an outage of the schedule or a live change).
+    #[serde(default)]
+    pub outage: u64,
     /// Achieved delay of the delivered messages.
+    pub delay_ms: DelayStats,
+    /// The achieved delay between changes of the configuration: one segment from the
+    /// start and one from each change on, by the time the message was sent. Empty when
+    /// nothing changed during the run.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub segments: Vec<Segment>,
+}
+
+/// Achieved delay of the messages sent from `from_s` to the next segment's start.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    /// Start of the segment, s since the run's start.
+    pub from_s: f64,
+    /// Achieved delay of the messages sent in it and delivered.
     pub delay_ms: DelayStats,
 }
 
@@ -513,6 +96,8 @@ pub type DelayStats = crate::stats::Quantiles;
 struct Msg<T> {
     seq: u64,
     sent_ns: u64,
+    /// Pushed while the link was down (an outage): dropped when it departs.
+    cut: bool,
     payload: T,
 }
 
@@ -524,6 +109,8 @@ struct Flight<T> {
     /// Departure counter, so equal (deliver, seq) pairs still pop deterministically.
     tie: u64,
     sent_ns: u64,
+    /// Index of the delay segment the message was pushed in.
+    segment: usize,
     payload: T,
 }
 
@@ -611,6 +198,9 @@ enum Through {
     Including,
 }
 
+/// Quantile of the fresh jitter draw the delay bound allows for ([`Impairment::bound_ns`]).
+pub const BOUND_QUANTILE_TAIL: f64 = 1e-6;
+
 #[derive(Debug)]
 enum DelayModel {
     Jitter {
@@ -620,10 +210,60 @@ enum DelayModel {
         correlation: f64,
         innovation_gain: f64,
         shape: f64,
-        previous: Option<f64>,
-        rng: Rng,
     },
     Trace(DelayTrace),
+}
+
+impl DelayModel {
+    fn new(cfg: &ChannelConfig, trace: Option<DelayTrace>) -> Result<Self, ChannelError> {
+        Ok(match (trace, cfg.trace_path()) {
+            (Some(t), _) => DelayModel::Trace(t),
+            (None, Some(path)) => {
+                return Err(ChannelError::TraceNotLoaded {
+                    path: path.to_string(),
+                })
+            }
+            (None, None) => {
+                let c = cfg.jitter.correlation;
+                DelayModel::Jitter {
+                    base_ms: cfg.delay_ms,
+                    kind: cfg.jitter.kind,
+                    ms: cfg.jitter.ms,
+                    correlation: c,
+                    innovation_gain: (1.0 - c * c).sqrt(),
+                    shape: cfg.jitter.shape,
+                }
+            }
+        })
+    }
+
+    /// The largest delay, ns, a message departing at `at_ns` gets, allowing for the jitter
+    /// up to its `1 − BOUND_QUANTILE_TAIL` quantile (an AR(1) correlation keeps the spread
+    /// of the zero-mean kinds; for `pareto` the quantile of one fresh draw is used).
+    fn bound_ns(&self, at_ns: u64) -> u64 {
+        match self {
+            DelayModel::Trace(t) => t.bound_ns(at_ns),
+            DelayModel::Jitter {
+                base_ms,
+                kind,
+                ms,
+                shape,
+                ..
+            } => {
+                let tail = BOUND_QUANTILE_TAIL;
+                let extra = match kind {
+                    JitterKind::None => 0.0,
+                    JitterKind::Uniform => *ms,
+                    // Φ⁻¹(1 − 1e-6) = 4.753.
+                    JitterKind::Normal => 4.753 * *ms,
+                    // P(X > x) = ½·exp(−x√2/σ).
+                    JitterKind::Laplace => *ms / std::f64::consts::SQRT_2 * (0.5 / tail).ln(),
+                    JitterKind::Pareto => *ms * (tail.powf(-1.0 / *shape) - 1.0),
+                };
+                ms_to_ns(*base_ms + extra)
+            }
+        }
+    }
 }
 
 #[derive(Debug)]
@@ -631,7 +271,6 @@ enum LossModel {
     None,
     Bernoulli {
         p: f64,
-        rng: Rng,
     },
     GilbertElliott {
         p: f64,
@@ -639,22 +278,40 @@ enum LossModel {
         loss_good: f64,
         loss_bad: f64,
         bad: bool,
-        rng: Rng,
     },
 }
 
 impl LossModel {
-    fn is_lost(&mut self) -> bool {
+    /// The model `cfg` asks for; a Gilbert–Elliott chain keeps its state `bad` when it
+    /// stays one.
+    fn new(l: &LossConfig, bad: bool) -> Self {
+        match l.kind {
+            LossKind::None => LossModel::None,
+            LossKind::Bernoulli => LossModel::Bernoulli { p: l.p },
+            LossKind::GilbertElliott => LossModel::GilbertElliott {
+                p: l.p,
+                r: l.r,
+                loss_good: 1.0 - l.k,
+                loss_bad: 1.0 - l.h,
+                bad,
+            },
+        }
+    }
+
+    fn is_bad(&self) -> bool {
+        matches!(self, LossModel::GilbertElliott { bad: true, .. })
+    }
+
+    fn is_lost(&mut self, rng: &mut Rng) -> bool {
         match self {
             LossModel::None => false,
-            LossModel::Bernoulli { p, rng } => rng.bernoulli(*p),
+            LossModel::Bernoulli { p } => rng.bernoulli(*p),
             LossModel::GilbertElliott {
                 p,
                 r,
                 loss_good,
                 loss_bad,
                 bad,
-                rng,
             } => {
                 // Two draws per message whatever happens (see `Rng`), netem's order: the
                 // loss depends on the state the message finds, then the chain moves.
@@ -669,12 +326,37 @@ impl LossModel {
     }
 }
 
+fn rate_limiter<T>(cfg: &ChannelConfig) -> RateLimiter<T> {
+    if cfg.rate_hz > 0.0 {
+        // rate_hz <= 1e9 (validated), so the period is at least 1 ns.
+        let period_ns = ((1e9 / cfg.rate_hz).round() as u64).max(1);
+        match cfg.rate_mode {
+            RateMode::Latest => RateLimiter::Latest {
+                period_ns,
+                next_slot_ns: 0,
+                pending: None,
+            },
+            RateMode::Drop => RateLimiter::Drop {
+                period_ns,
+                last_departure_ns: None,
+            },
+        }
+    } else {
+        RateLimiter::Unlimited
+    }
+}
+
 /// One direction of the channel carrying payloads of type `T`. See the module docs.
 #[derive(Debug)]
 pub struct Impairment<T> {
+    cfg: ChannelConfig,
     rate: RateLimiter<T>,
     loss: LossModel,
     delay: DelayModel,
+    jitter_rng: Rng,
+    /// The AR(1) jitter's previous value.
+    jitter_previous: Option<f64>,
+    loss_rng: Rng,
     queue: Queue<T>,
     /// Latest time seen, ns.
     now_ns: u64,
@@ -682,13 +364,18 @@ pub struct Impairment<T> {
     departures: u64,
     /// Fifo: `deliver_ns` of the last message queued.
     last_deliver_ns: u64,
+    /// Link-down windows `[from, until)` in ns, in the order they were added.
+    outages: Vec<(u64, u64)>,
     max_seq_delivered: Option<u64>,
     sent: u64,
     delivered: u64,
     lost: u64,
     dropped_rate: u64,
+    outage: u64,
     reordered: u64,
     delays: Hist,
+    /// Start (ns) and achieved delays of each segment; one entry per change after the first.
+    segments: Vec<(u64, Hist)>,
 }
 
 impl<T> Impairment<T> {
@@ -704,76 +391,165 @@ impl<T> Impairment<T> {
         seed: u64,
     ) -> Result<Self, ChannelError> {
         cfg.validate()?;
-        let delay = match (trace, &cfg.delay_trace) {
-            (Some(t), _) => DelayModel::Trace(t),
-            (None, Some(path)) => return Err(ChannelError::TraceNotLoaded { path: path.clone() }),
-            (None, None) => {
-                let c = cfg.jitter.correlation;
-                DelayModel::Jitter {
-                    base_ms: cfg.delay_ms,
-                    kind: cfg.jitter.kind,
-                    ms: cfg.jitter.ms,
-                    correlation: c,
-                    innovation_gain: (1.0 - c * c).sqrt(),
-                    shape: cfg.jitter.shape,
-                    previous: None,
-                    rng: Rng::derive(seed, JITTER_STREAM),
-                }
-            }
-        };
-        let l = &cfg.loss;
-        let loss = match l.kind {
-            LossKind::None => LossModel::None,
-            LossKind::Bernoulli => LossModel::Bernoulli {
-                p: l.p,
-                rng: Rng::derive(seed, LOSS_STREAM),
-            },
-            LossKind::GilbertElliott => LossModel::GilbertElliott {
-                p: l.p,
-                r: l.r,
-                loss_good: 1.0 - l.k,
-                loss_bad: 1.0 - l.h,
-                bad: false,
-                rng: Rng::derive(seed, LOSS_STREAM),
-            },
-        };
-        let rate = if cfg.rate_hz > 0.0 {
-            // rate_hz <= 1e9 (validated), so the period is at least 1 ns.
-            let period_ns = ((1e9 / cfg.rate_hz).round() as u64).max(1);
-            match cfg.rate_mode {
-                RateMode::Latest => RateLimiter::Latest {
-                    period_ns,
-                    next_slot_ns: 0,
-                    pending: None,
-                },
-                RateMode::Drop => RateLimiter::Drop {
-                    period_ns,
-                    last_departure_ns: None,
-                },
-            }
-        } else {
-            RateLimiter::Unlimited
-        };
+        let delay = DelayModel::new(cfg, trace)?;
         let queue = match cfg.order {
             Order::Fifo => Queue::Fifo(VecDeque::new()),
             Order::Reorder => Queue::Reorder(BinaryHeap::new()),
         };
         Ok(Self {
-            rate,
-            loss,
+            cfg: cfg.clone(),
+            rate: rate_limiter(cfg),
+            loss: LossModel::new(&cfg.loss, false),
             delay,
+            jitter_rng: Rng::derive(seed, JITTER_STREAM),
+            jitter_previous: None,
+            loss_rng: Rng::derive(seed, LOSS_STREAM),
             queue,
             now_ns: 0,
             departures: 0,
             last_deliver_ns: 0,
+            outages: Vec::new(),
             max_seq_delivered: None,
             sent: 0,
             delivered: 0,
             lost: 0,
             dropped_rate: 0,
+            outage: 0,
             reordered: 0,
             delays: Hist::new(),
+            segments: Vec::new(),
         })
+    }
+
+    /// The settings in force.
+    pub fn config(&self) -> &ChannelConfig {
+        &self.cfg
+    }
+
+    /// Replaces the settings at `now_ns` (a trace must come with a `delay_trace`, as for
+    /// [`Impairment::new`]). What this does to the messages already handed over:
+    ///
+    /// - a message already on its way keeps the delivery time (the delay) it departed
+    ///   with; only messages departing from now on get the new delay, loss and order;
+    /// - `fifo` stays first in, first out across the change: after a delay decrease the
+    ///   new messages wait behind the ones in flight (`deliver = max(departure + delay,
+    ///   previous deliver)`), as on a real FIFO link; switching to `reorder` lets them
+    ///   overtake from now on, switching to `fifo` queues new messages behind every one
+    ///   in flight;
+    /// - a message the `latest` rate limiter holds departs at its slot if the limiter
+    ///   stays `latest`, at once if the limit is lifted or becomes `drop`; slots of a new
+    ///   rate lie at `n · period` since the start, as always;
+    /// - the random streams go on (a change does not replay or skip draws); a
+    ///   Gilbert–Elliott chain keeps its state while it stays one;
+    /// - a trace given per message goes on from the current departure count.
+    ///
+    /// On an error nothing changes.
+    pub fn reconfigure(
+        &mut self,
+        now_ns: u64,
+        cfg: &ChannelConfig,
+        trace: Option<DelayTrace>,
+    ) -> Result<(), ChannelError> {
+        cfg.validate()?;
+        let delay = DelayModel::new(cfg, trace)?;
+        let now = self.advance(now_ns);
+        // Slots before now are processed under the old settings.
+        self.run_slots(now, Through::Before);
+        self.delay = delay;
+        if cfg.jitter.kind == JitterKind::None || self.cfg.jitter.kind != cfg.jitter.kind {
+            self.jitter_previous = None;
+        }
+        self.loss = LossModel::new(&cfg.loss, self.loss.is_bad());
+        if cfg.rate_hz != self.cfg.rate_hz || cfg.rate_mode != self.cfg.rate_mode {
+            let held = match std::mem::replace(&mut self.rate, rate_limiter(cfg)) {
+                RateLimiter::Latest { pending, .. } => pending,
+                _ => None,
+            };
+            match &mut self.rate {
+                RateLimiter::Latest {
+                    period_ns,
+                    next_slot_ns,
+                    pending,
+                } => {
+                    *next_slot_ns = now.div_ceil(*period_ns).saturating_mul(*period_ns);
+                    *pending = held;
+                }
+                RateLimiter::Unlimited | RateLimiter::Drop { .. } => {
+                    if let Some((_, msg)) = held {
+                        self.depart(now, msg);
+                    }
+                }
+            }
+        }
+        if cfg.order != self.cfg.order {
+            let old = std::mem::replace(
+                &mut self.queue,
+                match cfg.order {
+                    Order::Fifo => Queue::Fifo(VecDeque::new()),
+                    Order::Reorder => Queue::Reorder(BinaryHeap::new()),
+                },
+            );
+            let mut flights: Vec<Flight<T>> = match old {
+                Queue::Fifo(q) => q.into_iter().collect(),
+                Queue::Reorder(h) => h.into_vec(),
+            };
+            // `Flight`'s order is reversed (earliest is greatest): sort descending.
+            flights.sort_by(|a, b| b.cmp(a));
+            match &mut self.queue {
+                Queue::Fifo(q) => {
+                    self.last_deliver_ns = flights
+                        .last()
+                        .map_or(self.last_deliver_ns, |f| f.deliver_ns.max(self.last_deliver_ns));
+                    q.extend(flights);
+                }
+                Queue::Reorder(h) => h.extend(flights),
+            }
+        }
+        self.cfg = cfg.clone();
+        self.new_segment(now);
+        Ok(())
+    }
+
+    /// Takes the link down for `[now_ns, now_ns + duration_ns)`: every message pushed in
+    /// that window is dropped when it departs (counted in `outage`). Its random draws are
+    /// made all the same, so the draws of the messages after the outage are those of a run
+    /// without it.
+    pub fn outage(&mut self, now_ns: u64, duration_ns: u64) {
+        let now = self.advance(now_ns);
+        self.outages.push((now, now.saturating_add(duration_ns)));
+        self.new_segment(now);
+    }
+
+    /// Whether the link is down at `at_ns`.
+    pub fn is_down(&self, at_ns: u64) -> bool {
+        self.outages.iter().any(|&(a, b)| a <= at_ns && at_ns < b)
+    }
+
+    /// The largest age, ns, a sample sent at or after `at_ns` can have when it is
+    /// delivered and until the next one may arrive: the largest delay the settings in
+    /// force give (jitter up to its `1 − BOUND_QUANTILE_TAIL` quantile, the trace value in
+    /// force at `at_ns` or the largest of a per-message trace) plus one rate-limit period.
+    /// Messages already on their way keep the delay they departed with: the receiver
+    /// keeps an older, larger bound until they are in (see [`crate::safe`]).
+    pub fn bound_ns(&self, at_ns: u64) -> u64 {
+        let period = match &self.rate {
+            RateLimiter::Unlimited => 0,
+            RateLimiter::Latest { period_ns, .. } | RateLimiter::Drop { period_ns, .. } => {
+                *period_ns
+            }
+        };
+        self.delay.bound_ns(at_ns).saturating_add(period)
+    }
+
+    fn new_segment(&mut self, at_ns: u64) {
+        if self.segments.last().is_some_and(|(a, _)| *a == at_ns) {
+            return;
+        }
+        if self.segments.is_empty() {
+            // Everything delivered so far was sent before this first change.
+            self.segments.push((0, self.delays.clone()));
+        }
+        self.segments.push((at_ns, Hist::new()));
     }
 
     /// The sender hands message `seq` to the channel at `now_ns`.
@@ -783,6 +559,7 @@ impl<T> Impairment<T> {
         let msg = Msg {
             seq,
             sent_ns: now,
+            cut: !self.outages.is_empty() && self.is_down(now),
             payload,
         };
         self.run_slots(now, Through::Before);
@@ -829,7 +606,11 @@ impl<T> Impairment<T> {
                 _ => self.max_seq_delivered = Some(f.seq),
             }
             self.delivered += 1;
-            self.delays.record(f.deliver_ns - f.sent_ns);
+            let d = f.deliver_ns - f.sent_ns;
+            self.delays.record(d);
+            if let Some((_, h)) = self.segments.get_mut(f.segment) {
+                h.record(d);
+            }
             out.push(Delivery {
                 seq: f.seq,
                 sent_ns: f.sent_ns,
@@ -871,7 +652,16 @@ impl<T> Impairment<T> {
             dropped_rate: self.dropped_rate,
             reordered: self.reordered,
             in_flight: self.queue.len() as u64 + u64::from(held),
+            outage: self.outage,
             delay_ms: self.delays.quantiles(1e-6),
+            segments: self
+                .segments
+                .iter()
+                .map(|(at, h)| Segment {
+                    from_s: *at as f64 / 1e9,
+                    delay_ms: h.quantiles(1e-6),
+                })
+                .collect(),
         }
     }
 
@@ -917,16 +707,27 @@ impl<T> Impairment<T> {
         let index = self.departures;
         self.departures += 1;
         let delay_ns = self.draw_delay_ns(index, at_ns);
-        if self.loss.is_lost() {
+        let lost = self.loss.is_lost(&mut self.loss_rng);
+        if msg.cut {
+            self.outage += 1;
+            return;
+        }
+        if lost {
             self.lost += 1;
             return;
         }
+        let segment = self
+            .segments
+            .iter()
+            .rposition(|(a, _)| *a <= msg.sent_ns)
+            .unwrap_or(0);
         let mut deliver_ns = at_ns.saturating_add(delay_ns);
         let flight = |deliver_ns| Flight {
             deliver_ns,
             seq: msg.seq,
             tie: index,
             sent_ns: msg.sent_ns,
+            segment,
             payload: msg.payload,
         };
         match &mut self.queue {
@@ -940,7 +741,7 @@ impl<T> Impairment<T> {
     }
 
     fn draw_delay_ns(&mut self, index: u64, at_ns: u64) -> u64 {
-        match &mut self.delay {
+        match &self.delay {
             DelayModel::Trace(trace) => trace.delay_ns(index, at_ns),
             DelayModel::Jitter {
                 base_ms,
@@ -949,9 +750,8 @@ impl<T> Impairment<T> {
                 correlation,
                 innovation_gain,
                 shape,
-                previous,
-                rng,
             } => {
+                let rng = &mut self.jitter_rng;
                 let fresh = match kind {
                     JitterKind::None => return ms_to_ns(*base_ms),
                     JitterKind::Uniform => (2.0 * rng.uniform() - 1.0) * *ms,
@@ -959,17 +759,18 @@ impl<T> Impairment<T> {
                     JitterKind::Laplace => rng.laplace(*ms / std::f64::consts::SQRT_2),
                     JitterKind::Pareto => rng.pareto(*ms, *shape),
                 };
-                let j = match previous {
-                    Some(prev) => *correlation * *prev + *innovation_gain * fresh,
+                let j = match self.jitter_previous {
+                    Some(prev) => *correlation * prev + *innovation_gain * fresh,
                     None => fresh,
                 };
-                *previous = Some(j);
+                self.jitter_previous = Some(j);
                 // ms_to_ns maps negative totals to 0: a delay is never negative.
                 ms_to_ns(*base_ms + j)
             }
         }
     }
 }
+
 
 #[cfg(test)]
 mod tests {
@@ -1025,7 +826,7 @@ mod tests {
     fn assert_stats_add_up(s: &ChannelStats) {
         assert_eq!(
             s.sent,
-            s.delivered + s.lost + s.dropped_rate + s.in_flight,
+            s.delivered + s.lost + s.dropped_rate + s.outage + s.in_flight,
             "{s:?}"
         );
         assert_eq!(s.delay_ms.count, s.delivered);
@@ -1053,74 +854,6 @@ mod tests {
         let ds = drive(&mut ch, 100, MS);
         assert_eq!(ds.len(), 100);
         assert!(ds.iter().all(|d| d.deliver_ns == d.sent_ns));
-    }
-
-    #[test]
-    fn every_key_parses_from_toml() {
-        let c = cfg(r#"
-            delay_ms = 20.5
-            rate_hz = 100
-            rate_mode = "drop"
-            order = "reorder"
-            delay_trace = "trace.csv"
-            [jitter]
-            kind = "pareto"
-            ms = 2.0
-            correlation = 0.5
-            shape = 2.5
-            [loss]
-            kind = "gilbert_elliott"
-            p = 0.01
-            r = 0.3
-            h = 0.1
-            k = 0.99
-        "#);
-        assert_eq!(c.delay_ms, 20.5);
-        assert_eq!(c.rate_hz, 100.0);
-        assert_eq!(c.rate_mode, RateMode::Drop);
-        assert_eq!(c.order, Order::Reorder);
-        assert_eq!(c.delay_trace.as_deref(), Some("trace.csv"));
-        assert_eq!(c.jitter.kind, JitterKind::Pareto);
-        assert_eq!(
-            (c.jitter.ms, c.jitter.correlation, c.jitter.shape),
-            (2.0, 0.5, 2.5)
-        );
-        assert_eq!(c.loss.kind, LossKind::GilbertElliott);
-        assert_eq!(
-            (c.loss.p, c.loss.r, c.loss.h, c.loss.k),
-            (0.01, 0.3, 0.1, 0.99)
-        );
-        for kind in ["none", "uniform", "normal", "laplace", "pareto"] {
-            cfg(&format!("jitter.kind = \"{kind}\""));
-        }
-        for kind in ["none", "bernoulli", "gilbert_elliott"] {
-            cfg(&format!("loss.kind = \"{kind}\""));
-        }
-        // Round trip through TOML, the form a run directory may record.
-        let text = toml::to_string(&c).expect("serialises");
-        assert_eq!(cfg(&text), c);
-        assert_eq!(
-            cfg(&toml::to_string(&ChannelConfig::default()).expect("ok")),
-            ChannelConfig::default()
-        );
-    }
-
-    #[test]
-    fn unknown_keys_and_bad_kinds_are_rejected() {
-        for bad in [
-            "delay = 3",
-            "jitter.sigma = 3",
-            "loss.q = 0.1",
-            "jitter.kind = \"Gaussian\"",
-            "loss.kind = \"gilbert-elliott\"",
-            "order = \"lifo\"",
-            "rate_mode = \"newest\"",
-        ] {
-            assert!(
-                toml::from_str::<ChannelConfig>(bad).is_err(),
-                "{bad} accepted"
-            );
-        }
     }
 
     #[test]
@@ -1492,61 +1225,6 @@ mod tests {
     }
 
     #[test]
-    fn trace_parses_one_column_with_header() {
-        let t = DelayTrace::parse("delay_ms\n10\n 20.5 \n\n# comment\n0\n").expect("valid");
-        assert_eq!(t.len(), 3);
-        assert!(!t.is_empty());
-        assert_eq!(t.kind, TraceKind::PerMessage(vec![10 * MS, 20_500_000, 0]));
-        let t = DelayTrace::parse("\u{feff}5\n6").expect("valid, no header, BOM");
-        assert_eq!(t.kind, TraceKind::PerMessage(vec![5 * MS, 6 * MS]));
-    }
-
-    #[test]
-    fn trace_parses_two_columns() {
-        let t = DelayTrace::parse("t_s, delay_ms\n0.5,10\n1.0,20\n1.0,25\n2,5\n").expect("valid");
-        assert_eq!(t.len(), 4);
-        let at = |s: f64| t.delay_ns(0, (s * 1e9) as u64) / MS;
-        assert_eq!(at(0.0), 10, "before the first row: the first value");
-        assert_eq!(at(0.5), 10);
-        assert_eq!(at(0.999), 10);
-        assert_eq!(at(1.0), 25, "the last row with t_s <= t");
-        assert_eq!(at(1.9), 25);
-        assert_eq!(at(2.0), 5);
-        assert_eq!(at(1e6), 5);
-    }
-
-    #[test]
-    fn trace_errors_name_the_line() {
-        let err = |text: &str| DelayTrace::parse(text).unwrap_err();
-        let line = |text: &str| match err(text) {
-            ChannelError::Trace { line, .. } => line,
-            other => panic!("unexpected {other:?}"),
-        };
-        assert_eq!(
-            err("delay_ms\n10\nabc\n"),
-            ChannelError::Trace {
-                line: 3,
-                expected: "a number",
-                got: "abc".into()
-            }
-        );
-        assert_eq!(line("10\n20,3\n"), 2);
-        assert_eq!(line("0,10\n1\n"), 2);
-        assert_eq!(line("1,2,3\n"), 1);
-        assert_eq!(line("t_s,delay_ms\n5\n"), 2);
-        assert_eq!(line("# x\n\n10\n-1\n"), 4);
-        assert_eq!(line("10\nnan\n"), 2);
-        assert_eq!(line("10\ninf\n"), 2);
-        assert_eq!(line("0,1\n2,1\n1,1\n"), 3);
-        assert_eq!(line("-1,1\n"), 1);
-        assert_eq!(line("10\n,\n"), 2);
-        assert_eq!(err(""), ChannelError::TraceEmpty);
-        assert_eq!(err("delay_ms\n\n# nothing\n"), ChannelError::TraceEmpty);
-        let msg = err("delay_ms\n10\nabc\n").to_string();
-        assert!(msg.contains("line 3") && msg.contains("abc"), "{msg}");
-    }
-
-    #[test]
     fn a_trace_replaces_delay_and_jitter() {
         let c = cfg("delay_ms = 100\njitter = { kind = \"normal\", ms = 50 }\ndelay_trace = \"t.csv\"\norder = \"reorder\"");
         let trace = DelayTrace::parse("1\n2\n3\n").expect("valid");
@@ -1764,3 +1442,4 @@ mod tests {
         }
     }
 }
+
