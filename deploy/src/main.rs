@@ -6,6 +6,7 @@
 mod bench;
 mod common_args;
 mod creds;
+mod impair;
 mod paper;
 mod plot;
 mod report;
@@ -40,6 +41,9 @@ enum Cmd {
     Paper(paper::PaperArgs),
     /// Run the cartesian product of scenario overrides in parallel.
     Sweep(sweep::SweepArgs),
+    /// Change the channel of a running experiment (delay, jitter, rate, loss, an outage), or
+    /// show it: a query to the emulator, as the `operator` identity.
+    Impair(impair::ImpairArgs),
     /// Measure speed: whole-process runs against a baseline measured in the same run.
     Bench(bench::BenchArgs),
     /// Write a run's credentials: a Zenoh user/password dictionary and one configuration
@@ -79,6 +83,7 @@ fn run() -> Result<()> {
         Some(Cmd::Paper(a)) => paper::run(a),
         Some(Cmd::Sweep(a)) => sweep::run(a),
         Some(Cmd::Bench(a)) => bench::run(a),
+        Some(Cmd::Impair(a)) => impair::run(a),
         Some(Cmd::Creds(a)) => creds::run_creds(a),
         Some(Cmd::Certs(a)) => creds::run_certs(a),
     }

@@ -1202,6 +1202,143 @@ mod tests {
         assert_eq!(ds.len(), 9);
     }
 
+    /// Pushes message k at k ms for k in `from..to` and polls after each push.
+    fn run_span(ch: &mut Impairment<u64>, from: u64, to: u64, out: &mut Vec<Delivery<u64>>) {
+        for k in from..to {
+            ch.push(k * MS, k, k);
+            ch.poll(k * MS, out);
+        }
+    }
+
+    #[test]
+    fn a_change_keeps_the_delay_of_messages_in_flight() {
+        let mut ch = channel(&cfg("delay_ms = 500"), 1);
+        let mut out = Vec::new();
+        run_span(&mut ch, 0, 1000, &mut out);
+        ch.reconfigure(1000 * MS, &cfg("delay_ms = 1500"), None).unwrap();
+        run_span(&mut ch, 1000, 4000, &mut out);
+        ch.poll(u64::MAX, &mut out);
+        assert_eq!(out.len(), 4000);
+        for d in &out {
+            let want = if d.seq < 1000 { 500 } else { 1500 };
+            assert_eq!(d.deliver_ns - d.sent_ns, want * MS, "seq {}", d.seq);
+        }
+        // Nothing arrives between 1.5 s (the last old one) and 2.5 s (the first new one).
+        assert!(!out.iter().any(|d| d.deliver_ns > 1499 * MS && d.deliver_ns < 2500 * MS));
+        let s = ch.stats();
+        assert_eq!(s.segments.len(), 2);
+        assert_eq!((s.segments[0].delay_ms.count, s.segments[0].delay_ms.p50), (1000, 500.0));
+        assert_eq!((s.segments[1].from_s, s.segments[1].delay_ms.p50), (1.0, 1500.0));
+    }
+
+    #[test]
+    fn fifo_holds_new_messages_behind_old_ones_after_a_decrease() {
+        let mut ch = channel(&cfg("delay_ms = 2500"), 1);
+        let mut out = Vec::new();
+        run_span(&mut ch, 0, 1000, &mut out);
+        ch.reconfigure(1000 * MS, &cfg("delay_ms = 100"), None).unwrap();
+        run_span(&mut ch, 1000, 5000, &mut out);
+        ch.poll(u64::MAX, &mut out);
+        assert!(out.windows(2).all(|w| w[0].seq < w[1].seq && w[0].deliver_ns <= w[1].deliver_ns));
+        // The first new message waits for the last old one (sent at 0.999 s, due 3.499 s).
+        let first_new = out.iter().find(|d| d.seq == 1000).unwrap();
+        assert_eq!(first_new.deliver_ns, 3499 * MS);
+        // Once the old ones are in, the new delay holds.
+        let late = out.iter().find(|d| d.seq == 4000).unwrap();
+        assert_eq!(late.deliver_ns - late.sent_ns, 100 * MS);
+        // reorder lets them overtake instead.
+        let mut ch = channel(&cfg("delay_ms = 2500"), 1);
+        let mut out = Vec::new();
+        run_span(&mut ch, 0, 1000, &mut out);
+        ch.reconfigure(1000 * MS, &cfg("delay_ms = 100\norder = \"reorder\""), None)
+            .unwrap();
+        run_span(&mut ch, 1000, 5000, &mut out);
+        ch.poll(u64::MAX, &mut out);
+        let first_new = out.iter().find(|d| d.seq == 1000).unwrap();
+        assert_eq!(first_new.deliver_ns, 1100 * MS);
+        assert!(ch.stats().reordered > 0);
+    }
+
+    #[test]
+    fn an_outage_drops_what_is_sent_in_it_and_keeps_the_draws_of_the_rest() {
+        let c = cfg("delay_ms = 50\norder = \"reorder\"\njitter = { kind = \"normal\", ms = 5 }\nloss = { kind = \"bernoulli\", p = 0.1 }");
+        let mut plain = channel(&c, 7);
+        let mut a = Vec::new();
+        run_span(&mut plain, 0, 3000, &mut a);
+        plain.poll(u64::MAX, &mut a);
+        let mut cut = channel(&c, 7);
+        let mut b = Vec::new();
+        run_span(&mut cut, 0, 1000, &mut b);
+        cut.outage(1000 * MS, 500 * MS);
+        assert!(cut.is_down(1499 * MS) && !cut.is_down(1500 * MS));
+        run_span(&mut cut, 1000, 3000, &mut b);
+        cut.poll(u64::MAX, &mut b);
+        assert!(b.iter().all(|d| !(1000..1500).contains(&d.seq)));
+        // Outside the outage the same messages arrive with the same delays.
+        let outside: Vec<(u64, u64)> = a
+            .iter()
+            .filter(|d| !(1000..1500).contains(&d.seq))
+            .map(|d| (d.seq, d.deliver_ns))
+            .collect();
+        let mut got: Vec<(u64, u64)> = b.iter().map(|d| (d.seq, d.deliver_ns)).collect();
+        got.sort_unstable();
+        let mut want = outside;
+        want.sort_unstable();
+        assert_eq!(got, want);
+        let s = cut.stats();
+        assert_stats_add_up(&s);
+        // Every message sent in the outage counts there, whatever the loss draw said.
+        assert_eq!(s.outage, 500);
+        let window_delivered = a.iter().filter(|d| (1000..1500).contains(&d.seq)).count() as u64;
+        assert_eq!(s.lost, plain.stats().lost - (500 - window_delivered));
+    }
+
+    #[test]
+    fn lifting_a_rate_limit_releases_the_held_message() {
+        let mut ch = channel(&cfg("rate_hz = 10"), 1);
+        let mut out = Vec::new();
+        ch.push(150 * MS, 1, 1);
+        ch.poll(150 * MS, &mut out);
+        assert!(out.is_empty());
+        ch.reconfigure(160 * MS, &cfg(""), None).unwrap();
+        ch.poll(160 * MS, &mut out);
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].deliver_ns, 160 * MS);
+        // And a new limit holds the next one to its slot.
+        ch.reconfigure(170 * MS, &cfg("rate_hz = 10"), None).unwrap();
+        ch.push(180 * MS, 2, 2);
+        ch.poll(199 * MS, &mut out);
+        assert_eq!(out.len(), 1);
+        ch.poll(200 * MS, &mut out);
+        assert_eq!(out.len(), 2);
+        assert_eq!(out[1].deliver_ns, 200 * MS);
+    }
+
+    #[test]
+    fn the_bound_covers_delay_jitter_trace_and_rate() {
+        let b = |text: &str| channel(&cfg(text), 1).bound_ns(0) as f64 / MS as f64;
+        assert_eq!(b("delay_ms = 500"), 500.0);
+        assert_eq!(b("delay_ms = 500\nrate_hz = 10"), 600.0);
+        assert_eq!(b("delay_ms = 500\njitter = { kind = \"uniform\", ms = 20 }"), 520.0);
+        assert!((b("delay_ms = 500\njitter = { kind = \"normal\", ms = 20 }") - 595.06).abs() < 0.01);
+        // A per-message trace: its largest value; over time: the value in force.
+        let per = DelayTrace::parse("500\n2500\n100").unwrap();
+        let ch: Impairment<u64> = Impairment::new(&cfg(""), Some(per), 1).unwrap();
+        assert_eq!(ch.bound_ns(0), 2500 * MS);
+        let by_time = DelayTrace::parse("t_s,delay_ms\n0,500\n1,2500\n2,100").unwrap();
+        let ch: Impairment<u64> = Impairment::new(&cfg(""), Some(by_time), 1).unwrap();
+        assert_eq!(
+            [0, 1500, 2500].map(|t| ch.bound_ns(t * MS) / MS),
+            [500, 2500, 100]
+        );
+        // Normal jitter of σ: fewer than 1e-5 of the draws above the bound.
+        let c = cfg("delay_ms = 100\norder = \"reorder\"\njitter = { kind = \"normal\", ms = 10 }");
+        let mut ch = channel(&c, 3);
+        let bound = ch.bound_ns(0);
+        let ds = drive(&mut ch, 100_000, MS);
+        assert!(ds.iter().filter(|d| d.deliver_ns - d.sent_ns > bound).count() <= 1);
+    }
+
     #[test]
     fn next_event_is_the_earliest_delivery() {
         let c = cfg("delay_ms = 10\norder = \"reorder\"");
