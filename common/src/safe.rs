@@ -6,9 +6,10 @@
 //! channel tells the side its bound (the largest age a fresh sample can have, see
 //! [`crate::channel::Impairment::bound_ns`]) at the start and whenever it changes (a
 //! schedule entry, a live change, a step of a delay trace). The limit is that bound plus
-//! `safe.margin_ms`. When the bound falls, the old one stays in force for as long as the
-//! old bound itself (the messages sent before the change may still be on their way, with
-//! the delay they departed with), so a delay decrease cannot trip the rule.
+//! `safe.margin_ms`. When the bound falls, the old one stays in force for the old bound
+//! plus the margin (the messages sent before the change may still be on their way, with
+//! the delay they departed with, and a fifo link releases the ones held behind them in a
+//! burst that takes a while to come in), so a delay decrease cannot trip the rule.
 //!
 //! - **Entry**: before a step, when the held remote sample is older than the limit, the
 //!   side drops it and runs with e = ė = 0 (as before the first sample: the arm damps
@@ -115,8 +116,9 @@ impl SafeRule {
         self.stats.bound_changes += 1;
         if let Some(prev) = self.bound_in_force(t_s) {
             if bound_s < prev {
-                // Messages sent under the larger bound may arrive up to `prev` from now.
-                let until = t_s + prev;
+                // Messages sent under the larger bound may arrive up to `prev` from now,
+                // and a burst of them released at once (fifo) takes a while to come in.
+                let until = t_s + prev + self.margin_s;
                 self.old = Some(match self.old {
                     Some((b, u)) if b >= prev => (b, u.max(until)),
                     _ => (prev, until),
@@ -268,9 +270,9 @@ mod tests {
         let mut r = rule(100.0);
         r.set_bound(0.0, 2.5);
         r.set_bound(5.0, 0.1);
-        // Until 7.5 s the old 2.5 s bound is in force.
-        assert!((r.limit(7.4).unwrap_or(0.0) - 2.6).abs() < 1e-12);
-        assert!((r.limit(7.6).unwrap_or(0.0) - 0.2).abs() < 1e-12);
+        // Until 7.6 s (2.5 s + the margin after the change) the old bound is in force.
+        assert!((r.limit(7.55).unwrap_or(0.0) - 2.6).abs() < 1e-12);
+        assert!((r.limit(7.65).unwrap_or(0.0) - 0.2).abs() < 1e-12);
         // A sample sent just before the change, arriving 2.5 s later, is fine.
         assert_eq!(r.check(7.49, Some(4.999)), SafeAction::Keep);
         // A larger bound takes effect at once.
