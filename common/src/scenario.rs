@@ -584,10 +584,115 @@ mod tests {
             "paper-contact",
             "paper-contact-delay",
             "space-link",
+            "outage",
+            "outage-contact",
         ] {
             let p = dir.join(format!("{f}.toml"));
             let s = Scenario::load(Some(&p), &[]).unwrap_or_else(|e| panic!("{f}: {e}"));
             assert_eq!(s.name, f);
         }
+    }
+
+    /// Every leaf key of a TOML table, dotted, with its value (arrays are leaves).
+    fn leaves(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+        for (k, v) in t {
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v {
+                toml::Value::Table(inner) => leaves(&key, inner, out),
+                other => out.push((key, other.clone())),
+            }
+        }
+    }
+
+    fn same(a: &toml::Value, b: &toml::Value) -> bool {
+        let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64));
+        match (a, b) {
+            (toml::Value::Array(x), toml::Value::Array(y)) => {
+                x.len() == y.len() && x.iter().zip(y).all(|(p, q)| same(p, q))
+            }
+            _ => match (num(a), num(b)) {
+                (Some(x), Some(y)) => x == y,
+                _ => a == b,
+            },
+        }
+    }
+
+    #[test]
+    fn shipped_scenarios_repeat_no_default() {
+        // The code's defaults of the controller, robot, start-up and safe rule are the
+        // single source: a shipped scenario that repeats one is a second copy that drifts.
+        let defaults: toml::Table = toml::from_str(
+            &Scenario::from_toml("duration_s = 1.0\ndt_s = 0.001\nseed = 0", &[], "d", None)
+                .expect("defaults")
+                .to_toml(),
+        )
+        .expect("defaults as TOML");
+        let mut want = Vec::new();
+        leaves("", &defaults, &mut want);
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios");
+        let mut repeats = Vec::new();
+        for entry in std::fs::read_dir(&dir).expect("scenarios") {
+            let p = entry.expect("entry").path();
+            if p.extension().is_none_or(|e| e != "toml") {
+                continue;
+            }
+            let t: toml::Table = toml::from_str(&std::fs::read_to_string(&p).expect("read"))
+                .expect("TOML");
+            let mut got = Vec::new();
+            leaves("", &t, &mut got);
+            for (k, v) in got {
+                // The task itself (arms, wall, hand, network) is stated in full; the
+                // controller, the robot, the start-up and the safe rule come from the code.
+                let shared = ["controller.", "robot.", "safe.", "before_first_sample", "substeps"];
+                if !shared.iter().any(|p| k.starts_with(p)) {
+                    continue;
+                }
+                if let Some((_, d)) = want.iter().find(|(dk, _)| *dk == k) {
+                    if same(&v, d) {
+                        repeats.push(format!("{}: `{k} = {v}`", p.display()));
+                    }
+                }
+            }
+        }
+        assert!(repeats.is_empty(), "these repeat the default, drop them:\n{}", repeats.join("\n"));
+    }
+
+    #[test]
+    fn channel_keys_without_a_direction_set_both() {
+        let s = Scenario::load(
+            None,
+            &[
+                "channel.delay_ms=800".into(),
+                "channel.loss_p=0.1".into(),
+                "channel.jitter.kind=uniform".into(),
+            ],
+        )
+        .expect("shorthand");
+        for c in [&s.channel.to_slave, &s.channel.to_master] {
+            assert_eq!(c.delay_ms, 800.0);
+            assert_eq!(c.loss.kind, crate::channel::LossKind::Bernoulli);
+            assert_eq!(c.loss.p, 0.1);
+            assert_eq!(c.jitter.kind, crate::channel::JitterKind::Uniform);
+        }
+        let s = Scenario::load(None, &["channel.to_slave.delay_ms=5".into()]).expect("one");
+        assert_eq!((s.channel.to_slave.delay_ms, s.channel.to_master.delay_ms), (5.0, 500.0));
+    }
+
+    #[test]
+    fn a_set_may_index_a_schedule_entry() {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/outage.toml");
+        let s = Scenario::load(Some(&p), &["channel.schedule[1].outage_s=4".into()])
+            .expect("indexed");
+        assert_eq!(s.channel.schedule[1].outage_s, Some(4.0));
+        let e = Scenario::load(Some(&p), &["channel.schedule[5].outage_s=4".into()])
+            .expect_err("no such entry");
+        assert!(e.to_string().contains("channel.schedule[5]"), "{e}");
+        let e = Scenario::load(Some(&p), &["channel.schedule[0].set.delay_ms=-3".into()])
+            .expect_err("bad value");
+        assert!(e.to_string().contains("channel.schedule[0].set.delay_ms"), "{e}");
     }
 }

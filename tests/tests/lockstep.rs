@@ -1,7 +1,7 @@
 //! Lockstep (`--clock sim`): three processes over Zenoh produce the very bytes of
 //! `teleop sim` for the same scenario and seed.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 use teleop_tests::{json, out_dir, scenario, teleop, RunArgs};
 
@@ -32,10 +32,15 @@ fn assert_same_bytes(a: &Path, b: &Path) {
 
 /// `teleop up --clock sim` against `teleop sim`, and the channel statistics too.
 fn up_equals_sim(name: &str) {
-    let dir = out_dir(&format!("lockstep-{name}"));
-    let scn = scenario(name).display().to_string();
+    up_equals_sim_at(&scenario(name), name, &["duration_s=2"]);
+}
+
+/// [`up_equals_sim`] for any scenario file and overrides; returns the two run directories.
+fn up_equals_sim_at(path: &Path, tag: &str, sets: &[&str]) -> (PathBuf, PathBuf) {
+    let dir = out_dir(&format!("lockstep-{tag}"));
+    let scn = path.display().to_string();
     let (sim, up) = (dir.join("sim"), dir.join("up"));
-    let set = ["--set", "duration_s=2"];
+    let set: Vec<&str> = sets.iter().flat_map(|s| ["--set", *s]).collect();
     let mut a = args(&[
         "sim",
         "--scenario",
@@ -69,9 +74,99 @@ fn up_equals_sim(name: &str) {
         "slave_rx",
         "metrics",
         "steps",
+        "master_safe",
+        "slave_safe",
+        "channel_changes",
+        "complete",
+        "why_incomplete",
     ] {
         assert_eq!(s[k], u[k], "summary field {k}");
     }
+    (sim, up)
+}
+
+/// The age t − tr of the remote sample at the rows of `csv` with t in `[from, to)`: (min,
+/// max) over the rows that hold one.
+fn sample_age(csv: &Path, from: f64, to: f64) -> (f64, f64) {
+    let log = teleop_common::log::Log::read(csv).expect("log");
+    let (t, tr) = (log.column("t").expect("t"), log.column("tr").expect("tr"));
+    let ages: Vec<f64> = t
+        .iter()
+        .zip(&tr)
+        .filter(|(t, tr)| **t >= from && **t < to && tr.is_finite())
+        .map(|(t, tr)| t - tr)
+        .collect();
+    assert!(!ages.is_empty(), "no remote sample in [{from}, {to})");
+    ages.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)))
+}
+
+#[test]
+fn a_delay_step_and_an_outage_are_the_same_in_lockstep_and_sim() {
+    let (sim, _) = up_equals_sim_at(&scenario("outage"), "outage", &["duration_s=10"]);
+    let s = json(&sim.join("summary.json"));
+    // The step reaches the slave when the first sample sent after 3 s arrives (4.5 s).
+    let (lo, hi) = sample_age(&sim.join("slave.csv"), 0.6, 3.0);
+    assert!((lo - 0.5).abs() < 1e-9 && (hi - 0.5).abs() < 1e-9, "{lo} {hi}");
+    let (lo, hi) = sample_age(&sim.join("slave.csv"), 4.6, 7.0);
+    assert!((lo - 1.5).abs() < 1e-9 && (hi - 1.5).abs() < 1e-9, "{lo} {hi}");
+    // The outage: 2000 samples lost; the slave's held sample (sent at 5.999 s) ages past
+    // the bound 1.5 s + margin 1 s at 8.5 s, and the sample sent at 8 s ends it at 9.5 s.
+    assert_eq!(s["channel_to_slave"]["outage"], 2000);
+    let safe = &s["slave_safe"];
+    assert_eq!(safe["entries"], 1, "{safe}");
+    assert_eq!(safe["first_at_s"], 8.5, "{safe}");
+    assert_eq!(safe["last_resume_at_s"], 9.5, "{safe}");
+    assert_eq!(s["master_safe"]["entries"], 0);
+    let log = teleop_common::log::Log::read(&sim.join("slave.csv")).expect("log");
+    let (t, tr) = (log.column("t").expect("t"), log.column("tr").expect("tr"));
+    let nan: Vec<f64> = t.iter().zip(&tr).filter(|(_, r)| r.is_nan()).map(|(t, _)| *t).collect();
+    assert_eq!(nan.len(), 1000, "rows without a remote sample");
+    assert!((nan[0] - 8.5).abs() < 1e-9 && (nan[999] - 9.499).abs() < 1e-9);
+    let changes = s["channel_changes"].as_array().expect("changes");
+    assert_eq!(changes.len(), 2);
+    assert_eq!(changes[0]["tick"], 3000);
+    assert_eq!(changes[1]["outage_s"], 2.0);
+}
+
+#[test]
+fn traced_jittered_lossy_and_rescheduled_channels_are_the_same_in_lockstep_and_sim() {
+    let dir = out_dir("lockstep-mixed-input");
+    std::fs::write(dir.join("steps.csv"), "t_s,delay_ms\n0,500\n0.8,1000\n1.6,200\n")
+        .expect("trace");
+    let text = r#"
+duration_s = 3.0
+dt_s = 0.001
+seed = 7
+[master]
+q0_deg = [45.0, 60.0]
+[channel.to_slave]
+delay_trace = "steps.csv"
+[channel.to_master]
+delay_ms = 0.0
+jitter = { kind = "normal", ms = 20.0 }
+loss = { kind = "bernoulli", p = 0.05 }
+order = "reorder"
+[[channel.schedule]]
+at_s = 1.0
+direction = "to_master"
+set = { delay_ms = 300.0, "loss.p" = 0.2, order = "fifo", rate_hz = 50 }
+[[channel.schedule]]
+at_s = 1.5
+direction = "both"
+outage_s = 0.3
+[[channel.schedule]]
+at_s = 2.2
+direction = "to_slave"
+set = { delay_trace = "", delay_ms = 0.0 }
+"#;
+    let path = dir.join("mixed.toml");
+    std::fs::write(&path, text).expect("scenario");
+    let (sim, _) = up_equals_sim_at(&path, "mixed", &[]);
+    let s = json(&sim.join("summary.json"));
+    assert_eq!(s["channel_changes"].as_array().map(Vec::len), Some(3));
+    assert!(s["channel_to_master"]["outage"].as_u64() > Some(0));
+    assert!(s["channel_to_master"]["lost"].as_u64() > Some(0));
 }
 
 #[test]
