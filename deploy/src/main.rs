@@ -7,6 +7,7 @@ mod bench;
 mod common_args;
 mod creds;
 mod impair;
+mod outage;
 mod paper;
 mod plot;
 mod report;

@@ -33,6 +33,10 @@ pub struct PaperArgs {
     /// Write PNG only (the committed docs keep PNGs; SVGs are for papers and slides).
     #[arg(long)]
     pub no_svg: bool,
+    /// Where the outage study goes (ACGT, AC, CAC, P+d through a delay step and an
+    /// outage: figures and table.md).
+    #[arg(long, default_value = "docs/outage")]
+    pub outage_out: PathBuf,
 }
 
 const FREE: &str = include_str!("../scenarios/paper-free.toml");
@@ -203,6 +207,13 @@ pub fn run(a: PaperArgs) -> Result<()> {
         done.len(),
         figs.len(),
         table_path.display()
+    );
+    let t_out = Instant::now();
+    crate::outage::study(&a.outage_out, jobs, formats)?;
+    println!(
+        "outage study: 8 runs and 3 figures in {:.2} s → {}",
+        t_out.elapsed().as_secs_f64(),
+        a.outage_out.join("table.md").display()
     );
     println!("wall time {:.2} s", started.elapsed().as_secs_f64());
     Ok(())

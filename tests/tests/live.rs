@@ -134,7 +134,7 @@ fn a_live_change_applies_at_its_tick_is_recorded_and_replays_in_sim() {
     up.expect_success(LIMIT);
     assert_no_panic(&[&up]);
     let summary = json(&out.join("summary.json"));
-    let changes = summary["summary"]["channel_changes"]
+    let changes = summary["channel_changes"]
         .as_array()
         .expect("changes")
         .clone();
@@ -159,8 +159,14 @@ fn a_live_change_applies_at_its_tick_is_recorded_and_replays_in_sim() {
         .filter(|(tr, _)| *tr >= t_k - 1e-9 && *tr < 2.9)
         .copied()
         .collect();
-    assert!(before.iter().all(|a| (0.5..0.65).contains(a)), "{before:?}");
-    assert!(after.iter().all(|(_, a)| (0.8..0.95).contains(a)), "{after:?}");
+    // (Ages are whole ticks; 1e-9 absorbs the rounding of t − tr.)
+    let odd: Vec<&f64> = before.iter().filter(|a| !(0.5 - 1e-9..0.65).contains(*a)).collect();
+    assert!(odd.is_empty() && !before.is_empty(), "before the change: {odd:?}");
+    let odd: Vec<&(f64, f64)> = after
+        .iter()
+        .filter(|(_, a)| !(0.8 - 1e-9..0.95).contains(a))
+        .collect();
+    assert!(odd.is_empty(), "after the change: {odd:?}");
     let first_new = after.first().expect("samples after the change").0;
     assert!(first_new - t_k < 2.5e-3, "first sample with the new delay sent at {first_new}");
     // The achieved end-to-end delay per segment, as the sides measured it.
@@ -294,7 +300,7 @@ fn the_readme_snippet_changes_the_channel_with_a_stock_client() {
     );
     up.expect_success(LIMIT);
     let summary = json(&out.join("summary.json"));
-    let changes = summary["summary"]["channel_changes"]
+    let changes = summary["channel_changes"]
         .as_array()
         .expect("changes");
     assert_eq!(changes.len(), 2, "{changes:?}");
@@ -305,7 +311,7 @@ fn the_readme_snippet_changes_the_channel_with_a_stock_client() {
     assert!(ages
         .iter()
         .filter(|(tr, _)| *tr >= t_k - 1e-9)
-        .all(|(_, a)| (0.7..0.85).contains(a)));
+        .all(|(_, a)| (0.7 - 1e-9..0.85).contains(a)));
 }
 
 #[test]
