@@ -732,7 +732,7 @@ impl Emulator {
                     tracing::info!(tick, changes = ?applied, "live change");
                     let body = serde_json::json!({
                         "tick": tick,
-                        "t_s": tick as f64 * dt_s,
+                        "t_s": schedule::tick_time(tick, dt_s),
                         "changes": applied,
                     });
                     if let Err(e) = q.reply(key, body.to_string()).wait() {

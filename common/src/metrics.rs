@@ -7,6 +7,16 @@
 use crate::log::{Log, LogError};
 use serde::{Deserialize, Serialize};
 
+/// The larger of two errors; NaN if either is (`f64::max` drops a NaN, which would make a
+/// diverged run look synchronised).
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
 /// Sync error series in degrees (NaN where either arm is not finite).
 pub fn sync_error_deg(master: &Log, slave: &Log) -> Result<Vec<f64>, LogError> {
     let col = |l: &Log, c: &str, who: &str| {
@@ -20,10 +30,7 @@ pub fn sync_error_deg(master: &Log, slave: &Log) -> Result<Vec<f64>, LogError> {
     let n = m1.len().min(s1.len());
     Ok((0..n)
         .map(|i| {
-            (m1[i] - s1[i])
-                .abs()
-                .max((m2[i] - s2[i]).abs())
-                .to_degrees()
+            nan_max((m1[i] - s1[i]).abs(), (m2[i] - s2[i]).abs()).to_degrees()
         })
         .collect())
 }
@@ -213,7 +220,7 @@ impl MetricsAcc {
     fn param_error(&self, row: &[f64], c: &Columns) -> f64 {
         (0..3)
             .map(|k| (row[c.theta[k]] - self.theta[k]).abs())
-            .fold(0.0, f64::max)
+            .fold(0.0, nan_max)
             / self.theta_min
     }
 
@@ -226,9 +233,10 @@ impl MetricsAcc {
             (Some(_), None) => self.t_second = Some(t),
             _ => {}
         }
+        // NaN (a diverged plant) stays NaN: it must never count as settled.
         let err = (0..2)
             .map(|j| (master[mc.q[j]] - slave[sc.q[j]]).abs())
-            .fold(0.0, f64::max)
+            .fold(0.0, nan_max)
             .to_degrees();
         for (settle, tol) in [(&mut self.settle_2, 2.0), (&mut self.settle_0_2, 0.2)] {
             if err <= tol {

@@ -66,6 +66,12 @@ pub enum Metric {
     /// Parameter error at the end, the worse side, percent.
     #[value(name = "param-end")]
     ParamEnd,
+    /// Largest sync error of the run, degrees.
+    #[value(name = "sync-max")]
+    SyncMax,
+    /// Peak contact force on the slave, N.
+    #[value(name = "peak-force")]
+    PeakForce,
 }
 
 impl Metric {
@@ -75,6 +81,8 @@ impl Metric {
             Self::Settle2 => "settle(2°)",
             Self::Error18 => "sync error at 1.8 s",
             Self::ParamEnd => "parameter error at the end (worse side)",
+            Self::SyncMax => "largest sync error",
+            Self::PeakForce => "peak contact force",
         }
     }
 
@@ -83,6 +91,8 @@ impl Metric {
             Self::Settle02 | Self::Settle2 => "s",
             Self::Error18 => "°",
             Self::ParamEnd => "%",
+            Self::SyncMax => "°",
+            Self::PeakForce => "N",
         }
     }
 
@@ -92,6 +102,8 @@ impl Metric {
             Self::Settle2 => "settle-2",
             Self::Error18 => "error-1.8",
             Self::ParamEnd => "param-end",
+            Self::SyncMax => "sync-max",
+            Self::PeakForce => "peak-force",
         }
     }
 
@@ -113,6 +125,8 @@ impl Metric {
                 (Some(a), Some(b)) => Some(100.0 * a.max(b)),
                 _ => None,
             },
+            Self::SyncMax => Some(m.sync_error_max_deg),
+            Self::PeakForce => Some(m.peak_contact_force_n),
         };
         match v {
             Some(v) => Cell::Value(v),

@@ -115,7 +115,7 @@ impl Applied {
     /// The `[[channel.schedule]]` entry that replays this change at the same tick.
     pub fn to_entry(&self, dt_s: f64) -> ScheduleEntry {
         ScheduleEntry {
-            at_s: self.tick as f64 * dt_s,
+            at_s: tick_time(self.tick, dt_s),
             direction: self.direction,
             set: self.set.clone(),
             outage_s: self.outage_s,
@@ -129,13 +129,18 @@ impl Change {
     pub fn applied(&self, dt_s: f64) -> Applied {
         Applied {
             tick: self.tick,
-            t_s: self.tick as f64 * dt_s,
+            t_s: tick_time(self.tick, dt_s),
             direction: self.direction,
             set: self.set.iter().cloned().collect(),
             outage_s: self.outage_s,
             source: self.source.clone(),
         }
     }
+}
+
+/// `tick · dt_s`, rounded to the nanosecond (3175 · 0.001 is 3.175, not 3.1750000000000003).
+pub fn tick_time(tick: u64, dt_s: f64) -> f64 {
+    (tick as f64 * dt_s * 1e9).round() / 1e9
 }
 
 /// A key that could not be set: `key` is relative to the direction's table.
