@@ -19,12 +19,15 @@
 //! It writes `channel.json` ([`EmulatorReport`]) when it ends.
 
 use anyhow::Context;
+use crossbeam_queue::ArrayQueue;
 use std::sync::atomic::Ordering;
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use teleop_common::admit::{self, Implausible};
+use teleop_common::channel::schedule;
 use teleop_common::channel::Delivery as Delivered;
+use teleop_common::codec::Bound;
 use teleop_common::codec::{self, ClockKind, Message, RunInfo, Step, Stop, StopReason};
 use teleop_common::keys::Participant;
 use teleop_common::msg::StateSample;
@@ -39,9 +42,6 @@ use teleop_shell::side::{check_run_info, count_rejection, LOCKSTEP_RESEND};
 use teleop_shell::stats::Hist;
 use teleop_shell::{Progress, ShellError};
 use zenoh::pubsub::Publisher;
-use crossbeam_queue::ArrayQueue;
-use teleop_common::channel::schedule;
-use teleop_common::codec::Bound;
 use zenoh::query::{Query, QueryTarget};
 use zenoh::{Session, Wait};
 

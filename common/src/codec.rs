@@ -725,7 +725,7 @@ mod tests {
         bad[20..28].copy_from_slice(&(-1.0f64).to_le_bytes());
         assert!(decode(&bad).is_err());
         bad[20..28].copy_from_slice(&f64::NAN.to_le_bytes());
-        assert!(decode(&bad).unwrap_err().is_non_finite());
+        assert!(decode(&bad).expect_err("NaN").is_non_finite());
         assert!(matches!(decode(&b[..27]), Err(CodecError::Size { .. })));
     }
 

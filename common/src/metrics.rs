@@ -29,9 +29,7 @@ pub fn sync_error_deg(master: &Log, slave: &Log) -> Result<Vec<f64>, LogError> {
     let (s1, s2) = (col(slave, "q1", "slave")?, col(slave, "q2", "slave")?);
     let n = m1.len().min(s1.len());
     Ok((0..n)
-        .map(|i| {
-            nan_max((m1[i] - s1[i]).abs(), (m2[i] - s2[i]).abs()).to_degrees()
-        })
+        .map(|i| nan_max((m1[i] - s1[i]).abs(), (m2[i] - s2[i]).abs()).to_degrees())
         .collect())
 }
 

@@ -5,9 +5,9 @@
 
 use crate::channel::schedule::ScheduleEntry;
 use crate::channel::ChannelConfig;
-use crate::safe::SafeConfig;
 use crate::control::ControllerConfig;
 use crate::model::TwoLinkParams;
+use crate::safe::SafeConfig;
 use crate::world::{Operator, Wall};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -352,7 +352,10 @@ impl Scenario {
         if !(self.safe.margin_ms.is_finite() && self.safe.margin_ms >= 0.0) {
             return bad(
                 "safe.margin_ms",
-                format!("expected a finite number of ms >= 0, got {}", self.safe.margin_ms),
+                format!(
+                    "expected a finite number of ms >= 0, got {}",
+                    self.safe.margin_ms
+                ),
             );
         }
         for (key, arr) in [
@@ -414,10 +417,9 @@ const DIRECTIONS: [&str; 2] = ["to_slave", "to_master"];
 /// `channel.schedule...` is left alone. Every command that takes `--set` expands them.
 pub fn expand_set(key: &str, value: &str) -> Vec<String> {
     if let Some(rest) = key.strip_prefix("channel.") {
-        let directed = DIRECTIONS
-            .iter()
-            .chain(&["schedule"])
-            .any(|d| rest == *d || rest.starts_with(&format!("{d}.")) || rest.starts_with(&format!("{d}[")));
+        let directed = DIRECTIONS.iter().chain(&["schedule"]).any(|d| {
+            rest == *d || rest.starts_with(&format!("{d}.")) || rest.starts_with(&format!("{d}["))
+        });
         if !directed {
             if rest == "loss_p" {
                 return DIRECTIONS
@@ -503,9 +505,7 @@ pub fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> 
                     _ => {
                         return Err(ScenarioError::Key {
                             key: parts[..=i].join("."),
-                            message: format!(
-                                "no such entry: `{name}` has {len} (indices from 0)"
-                            ),
+                            message: format!("no such entry: `{name}` has {len} (indices from 0)"),
                         })
                     }
                 }
@@ -640,14 +640,20 @@ mod tests {
             if p.extension().is_none_or(|e| e != "toml") {
                 continue;
             }
-            let t: toml::Table = toml::from_str(&std::fs::read_to_string(&p).expect("read"))
-                .expect("TOML");
+            let t: toml::Table =
+                toml::from_str(&std::fs::read_to_string(&p).expect("read")).expect("TOML");
             let mut got = Vec::new();
             leaves("", &t, &mut got);
             for (k, v) in got {
                 // The task itself (arms, wall, hand, network) is stated in full; the
                 // controller, the robot, the start-up and the safe rule come from the code.
-                let shared = ["controller.", "robot.", "safe.", "before_first_sample", "substeps"];
+                let shared = [
+                    "controller.",
+                    "robot.",
+                    "safe.",
+                    "before_first_sample",
+                    "substeps",
+                ];
                 if !shared.iter().any(|p| k.starts_with(p)) {
                     continue;
                 }
@@ -658,7 +664,11 @@ mod tests {
                 }
             }
         }
-        assert!(repeats.is_empty(), "these repeat the default, drop them:\n{}", repeats.join("\n"));
+        assert!(
+            repeats.is_empty(),
+            "these repeat the default, drop them:\n{}",
+            repeats.join("\n")
+        );
     }
 
     #[test]
@@ -679,20 +689,26 @@ mod tests {
             assert_eq!(c.jitter.kind, crate::channel::JitterKind::Uniform);
         }
         let s = Scenario::load(None, &["channel.to_slave.delay_ms=5".into()]).expect("one");
-        assert_eq!((s.channel.to_slave.delay_ms, s.channel.to_master.delay_ms), (5.0, 500.0));
+        assert_eq!(
+            (s.channel.to_slave.delay_ms, s.channel.to_master.delay_ms),
+            (5.0, 500.0)
+        );
     }
 
     #[test]
     fn a_set_may_index_a_schedule_entry() {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/outage.toml");
-        let s = Scenario::load(Some(&p), &["channel.schedule[1].outage_s=4".into()])
-            .expect("indexed");
+        let s =
+            Scenario::load(Some(&p), &["channel.schedule[1].outage_s=4".into()]).expect("indexed");
         assert_eq!(s.channel.schedule[1].outage_s, Some(4.0));
         let e = Scenario::load(Some(&p), &["channel.schedule[5].outage_s=4".into()])
             .expect_err("no such entry");
         assert!(e.to_string().contains("channel.schedule[5]"), "{e}");
         let e = Scenario::load(Some(&p), &["channel.schedule[0].set.delay_ms=-3".into()])
             .expect_err("bad value");
-        assert!(e.to_string().contains("channel.schedule[0].set.delay_ms"), "{e}");
+        assert!(
+            e.to_string().contains("channel.schedule[0].set.delay_ms"),
+            "{e}"
+        );
     }
 }

@@ -13,8 +13,6 @@
 
 use crate::channel::schedule::{self, Applied, Change, Direction, SetError};
 use crate::channel::{ChannelConfig, ChannelError, ChannelStats, DelayTrace, Delivery, Impairment};
-use std::collections::{HashMap, VecDeque};
-use std::path::{Path, PathBuf};
 use crate::control::Bilateral;
 use crate::log::Log;
 use crate::metrics::{Columns, Metrics, MetricsAcc};
@@ -26,6 +24,8 @@ use crate::scenario::{BeforeFirstSample, Scenario, ScenarioError};
 use crate::world::Surroundings;
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
+use std::collections::{HashMap, VecDeque};
+use std::path::{Path, PathBuf};
 
 /// Which arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -658,11 +658,10 @@ impl Network {
                 })?;
                 if let Some(p) = new.trace_path() {
                     if !self.traces.contains_key(p) {
-                        let t =
-                            load_trace(self.base_dir.as_deref(), p).map_err(|e| SetError {
-                                key: key("delay_trace"),
-                                message: e.to_string(),
-                            })?;
+                        let t = load_trace(self.base_dir.as_deref(), p).map_err(|e| SetError {
+                            key: key("delay_trace"),
+                            message: e.to_string(),
+                        })?;
                         self.traces.insert(p.to_string(), t);
                     }
                 }
@@ -721,7 +720,10 @@ impl Network {
     /// master (of slave → master) at `now_ns`, each only if it differs from the last one
     /// returned: what the driver hands the sides ([`Side::incoming_bound`]).
     pub fn bound_updates(&mut self, now_ns: u64) -> [Option<f64>; 2] {
-        let now = [self.to_slave.bound_ns(now_ns), self.to_master.bound_ns(now_ns)];
+        let now = [
+            self.to_slave.bound_ns(now_ns),
+            self.to_master.bound_ns(now_ns),
+        ];
         let mut out = [None, None];
         for i in 0..2 {
             if self.bounds[i] != Some(now[i]) {
@@ -959,12 +961,21 @@ mod tests {
         assert_eq!(side.safe().first_at_s, Some(0.601));
         assert_eq!(side.receive_at(&sample(0, 0.0, 0.2), 0.7), Reception::Stale);
         // Newer but older than the exit limit (0.5 + 0.05 s): not used, mark raised.
-        assert_eq!(side.receive_at(&sample(100, 0.1, 0.2), 0.7), Reception::Accepted);
+        assert_eq!(
+            side.receive_at(&sample(100, 0.1, 0.2), 0.7),
+            Reception::Accepted
+        );
         assert!(side.in_safe() && side.remote().is_none());
         assert_eq!(side.safe().too_old_to_resume, 1);
-        assert_eq!(side.receive_at(&sample(90, 0.09, 0.2), 0.7), Reception::Stale);
+        assert_eq!(
+            side.receive_at(&sample(90, 0.09, 0.2), 0.7),
+            Reception::Stale
+        );
         // Fresh: back to normal.
-        assert_eq!(side.receive_at(&sample(650, 0.65, 0.3), 0.7), Reception::Accepted);
+        assert_eq!(
+            side.receive_at(&sample(650, 0.65, 0.3), 0.7),
+            Reception::Accepted
+        );
         assert!(!side.in_safe());
         assert_eq!(side.remote().map(|r| r.q[0]), Some(0.3));
         assert_eq!(side.safe().last_resume_at_s, Some(0.7));

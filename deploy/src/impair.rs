@@ -27,7 +27,11 @@ pub struct ImpairArgs {
     /// A change: `channel.to_slave.delay_ms=1500`, `channel.to_master.loss.p=0.1`,
     /// `channel.delay_ms=800` (both directions), `channel.to_slave.outage_s=2` (link down
     /// for 2 s). All of one invocation apply at the same tick.
-    #[arg(long = "set", value_name = "KEY=VALUE", required_unless_present = "show")]
+    #[arg(
+        long = "set",
+        value_name = "KEY=VALUE",
+        required_unless_present = "show"
+    )]
     pub sets: Vec<String>,
     /// Print the channel settings in force instead.
     #[arg(long, conflicts_with = "sets")]

@@ -125,21 +125,27 @@ fn line(label: &str, color: RGBColor, t: &[f64], v: &[f64]) -> Line {
 
 fn figures(runs: &[Run]) -> Vec<(String, Figure)> {
     let of = |task: usize| runs.iter().filter(move |r| r.task == task);
-    let panel = |task: usize, title: String, y: &str, scale: YScale, f: &dyn Fn(&RunData) -> Vec<f64>| {
-        Panel::Lines(LinePanel {
-            title,
-            x_label: "time t [s]".into(),
-            y_label: y.into(),
-            lines: of(task)
-                .map(|r| {
-                    let v = f(&r.data);
-                    line(KINDS[r.kind].0, KINDS[r.kind].1, &r.data.slave.t[..v.len()], &v)
-                })
-                .collect(),
-            y_scale: scale,
-            legend: Legend::UpperRight,
-        })
-    };
+    let panel =
+        |task: usize, title: String, y: &str, scale: YScale, f: &dyn Fn(&RunData) -> Vec<f64>| {
+            Panel::Lines(LinePanel {
+                title,
+                x_label: "time t [s]".into(),
+                y_label: y.into(),
+                lines: of(task)
+                    .map(|r| {
+                        let v = f(&r.data);
+                        line(
+                            KINDS[r.kind].0,
+                            KINDS[r.kind].1,
+                            &r.data.slave.t[..v.len()],
+                            &v,
+                        )
+                    })
+                    .collect(),
+                y_scale: scale,
+                legend: Legend::UpperRight,
+            })
+        };
     let sync = Figure::row(
         Some("Synchronization error through a delay step and an outage".into()),
         (0..TASKS.len())
@@ -155,7 +161,9 @@ fn figures(runs: &[Run]) -> Vec<(String, Figure)> {
             .collect(),
     );
     let params = Figure::row(
-        Some("Slave parameter error through a delay step and an outage (P+d does not adapt)".into()),
+        Some(
+            "Slave parameter error through a delay step and an outage (P+d does not adapt)".into(),
+        ),
         (0..TASKS.len())
             .map(|t| {
                 panel(

@@ -597,7 +597,13 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
         }
     }
     for c in &s.summary.channel_changes {
-        println!("change t={:.3} s (tick {}) {}: {}", c.t_s, c.tick, c.direction.as_str(), change_text(c));
+        println!(
+            "change t={:.3} s (tick {}) {}: {}",
+            c.t_s,
+            c.tick,
+            c.direction.as_str(),
+            change_text(c)
+        );
     }
     for r in [&s.master, &s.slave] {
         if let Some(safe) = &r.safe {

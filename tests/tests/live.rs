@@ -20,12 +20,13 @@ fn s(v: &[&str]) -> Vec<String> {
 fn progress_t(up: &Proc, who: &str) -> f64 {
     up.stdout_text()
         .lines()
+        .rev()
         .filter_map(|l| {
             let i = l.find(&format!("{who} t="))?;
             let rest = &l[i + who.len() + 3..];
             rest.split('/').next()?.parse::<f64>().ok()
         })
-        .last()
+        .next()
         .unwrap_or(0.0)
 }
 
@@ -112,7 +113,10 @@ fn a_live_change_applies_at_its_tick_is_recorded_and_replays_in_sim() {
     let mut a = base.clone();
     a.push("--show".into());
     let (ok, shown, err) = impair(&dir, "impair-show", &a);
-    assert!(ok && shown.contains("[channel.to_master]"), "{shown}\n{err}");
+    assert!(
+        ok && shown.contains("[channel.to_master]"),
+        "{shown}\n{err}"
+    );
     assert!(shown.contains("delay_ms = 800"), "{shown}");
     // The observer may look at the run, not change it: its query is denied.
     let observer = zenoh.join("observer.json5").display().to_string();
@@ -160,15 +164,24 @@ fn a_live_change_applies_at_its_tick_is_recorded_and_replays_in_sim() {
         .copied()
         .collect();
     // (Ages are whole ticks; 1e-9 absorbs the rounding of t − tr.)
-    let odd: Vec<&f64> = before.iter().filter(|a| !(0.5 - 1e-9..0.65).contains(*a)).collect();
-    assert!(odd.is_empty() && !before.is_empty(), "before the change: {odd:?}");
+    let odd: Vec<&f64> = before
+        .iter()
+        .filter(|a| !(0.5 - 1e-9..0.65).contains(*a))
+        .collect();
+    assert!(
+        odd.is_empty() && !before.is_empty(),
+        "before the change: {odd:?}"
+    );
     let odd: Vec<&(f64, f64)> = after
         .iter()
         .filter(|(_, a)| !(0.8 - 1e-9..0.95).contains(a))
         .collect();
     assert!(odd.is_empty(), "after the change: {odd:?}");
     let first_new = after.first().expect("samples after the change").0;
-    assert!(first_new - t_k < 2.5e-3, "first sample with the new delay sent at {first_new}");
+    assert!(
+        first_new - t_k < 2.5e-3,
+        "first sample with the new delay sent at {first_new}"
+    );
     // The achieved end-to-end delay per segment, as the sides measured it.
     let seg = |dir: &str, from: f64| {
         let d = &summary[dir]["segments"];
@@ -190,7 +203,10 @@ fn a_live_change_applies_at_its_tick_is_recorded_and_replays_in_sim() {
     assert_eq!(safe["entries"], 1, "{safe}");
     let first = safe["first_at_s"].as_f64().expect("first");
     let back = safe["last_resume_at_s"].as_f64().expect("resume");
-    assert!((first - 8.5).abs() < 0.02 && (back - 9.5).abs() < 0.02, "{safe}");
+    assert!(
+        (first - 8.5).abs() < 0.02 && (back - 9.5).abs() < 0.02,
+        "{safe}"
+    );
     assert_eq!(summary["master"]["safe"]["entries"], 0);
     // Replayed in process: the live change is a schedule entry at the same tick.
     let sim = dir.join("sim");
@@ -218,7 +234,10 @@ fn a_live_change_applies_at_its_tick_is_recorded_and_replays_in_sim() {
         .find(|(_, a)| (a - 0.8).abs() < 1e-9)
         .expect("a sample with the new delay")
         .0;
-    assert!((first_new - t_k).abs() < 1e-9, "replay: {first_new} vs {t_k}");
+    assert!(
+        (first_new - t_k).abs() < 1e-9,
+        "replay: {first_new} vs {t_k}"
+    );
     assert_eq!(replay["slave_safe"]["entries"], 1);
 }
 
@@ -300,12 +319,13 @@ fn the_readme_snippet_changes_the_channel_with_a_stock_client() {
     );
     up.expect_success(LIMIT);
     let summary = json(&out.join("summary.json"));
-    let changes = summary["channel_changes"]
-        .as_array()
-        .expect("changes");
+    let changes = summary["channel_changes"].as_array().expect("changes");
     assert_eq!(changes.len(), 2, "{changes:?}");
     assert!(changes.iter().all(|c| c["tick"] == k));
-    assert_eq!(summary["emulator"]["live_refused"].as_array().map(Vec::len), Some(1));
+    assert_eq!(
+        summary["emulator"]["live_refused"].as_array().map(Vec::len),
+        Some(1)
+    );
     let ages = first_use_ages(&out.join("slave.csv"));
     let t_k = k as f64 * 1e-3;
     assert!(ages

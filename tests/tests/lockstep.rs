@@ -98,7 +98,9 @@ fn sample_age(csv: &Path, from: f64, to: f64) -> (f64, f64) {
         .collect();
     assert!(!ages.is_empty(), "no remote sample in [{from}, {to})");
     ages.iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        })
 }
 
 #[test]
@@ -107,9 +109,15 @@ fn a_delay_step_and_an_outage_are_the_same_in_lockstep_and_sim() {
     let s = json(&sim.join("summary.json"));
     // The step reaches the slave when the first sample sent after 3 s arrives (4.5 s).
     let (lo, hi) = sample_age(&sim.join("slave.csv"), 0.6, 3.0);
-    assert!((lo - 0.5).abs() < 1e-9 && (hi - 0.5).abs() < 1e-9, "{lo} {hi}");
+    assert!(
+        (lo - 0.5).abs() < 1e-9 && (hi - 0.5).abs() < 1e-9,
+        "{lo} {hi}"
+    );
     let (lo, hi) = sample_age(&sim.join("slave.csv"), 4.6, 7.0);
-    assert!((lo - 1.5).abs() < 1e-9 && (hi - 1.5).abs() < 1e-9, "{lo} {hi}");
+    assert!(
+        (lo - 1.5).abs() < 1e-9 && (hi - 1.5).abs() < 1e-9,
+        "{lo} {hi}"
+    );
     // The outage: 2000 samples lost; the slave's held sample (sent at 5.999 s) ages past
     // the bound 1.5 s + margin 1 s at 8.5 s, and the sample sent at 8 s ends it at 9.5 s.
     assert_eq!(s["channel_to_slave"]["outage"], 2000);
@@ -120,7 +128,12 @@ fn a_delay_step_and_an_outage_are_the_same_in_lockstep_and_sim() {
     assert_eq!(s["master_safe"]["entries"], 0);
     let log = teleop_common::log::Log::read(&sim.join("slave.csv")).expect("log");
     let (t, tr) = (log.column("t").expect("t"), log.column("tr").expect("tr"));
-    let nan: Vec<f64> = t.iter().zip(&tr).filter(|(_, r)| r.is_nan()).map(|(t, _)| *t).collect();
+    let nan: Vec<f64> = t
+        .iter()
+        .zip(&tr)
+        .filter(|(_, r)| r.is_nan())
+        .map(|(t, _)| *t)
+        .collect();
     assert_eq!(nan.len(), 1000, "rows without a remote sample");
     assert!((nan[0] - 8.5).abs() < 1e-9 && (nan[999] - 9.499).abs() < 1e-9);
     let changes = s["channel_changes"].as_array().expect("changes");
@@ -132,8 +145,11 @@ fn a_delay_step_and_an_outage_are_the_same_in_lockstep_and_sim() {
 #[test]
 fn traced_jittered_lossy_and_rescheduled_channels_are_the_same_in_lockstep_and_sim() {
     let dir = out_dir("lockstep-mixed-input");
-    std::fs::write(dir.join("steps.csv"), "t_s,delay_ms\n0,500\n0.8,1000\n1.6,200\n")
-        .expect("trace");
+    std::fs::write(
+        dir.join("steps.csv"),
+        "t_s,delay_ms\n0,500\n0.8,1000\n1.6,200\n",
+    )
+    .expect("trace");
     let text = r#"
 duration_s = 3.0
 dt_s = 0.001

@@ -96,7 +96,6 @@ impl Deadlines {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -642,11 +642,7 @@ impl SideLoop {
             loop_stats: self.loop_stats,
             safe: Some(self.side.safe()),
             e2e_delay_ms: self.e2e.as_ref().map(|e| e.all.quantiles_ms()),
-            e2e_segments: self
-                .e2e
-                .as_ref()
-                .map(E2e::segments)
-                .unwrap_or_default(),
+            e2e_segments: self.e2e.as_ref().map(E2e::segments).unwrap_or_default(),
             wall_s: self.wall_s,
             ended_early,
             lost,

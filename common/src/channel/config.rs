@@ -324,7 +324,6 @@ mod tests {
         toml::from_str(toml_text).expect("valid channel TOML")
     }
 
-
     #[test]
     fn every_key_parses_from_toml() {
         let c = cfg(r#"
@@ -374,7 +373,6 @@ mod tests {
             ChannelConfig::default()
         );
     }
-
 
     #[test]
     fn unknown_keys_and_bad_kinds_are_rejected() {

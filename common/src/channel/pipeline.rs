@@ -497,9 +497,9 @@ impl<T> Impairment<T> {
             flights.sort_by(|a, b| b.cmp(a));
             match &mut self.queue {
                 Queue::Fifo(q) => {
-                    self.last_deliver_ns = flights
-                        .last()
-                        .map_or(self.last_deliver_ns, |f| f.deliver_ns.max(self.last_deliver_ns));
+                    self.last_deliver_ns = flights.last().map_or(self.last_deliver_ns, |f| {
+                        f.deliver_ns.max(self.last_deliver_ns)
+                    });
                     q.extend(flights);
                 }
                 Queue::Reorder(h) => h.extend(flights),
@@ -770,7 +770,6 @@ impl<T> Impairment<T> {
         }
     }
 }
-
 
 #[cfg(test)]
 mod tests {
@@ -1215,7 +1214,8 @@ mod tests {
         let mut ch = channel(&cfg("delay_ms = 500"), 1);
         let mut out = Vec::new();
         run_span(&mut ch, 0, 1000, &mut out);
-        ch.reconfigure(1000 * MS, &cfg("delay_ms = 1500"), None).unwrap();
+        ch.reconfigure(1000 * MS, &cfg("delay_ms = 1500"), None)
+            .unwrap();
         run_span(&mut ch, 1000, 4000, &mut out);
         ch.poll(u64::MAX, &mut out);
         assert_eq!(out.len(), 4000);
@@ -1224,11 +1224,19 @@ mod tests {
             assert_eq!(d.deliver_ns - d.sent_ns, want * MS, "seq {}", d.seq);
         }
         // Nothing arrives between 1.5 s (the last old one) and 2.5 s (the first new one).
-        assert!(!out.iter().any(|d| d.deliver_ns > 1499 * MS && d.deliver_ns < 2500 * MS));
+        assert!(!out
+            .iter()
+            .any(|d| d.deliver_ns > 1499 * MS && d.deliver_ns < 2500 * MS));
         let s = ch.stats();
         assert_eq!(s.segments.len(), 2);
-        assert_eq!((s.segments[0].delay_ms.count, s.segments[0].delay_ms.p50), (1000, 500.0));
-        assert_eq!((s.segments[1].from_s, s.segments[1].delay_ms.p50), (1.0, 1500.0));
+        assert_eq!(
+            (s.segments[0].delay_ms.count, s.segments[0].delay_ms.p50),
+            (1000, 500.0)
+        );
+        assert_eq!(
+            (s.segments[1].from_s, s.segments[1].delay_ms.p50),
+            (1.0, 1500.0)
+        );
     }
 
     #[test]
@@ -1236,10 +1244,13 @@ mod tests {
         let mut ch = channel(&cfg("delay_ms = 2500"), 1);
         let mut out = Vec::new();
         run_span(&mut ch, 0, 1000, &mut out);
-        ch.reconfigure(1000 * MS, &cfg("delay_ms = 100"), None).unwrap();
+        ch.reconfigure(1000 * MS, &cfg("delay_ms = 100"), None)
+            .unwrap();
         run_span(&mut ch, 1000, 5000, &mut out);
         ch.poll(u64::MAX, &mut out);
-        assert!(out.windows(2).all(|w| w[0].seq < w[1].seq && w[0].deliver_ns <= w[1].deliver_ns));
+        assert!(out
+            .windows(2)
+            .all(|w| w[0].seq < w[1].seq && w[0].deliver_ns <= w[1].deliver_ns));
         // The first new message waits for the last old one (sent at 0.999 s, due 3.499 s).
         let first_new = out.iter().find(|d| d.seq == 1000).unwrap();
         assert_eq!(first_new.deliver_ns, 3499 * MS);
@@ -1305,7 +1316,8 @@ mod tests {
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].deliver_ns, 160 * MS);
         // And a new limit holds the next one to its slot.
-        ch.reconfigure(170 * MS, &cfg("rate_hz = 10"), None).unwrap();
+        ch.reconfigure(170 * MS, &cfg("rate_hz = 10"), None)
+            .unwrap();
         ch.push(180 * MS, 2, 2);
         ch.poll(199 * MS, &mut out);
         assert_eq!(out.len(), 1);
@@ -1319,8 +1331,13 @@ mod tests {
         let b = |text: &str| channel(&cfg(text), 1).bound_ns(0) as f64 / MS as f64;
         assert_eq!(b("delay_ms = 500"), 500.0);
         assert_eq!(b("delay_ms = 500\nrate_hz = 10"), 600.0);
-        assert_eq!(b("delay_ms = 500\njitter = { kind = \"uniform\", ms = 20 }"), 520.0);
-        assert!((b("delay_ms = 500\njitter = { kind = \"normal\", ms = 20 }") - 595.06).abs() < 0.01);
+        assert_eq!(
+            b("delay_ms = 500\njitter = { kind = \"uniform\", ms = 20 }"),
+            520.0
+        );
+        assert!(
+            (b("delay_ms = 500\njitter = { kind = \"normal\", ms = 20 }") - 595.06).abs() < 0.01
+        );
         // A per-message trace: its largest value; over time: the value in force.
         let per = DelayTrace::parse("500\n2500\n100").unwrap();
         let ch: Impairment<u64> = Impairment::new(&cfg(""), Some(per), 1).unwrap();
@@ -1336,7 +1353,12 @@ mod tests {
         let mut ch = channel(&c, 3);
         let bound = ch.bound_ns(0);
         let ds = drive(&mut ch, 100_000, MS);
-        assert!(ds.iter().filter(|d| d.deliver_ns - d.sent_ns > bound).count() <= 1);
+        assert!(
+            ds.iter()
+                .filter(|d| d.deliver_ns - d.sent_ns > bound)
+                .count()
+                <= 1
+        );
     }
 
     #[test]
@@ -1579,4 +1601,3 @@ mod tests {
         }
     }
 }
-

@@ -182,7 +182,10 @@ pub fn flatten(set: &BTreeMap<String, toml::Value>) -> Vec<(String, toml::Value)
 
 /// `cfg` with the dotted keys of `set` replaced, checked like a scenario's table
 /// (unknown keys, types, ranges). The error names the key.
-pub fn apply(cfg: &ChannelConfig, set: &[(String, toml::Value)]) -> Result<ChannelConfig, SetError> {
+pub fn apply(
+    cfg: &ChannelConfig,
+    set: &[(String, toml::Value)],
+) -> Result<ChannelConfig, SetError> {
     let mut table = match toml::Value::try_from(cfg) {
         Ok(toml::Value::Table(t)) => t,
         _ => {
@@ -259,7 +262,9 @@ pub fn parse_live(text: &str, tick: u64, source: &str) -> Result<Vec<Change>, Se
         let (key, value) = (key.trim(), value.trim());
         let rest = key.strip_prefix("channel.").ok_or_else(|| SetError {
             key: key.to_string(),
-            message: "expected a key under channel. (channel.to_slave.delay_ms, channel.delay_ms, ...)".into(),
+            message:
+                "expected a key under channel. (channel.to_slave.delay_ms, channel.delay_ms, ...)"
+                    .into(),
         })?;
         let (direction, k) = if let Some(k) = rest.strip_prefix("to_slave.") {
             (Direction::ToSlave, k)
@@ -313,7 +318,9 @@ pub fn parse_live(text: &str, tick: u64, source: &str) -> Result<Vec<Change>, Se
 pub fn parse_value(text: &str) -> toml::Value {
     let doc = format!("v = {text}");
     match doc.parse::<toml::Table>() {
-        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(text.to_string())),
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or(toml::Value::String(text.to_string())),
         Err(_) => toml::Value::String(text.to_string()),
     }
 }
@@ -334,7 +341,10 @@ pub fn build(
         if !(e.at_s.is_finite() && e.at_s >= 0.0 && e.at_s <= duration_s) {
             return Err((
                 key("at_s"),
-                format!("expected a time in [0, duration_s = {duration_s}] s, got {}", e.at_s),
+                format!(
+                    "expected a time in [0, duration_s = {duration_s}] s, got {}",
+                    e.at_s
+                ),
             ));
         }
         if let Some(o) = e.outage_s {
@@ -358,10 +368,7 @@ pub fn build(
                 direction: e.direction,
                 set: flatten(&e.set),
                 outage_s: e.outage_s,
-                source: e
-                    .source
-                    .clone()
-                    .unwrap_or_else(|| format!("schedule[{i}]")),
+                source: e.source.clone().unwrap_or_else(|| format!("schedule[{i}]")),
             },
         ));
     }
@@ -436,16 +443,24 @@ mod tests {
         let err = |text: &str| build(&entries(text), &base, &base, 0.001, 10.0).unwrap_err();
         let ok = "[[schedule]]\nat_s = 1.0\nset = { delay_ms = 5.0 }\n";
         assert_eq!(
-            err(&format!("{ok}[[schedule]]\nat_s = 2\nset = {{ delay_ms = -1.0 }}")).0,
+            err(&format!(
+                "{ok}[[schedule]]\nat_s = 2\nset = {{ delay_ms = -1.0 }}"
+            ))
+            .0,
             "channel.schedule[1].set.delay_ms"
         );
         assert_eq!(
-            err(&format!("{ok}[[schedule]]\nat_s = 2\nset = {{ dealy_ms = 1.0 }}")).0,
+            err(&format!(
+                "{ok}[[schedule]]\nat_s = 2\nset = {{ dealy_ms = 1.0 }}"
+            ))
+            .0,
             "channel.schedule[1].set.dealy_ms"
         );
-        assert!(err(&format!("{ok}[[schedule]]\nat_s = 2\nset = {{ dealy_ms = 1.0 }}"))
-            .1
-            .contains("dealy_ms"));
+        assert!(err(&format!(
+            "{ok}[[schedule]]\nat_s = 2\nset = {{ dealy_ms = 1.0 }}"
+        ))
+        .1
+        .contains("dealy_ms"));
         assert_eq!(
             err("[[schedule]]\nat_s = 2\nset = { \"loss.p\" = 2.0 }").0,
             "channel.schedule[0].set.loss.p"
@@ -481,7 +496,10 @@ mod tests {
         .unwrap();
         assert_eq!(c.len(), 3);
         assert_eq!(c[0].direction, Direction::ToSlave);
-        assert_eq!(c[0].set, vec![("delay_ms".into(), toml::Value::Integer(1500))]);
+        assert_eq!(
+            c[0].set,
+            vec![("delay_ms".into(), toml::Value::Integer(1500))]
+        );
         assert_eq!(c[0].outage_s, Some(2.0));
         assert_eq!(c[1].direction, Direction::Both);
         assert_eq!(c[2].set[0].1, toml::Value::String("reorder".into()));
@@ -501,8 +519,14 @@ mod tests {
         let a = c.applied(0.001);
         assert_eq!(a.t_s, 2.5);
         let e = a.to_entry(0.001);
-        let back = build(&[e], &ChannelConfig::default(), &ChannelConfig::default(), 0.001, 10.0)
-            .unwrap();
+        let back = build(
+            &[e],
+            &ChannelConfig::default(),
+            &ChannelConfig::default(),
+            0.001,
+            10.0,
+        )
+        .unwrap();
         assert_eq!(back[0].tick, 2500);
         assert_eq!(back[0].set, c.set);
         assert_eq!(back[0].source, "live: operator");

@@ -188,7 +188,6 @@ mod tests {
 
     const MS: u64 = 1_000_000;
 
-
     #[test]
     fn trace_parses_one_column_with_header() {
         let t = DelayTrace::parse("delay_ms\n10\n 20.5 \n\n# comment\n0\n").expect("valid");
@@ -198,7 +197,6 @@ mod tests {
         let t = DelayTrace::parse("\u{feff}5\n6").expect("valid, no header, BOM");
         assert_eq!(t.kind, TraceKind::PerMessage(vec![5 * MS, 6 * MS]));
     }
-
 
     #[test]
     fn trace_parses_two_columns() {
@@ -213,7 +211,6 @@ mod tests {
         assert_eq!(at(2.0), 5);
         assert_eq!(at(1e6), 5);
     }
-
 
     #[test]
     fn trace_errors_name_the_line() {
