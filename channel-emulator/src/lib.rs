@@ -681,7 +681,18 @@ impl Emulator {
         let updates = self.net.bound_updates(now);
         let current = self.net.bounds();
         let dt_ns = self.cfg.run.scenario.dt_ns().max(1);
-        let k = now / dt_ns;
+        // A new bound holds from the tick of the change that made it (a trace's step:
+        // from now).
+        let k = match updates {
+            [None, None] => now / dt_ns,
+            _ => self
+                .net
+                .applied()
+                .last()
+                .map(|c| c.tick)
+                .filter(|t| *t <= now / dt_ns && now / dt_ns - *t <= 2)
+                .unwrap_or(now / dt_ns),
+        };
         let t_s = (k * dt_ns) as f64 / 1e9;
         let mut sent = false;
         for (i, p) in [(0, &self.to_slave), (1, &self.to_master)] {
@@ -814,7 +825,12 @@ impl Emulator {
             link,
             lost: teleop_shell::report::departures(&self.events.departures(), self.epoch_unix_ns),
             changes: self.net.applied().to_vec(),
-            live_refused: self.live_refused.clone(),
+            live_refused: self
+                .live_refused
+                .iter()
+                .chain(self.net.refused())
+                .cloned()
+                .collect(),
         }
     }
 }

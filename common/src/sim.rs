@@ -502,6 +502,8 @@ pub struct Network {
     dt_ns: u64,
     dt_s: f64,
     applied: Vec<Applied>,
+    /// Changes that could not be applied when their tick came, with why.
+    refused: Vec<String>,
     /// The bound last handed to the slave and to the master, ns.
     bounds: [Option<u64>; 2],
 }
@@ -593,6 +595,7 @@ impl Network {
             dt_ns: scn.dt_ns(),
             dt_s: scn.dt_s,
             applied: Vec::new(),
+            refused: Vec::new(),
             bounds: [None, None],
         })
     }
@@ -618,9 +621,18 @@ impl Network {
             } else {
                 break;
             };
-            // Checked when it was scheduled or queued; applied as far as it still fits
-            // (a live change behind a scheduled one of the same tick may not).
-            let _ = self.apply(&change);
+            // Checked when it was scheduled or queued; a live change queued behind a
+            // scheduled one of the same tick may no longer fit: it is refused, and said.
+            if let Err(e) = self.apply(&change) {
+                self.refused.push(format!(
+                    "{} at tick {} ({}): `{}`: {}",
+                    change.source,
+                    change.tick,
+                    change.direction.as_str(),
+                    e.key,
+                    e.message
+                ));
+            }
         }
     }
 
@@ -709,6 +721,11 @@ impl Network {
         }
         self.applied.push(c.applied(self.dt_s));
         Ok(())
+    }
+
+    /// Changes refused when their tick came (see [`Network::apply_due`]).
+    pub fn refused(&self) -> &[String] {
+        &self.refused
     }
 
     /// The changes applied so far, in order.

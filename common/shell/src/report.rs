@@ -436,7 +436,7 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
                 end_to_end_ms: side
                     .e2e_segments
                     .iter()
-                    .find(|e| (e.from_s - g.from_s).abs() < scn.dt_s / 2.0)
+                    .find(|e| (e.from_s - g.from_s).abs() < 2.5 * scn.dt_s)
                     .map(|e| e.delay_ms),
             })
             .collect(),

@@ -558,7 +558,7 @@ impl SideLoop {
             for _ in 0..4 {
                 let Some(b) = inlet.take_bound() else { break };
                 self.side.incoming_bound(t, b.bound_s);
-                e2e.phase(b.t_s);
+                e2e.phase(b.t_s, b.bound_s);
             }
             if let Some(a) = inlet.take() {
                 let since_ns = a.at_unix_ns.saturating_sub(epoch);
@@ -667,14 +667,16 @@ const E2E_SEGMENTS: usize = 256;
 struct E2e {
     all: Hist,
     segments: Vec<(f64, Hist)>,
-    bounds: u64,
+    /// The last bound received (the emulator repeats them: only a new value splits).
+    bound_s: Option<f64>,
 }
 
 impl E2e {
-    /// A bound for tick time `from_s` arrived: a new segment from then on.
-    fn phase(&mut self, from_s: f64) {
-        self.bounds += 1;
-        if self.bounds == 1 || self.segments.len() >= E2E_SEGMENTS {
+    /// A bound for tick time `from_s` arrived: a new segment from then on if it differs
+    /// from the one before (the first one starts none).
+    fn phase(&mut self, from_s: f64, bound_s: f64) {
+        let previous = self.bound_s.replace(bound_s);
+        if previous.is_none_or(|b| b == bound_s) || self.segments.len() >= E2E_SEGMENTS {
             return;
         }
         if self.segments.is_empty() {
