@@ -476,6 +476,21 @@ pub fn python() -> PathBuf {
 /// The Python packages the foreign-client tests use, pinned.
 pub const PYTHON_PACKAGES: &[&str] = &["eclipse-zenoh==1.10.2"];
 
+/// The Python block after the HTML comment `<!-- MARKER:start -->` in the README: the
+/// snippets the tests run as they stand.
+pub fn readme_snippet(marker: &str) -> String {
+    let readme = std::fs::read_to_string(workspace().join("README.md")).expect("README");
+    let start = readme
+        .find(&format!("<!-- {marker}:start -->"))
+        .unwrap_or_else(|| panic!("no {marker} marker in the README"));
+    readme[start..]
+        .split("```python\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .expect("a python block after the marker")
+        .to_string()
+}
+
 /// Waits until `path` exists (at most `limit`).
 pub fn wait_for_file(path: &Path, limit: Duration) {
     let end = Instant::now() + limit;

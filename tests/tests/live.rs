@@ -6,8 +6,8 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use teleop_tests::{
-    assert_no_panic, free_port, json, out_dir, python, realtime_slot, scenario, teleop, workspace,
-    Proc,
+    assert_no_panic, free_port, json, out_dir, python, readme_snippet, realtime_slot, scenario,
+    teleop, Proc,
 };
 
 const LIMIT: Duration = Duration::from_secs(90);
@@ -66,6 +66,25 @@ fn first_use_ages(csv: &Path) -> Vec<(f64, f64)> {
         }
     }
     out
+}
+
+/// `teleop sim` on the run directory `out`'s `scenario.toml`, into `dir/sim`.
+fn replay(dir: &Path, out: &Path) -> PathBuf {
+    let sim = dir.join("sim");
+    teleop(
+        &s(&[
+            "sim",
+            "-q",
+            "--scenario",
+            &out.join("scenario.toml").display().to_string(),
+            "--out",
+            &sim.display().to_string(),
+        ]),
+        dir,
+        "replay",
+        LIMIT,
+    );
+    sim
 }
 
 fn tick_of(reply: &str) -> u64 {
@@ -209,20 +228,7 @@ fn a_live_change_applies_at_its_tick_is_recorded_and_replays_in_sim() {
     );
     assert_eq!(summary["master"]["safe"]["entries"], 0);
     // Replayed in process: the live change is a schedule entry at the same tick.
-    let sim = dir.join("sim");
-    teleop(
-        &s(&[
-            "sim",
-            "-q",
-            "--scenario",
-            &out.join("scenario.toml").display().to_string(),
-            "--out",
-            &sim.display().to_string(),
-        ]),
-        &dir,
-        "replay",
-        LIMIT,
-    );
+    let sim = replay(&dir, &out);
     let replay = json(&sim.join("summary.json"));
     let rc = replay["channel_changes"].as_array().expect("changes");
     assert_eq!(rc.len(), 3);
@@ -241,26 +247,13 @@ fn a_live_change_applies_at_its_tick_is_recorded_and_replays_in_sim() {
     assert_eq!(replay["slave_safe"]["entries"], 1);
 }
 
-fn snippet() -> String {
-    let readme = std::fs::read_to_string(workspace().join("README.md")).expect("README");
-    let start = readme
-        .find("<!-- impair-snippet:start -->")
-        .expect("snippet start marker");
-    readme[start..]
-        .split("```python\n")
-        .nth(1)
-        .and_then(|b| b.split("```").next())
-        .expect("a python block after the marker")
-        .to_string()
-}
-
 #[test]
 fn the_readme_snippet_changes_the_channel_with_a_stock_client() {
     let _slot = realtime_slot();
     let py = python();
     let dir = out_dir("live-stock");
     let script = dir.join("impair.py");
-    std::fs::write(&script, snippet()).expect("script");
+    std::fs::write(&script, readme_snippet("impair-snippet")).expect("script");
     let out = dir.join("up");
     let port = free_port();
     let run_id = format!("live-stock-{}", std::process::id());
@@ -374,20 +367,7 @@ fn a_live_change_in_lockstep_replays_byte_for_byte() {
     assert!(ok, "{reply}\n{err}");
     let k = tick_of(&reply);
     up.expect_success(LIMIT);
-    let sim: PathBuf = dir.join("sim");
-    teleop(
-        &s(&[
-            "sim",
-            "-q",
-            "--scenario",
-            &out.join("scenario.toml").display().to_string(),
-            "--out",
-            &sim.display().to_string(),
-        ]),
-        &dir,
-        "replay",
-        LIMIT,
-    );
+    let sim = replay(&dir, &out);
     for f in ["master.csv", "slave.csv"] {
         let a = std::fs::read(out.join(f)).expect("up log");
         let b = std::fs::read(sim.join(f)).expect("sim log");

@@ -3,23 +3,10 @@
 
 use std::time::{Duration, Instant};
 use teleop_tests::{
-    assert_no_panic, out_dir, python, realtime_slot, wait_for_file, workspace, Proc, RunArgs,
+    assert_no_panic, out_dir, python, readme_snippet, realtime_slot, wait_for_file, Proc, RunArgs,
 };
 
 const LIMIT: Duration = Duration::from_secs(60);
-
-fn snippet() -> String {
-    let readme = std::fs::read_to_string(workspace().join("README.md")).expect("README");
-    let start = readme
-        .find("<!-- stock-snippet:start -->")
-        .expect("snippet start marker");
-    readme[start..]
-        .split("```python\n")
-        .nth(1)
-        .and_then(|b| b.split("```").next())
-        .expect("a python block after the marker")
-        .to_string()
-}
 
 #[test]
 fn stock_clients_see_every_sample() {
@@ -28,7 +15,7 @@ fn stock_clients_see_every_sample() {
     for attempt in 0..2 {
         let dir = out_dir(&format!("observe-stock-{attempt}"));
         let script = dir.join("stock.py");
-        std::fs::write(&script, snippet()).expect("script");
+        std::fs::write(&script, readme_snippet("stock-snippet")).expect("script");
         let steps = 3000u64;
         let run = RunArgs::new("paper-free", &["duration_s=3"], "realtime", &dir).insecure();
         let mut emulator = run.emulator("emulator");

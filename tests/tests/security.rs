@@ -449,16 +449,7 @@ async fn insecure_runs_keep_the_content_checks() {
 fn the_readme_python_observer_runs() {
     let _slot = realtime_slot();
     let py = python();
-    let readme = std::fs::read_to_string(workspace().join("README.md")).expect("README");
-    let start = readme
-        .find("<!-- observer-snippet:start -->")
-        .expect("snippet start marker");
-    let block = &readme[start..];
-    let code = block
-        .split("```python\n")
-        .nth(1)
-        .and_then(|b| b.split("```").next())
-        .expect("a python block after the marker");
+    let code = teleop_tests::readme_snippet("observer-snippet");
     let dir = out_dir("sec-python");
     let script = dir.join("observe.py");
     std::fs::write(&script, code).expect("script");
