@@ -168,6 +168,10 @@ pub async fn run(
         .context("spawning the emulator thread")?;
     let (emu, result) = rx.await.context("the emulator loop panicked")?;
     drop(queryables);
+    // A query that came as the run ended gets an answer, not a timeout.
+    while let Some(q) = emu.queries.pop() {
+        let _ = q.reply_err("the run has ended: nothing was changed").wait();
+    }
     let report = emu.report();
     write_json(&run.out.join(EMULATOR_JSON), &report)?;
     result?;
