@@ -16,6 +16,13 @@
 //!   delivery at its delivery time. Restarted in the middle of a realtime run, it asks the
 //!   sides for the run's epoch and carries on (with fresh impairment state).
 //!
+//! - **Changes during the run**: the scenario's `[[channel.schedule]]` and live changes
+//!   (queries on `teleop/<run>/channel/set`, answered by the loop, which owns the channel;
+//!   `.../channel/config` shows it) apply through [`Network::apply_due`] at their ticks;
+//!   each side gets the bound of its incoming direction for the safe behaviour as a
+//!   `Bound` message (lockstep: ahead of the tick's step order; realtime: at once and
+//!   every [`BOUND_REPEAT`]).
+//!
 //! It writes `channel.json` ([`EmulatorReport`]) when it ends.
 
 use anyhow::Context;
