@@ -630,8 +630,8 @@ impl Emulator {
             }
             // A live change applies at the next tick.
             self.serve_queries(now / dt_ns + 1);
+            // Changes apply as the samples they concern arrive (`take_arrivals`).
             self.take_arrivals(epoch);
-            self.net.apply_due(now);
             // (A trace's steps are seen within one wake-up, at most `SLICE`.)
             if self.send_bounds(now, bounds_sent_at.elapsed() >= BOUND_REPEAT) {
                 bounds_sent_at = Instant::now();
@@ -641,7 +641,6 @@ impl Emulator {
             let next = [
                 self.net.to_slave.next_event_ns(),
                 self.net.to_master.next_event_ns(),
-                self.net.next_change_ns(),
             ]
             .into_iter()
             .flatten()
@@ -660,6 +659,10 @@ impl Emulator {
                 }
             }
         }
+        // Changes due in a direction no sample came through after their tick (a side gone)
+        // still apply, so the record is whole.
+        self.net
+            .apply_due(self.clock.since_ns(epoch).min(end_ns.saturating_sub(1)));
         Ok(())
     }
 
@@ -673,14 +676,17 @@ impl Emulator {
                 any = true;
                 let at = a.at_unix_ns.saturating_sub(epoch);
                 self.rx_from[i].accepted += 1;
-                // Changes due by the arrival apply before it enters the channel.
-                self.net.apply_due(at);
+                // The changes due by the sample's own time apply to its direction first:
+                // a change at tick K concerns the samples stamped K·dt on, as in `teleop
+                // sim`, however late they arrive.
+                let origin = ((a.sample.t_s * 1e9).max(0.0) as u64).min(at);
+                self.net.apply_due_to(origin, i == 0);
                 let ch = if i == 0 {
                     &mut self.net.to_slave
                 } else {
                     &mut self.net.to_master
                 };
-                ch.push(at, a.sample.seq, a.sample);
+                ch.push_from(at, origin, a.sample.seq, a.sample);
             }
         }
         any

@@ -24,7 +24,7 @@ use crate::scenario::{BeforeFirstSample, Scenario, ScenarioError};
 use crate::world::Surroundings;
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
-use std::collections::{HashMap, VecDeque};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// Which arm.
@@ -491,17 +491,22 @@ pub struct Network {
     pub to_slave: Impairment<StateSample>,
     /// Slave → master.
     pub to_master: Impairment<StateSample>,
-    /// The scenario's schedule, in the order it applies, and the next one to apply.
-    schedule: Vec<Change>,
-    next: usize,
-    /// Live changes waiting for their tick.
-    live: VecDeque<Change>,
+    /// Every change, scheduled and live, in the order it applies (by tick; the
+    /// scenario's before live ones of the same tick), each with its place in that order
+    /// (`id`: the schedule's entries 0.., live ones after them as they come).
+    changes: Vec<(u64, Change)>,
+    /// Per direction (to slave, to master): how many of `changes` it has passed.
+    cursor: [usize; 2],
+    /// Ids of the changes applied in at least one direction.
+    done: Vec<u64>,
+    next_id: u64,
     /// Delay traces by the path given in the scenario.
     traces: HashMap<String, DelayTrace>,
     base_dir: Option<PathBuf>,
     dt_ns: u64,
     dt_s: f64,
-    applied: Vec<Applied>,
+    /// (id, record) of every change applied, in the order applied.
+    applied: Vec<(u64, Applied)>,
     /// Changes that could not be applied when their tick came, with why.
     refused: Vec<String>,
     /// The bound last handed to the slave and to the master, ns.
@@ -584,12 +589,14 @@ impl Network {
             direction: "to_master",
             source,
         })?;
+        let next_id = schedule.len() as u64;
         Ok(Self {
             to_slave,
             to_master,
-            schedule,
-            next: 0,
-            live: VecDeque::new(),
+            changes: (0..).zip(schedule).collect(),
+            cursor: [0, 0],
+            done: Vec::new(),
+            next_id,
             traces,
             base_dir: scn.base_dir.clone(),
             dt_ns: scn.dt_ns(),
@@ -600,51 +607,47 @@ impl Network {
         })
     }
 
-    /// Applies every change whose tick is at or before `now_ns` (the scenario's first,
-    /// then live ones). `teleop sim` and lockstep call it at each tick before the tick's
-    /// messages are sent, the realtime emulator before every push and poll.
+    /// Applies every change whose tick is at or before `now_ns` to both directions (the
+    /// scenario's first, then live ones). `teleop sim` and lockstep call it at each tick
+    /// before the tick's messages are sent.
     pub fn apply_due(&mut self, now_ns: u64) {
-        loop {
-            let sched = self.schedule.get(self.next).map(|c| c.tick);
-            let live = self.live.front().map(|c| c.tick);
-            let dt = self.dt_ns;
-            let due = |t: Option<u64>| t.is_some_and(|t| t.saturating_mul(dt) <= now_ns);
-            let (s_due, l_due) = (due(sched), due(live));
-            let change = if s_due && (!l_due || sched <= live) {
-                self.next += 1;
-                self.schedule[self.next - 1].clone()
-            } else if l_due {
-                match self.live.pop_front() {
-                    Some(c) => c,
-                    None => break,
-                }
-            } else {
+        self.apply_due_to(now_ns, true);
+        self.apply_due_to(now_ns, false);
+    }
+
+    /// [`Network::apply_due`] for one direction (`to_slave`, or slave → master). The
+    /// realtime emulator calls it with each arriving sample's own time before pushing it,
+    /// so a change at tick K applies to exactly the samples stamped K·dt or later, however
+    /// late they reach it, as in `teleop sim`.
+    pub fn apply_due_to(&mut self, now_ns: u64, to_slave: bool) {
+        let d = usize::from(!to_slave);
+        while let Some((id, change)) = self.changes.get(self.cursor[d]).cloned() {
+            if change.tick.saturating_mul(self.dt_ns) > now_ns {
                 break;
-            };
+            }
+            self.cursor[d] += 1;
+            if !change.direction.covers(to_slave) {
+                continue;
+            }
             // Checked when it was scheduled or queued; a live change queued behind a
             // scheduled one of the same tick may no longer fit: it is refused, and said.
-            if let Err(e) = self.apply(&change) {
-                self.refused.push(format!(
+            match self.apply(&change, to_slave) {
+                Ok(()) => {
+                    if !self.done.contains(&id) {
+                        self.done.push(id);
+                        self.applied.push((id, change.applied(self.dt_s)));
+                    }
+                }
+                Err(e) => self.refused.push(format!(
                     "{} at tick {} ({}): `{}`: {}",
                     change.source,
                     change.tick,
-                    change.direction.as_str(),
+                    if to_slave { "to_slave" } else { "to_master" },
                     e.key,
                     e.message
-                ));
+                )),
             }
         }
-    }
-
-    /// The time (ns) of the next change waiting, if any.
-    pub fn next_change_ns(&self) -> Option<u64> {
-        let a = self.schedule.get(self.next).map(|c| c.tick);
-        let b = self.live.front().map(|c| c.tick);
-        match (a, b) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
-        }
-        .map(|t| t.saturating_mul(self.dt_ns))
     }
 
     /// Checks live changes against the settings in force (and reads any delay trace they
@@ -679,7 +682,14 @@ impl Network {
                 }
             }
         }
-        self.live.extend(changes);
+        for c in changes {
+            // After every change of the same tick or earlier: the scenario's first, then
+            // live ones as they came. Nothing applied yet lies behind it (its tick is in
+            // the future of every direction).
+            let at = self.changes.partition_point(|(_, x)| x.tick <= c.tick);
+            self.changes.insert(at, (self.next_id, c));
+            self.next_id += 1;
+        }
         Ok(())
     }
 
@@ -691,35 +701,29 @@ impl Network {
         }
     }
 
-    fn apply(&mut self, c: &Change) -> Result<(), SetError> {
+    fn apply(&mut self, c: &Change, to_slave: bool) -> Result<(), SetError> {
         let at_ns = c.tick.saturating_mul(self.dt_ns);
-        for to_slave in [true, false] {
-            if !c.direction.covers(to_slave) {
-                continue;
-            }
-            if !c.set.is_empty() {
-                let new = schedule::apply(self.config(to_slave), &c.set)?;
-                let trace = new.trace_path().and_then(|p| self.traces.get(p).cloned());
-                let ch = if to_slave {
-                    &mut self.to_slave
-                } else {
-                    &mut self.to_master
-                };
-                ch.reconfigure(at_ns, &new, trace).map_err(|e| SetError {
-                    key: "delay_trace".into(),
-                    message: e.to_string(),
-                })?;
-            }
-            if let Some(o) = c.outage_s {
-                let ch = if to_slave {
-                    &mut self.to_slave
-                } else {
-                    &mut self.to_master
-                };
-                ch.outage(at_ns, (o * 1e9).round() as u64);
-            }
+        if !c.set.is_empty() {
+            let new = schedule::apply(self.config(to_slave), &c.set)?;
+            let trace = new.trace_path().and_then(|p| self.traces.get(p).cloned());
+            let ch = if to_slave {
+                &mut self.to_slave
+            } else {
+                &mut self.to_master
+            };
+            ch.reconfigure(at_ns, &new, trace).map_err(|e| SetError {
+                key: "delay_trace".into(),
+                message: e.to_string(),
+            })?;
         }
-        self.applied.push(c.applied(self.dt_s));
+        if let Some(o) = c.outage_s {
+            let ch = if to_slave {
+                &mut self.to_slave
+            } else {
+                &mut self.to_master
+            };
+            ch.outage(at_ns, (o * 1e9).round() as u64);
+        }
         Ok(())
     }
 
@@ -728,9 +732,12 @@ impl Network {
         &self.refused
     }
 
-    /// The changes applied so far, in order.
-    pub fn applied(&self) -> &[Applied] {
-        &self.applied
+    /// The changes applied so far (in either direction), in the order they apply: by
+    /// tick, the scenario's before live ones.
+    pub fn applied(&self) -> Vec<Applied> {
+        let mut v = self.applied.clone();
+        v.sort_by_key(|(id, a)| (a.tick, *id));
+        v.into_iter().map(|(_, a)| a).collect()
     }
 
     /// The bounds ([`Impairment::bound_ns`], s) for the slave (of master → slave) and the

@@ -98,6 +98,8 @@ struct Msg<T> {
     sent_ns: u64,
     /// Pushed while the link was down (an outage): dropped when it departs.
     cut: bool,
+    /// The delay segment in force when it was pushed.
+    segment: usize,
     payload: T,
 }
 
@@ -374,7 +376,8 @@ pub struct Impairment<T> {
     outage: u64,
     reordered: u64,
     delays: Hist,
-    /// Start (ns) and achieved delays of each segment; one entry per change after the first.
+    /// Start (ns, the tick of the change) and achieved delays of each segment: the first
+    /// from 0, then one per change; a message belongs to the one in force when it was pushed.
     segments: Vec<(u64, Hist)>,
 }
 
@@ -506,18 +509,19 @@ impl<T> Impairment<T> {
             }
         }
         self.cfg = cfg.clone();
-        self.new_segment(now);
+        self.new_segment(now_ns.min(now));
         Ok(())
     }
 
-    /// Takes the link down for `[now_ns, now_ns + duration_ns)`: every message pushed in
-    /// that window is dropped when it departs (counted in `outage`). Its random draws are
-    /// made all the same, so the draws of the messages after the outage are those of a run
-    /// without it.
-    pub fn outage(&mut self, now_ns: u64, duration_ns: u64) {
-        let now = self.advance(now_ns);
-        self.outages.push((now, now.saturating_add(duration_ns)));
-        self.new_segment(now);
+    /// Takes the link down for `[at_ns, at_ns + duration_ns)`: every message sent in that
+    /// window (by its origin time, see [`Impairment::push_from`]) is dropped when it
+    /// departs (counted in `outage`). Its random draws are made all the same, so the draws
+    /// of the messages after the outage are those of a run without it.
+    pub fn outage(&mut self, at_ns: u64, duration_ns: u64) {
+        self.advance(at_ns);
+        self.outages
+            .push((at_ns, at_ns.saturating_add(duration_ns)));
+        self.new_segment(at_ns);
     }
 
     /// Whether the link is down at `at_ns`.
@@ -554,12 +558,20 @@ impl<T> Impairment<T> {
 
     /// The sender hands message `seq` to the channel at `now_ns`.
     pub fn push(&mut self, now_ns: u64, seq: u64, payload: T) {
+        self.push_from(now_ns, now_ns, seq, payload);
+    }
+
+    /// [`Impairment::push`] of a message that was sent at `origin_ns` (its own time stamp;
+    /// the realtime emulator pushes at arrival): an outage drops it by its origin, so the
+    /// samples sent in the window are lost however late they come.
+    pub fn push_from(&mut self, now_ns: u64, origin_ns: u64, seq: u64, payload: T) {
         let now = self.advance(now_ns);
         self.sent += 1;
         let msg = Msg {
             seq,
             sent_ns: now,
-            cut: !self.outages.is_empty() && self.is_down(now),
+            cut: !self.outages.is_empty() && self.is_down(origin_ns),
+            segment: self.segments.len().saturating_sub(1),
             payload,
         };
         self.run_slots(now, Through::Before);
@@ -716,11 +728,7 @@ impl<T> Impairment<T> {
             self.lost += 1;
             return;
         }
-        let segment = self
-            .segments
-            .iter()
-            .rposition(|(a, _)| *a <= msg.sent_ns)
-            .unwrap_or(0);
+        let segment = msg.segment;
         let mut deliver_ns = at_ns.saturating_add(delay_ns);
         let flight = |deliver_ns| Flight {
             deliver_ns,
