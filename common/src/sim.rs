@@ -727,6 +727,39 @@ impl Network {
         Ok(())
     }
 
+    /// The earliest a message pushed at `push_ns` into one direction (`to_slave`, or
+    /// slave → master) can be delivered, over the settings in force and every change still
+    /// to come in that direction (each as it will stand, cumulatively; a future change's
+    /// rate limit is not counted, which only lowers the bound). A hard lower bound: the
+    /// conservative lookahead of a lockstep run may issue everything before it. Live
+    /// changes not queued yet are not known.
+    pub fn earliest_delivery_ns(&self, to_slave: bool, push_ns: u64) -> u64 {
+        let ch = if to_slave {
+            &self.to_slave
+        } else {
+            &self.to_master
+        };
+        let mut best = ch.earliest_delivery_ns(push_ns);
+        let mut cfg = ch.config().clone();
+        let d = usize::from(!to_slave);
+        for (_, c) in &self.changes[self.cursor[d].min(self.changes.len())..] {
+            if !c.direction.covers(to_slave) || c.set.is_empty() {
+                continue;
+            }
+            let Ok(next) = schedule::apply(&cfg, &c.set) else {
+                continue;
+            };
+            cfg = next;
+            let from = push_ns.max(c.tick.saturating_mul(self.dt_ns));
+            let trace = cfg.trace_path().and_then(|p| self.traces.get(p));
+            let at = from.saturating_add(crate::channel::pipeline::delay_lower_bound_ns(
+                &cfg, trace, from,
+            ));
+            best = best.min(at);
+        }
+        best
+    }
+
     /// Changes refused when their tick came (see [`Network::apply_due`]).
     pub fn refused(&self) -> &[String] {
         &self.refused
@@ -1003,6 +1036,51 @@ mod tests {
         assert!(!side.in_safe());
         assert_eq!(side.remote().map(|r| r.q[0]), Some(0.3));
         assert_eq!(side.safe().last_resume_at_s, Some(0.7));
+    }
+
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// With a schedule, no sample is delivered earlier than the network's bound said
+        /// when it was sent (the conservative lookahead's guarantee).
+        #[test]
+        fn scheduled_changes_never_deliver_before_the_bound(
+            d0 in 0.0..50.0f64,
+            ms in 0.0..20.0f64,
+            kind in 0..4usize,
+            changes in proptest::collection::vec((0u64..300, 0.0..60.0f64, 0.0..20.0f64, 0..4usize), 0..4),
+        ) {
+            let kinds = ["none", "uniform", "normal", "pareto"];
+            let mut text = format!(
+                "duration_s = 0.4\ndt_s = 0.001\nseed = 3\n[channel.to_slave]\ndelay_ms = {d0}\njitter = {{ kind = \"{}\", ms = {ms}, correlation = 0.5 }}\norder = \"reorder\"\n[channel.to_master]\ndelay_ms = {d0}\n",
+                kinds[kind]
+            );
+            for (tick, d, m, k) in &changes {
+                text.push_str(&format!(
+                    "[[channel.schedule]]\nat_s = {}\ndirection = \"both\"\nset = {{ delay_ms = {d}, \"jitter.ms\" = {m}, \"jitter.kind\" = \"{}\" }}\n",
+                    *tick as f64 / 1000.0,
+                    kinds[*k]
+                ));
+            }
+            let scn = Scenario::from_toml(&text, &[], "bound", None).expect("scenario");
+            let mut net = Network::new(&scn).expect("network");
+            let (mut to_s, mut to_m) = (Vec::new(), Vec::new());
+            let mut bound = std::collections::HashMap::new();
+            for k in 0..scn.steps() {
+                let now = k * scn.dt_ns();
+                bound.insert(k, [net.earliest_delivery_ns(true, now), net.earliest_delivery_ns(false, now)]);
+                let smp = sample(k, k as f64 * scn.dt_s, 0.0);
+                exchange(now, &mut net, &smp, &smp, &mut to_s, &mut to_m);
+                for d in to_s.drain(..) {
+                    prop_assert!(d.deliver_ns >= bound[&d.seq][0], "to slave seq {}", d.seq);
+                }
+                for d in to_m.drain(..) {
+                    prop_assert!(d.deliver_ns >= bound[&d.seq][1], "to master seq {}", d.seq);
+                }
+            }
+        }
     }
 
     #[test]

@@ -268,6 +268,30 @@ impl DelayModel {
     }
 }
 
+/// The smallest delay, ns, `cfg` (with `trace` if it names one) can give a message
+/// departing at `from_ns` or later: a hard lower bound, never above what the model draws
+/// (tested against it). Constant delay: the delay; uniform jitter: the delay minus the
+/// largest the AR(1) jitter can reach, `ms·√((1+c)/(1−c))`, floored at 0; normal and
+/// Laplace: 0 (unbounded below); Pareto: the delay (it only adds); a trace: its smallest
+/// value from `from_ns` on.
+pub fn delay_lower_bound_ns(cfg: &ChannelConfig, trace: Option<&DelayTrace>, from_ns: u64) -> u64 {
+    if let Some(t) = trace {
+        return t.lower_bound_ns(from_ns);
+    }
+    let base = cfg.delay_ms;
+    let j = &cfg.jitter;
+    match j.kind {
+        JitterKind::None | JitterKind::Pareto => ms_to_ns(base),
+        JitterKind::Normal | JitterKind::Laplace => 0,
+        JitterKind::Uniform => {
+            let c = j.correlation;
+            let reach = j.ms * ((1.0 + c) / (1.0 - c)).sqrt();
+            // One ns below, for the rounding of the AR(1) arithmetic.
+            ms_to_ns(base - reach).saturating_sub(1)
+        }
+    }
+}
+
 #[derive(Debug)]
 enum LossModel {
     None,
@@ -543,6 +567,24 @@ impl<T> Impairment<T> {
             }
         };
         self.delay.bound_ns(at_ns).saturating_add(period)
+    }
+
+    /// The earliest a message pushed at `push_ns` (no earlier than the latest time seen)
+    /// can be delivered under the settings in force: its earliest departure (the next slot
+    /// of a `latest` rate limit) plus [`delay_lower_bound_ns`] from then. Messages already
+    /// held or on their way are at [`Impairment::next_event_ns`] or later.
+    pub fn earliest_delivery_ns(&self, push_ns: u64) -> u64 {
+        let depart = match &self.rate {
+            RateLimiter::Latest { period_ns, .. } => {
+                push_ns.div_ceil(*period_ns).saturating_mul(*period_ns)
+            }
+            RateLimiter::Unlimited | RateLimiter::Drop { .. } => push_ns,
+        };
+        let trace = match &self.delay {
+            DelayModel::Trace(t) => Some(t),
+            DelayModel::Jitter { .. } => None,
+        };
+        depart.saturating_add(delay_lower_bound_ns(&self.cfg, trace, depart))
     }
 
     fn new_segment(&mut self, at_ns: u64) {
@@ -1505,6 +1547,88 @@ mod tests {
                     }
                 },
             )
+    }
+
+    fn arb_trace() -> impl Strategy<Value = DelayTrace> {
+        prop_oneof![
+            proptest::collection::vec(0.0..80.0f64, 1..20).prop_map(|d| {
+                let text: Vec<String> = d.iter().map(|v| v.to_string()).collect();
+                DelayTrace::parse(&text.join("\n")).expect("trace")
+            }),
+            proptest::collection::vec((0.0..0.02f64, 0.0..80.0f64), 1..20).prop_map(|rows| {
+                let mut t = 0.0;
+                let text: Vec<String> = rows
+                    .iter()
+                    .map(|(dt, d)| {
+                        t += dt;
+                        format!("{t},{d}")
+                    })
+                    .collect();
+                DelayTrace::parse(&text.join("\n")).expect("trace")
+            }),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// The lookahead's bound: no message is ever delivered earlier than
+        /// `earliest_delivery_ns` said when it was pushed, for any settings and trace.
+        #[test]
+        fn no_delivery_is_earlier_than_its_bound(
+            c in arb_config(),
+            trace in proptest::option::of(arb_trace()),
+            seed in any::<u64>(),
+            gaps in proptest::collection::vec(0u64..3_000_000, 1..300),
+        ) {
+            let mut ch: Impairment<u64> = Impairment::new(&c, trace, seed).expect("valid");
+            let mut bound = std::collections::HashMap::new();
+            let mut out = Vec::new();
+            let mut t = 0;
+            for (k, g) in gaps.iter().enumerate() {
+                t += g;
+                bound.insert(k as u64, ch.earliest_delivery_ns(t));
+                ch.push(t, k as u64, k as u64);
+                ch.poll(t, &mut out);
+            }
+            ch.poll(u64::MAX, &mut out);
+            for d in &out {
+                prop_assert!(d.deliver_ns >= bound[&d.seq], "seq {} at {} < bound {}", d.seq, d.deliver_ns, bound[&d.seq]);
+            }
+        }
+    }
+
+    #[test]
+    fn the_lower_bound_of_each_model() {
+        let b = |text: &str| channel(&cfg(text), 1).earliest_delivery_ns(0) / MS;
+        assert_eq!(b("delay_ms = 500"), 500);
+        assert_eq!(
+            b("delay_ms = 500\njitter = { kind = \"uniform\", ms = 20 }"),
+            479
+        );
+        assert_eq!(
+            b("delay_ms = 5\njitter = { kind = \"uniform\", ms = 20 }"),
+            0
+        );
+        assert_eq!(
+            b("delay_ms = 500\njitter = { kind = \"normal\", ms = 1 }"),
+            0
+        );
+        assert_eq!(
+            b("delay_ms = 500\njitter = { kind = \"laplace\", ms = 1 }"),
+            0
+        );
+        assert_eq!(
+            b("delay_ms = 500\njitter = { kind = \"pareto\", ms = 20 }"),
+            500
+        );
+        // Pushed at 150 ms with a 10 Hz latest limit: departs at 200 ms at the earliest.
+        let ch = channel(&cfg("delay_ms = 500\nrate_hz = 10"), 1);
+        assert_eq!(ch.earliest_delivery_ns(150 * MS), 700 * MS);
+        let tr = DelayTrace::parse("t_s,delay_ms\n0,500\n3,2500\n6,100").unwrap();
+        let ch: Impairment<u64> = Impairment::new(&cfg(""), Some(tr), 1).unwrap();
+        assert_eq!(ch.earliest_delivery_ns(1000 * MS), 1100 * MS);
+        assert_eq!(ch.earliest_delivery_ns(7000 * MS), 7100 * MS);
     }
 
     /// Pushes at arbitrary increasing times, polls at other arbitrary times.

@@ -161,6 +161,23 @@ impl DelayTrace {
         }
     }
 
+    /// The smallest delay, ns, of a message departing at `from_ns` or later: the smallest
+    /// value of a per-message trace; for a trace over time, the smallest of the value in
+    /// force at `from_ns` and every later row.
+    pub(crate) fn lower_bound_ns(&self, from_ns: u64) -> u64 {
+        match &self.kind {
+            TraceKind::PerMessage(d) => d.iter().copied().min().unwrap_or(0),
+            TraceKind::ByTime { t_ns, delay_ns } => {
+                let first = t_ns.partition_point(|&t| t <= from_ns).saturating_sub(1);
+                delay_ns[first.min(delay_ns.len().saturating_sub(1))..]
+                    .iter()
+                    .copied()
+                    .min()
+                    .unwrap_or(0)
+            }
+        }
+    }
+
     /// Delay in ns for the `index`-th departing message, departing at `depart_ns`.
     pub(crate) fn delay_ns(&self, index: u64, depart_ns: u64) -> u64 {
         match &self.kind {
