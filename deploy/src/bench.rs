@@ -7,9 +7,9 @@
 //! - `lockstep`, `realtime`: the three-process system (see `up`).
 
 use crate::common_args::ScenarioArgs;
-use crate::up::UpArgs;
+use crate::up::{launch, print_summary, UpArgs};
 use anyhow::{Context, Result};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 use teleop_shell::args::ClockArg;
@@ -202,10 +202,10 @@ pub fn run(a: BenchArgs) -> Result<()> {
         bench_sim(&a)?;
     }
     if matches!(a.what, What::Lockstep | What::All) {
-        crate::up::bench_lockstep(a.scenario.as_deref(), a.lockstep_runs)?;
+        bench_lockstep(a.scenario.as_deref(), a.lockstep_runs)?;
     }
     if matches!(a.what, What::Realtime | What::All) {
-        crate::up::bench_realtime(a.realtime_s, a.keep_cpus_awake)?;
+        bench_realtime(a.realtime_s, a.keep_cpus_awake)?;
     }
     if matches!(a.what, What::Security | What::All) {
         bench_security(&a)?;
@@ -610,6 +610,64 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
             rt[i].2
         );
     }
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(())
+}
+
+/// `teleop bench` figure: wall time of lockstep three-process runs of `scenario` (default
+/// paper-free), best and median of `runs`, and whether the logs equal `teleop sim`'s.
+fn bench_lockstep(scenario: Option<&Path>, runs: usize) -> Result<()> {
+    let tmp = std::env::temp_dir().join(format!("teleop-bench-lockstep-{}", std::process::id()));
+    let a = UpArgs {
+        scn: ScenarioArgs {
+            scenario: scenario.map(Path::to_path_buf),
+            sets: vec![],
+        },
+        out: tmp.join("up"),
+        clock: ClockArg::Sim,
+        quiet: true,
+        ..UpArgs::default()
+    };
+    let scn = a.scn.load()?;
+    let sim = teleop_common::sim::run(&scn)?;
+    let mut walls = Vec::new();
+    let mut identical = true;
+    for _ in 0..runs.max(1) {
+        let (_, wall) = launch(&a)?;
+        walls.push(wall.as_secs_f64());
+        for (f, log) in [
+            (teleop_shell::rundir::MASTER_CSV, &sim.master.log),
+            (teleop_shell::rundir::SLAVE_CSV, &sim.slave.log),
+        ] {
+            let got = std::fs::read(a.out.join(f)).with_context(|| format!("reading {f}"))?;
+            identical &= got == log.to_csv();
+        }
+    }
+    walls.sort_by(f64::total_cmp);
+    println!(
+        "lockstep {} ({:.0} s simulated, 3 processes): wall best {:.3} s, median {:.3} s over {} runs; logs byte-identical to teleop sim: {}",
+        scn.name,
+        scn.duration_s,
+        walls[0],
+        walls[walls.len() / 2],
+        walls.len(),
+        if identical { "yes" } else { "NO" }
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(())
+}
+
+/// `teleop bench` figure: a realtime paper-free run of `duration_s`, its loop statistics
+/// and achieved delays (`keep_cpus_awake`: see [`UpArgs::keep_cpus_awake`]).
+fn bench_realtime(duration_s: f64, keep_cpus_awake: bool) -> Result<()> {
+    let tmp = std::env::temp_dir().join(format!("teleop-bench-realtime-{}", std::process::id()));
+    let a = UpArgs::paper_free_realtime(duration_s, tmp.join("up"), keep_cpus_awake);
+    let (s, _) = launch(&a)?;
+    println!(
+        "realtime {} ({duration_s:.0} s, 3 processes):",
+        s.summary.scenario
+    );
+    print_summary(&s, &a.out);
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }

@@ -10,6 +10,7 @@ mod impair;
 mod outage;
 mod paper;
 mod plot;
+mod pool;
 mod report;
 mod sim_cmd;
 mod sweep;

@@ -3,8 +3,8 @@
 //! wall contact), as figures and a table in `docs/outage/`.
 
 use crate::plot::{Dash, Figure, Formats, Legend, Line, LinePanel, Panel, YScale};
+use crate::pool::par_map;
 use crate::report::RunData;
-use crate::sweep::par_map;
 use anyhow::{Context, Result};
 use plotters::style::RGBColor;
 use std::fmt::Write as _;

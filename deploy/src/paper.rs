@@ -9,8 +9,8 @@
 //! the same files from disk.
 
 use crate::plot::{Figure, Formats, Panel};
+use crate::pool::{cores, par_map};
 use crate::report::{self, RunData, Side};
-use crate::sweep::{cores, par_map};
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -1,0 +1,454 @@
+//! `teleop sweep`: the cartesian product of scenario overrides, run in parallel.
+//!
+//! Each `--grid KEY=V1,V2,...` is one axis; every point of the product is the scenario
+//! with `--set` overrides and then one `KEY=Vi` per axis. Points run in-process
+//! ([`teleop_common::sim::run`]) on `--jobs` threads, or with `--distributed` through
+//! the three processes (`teleop up --clock sim`, one subprocess per point). Output:
+//! `results.csv` (one row per point), `results.md` (pivot tables of one metric and all
+//! points) and heat maps of that metric for every pair of axes.
+//!
+//! Two conveniences make "delay × loss" a two-axis sweep: a `channel.` key without a
+//! direction (`channel.delay_ms`, `channel.rate_hz`, `channel.jitter.ms`, ...) sets both
+//! `channel.to_slave.*` and `channel.to_master.*`, and `channel.loss_p=P` sets Bernoulli
+//! loss with probability P in both directions. They work in `--set` too.
+
+use crate::common_args::ScenarioArgs;
+use crate::plot::{Cell, Figure, Formats, HeatPanel, Panel};
+use anyhow::{bail, Context, Result};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::pool::{cores, par_map};
+
+mod output;
+use output::{heat_maps, results_csv, results_md};
+use std::time::Instant;
+use teleop_common::scenario::Scenario;
+use teleop_common::sim::Summary;
+
+/// `teleop sweep --scenario FILE --grid KEY=V1,V2,... [--grid ...] [--jobs N] [--out DIR]`
+#[derive(clap::Args, Debug, Clone)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub scn: ScenarioArgs,
+    /// One axis: KEY=V1,V2,... (values parsed like --set). Repeat for more axes; every
+    /// combination runs. `channel.KEY` without a direction sets both directions, and
+    /// `channel.loss_p=P` is Bernoulli loss P both ways.
+    #[arg(long = "grid", value_name = "KEY=V1,V2,...", required = true)]
+    pub grid: Vec<String>,
+    /// Points run at once (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Output directory for results.csv, results.md and the heat maps.
+    #[arg(long, default_value = "runs/sweep")]
+    pub out: PathBuf,
+    /// Run each point through master, slave and channel emulator
+    /// (`teleop up --clock sim --out OUT/points/N`) instead of in-process.
+    #[arg(long)]
+    pub distributed: bool,
+    /// Keep every point's run directory (logs, summary) under OUT/points/ (in-process
+    /// runs otherwise keep only their metrics: 80 points of logs are half a gigabyte).
+    #[arg(long)]
+    pub keep_logs: bool,
+    /// The metric of the heat maps and pivot tables.
+    #[arg(long, value_enum, default_value_t = Metric::Settle02)]
+    pub metric: Metric,
+}
+
+/// What the heat maps and pivot tables show.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Metric {
+    /// settle(0.2°), s.
+    #[value(name = "settle-0.2")]
+    Settle02,
+    /// settle(2°), s.
+    #[value(name = "settle-2")]
+    Settle2,
+    /// Sync error at t = 1.8 s, degrees.
+    #[value(name = "error-1.8")]
+    Error18,
+    /// Parameter error at the end, the worse side, percent.
+    #[value(name = "param-end")]
+    ParamEnd,
+    /// Largest sync error of the run, degrees.
+    #[value(name = "sync-max")]
+    SyncMax,
+    /// Peak contact force on the slave, N.
+    #[value(name = "peak-force")]
+    PeakForce,
+}
+
+impl Metric {
+    fn title(self) -> &'static str {
+        match self {
+            Self::Settle02 => "settle(0.2°)",
+            Self::Settle2 => "settle(2°)",
+            Self::Error18 => "sync error at 1.8 s",
+            Self::ParamEnd => "parameter error at the end (worse side)",
+            Self::SyncMax => "largest sync error",
+            Self::PeakForce => "peak contact force",
+        }
+    }
+
+    fn unit(self) -> &'static str {
+        match self {
+            Self::Settle02 | Self::Settle2 => "s",
+            Self::Error18 => "°",
+            Self::ParamEnd => "%",
+            Self::SyncMax => "°",
+            Self::PeakForce => "N",
+        }
+    }
+
+    fn slug(self) -> &'static str {
+        match self {
+            Self::Settle02 => "settle-0.2",
+            Self::Settle2 => "settle-2",
+            Self::Error18 => "error-1.8",
+            Self::ParamEnd => "param-end",
+            Self::SyncMax => "sync-max",
+            Self::PeakForce => "peak-force",
+        }
+    }
+
+    /// The metric of one point: a number, or why there is none.
+    fn cell(self, o: &std::result::Result<Outcome, String>) -> Cell {
+        let s = match o {
+            Ok(o) => &o.summary,
+            Err(_) => return Cell::Missing("ERR".into()),
+        };
+        if diverged(s) {
+            return Cell::Missing("DIV".into());
+        }
+        let m = &s.metrics;
+        let v = match self {
+            Self::Settle02 => m.settle_0_2deg_s,
+            Self::Settle2 => m.settle_2deg_s,
+            Self::Error18 => m.sync_error_at_1_8s_deg,
+            Self::ParamEnd => match (m.param_error_master_end, m.param_error_slave_end) {
+                (Some(a), Some(b)) => Some(100.0 * a.max(b)),
+                _ => None,
+            },
+            Self::SyncMax => Some(m.sync_error_max_deg),
+            Self::PeakForce => Some(m.peak_contact_force_n),
+        };
+        match v {
+            Some(v) => Cell::Value(v),
+            None if matches!(self, Self::Settle02 | Self::Settle2) => Cell::Missing("DNS".into()),
+            None => Cell::Missing("n/a".into()),
+        }
+    }
+}
+
+/// A plant state went non-finite, or the run ended with a non-finite sync error.
+fn diverged(s: &Summary) -> bool {
+    s.diverged_at_s.is_some() || !s.metrics.sync_error_end_deg.is_some_and(f64::is_finite)
+}
+
+/// One swept key and its values, as given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Axis {
+    /// Dotted scenario key (or a `channel.` convenience key).
+    pub key: String,
+    /// Values, each parsed like a `--set` value.
+    pub values: Vec<String>,
+}
+
+/// Parses `KEY=V1,V2,...`.
+pub fn parse_axis(arg: &str) -> Result<Axis> {
+    let Some((key, vals)) = arg.split_once('=') else {
+        bail!("--grid {arg:?}: expected KEY=V1,V2,...");
+    };
+    let key = key.trim();
+    if key.is_empty() || key.split('.').any(|p| p.trim().is_empty()) {
+        bail!("--grid {arg:?}: empty key");
+    }
+    let values: Vec<String> = vals.split(',').map(|v| v.trim().to_string()).collect();
+    if values.iter().any(String::is_empty) {
+        bail!("--grid {arg:?}: empty value (values are separated by commas)");
+    }
+    for (i, v) in values.iter().enumerate() {
+        if values[..i].contains(v) {
+            bail!("--grid {arg:?}: value {v:?} is given twice");
+        }
+    }
+    Ok(Axis {
+        key: key.to_string(),
+        values,
+    })
+}
+
+use teleop_common::scenario::expand_set;
+
+/// [`expand_set`] for a raw `--set KEY=VALUE`.
+fn expand_raw(arg: &str) -> Vec<String> {
+    teleop_common::scenario::expand_set_arg(arg)
+}
+
+/// One point of the product.
+#[derive(Debug, Clone)]
+struct Point {
+    /// Position in the product (first axis slowest).
+    index: usize,
+    /// Value index per axis.
+    coords: Vec<usize>,
+    /// Every `--set` for this point, conveniences expanded.
+    sets: Vec<String>,
+}
+
+/// Every combination of the axes, first axis slowest.
+fn product(axes: &[Axis], base: &[String]) -> Vec<Point> {
+    let total: usize = axes.iter().map(|a| a.values.len()).product();
+    (0..total)
+        .map(|index| {
+            let mut rest = index;
+            let mut coords = vec![0; axes.len()];
+            for (k, a) in axes.iter().enumerate().rev() {
+                coords[k] = rest % a.values.len();
+                rest /= a.values.len();
+            }
+            let mut sets: Vec<String> = base.iter().flat_map(|s| expand_raw(s)).collect();
+            for (a, &c) in axes.iter().zip(&coords) {
+                sets.extend(expand_set(&a.key, &a.values[c]));
+            }
+            Point {
+                index,
+                coords,
+                sets,
+            }
+        })
+        .collect()
+}
+
+/// What a finished point reports.
+#[derive(Debug, Clone)]
+struct Outcome {
+    summary: Summary,
+    /// Wall time of the point, s.
+    seconds: f64,
+}
+
+/// Runs the sweep and writes its results.
+pub fn run(a: SweepArgs) -> Result<()> {
+    let axes: Vec<Axis> = a
+        .grid
+        .iter()
+        .map(|g| parse_axis(g))
+        .collect::<Result<_>>()?;
+    for (i, ax) in axes.iter().enumerate() {
+        if axes[..i].iter().any(|b| b.key == ax.key) {
+            bail!("--grid {}: the key is swept twice", ax.key);
+        }
+    }
+    let points = product(&axes, &a.scn.sets);
+    if points.len() > 100_000 {
+        bail!(
+            "the grid has {} points; split it into smaller sweeps",
+            points.len()
+        );
+    }
+    // Load every point before running any, so a bad key or value fails in a second,
+    // naming the point, instead of after an hour of runs.
+    let label = |p: &Point| {
+        axes.iter()
+            .zip(&p.coords)
+            .map(|(ax, &c)| format!("{}={}", ax.key, ax.values[c]))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let scenarios: Vec<Scenario> = points
+        .iter()
+        .map(|p| {
+            Scenario::load(a.scn.scenario.as_deref(), &p.sets)
+                .with_context(|| format!("sweep point {} ({})", p.index, label(p)))
+        })
+        .collect::<Result<_>>()?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let jobs = a.jobs.unwrap_or_else(cores).max(1);
+    let bar = indicatif::ProgressBar::new(points.len() as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} points, ETA {eta}",
+    ) {
+        bar.set_style(style);
+    }
+    let exe = if a.distributed {
+        Some(std::env::current_exe().context("locating the teleop binary for --distributed")?)
+    } else {
+        None
+    };
+    let started = Instant::now();
+    let work: Vec<(&Point, &Scenario)> = points.iter().zip(&scenarios).collect();
+    let outcomes: Vec<std::result::Result<Outcome, String>> = par_map(
+        &work,
+        jobs,
+        |(p, scn)| {
+            let dir = a.out.join("points").join(format!("{:04}", p.index));
+            let t0 = Instant::now();
+            let summary = match &exe {
+                Some(exe) => run_distributed(exe, a.scn.scenario.as_deref(), &p.sets, &dir),
+                None => run_in_process(scn, a.keep_logs.then_some(dir.as_path())),
+            };
+            summary
+                .map(|summary| Outcome {
+                    summary,
+                    seconds: t0.elapsed().as_secs_f64(),
+                })
+                .map_err(|e| format!("point {} ({}): {e:#}", p.index, label(p)))
+        },
+        || bar.inc(1),
+    );
+    bar.finish();
+    if !bar.is_hidden() {
+        // indicatif leaves the cursor at the end of the finished bar.
+        eprintln!();
+    }
+    let wall = started.elapsed().as_secs_f64();
+    let rows: Vec<(&Point, &std::result::Result<Outcome, String>)> =
+        points.iter().zip(&outcomes).collect();
+
+    let csv = results_csv(&axes, &rows, a.keep_logs || a.distributed);
+    std::fs::write(a.out.join("results.csv"), csv).context("writing results.csv")?;
+    let heat = heat_maps(&axes, &rows, a.metric);
+    let mut maps = 0;
+    for (stem, fig) in &heat.figures {
+        maps += fig.save(&a.out.join(stem), Formats::BOTH)?.len();
+    }
+    let md = results_md(&a, &axes, &rows, &heat.tables, jobs, wall);
+    std::fs::write(a.out.join("results.md"), md).context("writing results.md")?;
+
+    let failed: Vec<&String> = outcomes.iter().filter_map(|o| o.as_ref().err()).collect();
+    let mode = if a.distributed {
+        "distributed"
+    } else {
+        "in-process"
+    };
+    println!(
+        "{} points ({mode}, {jobs} jobs) in {wall:.2} s; {} failed → {}/results.csv, results.md, {maps} heat-map files",
+        points.len(),
+        failed.len(),
+        a.out.display()
+    );
+    if let Some(first) = failed.first() {
+        bail!(
+            "{} of {} sweep points failed; the first: {first}",
+            failed.len(),
+            points.len()
+        );
+    }
+    Ok(())
+}
+
+fn run_in_process(scn: &Scenario, keep: Option<&Path>) -> Result<Summary> {
+    let out = teleop_common::sim::run(scn).context("running the scenario")?;
+    if let Some(dir) = keep {
+        teleop_shell::rundir::write_run(dir, scn, &out)
+            .with_context(|| format!("writing {}", dir.display()))?;
+    }
+    Ok(out.summary)
+}
+
+/// One point through the three processes: `teleop up ... --clock sim`, then the
+/// summary it wrote.
+fn run_distributed(
+    exe: &Path,
+    scenario: Option<&Path>,
+    sets: &[String],
+    dir: &Path,
+) -> Result<Summary> {
+    let mut cmd = std::process::Command::new(exe);
+    cmd.arg("up");
+    if let Some(s) = scenario {
+        cmd.arg("--scenario").arg(s);
+    }
+    for s in sets {
+        cmd.arg("--set").arg(s);
+    }
+    cmd.arg("--out").arg(dir).arg("--clock").arg("sim");
+    cmd.stdin(std::process::Stdio::null());
+    let out = cmd
+        .output()
+        .with_context(|| format!("starting {} up", exe.display()))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let tail: Vec<&str> = err.lines().rev().take(12).collect();
+        let tail: Vec<&str> = tail.into_iter().rev().collect();
+        bail!(
+            "`teleop up --clock sim` failed ({}):\n{}",
+            out.status,
+            tail.join("\n")
+        );
+    }
+    let path = dir.join(teleop_shell::rundir::SUMMARY_JSON);
+    let bytes = std::fs::read(&path)
+        .with_context(|| format!("`teleop up` succeeded but left no {}", path.display()))?;
+    serde_json::from_slice(&bytes).with_context(|| format!("parsing {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_parse_and_reject_nonsense() {
+        let a = parse_axis("channel.delay_ms=0, 100,250").expect("axis");
+        assert_eq!(a.key, "channel.delay_ms");
+        assert_eq!(a.values, ["0", "100", "250"]);
+        assert!(parse_axis("channel.delay_ms").is_err());
+        assert!(parse_axis("=1,2").is_err());
+        assert!(parse_axis("k=1,,2").is_err());
+        assert!(parse_axis("k=1,1").is_err());
+    }
+
+    #[test]
+    fn channel_conveniences_set_both_directions() {
+        assert_eq!(
+            expand_set("channel.delay_ms", "100"),
+            [
+                "channel.to_slave.delay_ms=100",
+                "channel.to_master.delay_ms=100"
+            ]
+        );
+        assert_eq!(
+            expand_set("channel.loss_p", "0.1"),
+            [
+                "channel.to_slave.loss.kind=bernoulli",
+                "channel.to_slave.loss.p=0.1",
+                "channel.to_master.loss.kind=bernoulli",
+                "channel.to_master.loss.p=0.1"
+            ]
+        );
+        assert_eq!(
+            expand_set("channel.to_slave.delay_ms", "5"),
+            ["channel.to_slave.delay_ms=5"]
+        );
+        assert_eq!(expand_set("controller.kind", "ac"), ["controller.kind=ac"]);
+        // The expanded keys are real scenario keys.
+        let sets: Vec<String> = [
+            expand_set("channel.delay_ms", "100"),
+            expand_set("channel.loss_p", "0.1"),
+        ]
+        .concat();
+        let s = Scenario::load(None, &sets).expect("loads");
+        assert_eq!(s.channel.to_master.delay_ms, 100.0);
+        assert_eq!(s.channel.to_slave.loss.p, 0.1);
+    }
+
+    #[test]
+    fn product_is_first_axis_slowest() {
+        let axes = [
+            Axis {
+                key: "a".into(),
+                values: vec!["1".into(), "2".into()],
+            },
+            Axis {
+                key: "b".into(),
+                values: vec!["x".into(), "y".into(), "z".into()],
+            },
+        ];
+        let pts = product(&axes, &["seed=3".into()]);
+        assert_eq!(pts.len(), 6);
+        assert_eq!(pts[1].coords, [0, 1]);
+        assert_eq!(pts[3].coords, [1, 0]);
+        assert_eq!(pts[5].sets, ["seed=3", "a=2", "b=z"]);
+    }
+}
