@@ -20,8 +20,13 @@ use std::path::{Path, PathBuf};
 
 use crate::pool::{cores, par_map};
 
+mod grid;
 mod output;
+mod runner;
+pub use grid::{parse_axis, Axis};
+use grid::{product, Point};
 use output::{heat_maps, results_csv, results_md};
+use runner::{run_distributed, run_in_process};
 use std::time::Instant;
 use teleop_common::scenario::Scenario;
 use teleop_common::sim::Summary;
@@ -145,81 +150,6 @@ fn diverged(s: &Summary) -> bool {
     s.diverged_at_s.is_some() || !s.metrics.sync_error_end_deg.is_some_and(f64::is_finite)
 }
 
-/// One swept key and its values, as given.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Axis {
-    /// Dotted scenario key (or a `channel.` convenience key).
-    pub key: String,
-    /// Values, each parsed like a `--set` value.
-    pub values: Vec<String>,
-}
-
-/// Parses `KEY=V1,V2,...`.
-pub fn parse_axis(arg: &str) -> Result<Axis> {
-    let Some((key, vals)) = arg.split_once('=') else {
-        bail!("--grid {arg:?}: expected KEY=V1,V2,...");
-    };
-    let key = key.trim();
-    if key.is_empty() || key.split('.').any(|p| p.trim().is_empty()) {
-        bail!("--grid {arg:?}: empty key");
-    }
-    let values: Vec<String> = vals.split(',').map(|v| v.trim().to_string()).collect();
-    if values.iter().any(String::is_empty) {
-        bail!("--grid {arg:?}: empty value (values are separated by commas)");
-    }
-    for (i, v) in values.iter().enumerate() {
-        if values[..i].contains(v) {
-            bail!("--grid {arg:?}: value {v:?} is given twice");
-        }
-    }
-    Ok(Axis {
-        key: key.to_string(),
-        values,
-    })
-}
-
-use teleop_common::scenario::expand_set;
-
-/// [`expand_set`] for a raw `--set KEY=VALUE`.
-fn expand_raw(arg: &str) -> Vec<String> {
-    teleop_common::scenario::expand_set_arg(arg)
-}
-
-/// One point of the product.
-#[derive(Debug, Clone)]
-struct Point {
-    /// Position in the product (first axis slowest).
-    index: usize,
-    /// Value index per axis.
-    coords: Vec<usize>,
-    /// Every `--set` for this point, conveniences expanded.
-    sets: Vec<String>,
-}
-
-/// Every combination of the axes, first axis slowest.
-fn product(axes: &[Axis], base: &[String]) -> Vec<Point> {
-    let total: usize = axes.iter().map(|a| a.values.len()).product();
-    (0..total)
-        .map(|index| {
-            let mut rest = index;
-            let mut coords = vec![0; axes.len()];
-            for (k, a) in axes.iter().enumerate().rev() {
-                coords[k] = rest % a.values.len();
-                rest /= a.values.len();
-            }
-            let mut sets: Vec<String> = base.iter().flat_map(|s| expand_raw(s)).collect();
-            for (a, &c) in axes.iter().zip(&coords) {
-                sets.extend(expand_set(&a.key, &a.values[c]));
-            }
-            Point {
-                index,
-                coords,
-                sets,
-            }
-        })
-        .collect()
-}
-
 /// What a finished point reports.
 #[derive(Debug, Clone)]
 struct Outcome {
@@ -338,55 +268,10 @@ pub fn run(a: SweepArgs) -> Result<()> {
     Ok(())
 }
 
-fn run_in_process(scn: &Scenario, keep: Option<&Path>) -> Result<Summary> {
-    let out = teleop_common::sim::run(scn).context("running the scenario")?;
-    if let Some(dir) = keep {
-        teleop_shell::rundir::write_run(dir, scn, &out)
-            .with_context(|| format!("writing {}", dir.display()))?;
-    }
-    Ok(out.summary)
-}
-
-/// One point through the three processes: `teleop up ... --clock sim`, then the
-/// summary it wrote.
-fn run_distributed(
-    exe: &Path,
-    scenario: Option<&Path>,
-    sets: &[String],
-    dir: &Path,
-) -> Result<Summary> {
-    let mut cmd = std::process::Command::new(exe);
-    cmd.arg("up");
-    if let Some(s) = scenario {
-        cmd.arg("--scenario").arg(s);
-    }
-    for s in sets {
-        cmd.arg("--set").arg(s);
-    }
-    cmd.arg("--out").arg(dir).arg("--clock").arg("sim");
-    cmd.stdin(std::process::Stdio::null());
-    let out = cmd
-        .output()
-        .with_context(|| format!("starting {} up", exe.display()))?;
-    if !out.status.success() {
-        let err = String::from_utf8_lossy(&out.stderr);
-        let tail: Vec<&str> = err.lines().rev().take(12).collect();
-        let tail: Vec<&str> = tail.into_iter().rev().collect();
-        bail!(
-            "`teleop up --clock sim` failed ({}):\n{}",
-            out.status,
-            tail.join("\n")
-        );
-    }
-    let path = dir.join(teleop_shell::rundir::SUMMARY_JSON);
-    let bytes = std::fs::read(&path)
-        .with_context(|| format!("`teleop up` succeeded but left no {}", path.display()))?;
-    serde_json::from_slice(&bytes).with_context(|| format!("parsing {}", path.display()))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use teleop_common::scenario::expand_set;
 
     #[test]
     fn axes_parse_and_reject_nonsense() {
