@@ -576,8 +576,8 @@ impl Emulator {
                 // The tick's bounds go ahead of its step order, as `sim::run` hands them
                 // to the sides before their deliveries.
                 let [for_slave, for_master] = self.net.bound_updates(k * dt_ns);
-                sent[1] = step_messages(k, s.t_s, for_slave, &to_s)?;
-                sent[0] = step_messages(k, m.t_s, for_master, &to_m)?;
+                sent[1] = step_messages(k, s.t_s, for_slave.map(|b| b.0), &to_s)?;
+                sent[0] = step_messages(k, m.t_s, for_master.map(|b| b.0), &to_m)?;
                 for (i, p) in [(1, &self.to_slave), (0, &self.to_master)] {
                     for b in &sent[i] {
                         put(p, b.clone())?;
@@ -698,23 +698,13 @@ impl Emulator {
         let updates = self.net.bound_updates(now);
         let current = self.net.bounds();
         let dt_ns = self.cfg.run.scenario.dt_ns().max(1);
-        // A new bound holds from the tick of the change that made it (a trace's step:
-        // from now).
-        let k = match updates {
-            [None, None] => now / dt_ns,
-            _ => self
-                .net
-                .applied()
-                .last()
-                .map(|c| c.tick)
-                .filter(|t| *t <= now / dt_ns && now / dt_ns - *t <= 2)
-                .unwrap_or(now / dt_ns),
-        };
-        let t_s = (k * dt_ns) as f64 / 1e9;
         let mut sent = false;
         for (i, p) in [(0, &self.to_slave), (1, &self.to_master)] {
             let b = if repeat { current[i] } else { updates[i] };
-            if let Some(bound_s) = b {
+            // A bound holds from the tick of the change that made it (a trace's step: now).
+            if let Some((bound_s, from_ns)) = b {
+                let k = from_ns / dt_ns;
+                let t_s = (k * dt_ns) as f64 / 1e9;
                 if let Err(e) = put(p, codec::encode_bound(&Bound { k, t_s, bound_s })) {
                     tracing::debug!(error = %e, "cannot send a bound");
                 }

@@ -74,9 +74,8 @@ pub struct SafeStats {
 pub enum SafeAction {
     /// Nothing to change.
     Keep,
-    /// The remote sample is too old: drop it.
-    Forget,
-    /// The rule entered the safe behaviour at this check (the sample is to be dropped).
+    /// The held sample is too old: the rule entered the safe behaviour at this check and
+    /// the side drops the sample (while in it the side holds none; see `fresh`).
     Enter,
 }
 
@@ -150,17 +149,13 @@ impl SafeRule {
             return SafeAction::Keep;
         }
         let mut action = SafeAction::Keep;
-        if let (Some(r), Some(limit)) = (remote_t_s, self.limit(t_s)) {
+        if let (false, Some(r), Some(limit)) = (self.in_safe, remote_t_s, self.limit(t_s)) {
             if t_s - r > limit {
-                action = if self.in_safe {
-                    SafeAction::Forget
-                } else {
-                    self.stats.entries += 1;
-                    self.stats.first_at_s.get_or_insert(t_s);
-                    self.in_safe = true;
-                    self.since = Some(t_s);
-                    SafeAction::Enter
-                };
+                self.stats.entries += 1;
+                self.stats.first_at_s.get_or_insert(t_s);
+                self.in_safe = true;
+                self.since = Some(t_s);
+                action = SafeAction::Enter;
             }
         }
         if self.in_safe {

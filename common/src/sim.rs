@@ -304,7 +304,7 @@ impl Side {
     /// Runs one control step: the safe rule, measure, control, log, integrate.
     pub fn step(&mut self) {
         let t = self.time();
-        if self.safe.check(t, self.remote.map(|r| r.t_s)) != SafeAction::Keep {
+        if self.safe.check(t, self.remote.map(|r| r.t_s)) == SafeAction::Enter {
             // e = ė = 0 from here until a fresh sample: the arm only damps itself.
             self.remote = None;
         }
@@ -497,8 +497,6 @@ pub struct Network {
     changes: Vec<(u64, Change)>,
     /// Per direction (to slave, to master): how many of `changes` it has passed.
     cursor: [usize; 2],
-    /// Ids of the changes applied in at least one direction.
-    done: Vec<u64>,
     next_id: u64,
     /// Delay traces by the path given in the scenario.
     traces: HashMap<String, DelayTrace>,
@@ -510,7 +508,10 @@ pub struct Network {
     /// Changes that could not be applied when their tick came, with why.
     refused: Vec<String>,
     /// The bound last handed to the slave and to the master, ns.
-    bounds: [Option<u64>; 2],
+    /// with the time (ns) it holds from.
+    bounds: [Option<(u64, u64)>; 2],
+    /// Per direction, when the last change not yet seen by `bound_updates` applied, ns.
+    changed_at: [Option<u64>; 2],
 }
 
 /// Stream ids for the two directions' random draws.
@@ -595,7 +596,6 @@ impl Network {
             to_master,
             changes: (0..).zip(schedule).collect(),
             cursor: [0, 0],
-            done: Vec::new(),
             next_id,
             traces,
             base_dir: scn.base_dir.clone(),
@@ -604,6 +604,7 @@ impl Network {
             applied: Vec::new(),
             refused: Vec::new(),
             bounds: [None, None],
+            changed_at: [None, None],
         })
     }
 
@@ -633,10 +634,12 @@ impl Network {
             // scheduled one of the same tick may no longer fit: it is refused, and said.
             match self.apply(&change, to_slave) {
                 Ok(()) => {
-                    if !self.done.contains(&id) {
-                        self.done.push(id);
+                    // Recorded once, when its first direction applies it.
+                    if !self.applied.iter().any(|(i, _)| *i == id) {
                         self.applied.push((id, change.applied(self.dt_s)));
                     }
+                    self.changed_at[usize::from(!to_slave)] =
+                        Some(change.tick.saturating_mul(self.dt_ns));
                 }
                 Err(e) => self.refused.push(format!(
                     "{} at tick {} ({}): `{}`: {}",
@@ -775,25 +778,29 @@ impl Network {
 
     /// The bounds ([`Impairment::bound_ns`], s) for the slave (of master → slave) and the
     /// master (of slave → master) at `now_ns`, each only if it differs from the last one
-    /// returned: what the driver hands the sides ([`Side::incoming_bound`]).
-    pub fn bound_updates(&mut self, now_ns: u64) -> [Option<f64>; 2] {
+    /// returned, with the time (ns) it holds from: the tick of the change that made it, or
+    /// `now_ns` (a trace's step). What the driver hands the sides ([`Side::incoming_bound`]).
+    pub fn bound_updates(&mut self, now_ns: u64) -> [Option<(f64, u64)>; 2] {
         let now = [
             self.to_slave.bound_ns(now_ns),
             self.to_master.bound_ns(now_ns),
         ];
         let mut out = [None, None];
         for i in 0..2 {
-            if self.bounds[i] != Some(now[i]) {
-                self.bounds[i] = Some(now[i]);
-                out[i] = Some(now[i] as f64 / 1e9);
+            let from = self.changed_at[i].take().unwrap_or(now_ns);
+            if self.bounds[i].map(|(b, _)| b) != Some(now[i]) {
+                self.bounds[i] = Some((now[i], from));
+                out[i] = Some((now[i] as f64 / 1e9, from));
             }
         }
         out
     }
 
-    /// The bounds last returned by [`Network::bound_updates`], s (slave's, master's).
-    pub fn bounds(&self) -> [Option<f64>; 2] {
-        self.bounds.map(|b| b.map(|b| b as f64 / 1e9))
+    /// The bounds last returned by [`Network::bound_updates`] (s, and the time in ns each
+    /// holds from), slave's and master's.
+    pub fn bounds(&self) -> [Option<(f64, u64)>; 2] {
+        self.bounds
+            .map(|b| b.map(|(b, from)| (b as f64 / 1e9, from)))
     }
 
     /// Both directions' settings in force, as the `[channel.to_slave]` and
@@ -894,10 +901,10 @@ where
         );
         let t = master.time();
         let [for_slave, for_master] = net.bound_updates(now_ns);
-        if let Some(b) = for_slave {
+        if let Some((b, _)) = for_slave {
             slave.incoming_bound(t, b);
         }
-        if let Some(b) = for_master {
+        if let Some((b, _)) = for_master {
             master.incoming_bound(t, b);
         }
         for d in &to_s {
@@ -906,11 +913,12 @@ where
         for d in &to_m {
             master.receive(&d.payload);
         }
-        let before = [master.safe().entries, slave.safe().entries];
+        // Only a step enters the safe behaviour (a sample received ends it).
+        let before = [master.in_safe(), slave.in_safe()];
         master.step();
         slave.step();
         for (i, side) in [&master, &slave].into_iter().enumerate() {
-            if side.safe().entries > before[i] {
+            if side.in_safe() && !before[i] {
                 at_entry[i] = Some((t, acc.clone()));
             }
         }

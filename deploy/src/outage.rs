@@ -146,35 +146,26 @@ fn figures(runs: &[Run]) -> Vec<(String, Figure)> {
                 legend: Legend::UpperRight,
             })
         };
-    let sync = Figure::row(
-        Some("Synchronization error through a delay step and an outage".into()),
-        (0..TASKS.len())
-            .map(|t| {
-                panel(
-                    t,
-                    TASKS[t].3.into(),
-                    "max |q_m − q_s| [°] (log)",
-                    YScale::Log { floor: 1e-4 },
-                    &sync_error,
-                )
-            })
-            .collect(),
+    // One panel per task, both tasks in a row.
+    let both = |title: &str, y: &str, scale: YScale, f: &dyn Fn(&RunData) -> Vec<f64>| {
+        Figure::row(
+            Some(title.into()),
+            (0..TASKS.len())
+                .map(|t| panel(t, TASKS[t].3.into(), y, scale, f))
+                .collect(),
+        )
+    };
+    let sync = both(
+        "Synchronization error through a delay step and an outage",
+        "max |q_m − q_s| [°] (log)",
+        YScale::Log { floor: 1e-4 },
+        &sync_error,
     );
-    let params = Figure::row(
-        Some(
-            "Slave parameter error through a delay step and an outage (P+d does not adapt)".into(),
-        ),
-        (0..TASKS.len())
-            .map(|t| {
-                panel(
-                    t,
-                    TASKS[t].3.into(),
-                    "slave max |θ̂ − θ| / min θ [%] (log)",
-                    YScale::Log { floor: 1e-3 },
-                    &param_error,
-                )
-            })
-            .collect(),
+    let params = both(
+        "Slave parameter error through a delay step and an outage (P+d does not adapt)",
+        "slave max |θ̂ − θ| / min θ [%] (log)",
+        YScale::Log { floor: 1e-3 },
+        &param_error,
     );
     let force = Figure::single(panel(
         1,

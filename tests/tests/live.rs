@@ -16,6 +16,14 @@ fn s(v: &[&str]) -> Vec<String> {
     v.iter().map(|x| x.to_string()).collect()
 }
 
+/// `teleop up --run-id RUN --out OUT` plus `extra`, started in `dir`.
+fn spawn_up(dir: &Path, out: &Path, run_id: &str, extra: &[&str]) -> Proc {
+    let out = out.display().to_string();
+    let mut a = s(&["up", "--run-id", run_id, "--out", &out]);
+    a.extend(s(extra));
+    Proc::spawn("up", "teleop", &a, dir)
+}
+
 /// The newest `t=X` of `who` in `teleop up`'s progress lines so far.
 fn progress_t(up: &Proc, who: &str) -> f64 {
     up.stdout_text()
@@ -98,21 +106,12 @@ fn a_live_change_applies_at_its_tick_is_recorded_and_replays_in_sim() {
     let dir = out_dir("live-realtime");
     let out = dir.join("up");
     let run_id = format!("live-{}", std::process::id());
-    let mut up = Proc::spawn(
-        "up",
-        "teleop",
-        &s(&[
-            "up",
-            "--scenario",
-            &scenario("outage").display().to_string(),
-            "--set",
-            "duration_s=10",
-            "--run-id",
-            &run_id,
-            "--out",
-            &out.display().to_string(),
-        ]),
+    let scn = scenario("outage").display().to_string();
+    let mut up = spawn_up(
         &dir,
+        &out,
+        &run_id,
+        &["--scenario", &scn, "--set", "duration_s=10"],
     );
     let zenoh = out.join("zenoh");
     let operator = zenoh.join("operator.json5").display().to_string();
@@ -257,22 +256,12 @@ fn the_readme_snippet_changes_the_channel_with_a_stock_client() {
     let out = dir.join("up");
     let port = free_port();
     let run_id = format!("live-stock-{}", std::process::id());
-    let mut up = Proc::spawn(
-        "up",
-        "teleop",
-        &s(&[
-            "up",
-            "--insecure",
-            "--port",
-            &port.to_string(),
-            "--set",
-            "duration_s=4",
-            "--run-id",
-            &run_id,
-            "--out",
-            &out.display().to_string(),
-        ]),
+    let port_arg = port.to_string();
+    let mut up = spawn_up(
         &dir,
+        &out,
+        &run_id,
+        &["--insecure", "--port", &port_arg, "--set", "duration_s=4"],
     );
     wait_until(&up, "master", 1.0);
     let mut client = Proc::spawn(
@@ -333,21 +322,11 @@ fn a_live_change_in_lockstep_replays_byte_for_byte() {
     let dir = out_dir("live-lockstep");
     let out = dir.join("up");
     let run_id = format!("live-ls-{}", std::process::id());
-    let mut up = Proc::spawn(
-        "up",
-        "teleop",
-        &s(&[
-            "up",
-            "--clock",
-            "sim",
-            "--set",
-            "duration_s=40",
-            "--run-id",
-            &run_id,
-            "--out",
-            &out.display().to_string(),
-        ]),
+    let mut up = spawn_up(
         &dir,
+        &out,
+        &run_id,
+        &["--clock", "sim", "--set", "duration_s=40"],
     );
     wait_until(&up, "emulator", 3.0);
     let operator = out.join("zenoh/operator.json5").display().to_string();

@@ -506,7 +506,6 @@ impl SideLoop {
         };
         let mut progress = Progress::new(self.name(), steps, scn.dt_s);
         let mut e2e = E2e::default();
-        let mut safe_entries = 0;
         let mut deadlines = Deadlines::new(dt_ns);
         let mut stop = None;
         let mut outbox = Outbox::start(self.publisher.clone())?;
@@ -571,10 +570,9 @@ impl SideLoop {
                     }
                 }
             }
+            let was_safe = self.side.in_safe();
             self.side.step();
-            let entries = self.side.safe().entries;
-            if entries > safe_entries {
-                safe_entries = entries;
+            if self.side.in_safe() && !was_safe {
                 tracing::warn!(
                     t,
                     "remote sample too old: safe behaviour (e = ė = 0) until fresh samples return"

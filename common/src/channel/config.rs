@@ -226,7 +226,7 @@ impl ChannelConfig {
             None => {
                 let mut d = format!("{} ms", self.delay_ms);
                 if self.jitter.kind != JitterKind::None {
-                    let kind = serde_json_like(&self.jitter.kind);
+                    let kind = key_name(&self.jitter.kind);
                     d.push_str(&format!(" + {kind} jitter {} ms", self.jitter.ms));
                 }
                 d
@@ -236,11 +236,11 @@ impl ChannelConfig {
             out.push_str(&format!(
                 ", {} Hz {}",
                 self.rate_hz,
-                serde_json_like(&self.rate_mode)
+                key_name(&self.rate_mode)
             ));
         }
         if self.loss.kind != LossKind::None {
-            out.push_str(&format!(", {} loss", serde_json_like(&self.loss.kind)));
+            out.push_str(&format!(", {} loss", key_name(&self.loss.kind)));
         }
         if self.order == Order::Reorder {
             out.push_str(", reorder");
@@ -301,7 +301,7 @@ impl ChannelConfig {
 }
 
 /// A unit enum's name as in a scenario file.
-fn serde_json_like<T: Serialize>(v: &T) -> String {
+fn key_name<T: Serialize>(v: &T) -> String {
     match toml::Value::try_from(v) {
         Ok(toml::Value::String(s)) => s,
         _ => "?".into(),
