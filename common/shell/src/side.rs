@@ -678,7 +678,8 @@ impl E2e {
             return;
         }
         if self.segments.is_empty() {
-            self.segments.push((0.0, Hist::new()));
+            // Everything recorded so far was sent before this first change.
+            self.segments.push((0.0, self.all.clone()));
         }
         self.segments.push((from_s, Hist::new()));
     }
