@@ -15,6 +15,7 @@
 //! - [`scenario`]: typed TOML scenarios with `--set key=value` overrides.
 //! - [`log`]: CSV recording; [`metrics`]: settle times and parameter errors.
 //! - [`sim`]: the per-tick step of one side and the in-process run of both.
+//! - [`lookahead`]: the emulator's lockstep state, running the sides ahead by the bound.
 //! - [`stats`]: bounded-memory histograms (delays, loop timing).
 //! - [`codec`]: the versioned wire format; [`keys`]: every Zenoh key expression.
 //! - [`admit`]: what a receiver accepts (content rules that hold without authentication).
@@ -26,6 +27,7 @@ pub mod control;
 pub mod keys;
 pub mod linalg;
 pub mod log;
+pub mod lookahead;
 pub mod metrics;
 pub mod model;
 pub mod msg;

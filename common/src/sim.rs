@@ -507,11 +507,14 @@ pub struct Network {
     applied: Vec<(u64, Applied)>,
     /// Changes that could not be applied when their tick came, with why.
     refused: Vec<String>,
-    /// The bound last handed to the slave and to the master, ns.
-    /// with the time (ns) it holds from.
+    /// The bound last handed to the slave and to the master, ns, with the time (ns) it
+    /// holds from.
     bounds: [Option<(u64, u64)>; 2],
-    /// Per direction, when the last change not yet seen by `bound_updates` applied, ns.
-    changed_at: [Option<u64>; 2],
+    /// Per direction (to slave, to master): the settings in force at the tick of the last
+    /// bound computed, and how many of `changes` they include. Kept apart from the
+    /// channels' own settings, which a lockstep run with lookahead applies only as the
+    /// samples come in, later than the bounds of the ticks it issues ahead.
+    bound_cfg: [(ChannelConfig, usize); 2],
 }
 
 /// Stream ids for the two directions' random draws.
@@ -604,7 +607,10 @@ impl Network {
             applied: Vec::new(),
             refused: Vec::new(),
             bounds: [None, None],
-            changed_at: [None, None],
+            bound_cfg: [
+                (scn.channel.to_slave.clone(), 0),
+                (scn.channel.to_master.clone(), 0),
+            ],
         })
     }
 
@@ -638,8 +644,6 @@ impl Network {
                     if !self.applied.iter().any(|(i, _)| *i == id) {
                         self.applied.push((id, change.applied(self.dt_s)));
                     }
-                    self.changed_at[usize::from(!to_slave)] =
-                        Some(change.tick.saturating_mul(self.dt_ns));
                 }
                 Err(e) => self.refused.push(format!(
                     "{} at tick {} ({}): `{}`: {}",
@@ -781,19 +785,47 @@ impl Network {
     /// returned, with the time (ns) it holds from: the tick of the change that made it, or
     /// `now_ns` (a trace's step). What the driver hands the sides ([`Side::incoming_bound`]).
     pub fn bound_updates(&mut self, now_ns: u64) -> [Option<(f64, u64)>; 2] {
-        let now = [
-            self.to_slave.bound_ns(now_ns),
-            self.to_master.bound_ns(now_ns),
-        ];
-        let mut out = [None, None];
-        for i in 0..2 {
-            let from = self.changed_at[i].take().unwrap_or(now_ns);
-            if self.bounds[i].map(|(b, _)| b) != Some(now[i]) {
-                self.bounds[i] = Some((now[i], from));
-                out[i] = Some((now[i] as f64 / 1e9, from));
+        [self.bound_update(true, now_ns), self.bound_update(false, now_ns)]
+    }
+
+    /// [`Network::bound_updates`] for one direction (`to_slave`, or slave → master), from
+    /// the settings every change up to `now_ns` makes, whether or not the channel itself
+    /// has applied them yet (see [`crate::lookahead`]). Calls must not go back in time.
+    pub fn bound_update(&mut self, to_slave: bool, now_ns: u64) -> Option<(f64, u64)> {
+        let i = usize::from(!to_slave);
+        let mut from = None;
+        let (mut cfg, mut cursor) = std::mem::take(&mut self.bound_cfg[i]);
+        while let Some((_, c)) = self.changes.get(cursor) {
+            if c.tick.saturating_mul(self.dt_ns) > now_ns {
+                break;
+            }
+            cursor += 1;
+            if !c.direction.covers(to_slave) {
+                continue;
+            }
+            // As `apply` does it: a change that does not fit is refused and changes nothing.
+            let next = if c.set.is_empty() {
+                Some(cfg.clone())
+            } else {
+                schedule::apply(&cfg, &c.set).ok().filter(|n| {
+                    n.trace_path()
+                        .is_none_or(|p| self.traces.contains_key(p))
+                })
+            };
+            if let Some(n) = next {
+                cfg = n;
+                from = Some(c.tick.saturating_mul(self.dt_ns));
             }
         }
-        out
+        let trace = cfg.trace_path().and_then(|p| self.traces.get(p));
+        let b = crate::channel::pipeline::bound_ns_of(&cfg, trace, now_ns);
+        self.bound_cfg[i] = (cfg, cursor);
+        if self.bounds[i].map(|(b, _)| b) == Some(b) {
+            return None;
+        }
+        let from = from.unwrap_or(now_ns);
+        self.bounds[i] = Some((b, from));
+        Some((b as f64 / 1e9, from))
     }
 
     /// The bounds last returned by [`Network::bound_updates`] (s, and the time in ns each

@@ -238,34 +238,45 @@ impl DelayModel {
             }
         })
     }
+}
 
-    /// The largest delay, ns, a message departing at `at_ns` gets, allowing for the jitter
-    /// up to its `1 − BOUND_QUANTILE_TAIL` quantile (an AR(1) correlation keeps the spread
-    /// of the zero-mean kinds; for `pareto` the quantile of one fresh draw is used).
-    fn bound_ns(&self, at_ns: u64) -> u64 {
-        match self {
-            DelayModel::Trace(t) => t.bound_ns(at_ns),
-            DelayModel::Jitter {
-                base_ms,
-                kind,
-                ms,
-                shape,
-                ..
-            } => {
-                let tail = BOUND_QUANTILE_TAIL;
-                let extra = match kind {
-                    JitterKind::None => 0.0,
-                    JitterKind::Uniform => *ms,
-                    // Φ⁻¹(1 − 1e-6) = 4.753.
-                    JitterKind::Normal => 4.753 * *ms,
-                    // P(X > x) = ½·exp(−x√2/σ).
-                    JitterKind::Laplace => *ms / std::f64::consts::SQRT_2 * (0.5 / tail).ln(),
-                    JitterKind::Pareto => *ms * (tail.powf(-1.0 / *shape) - 1.0),
-                };
-                ms_to_ns(*base_ms + extra)
-            }
-        }
+/// The largest delay, ns, a message departing at `at_ns` under `cfg` (with `trace` if it
+/// names one) gets, allowing for the jitter up to its `1 − BOUND_QUANTILE_TAIL` quantile
+/// (an AR(1) correlation keeps the spread of the zero-mean kinds; for `pareto` the
+/// quantile of one fresh draw is used).
+fn delay_upper_bound_ns(cfg: &ChannelConfig, trace: Option<&DelayTrace>, at_ns: u64) -> u64 {
+    if let Some(t) = trace {
+        return t.bound_ns(at_ns);
     }
+    let (ms, shape) = (cfg.jitter.ms, cfg.jitter.shape);
+    let tail = BOUND_QUANTILE_TAIL;
+    let extra = match cfg.jitter.kind {
+        JitterKind::None => 0.0,
+        JitterKind::Uniform => ms,
+        // Φ⁻¹(1 − 1e-6) = 4.753.
+        JitterKind::Normal => 4.753 * ms,
+        // P(X > x) = ½·exp(−x√2/σ).
+        JitterKind::Laplace => ms / std::f64::consts::SQRT_2 * (0.5 / tail).ln(),
+        JitterKind::Pareto => ms * (tail.powf(-1.0 / shape) - 1.0),
+    };
+    ms_to_ns(cfg.delay_ms + extra)
+}
+
+/// The rate limit's period, ns (0: no limit).
+fn rate_period_ns(cfg: &ChannelConfig) -> u64 {
+    if cfg.rate_hz > 0.0 {
+        // rate_hz <= 1e9 (validated), so the period is at least 1 ns.
+        ((1e9 / cfg.rate_hz).round() as u64).max(1)
+    } else {
+        0
+    }
+}
+
+/// [`Impairment::bound_ns`] of a direction whose settings in force at `at_ns` are `cfg`
+/// (with `trace` if it names one): what a driver that runs ahead of the channel's own
+/// state computes the bound of a later tick with.
+pub fn bound_ns_of(cfg: &ChannelConfig, trace: Option<&DelayTrace>, at_ns: u64) -> u64 {
+    delay_upper_bound_ns(cfg, trace, at_ns).saturating_add(rate_period_ns(cfg))
 }
 
 /// The smallest delay, ns, `cfg` (with `trace` if it names one) can give a message
@@ -354,8 +365,7 @@ impl LossModel {
 
 fn rate_limiter<T>(cfg: &ChannelConfig) -> RateLimiter<T> {
     if cfg.rate_hz > 0.0 {
-        // rate_hz <= 1e9 (validated), so the period is at least 1 ns.
-        let period_ns = ((1e9 / cfg.rate_hz).round() as u64).max(1);
+        let period_ns = rate_period_ns(cfg);
         match cfg.rate_mode {
             RateMode::Latest => RateLimiter::Latest {
                 period_ns,
@@ -560,13 +570,14 @@ impl<T> Impairment<T> {
     /// Messages already on their way keep the delay they departed with: the receiver
     /// keeps an older, larger bound until they are in (see [`crate::safe`]).
     pub fn bound_ns(&self, at_ns: u64) -> u64 {
-        let period = match &self.rate {
-            RateLimiter::Unlimited => 0,
-            RateLimiter::Latest { period_ns, .. } | RateLimiter::Drop { period_ns, .. } => {
-                *period_ns
-            }
-        };
-        self.delay.bound_ns(at_ns).saturating_add(period)
+        bound_ns_of(&self.cfg, self.trace(), at_ns)
+    }
+
+    fn trace(&self) -> Option<&DelayTrace> {
+        match &self.delay {
+            DelayModel::Trace(t) => Some(t),
+            DelayModel::Jitter { .. } => None,
+        }
     }
 
     /// The earliest a message pushed at `push_ns` (no earlier than the latest time seen)
@@ -580,11 +591,7 @@ impl<T> Impairment<T> {
             }
             RateLimiter::Unlimited | RateLimiter::Drop { .. } => push_ns,
         };
-        let trace = match &self.delay {
-            DelayModel::Trace(t) => Some(t),
-            DelayModel::Jitter { .. } => None,
-        };
-        depart.saturating_add(delay_lower_bound_ns(&self.cfg, trace, depart))
+        depart.saturating_add(delay_lower_bound_ns(&self.cfg, self.trace(), depart))
     }
 
     fn new_segment(&mut self, at_ns: u64) {
@@ -652,8 +659,24 @@ impl<T> Impairment<T> {
     /// `deliver_ns <= now_ns` to `out`, in delivery order.
     pub fn poll(&mut self, now_ns: u64, out: &mut Vec<Delivery<T>>) {
         let now = self.advance(now_ns);
-        self.run_slots(now, Through::Including);
-        while let Some(f) = self.queue.pop_due(now) {
+        self.poll_ahead(Some(now), now, out);
+    }
+
+    /// [`Impairment::poll`] at `now_ns` of a channel whose input stands at `input_ns`
+    /// (every push up to it made, none after; `None`: no push yet), which may be before or
+    /// after `now_ns`: processes the rate slots up to `input_ns`, then appends every
+    /// message with `deliver_ns <= now_ns`. The same as polling at `now_ns` in time order,
+    /// provided nothing pushed after `input_ns`, and no message still held, can be
+    /// delivered at or before `now_ns`: `now_ns` below [`Impairment::earliest_delivery_ns`]
+    /// of a push just after `input_ns` (the conservative lookahead of a lockstep run,
+    /// `crate::lookahead`). Polls must not go back in time. `poll(t)` is
+    /// `poll_ahead(Some(t), t)`.
+    pub fn poll_ahead(&mut self, input_ns: Option<u64>, now_ns: u64, out: &mut Vec<Delivery<T>>) {
+        if let Some(input_ns) = input_ns {
+            let input = self.advance(input_ns);
+            self.run_slots(input, Through::Including);
+        }
+        while let Some(f) = self.queue.pop_due(now_ns) {
             match self.max_seq_delivered {
                 Some(max) if f.seq < max => self.reordered += 1,
                 Some(max) if f.seq == max => {}

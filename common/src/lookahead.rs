@@ -1,0 +1,376 @@
+//! Lockstep with conservative lookahead (Chandy–Misra–Bryant): the emulator's side of a
+//! lockstep run, as a state machine with no I/O, so it is tested in-process against
+//! [`crate::sim::run`].
+//!
+//! [`crate::sim::run`] exchanges samples tick by tick: at tick k both samples k go into
+//! the channels, then everything due at k comes out and both sides step. A side's step
+//! k needs only its deliveries of tick k, and a sample pushed at tick p cannot be
+//! delivered before [`Network::earliest_delivery_ns`] of p. So once the samples of the
+//! other side are in up to tick p − 1, every tick j with j·dt below the earliest
+//! delivery of a push just after (p − 1)·dt can be issued: nothing still to come can be
+//! due at it. With a constant 0.5 s delay that is 500 ticks ahead of the samples; with a
+//! bound of 0 (zero delay, normal or Laplace jitter) it is exactly the per-tick
+//! exchange (tick j needs the peer's sample j).
+//!
+//! The channels are driven as [`crate::sim::exchange`] drives them, but each direction on
+//! its own: changes due at a tick apply before that tick's sample is pushed, samples are
+//! pushed in order as they come, and the deliveries of a tick are taken with
+//! [`crate::channel::Impairment::poll_ahead`], which processes rate slots only up to the
+//! input. The bound of each issued tick comes from [`Network::bound_update`], which
+//! follows the schedule ahead of the channels. Live changes apply at [`Lookahead::live_tick`]:
+//! the first tick nothing has been done for in either direction, so they reach neither a
+//! sample already pushed nor a tick already issued.
+
+use crate::channel::Delivery;
+use crate::msg::StateSample;
+use crate::sim::{Network, SimError};
+use crate::scenario::Scenario;
+
+/// The order to run one tick: the incoming channel's new bound if it changed, the
+/// deliveries due (in delivery order), then the step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickOrder {
+    /// Tick index.
+    pub k: u64,
+    /// [`crate::sim::Side::incoming_bound`] before the deliveries, s.
+    pub bound_s: Option<f64>,
+    /// Remote samples due at this tick, in delivery order.
+    pub deliveries: Vec<StateSample>,
+}
+
+/// What became of a sample offered to [`Lookahead::offer`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Offered {
+    /// The next one of its side: pushed into its channel.
+    Pushed,
+    /// Already pushed (a repeat).
+    Stale,
+    /// Past the next expected one (one before it was lost): not taken.
+    Ahead,
+    /// Sample `steps`: the side has run its last tick.
+    Last,
+}
+
+/// How far ahead a run went: counts of what was issued.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct LookaheadStats {
+    /// Calls of [`Lookahead::issue`] that issued at least one tick.
+    pub batches: u64,
+    /// Ticks issued (both sides).
+    pub ticks: u64,
+    /// The largest number of ticks a receiver was issued ahead of the peer's newest
+    /// sample pushed (0: the per-tick exchange).
+    pub max_ahead: u64,
+}
+
+/// The emulator's lockstep state. Index 0 is the master, 1 the slave, for the samples a
+/// side sends and the ticks it is issued.
+#[derive(Debug)]
+pub struct Lookahead {
+    net: Network,
+    dt_ns: u64,
+    steps: u64,
+    /// Samples of each side pushed into its outgoing channel (0..pushed).
+    pushed: [u64; 2],
+    /// Ticks issued to each side (0..issued).
+    issued: [u64; 2],
+    /// Most ticks issued ahead of the peer's samples (None: as far as the bound allows;
+    /// Some(0): the per-tick exchange, for comparison).
+    limit: Option<u64>,
+    stats: LookaheadStats,
+    scratch: Vec<Delivery<StateSample>>,
+}
+
+impl Lookahead {
+    /// The state at the start of `scn`'s run, with its channel (see [`Network::new`]).
+    /// `limit`: at most this many ticks ahead of the peer's samples (None: the bound).
+    pub fn new(scn: &Scenario, limit: Option<u64>) -> Result<Self, SimError> {
+        Ok(Self {
+            net: Network::new(scn)?,
+            dt_ns: scn.dt_ns(),
+            steps: scn.steps(),
+            pushed: [0, 0],
+            issued: [0, 0],
+            limit,
+            stats: LookaheadStats::default(),
+            scratch: Vec::new(),
+        })
+    }
+
+    /// The channel.
+    pub fn net(&self) -> &Network {
+        &self.net
+    }
+
+    /// The channel, to queue live changes ([`Network::queue_live`], at
+    /// [`Lookahead::live_tick`]).
+    pub fn net_mut(&mut self) -> &mut Network {
+        &mut self.net
+    }
+
+    /// Counts so far.
+    pub fn stats(&self) -> LookaheadStats {
+        self.stats
+    }
+
+    /// Samples of side `i` pushed so far (the next one expected is this).
+    pub fn pushed(&self, i: usize) -> u64 {
+        self.pushed[i]
+    }
+
+    /// Ticks issued to side `i` so far.
+    pub fn issued(&self, i: usize) -> u64 {
+        self.issued[i]
+    }
+
+    /// The tick a live change queued now applies at: the first one for which nothing has
+    /// been pushed or issued in either direction.
+    pub fn live_tick(&self) -> u64 {
+        self.pushed
+            .iter()
+            .chain(self.issued.iter())
+            .copied()
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// Every tick has been issued to both sides and every sample pushed.
+    pub fn all_issued(&self) -> bool {
+        self.issued == [self.steps; 2] && self.pushed == [self.steps; 2]
+    }
+
+    /// Offers side `i`'s sample `s`; samples are taken in sequence order only.
+    pub fn offer(&mut self, i: usize, s: &StateSample) -> Offered {
+        let next = self.pushed[i];
+        if s.seq == self.steps && next == self.steps {
+            return Offered::Last;
+        }
+        if s.seq < next {
+            return Offered::Stale;
+        }
+        if s.seq > next || next >= self.steps {
+            return Offered::Ahead;
+        }
+        let to_slave = i == 0;
+        let at = s.seq.saturating_mul(self.dt_ns);
+        self.net.apply_due_to(at, to_slave);
+        let ch = if to_slave {
+            &mut self.net.to_slave
+        } else {
+            &mut self.net.to_master
+        };
+        ch.push(at, s.seq, *s);
+        self.pushed[i] += 1;
+        Offered::Pushed
+    }
+
+    /// The number of ticks side `r` can be issued now (ticks 0..horizon): those before
+    /// the earliest delivery of the peer's next sample.
+    pub fn horizon(&self, r: usize) -> u64 {
+        let from = 1 - r;
+        let p = self.pushed[from];
+        if p >= self.steps {
+            return self.steps;
+        }
+        // Just after the last sample pushed: a message the rate limiter still holds
+        // departs after it, and the next sample at p·dt.
+        let push = if p == 0 {
+            0
+        } else {
+            (p - 1).saturating_mul(self.dt_ns) + 1
+        };
+        let earliest = self.net.earliest_delivery_ns(r == 1, push);
+        let mut h = earliest.div_ceil(self.dt_ns);
+        if let Some(limit) = self.limit {
+            h = h.min(p.saturating_add(limit));
+        }
+        // Tick p − 1 (and below) can always be issued once the peer's sample p − 1 is in.
+        h.max(p).min(self.steps)
+    }
+
+    /// Issues side `r` every tick it can be issued now, at most `max` of them, appending
+    /// them to `out`; returns how many.
+    pub fn issue(&mut self, r: usize, max: u64, out: &mut Vec<TickOrder>) -> u64 {
+        let h = self.horizon(r).min(self.issued[r].saturating_add(max));
+        let from = 1 - r;
+        let to_slave = r == 1;
+        let p = self.pushed[from];
+        let input = p.checked_sub(1).map(|k| k.saturating_mul(self.dt_ns));
+        let n = h.saturating_sub(self.issued[r]);
+        for k in self.issued[r]..h {
+            let now = k.saturating_mul(self.dt_ns);
+            let bound_s = self.net.bound_update(to_slave, now).map(|b| b.0);
+            self.scratch.clear();
+            let ch = if to_slave {
+                &mut self.net.to_slave
+            } else {
+                &mut self.net.to_master
+            };
+            ch.poll_ahead(input, now, &mut self.scratch);
+            out.push(TickOrder {
+                k,
+                bound_s,
+                deliveries: self.scratch.iter().map(|d| d.payload).collect(),
+            });
+        }
+        if n > 0 {
+            self.stats.batches += 1;
+            self.stats.ticks += n;
+            self.stats.max_ahead = self.stats.max_ahead.max(h.saturating_sub(p));
+        }
+        self.issued[r] = h;
+        n
+    }
+
+    /// Once every sample is in: processes the channels up to the last tick as
+    /// [`crate::sim::run`]'s last poll does (a held message's slot), so their counters
+    /// equal its. Returns the deliveries that came out, which the bound says are none.
+    pub fn settle(&mut self) -> usize {
+        let Some(last) = self.steps.checked_sub(1) else {
+            return 0;
+        };
+        let at = last.saturating_mul(self.dt_ns);
+        self.scratch.clear();
+        if self.pushed[0] == self.steps {
+            self.net.to_slave.poll_ahead(Some(at), at, &mut self.scratch);
+        }
+        if self.pushed[1] == self.steps {
+            self.net.to_master.poll_ahead(Some(at), at, &mut self.scratch);
+        }
+        self.scratch.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use crate::rng::Rng;
+    use crate::sim::{self, Role, Side};
+    use proptest::prelude::*;
+
+    /// Runs `scn` as the emulator and two sides would, in one process: at each turn a
+    /// randomly chosen side runs every tick it has been issued and hands its samples back,
+    /// and the emulator issues what it can. Returns both logs as CSV and the channel stats.
+    fn run_lookahead(scn: &Scenario, limit: Option<u64>, seed: u64) -> (Vec<u8>, Vec<u8>, String, LookaheadStats) {
+        let mut la = Lookahead::new(scn, limit).unwrap();
+        let mut sides = [Side::new(scn, Role::Master), Side::new(scn, Role::Slave)];
+        let mut queued: [Vec<TickOrder>; 2] = [Vec::new(), Vec::new()];
+        let mut outbox: [Vec<StateSample>; 2] = [vec![sides[0].sample()], vec![sides[1].sample()]];
+        let mut rng = Rng::derive(seed, 7);
+        let mut turns = 0u64;
+        while !(la.all_issued() && queued.iter().all(Vec::is_empty)) {
+            turns += 1;
+            assert!(turns < 10 * scn.steps() + 100, "no progress");
+            // The emulator takes whatever samples arrived, in a random amount.
+            for i in 0..2 {
+                let take = (rng.uniform() * (outbox[i].len() + 1) as f64) as usize;
+                for s in outbox[i].drain(..take.min(outbox[i].len())) {
+                    la.offer(i, &s);
+                }
+            }
+            for (r, q) in queued.iter_mut().enumerate() {
+                la.issue(r, 1 + (rng.uniform() * 700.0) as u64, q);
+            }
+            let i = usize::from(rng.uniform() < 0.5);
+            for o in queued[i].drain(..) {
+                let side = &mut sides[i];
+                assert_eq!(o.k, side.step_index());
+                if let Some(b) = o.bound_s {
+                    side.incoming_bound(side.time(), b);
+                }
+                for d in &o.deliveries {
+                    side.receive(d);
+                }
+                side.step();
+                outbox[i].push(side.sample());
+            }
+        }
+        assert_eq!(la.settle(), 0, "a delivery came out after its tick was issued");
+        let stats = serde_json::to_string(&[la.net.to_slave.stats(), la.net.to_master.stats()]).unwrap();
+        (sides[0].log.to_csv(), sides[1].log.to_csv(), stats, la.stats())
+    }
+
+    fn reference(scn: &Scenario) -> (Vec<u8>, Vec<u8>, String) {
+        let out = sim::run(scn).unwrap();
+        let s = &out.summary;
+        let stats = serde_json::to_string(&[s.channel_to_slave.clone(), s.channel_to_master.clone()]).unwrap();
+        (out.master.log.to_csv(), out.slave.log.to_csv(), stats)
+    }
+
+    fn first_difference(a: &[u8], b: &[u8]) {
+        let (a, b) = (String::from_utf8_lossy(a), String::from_utf8_lossy(b));
+        for (i, (x, y)) in a.lines().zip(b.lines()).enumerate() {
+            if x != y {
+                eprintln!("row {i}:\n{x}\n{y}");
+                return;
+            }
+        }
+    }
+
+    fn scenario(sets: &[&str]) -> Scenario {
+        let mut v: Vec<String> = vec!["duration_s=2.0".into()];
+        v.extend(sets.iter().map(|s| s.to_string()));
+        Scenario::load(None, &v).unwrap()
+    }
+
+    #[test]
+    fn a_constant_delay_runs_half_a_second_ahead() {
+        let scn = scenario(&[]);
+        let (m, s, st) = reference(&scn);
+        let (lm, ls, lst, stats) = run_lookahead(&scn, None, 1);
+        assert!(m == lm && s == ls, "logs differ from teleop sim");
+        assert_eq!(st, lst);
+        assert_eq!(stats.max_ahead, 500, "{stats:?}");
+    }
+
+    #[test]
+    fn zero_delay_is_the_per_tick_exchange() {
+        let scn = scenario(&["channel.delay_ms=0"]);
+        let (m, s, _) = reference(&scn);
+        let (lm, ls, _, stats) = run_lookahead(&scn, None, 2);
+        first_difference(&m, &lm);
+        assert!(m == lm && s == ls, "logs differ from teleop sim");
+        assert_eq!(stats.max_ahead, 0, "{stats:?}");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Any channel the scenario can describe, a schedule of changes, any interleaving
+        /// of the three parties: the logs and channel counters equal `teleop sim`'s.
+        #[test]
+        fn logs_equal_sim_for_any_channel_and_interleaving(
+            delay in prop::sample::select(vec![0.0, 0.3, 1.0, 20.0, 150.0, 500.0]),
+            jitter in prop::sample::select(vec!["none", "uniform", "normal", "laplace", "pareto"]),
+            jitter_ms in prop::sample::select(vec![0.5, 5.0, 40.0]),
+            rate in prop::sample::select(vec![0.0, 10.0, 3.0, 333.0]),
+            rate_mode in prop::sample::select(vec!["latest", "drop"]),
+            order in prop::sample::select(vec!["fifo", "reorder"]),
+            loss in prop::sample::select(vec![0.0, 0.2]),
+            step_at in 0.0f64..2.0,
+            step_to in prop::sample::select(vec![0.0, 2.0, 80.0, 700.0]),
+            outage in prop::sample::select(vec![0.001, 0.05, 0.4]),
+            seed in 0u64..1000,
+        ) {
+            let sets = [
+                format!("channel.delay_ms={delay}"),
+                format!("channel.jitter.kind=\"{jitter}\""),
+                format!("channel.jitter.ms={jitter_ms}"),
+                format!("channel.rate_hz={rate}"),
+                format!("channel.rate_mode=\"{rate_mode}\""),
+                format!("channel.order=\"{order}\""),
+                format!("channel.loss_p={loss}"),
+                format!("seed={seed}"),
+                format!("channel.schedule=[{{at_s={step_at:.3}, direction=\"to_slave\", set={{delay_ms={step_to}}}}}, {{at_s={:.3}, direction=\"both\", outage_s={outage}}}]", step_at / 2.0),
+            ];
+            let refs: Vec<&str> = sets.iter().map(String::as_str).collect();
+            let scn = scenario(&refs);
+            let (m, s, st) = reference(&scn);
+            let (lm, ls, lst, _) = run_lookahead(&scn, None, seed);
+            prop_assert!(m == lm, "master log differs");
+            prop_assert!(s == ls, "slave log differs");
+            prop_assert_eq!(st, lst);
+        }
+    }
+}
