@@ -23,8 +23,9 @@ use serde::{Deserialize, Serialize};
 
 /// Wire-format version written into, and required of, every message. Version 2 added the
 /// run's epoch and scenario fingerprint to [`Stop`], so a stop from another run is told
-/// apart.
-pub const VERSION: u16 = 2;
+/// apart; version 3 made the lockstep step order a batch ([`Steps`], kind 2, which
+/// replaced the one-tick `Step`) and added the sides' batched samples ([`States`], kind 6).
+pub const VERSION: u16 = 3;
 
 /// Largest message accepted or produced, bytes: bounds what a hostile length prefix can
 /// make the decoder allocate, and keeps every message inside one Zenoh batch (64 KiB), which
@@ -35,18 +36,26 @@ pub const MAX_MESSAGE_BYTES: usize = 60 * 1024;
 pub const HEADER_BYTES: usize = 20;
 /// Bytes of a [`Message::State`].
 pub const STATE_BYTES: usize = HEADER_BYTES + 32;
-/// Bytes of one delivery inside a [`Message::Step`].
-pub const DELIVERY_BYTES: usize = 48;
-/// Bytes of a [`Message::Step`] without deliveries (header + u64 count).
-pub const STEP_BASE_BYTES: usize = HEADER_BYTES + 8;
+/// Bytes of one sample inside a [`Message::States`] (a `State` without its header's
+/// version and kind: `seq`, `t_s`, `q`, `dq`).
+pub const SAMPLE_BYTES: usize = 48;
+/// Bytes of one delivery inside a [`Message::Steps`]: the tick, then a sample.
+pub const DELIVERY_BYTES: usize = 8 + SAMPLE_BYTES;
+/// Bytes of one bound inside a [`Message::Steps`]: the tick, then the bound.
+pub const TICK_BOUND_BYTES: usize = 16;
+/// Bytes of a [`Message::Steps`] without bounds and deliveries: header, `order`,
+/// `received`, `ticks` and the two counts.
+pub const STEPS_BASE_BYTES: usize = HEADER_BYTES + 40;
+/// Bytes of a [`Message::States`] without samples: header, `orders`, the count.
+pub const STATES_BASE_BYTES: usize = HEADER_BYTES + 16;
 /// Bytes of a [`Message::RunInfo`].
 pub const RUN_INFO_BYTES: usize = HEADER_BYTES + 34;
 /// Bytes of a [`Message::Stop`].
 pub const STOP_BYTES: usize = HEADER_BYTES + 18;
 /// Bytes of a [`Message::Bound`].
 pub const BOUND_BYTES: usize = HEADER_BYTES + 8;
-/// Most deliveries one step message can carry within [`MAX_MESSAGE_BYTES`].
-pub const MAX_DELIVERIES: usize = (MAX_MESSAGE_BYTES - STEP_BASE_BYTES) / DELIVERY_BYTES;
+/// Most samples one [`Message::States`] can carry within [`MAX_MESSAGE_BYTES`].
+pub const MAX_SAMPLES: usize = (MAX_MESSAGE_BYTES - STATES_BASE_BYTES) / SAMPLE_BYTES;
 
 /// What a message is; the u16 at offset 2.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -54,24 +63,27 @@ pub const MAX_DELIVERIES: usize = (MAX_MESSAGE_BYTES - STEP_BASE_BYTES) / DELIVE
 pub enum Kind {
     /// One side's state sample (side → emulator; emulator → side in real time).
     State = 1,
-    /// Lockstep: the deliveries due at tick k and the order to run step k.
-    Step = 2,
+    /// Lockstep, emulator → side: a batch of step orders (ticks, their bounds and deliveries).
+    Steps = 2,
     /// The run's start epoch, clock and scenario fingerprint.
     RunInfo = 3,
     /// The emulator ends the run early.
     Stop = 4,
     /// Emulator → side: the incoming channel's bound from tick `seq` on (the safe rule).
     Bound = 5,
+    /// Lockstep, side → emulator: consecutive samples.
+    States = 6,
 }
 
 impl Kind {
     fn from_u16(v: u16) -> Option<Self> {
         match v {
             1 => Some(Self::State),
-            2 => Some(Self::Step),
+            2 => Some(Self::Steps),
             3 => Some(Self::RunInfo),
             4 => Some(Self::Stop),
             5 => Some(Self::Bound),
+            6 => Some(Self::States),
             _ => None,
         }
     }
@@ -104,15 +116,55 @@ impl ClockKind {
     }
 }
 
-/// Lockstep order for one tick: apply `deliveries` in order, then run step `k`.
+/// Lockstep, emulator → side: step orders for the ticks `k .. k + ticks`. For each tick
+/// in turn the side applies that tick's bounds, then its deliveries (in order), then runs
+/// the step. `ticks` may be 0: the message only carries entries for tick `k`, and more
+/// for it follow (a tick with more deliveries than one message holds).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Step {
-    /// Tick index (header `seq`).
+pub struct Steps {
+    /// First tick (header `seq`).
     pub k: u64,
-    /// Tick time k·dt, s (header `t_s`).
+    /// Its time k·dt, s (header `t_s`).
     pub t_s: f64,
-    /// Remote samples due at this tick, in delivery order.
-    pub deliveries: Vec<StateSample>,
+    /// This message's place among the emulator's messages to this side (0, 1, …): a copy
+    /// is told apart, a gap means one was lost.
+    pub order: u64,
+    /// Samples of this side the emulator has taken (seq `0..received`): the side sends
+    /// again only the ones after.
+    pub received: u64,
+    /// Ticks to run, from `k` on.
+    pub ticks: u64,
+    /// (tick, bound s) pairs, ticks non-decreasing, within the message's ticks.
+    pub bounds: Vec<(u64, f64)>,
+    /// (tick, sample) pairs in delivery order, ticks non-decreasing, within its ticks.
+    pub deliveries: Vec<(u64, StateSample)>,
+}
+
+impl Steps {
+    /// Encoded size of a message with `bounds` bounds and `deliveries` deliveries.
+    pub fn bytes(bounds: usize, deliveries: usize) -> usize {
+        STEPS_BASE_BYTES + bounds * TICK_BOUND_BYTES + deliveries * DELIVERY_BYTES
+    }
+
+    /// The ticks its entries may name: `k .. k + max(ticks, 1)`.
+    fn tick_range(&self) -> std::ops::Range<u64> {
+        self.k..self.k.saturating_add(self.ticks.max(1))
+    }
+}
+
+/// Lockstep, side → emulator: consecutive samples, seq `first ..`, and how many of the
+/// emulator's [`Steps`] messages the side has taken.
+#[derive(Debug, Clone, PartialEq)]
+pub struct States {
+    /// Sequence number of the first sample (header `seq`; with no samples, the next one).
+    pub first: u64,
+    /// Its time, s (header `t_s`; 0 with no samples).
+    pub t_s: f64,
+    /// [`Steps`] messages taken (orders `0..orders`): the emulator sends again only the
+    /// ones after.
+    pub orders: u64,
+    /// The samples, seq `first, first + 1, …`.
+    pub samples: Vec<StateSample>,
 }
 
 /// What a run is: sent by the emulator to start it, and by a side to answer who asks.
@@ -197,14 +249,16 @@ pub struct Bound {
 pub enum Message {
     /// A state sample.
     State(StateSample),
-    /// A lockstep tick.
-    Step(Step),
+    /// A batch of lockstep step orders.
+    Steps(Steps),
     /// Run description.
     RunInfo(RunInfo),
     /// Early stop.
     Stop(Stop),
     /// The incoming channel's bound.
     Bound(Bound),
+    /// A batch of lockstep samples.
+    States(States),
 }
 
 /// Why bytes are not a message.
@@ -242,7 +296,7 @@ pub enum CodecError {
         /// Received length.
         got: usize,
     },
-    /// Larger than [`MAX_MESSAGE_BYTES`] (or a step with more than [`MAX_DELIVERIES`]).
+    /// Larger than [`MAX_MESSAGE_BYTES`].
     #[error("message of {got} bytes exceeds the {limit}-byte limit")]
     TooLarge {
         /// Its size.
@@ -297,19 +351,52 @@ struct WireState {
     dq: [f64; 2],
 }
 
-/// One delivery inside a step: a state sample without the version/kind header.
+/// A state sample without the version/kind header.
 #[derive(Serialize, Deserialize)]
-struct WireDelivery {
+struct WireSample {
     seq: u64,
     t_s: f64,
     q: [f64; 2],
     dq: [f64; 2],
 }
 
+impl From<&StateSample> for WireSample {
+    fn from(s: &StateSample) -> Self {
+        Self {
+            seq: s.seq,
+            t_s: s.t_s,
+            q: s.q,
+            dq: s.dq,
+        }
+    }
+}
+
+impl From<WireSample> for StateSample {
+    fn from(w: WireSample) -> Self {
+        Self {
+            seq: w.seq,
+            t_s: w.t_s,
+            q: w.q,
+            dq: w.dq,
+        }
+    }
+}
+
 #[derive(Serialize, Deserialize)]
-struct WireStep {
+struct WireSteps {
     header: Header,
-    deliveries: Vec<WireDelivery>,
+    order: u64,
+    received: u64,
+    ticks: u64,
+    bounds: Vec<(u64, f64)>,
+    deliveries: Vec<(u64, WireSample)>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct WireStates {
+    header: Header,
+    orders: u64,
+    samples: Vec<WireSample>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -370,26 +457,44 @@ pub fn encode_state(s: &StateSample) -> Vec<u8> {
     ser(&w).unwrap_or_default()
 }
 
-/// Encodes a lockstep tick. Fails only with more than [`MAX_DELIVERIES`] deliveries.
-pub fn encode_step(step: &Step) -> Result<Vec<u8>, CodecError> {
-    if step.deliveries.len() > MAX_DELIVERIES {
+/// Encodes a batch of step orders ([`Steps::bytes`] bytes). Fails only when that is more
+/// than [`MAX_MESSAGE_BYTES`].
+pub fn encode_steps(m: &Steps) -> Result<Vec<u8>, CodecError> {
+    let got = Steps::bytes(m.bounds.len(), m.deliveries.len());
+    if got > MAX_MESSAGE_BYTES {
         return Err(CodecError::TooLarge {
-            got: STEP_BASE_BYTES + step.deliveries.len() * DELIVERY_BYTES,
+            got,
             limit: MAX_MESSAGE_BYTES,
         });
     }
-    let w = WireStep {
-        header: header(Kind::Step, step.k, step.t_s),
-        deliveries: step
+    let w = WireSteps {
+        header: header(Kind::Steps, m.k, m.t_s),
+        order: m.order,
+        received: m.received,
+        ticks: m.ticks,
+        bounds: m.bounds.clone(),
+        deliveries: m
             .deliveries
             .iter()
-            .map(|d| WireDelivery {
-                seq: d.seq,
-                t_s: d.t_s,
-                q: d.q,
-                dq: d.dq,
-            })
+            .map(|(k, d)| (*k, WireSample::from(d)))
             .collect(),
+    };
+    ser(&w)
+}
+
+/// Encodes a batch of samples (36 + 48·n bytes). Fails only with more than
+/// [`MAX_SAMPLES`] samples.
+pub fn encode_states(m: &States) -> Result<Vec<u8>, CodecError> {
+    if m.samples.len() > MAX_SAMPLES {
+        return Err(CodecError::TooLarge {
+            got: STATES_BASE_BYTES + m.samples.len() * SAMPLE_BYTES,
+            limit: MAX_MESSAGE_BYTES,
+        });
+    }
+    let w = WireStates {
+        header: header(Kind::States, m.first, m.t_s),
+        orders: m.orders,
+        samples: m.samples.iter().map(WireSample::from).collect(),
     };
     ser(&w)
 }
@@ -431,10 +536,39 @@ pub fn encode_bound(b: &Bound) -> Vec<u8> {
 pub fn encode(m: &Message) -> Result<Vec<u8>, CodecError> {
     match m {
         Message::State(s) => Ok(encode_state(s)),
-        Message::Step(s) => encode_step(s),
+        Message::Steps(s) => encode_steps(s),
         Message::RunInfo(r) => Ok(encode_run_info(r)),
         Message::Stop(s) => Ok(encode_stop(s)),
         Message::Bound(b) => Ok(encode_bound(b)),
+        Message::States(s) => encode_states(s),
+    }
+}
+
+/// The first of `ticks` outside the message's ticks or below the one before it.
+fn out_of_order(m: &Steps, ticks: impl Iterator<Item = u64>) -> Option<u64> {
+    let range = m.tick_range();
+    let mut prev = m.k;
+    for t in ticks {
+        if t < prev || !range.contains(&t) {
+            return Some(t);
+        }
+        prev = t;
+    }
+    None
+}
+
+/// The u64 count at `at`, if the message is long enough to hold it.
+fn count_at(bytes: &[u8], at: usize) -> Option<u64> {
+    let b: [u8; 8] = bytes.get(at..at + 8)?.try_into().ok()?;
+    Some(u64::from_le_bytes(b))
+}
+
+/// A length error for `kind` (the expected length as far as it can be told).
+fn size_error(kind: Kind, expected: u128, got: usize) -> CodecError {
+    CodecError::Size {
+        kind,
+        expected: usize::try_from(expected).unwrap_or(usize::MAX),
+        got,
     }
 }
 
@@ -513,47 +647,86 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
             check_sample(&s)?;
             Ok(Message::State(s))
         }
-        Kind::Step => {
-            if n < STEP_BASE_BYTES || (n - STEP_BASE_BYTES) % DELIVERY_BYTES != 0 {
-                let whole = n.saturating_sub(STEP_BASE_BYTES) / DELIVERY_BYTES;
-                return Err(CodecError::Size {
-                    kind,
-                    expected: STEP_BASE_BYTES + whole * DELIVERY_BYTES,
-                    got: n,
-                });
-            }
-            // The count must agree with the length, before bincode allocates for it.
-            let mut count = [0u8; 8];
-            count.copy_from_slice(&bytes[HEADER_BYTES..STEP_BASE_BYTES]);
-            let count = u64::from_le_bytes(count);
-            let expected = (count as u128) * (DELIVERY_BYTES as u128) + STEP_BASE_BYTES as u128;
+        Kind::Steps => {
+            // The counts must agree with the length, before bincode allocates for them.
+            let base = STEPS_BASE_BYTES as u128;
+            let nb = count_at(bytes, HEADER_BYTES + 24).ok_or(size_error(kind, base, n))?;
+            let at = u128::from(nb) * TICK_BOUND_BYTES as u128 + (HEADER_BYTES + 32) as u128;
+            let nd = usize::try_from(at)
+                .ok()
+                .and_then(|at| count_at(bytes, at))
+                .ok_or(size_error(kind, at + 8, n))?;
+            let expected = base + u128::from(nb) * TICK_BOUND_BYTES as u128
+                + u128::from(nd) * DELIVERY_BYTES as u128;
             if expected != n as u128 {
-                return Err(CodecError::Size {
-                    kind,
-                    expected: usize::try_from(expected).unwrap_or(usize::MAX),
-                    got: n,
-                });
+                return Err(size_error(kind, expected, n));
             }
-            let w: WireStep = de(bytes)?;
+            let w: WireSteps = de(bytes)?;
             finite("t_s", w.header.t_s)?;
-            let deliveries: Vec<StateSample> = w
-                .deliveries
-                .into_iter()
-                .map(|d| StateSample {
-                    seq: d.seq,
-                    t_s: d.t_s,
-                    q: d.q,
-                    dq: d.dq,
-                })
-                .collect();
-            for d in &deliveries {
-                check_sample(d)?;
-            }
-            Ok(Message::Step(Step {
+            let m = Steps {
                 k: w.header.seq,
                 t_s: w.header.t_s,
-                deliveries,
-            }))
+                order: w.order,
+                received: w.received,
+                ticks: w.ticks,
+                bounds: w.bounds,
+                deliveries: w
+                    .deliveries
+                    .into_iter()
+                    .map(|(k, d)| (k, StateSample::from(d)))
+                    .collect(),
+            };
+            if let Some(t) = out_of_order(&m, m.bounds.iter().map(|b| b.0)) {
+                return Err(CodecError::BadValue {
+                    field: "bounds.tick",
+                    got: t,
+                });
+            }
+            if let Some(t) = out_of_order(&m, m.deliveries.iter().map(|d| d.0)) {
+                return Err(CodecError::BadValue {
+                    field: "deliveries.tick",
+                    got: t,
+                });
+            }
+            for (_, b) in &m.bounds {
+                finite("bound_s", *b)?;
+                if *b < 0.0 {
+                    return Err(CodecError::BadValue {
+                        field: "bound_s",
+                        got: 0,
+                    });
+                }
+            }
+            for (_, d) in &m.deliveries {
+                check_sample(d)?;
+            }
+            Ok(Message::Steps(m))
+        }
+        Kind::States => {
+            let nc = count_at(bytes, HEADER_BYTES + 8)
+                .ok_or(size_error(kind, STATES_BASE_BYTES as u128, n))?;
+            let expected = STATES_BASE_BYTES as u128 + u128::from(nc) * SAMPLE_BYTES as u128;
+            if expected != n as u128 {
+                return Err(size_error(kind, expected, n));
+            }
+            let w: WireStates = de(bytes)?;
+            finite("t_s", w.header.t_s)?;
+            let m = States {
+                first: w.header.seq,
+                t_s: w.header.t_s,
+                orders: w.orders,
+                samples: w.samples.into_iter().map(StateSample::from).collect(),
+            };
+            for (i, s) in m.samples.iter().enumerate() {
+                if Some(s.seq) != m.first.checked_add(i as u64) {
+                    return Err(CodecError::BadValue {
+                        field: "samples.seq",
+                        got: s.seq,
+                    });
+                }
+                check_sample(s)?;
+            }
+            Ok(Message::States(m))
         }
         Kind::RunInfo => {
             exact(kind, RUN_INFO_BYTES, n)?;
@@ -654,15 +827,51 @@ mod tests {
         prop_oneof![
             arb_sample().prop_map(Message::State),
             (
-                any::<u64>(),
+                0u64..1 << 40,
                 finite_f64(),
+                any::<(u64, u64)>(),
+                0u64..50,
+                proptest::collection::vec((0u64..50, 0.0f64..1e3), 0..10),
+                proptest::collection::vec((0u64..50, arb_sample()), 0..20)
+            )
+                .prop_map(|(k, t_s, (order, received), ticks, mut bounds, mut deliveries)| {
+                    // Entries within the message's ticks, in tick order.
+                    let span = ticks.max(1);
+                    for b in &mut bounds {
+                        b.0 = k + b.0 % span;
+                    }
+                    for d in &mut deliveries {
+                        d.0 = k + d.0 % span;
+                    }
+                    bounds.sort_by_key(|b| b.0);
+                    deliveries.sort_by_key(|d| d.0);
+                    Message::Steps(Steps {
+                        k,
+                        t_s,
+                        order,
+                        received,
+                        ticks,
+                        bounds,
+                        deliveries,
+                    })
+                }),
+            (
+                0u64..1 << 40,
+                any::<u64>(),
                 proptest::collection::vec(arb_sample(), 0..20)
             )
-                .prop_map(|(k, t_s, deliveries)| Message::Step(Step {
-                    k,
-                    t_s,
-                    deliveries
-                })),
+                .prop_map(|(first, orders, mut samples)| {
+                    for (i, s) in samples.iter_mut().enumerate() {
+                        s.seq = first + i as u64;
+                    }
+                    let t_s = samples.first().map_or(0.0, |s| s.t_s);
+                    Message::States(States {
+                        first,
+                        t_s,
+                        orders,
+                        samples,
+                    })
+                }),
             (
                 any::<u64>(),
                 finite_f64(),
@@ -745,19 +954,60 @@ mod tests {
     }
 
     #[test]
-    fn step_run_info_and_stop_layouts() {
+    fn steps_states_run_info_and_stop_layouts() {
         let d = sample(7, 0.007, [1.0, 2.0, 3.0, 4.0]);
-        let b = encode_step(&Step {
+        let b = encode_steps(&Steps {
             k: 9,
             t_s: 0.009,
-            deliveries: vec![d, d],
+            order: 3,
+            received: 8,
+            ticks: 2,
+            bounds: vec![(10, 0.5)],
+            deliveries: vec![(9, d), (10, d)],
         })
         .expect("fits");
-        assert_eq!(b.len(), STEP_BASE_BYTES + 2 * DELIVERY_BYTES);
+        assert_eq!(b.len(), 60 + 16 + 2 * 56);
         assert_eq!(&b[2..4], &2u16.to_le_bytes());
-        assert_eq!(&b[20..28], &2u64.to_le_bytes());
-        assert_eq!(&b[28..36], &7u64.to_le_bytes());
-        assert_eq!(&b[36..44], &0.007f64.to_le_bytes());
+        assert_eq!(&b[4..12], &9u64.to_le_bytes());
+        assert_eq!(&b[20..28], &3u64.to_le_bytes());
+        assert_eq!(&b[28..36], &8u64.to_le_bytes());
+        assert_eq!(&b[36..44], &2u64.to_le_bytes());
+        assert_eq!(&b[44..52], &1u64.to_le_bytes());
+        assert_eq!(&b[52..60], &10u64.to_le_bytes());
+        assert_eq!(&b[60..68], &0.5f64.to_le_bytes());
+        assert_eq!(&b[68..76], &2u64.to_le_bytes());
+        assert_eq!(&b[76..84], &9u64.to_le_bytes());
+        assert_eq!(&b[84..92], &7u64.to_le_bytes());
+        assert_eq!(&b[92..100], &0.007f64.to_le_bytes());
+        assert_eq!(&b[132..140], &10u64.to_le_bytes());
+        // An entry outside the message's ticks, or going back, is rejected.
+        let mut bad = b.clone();
+        bad[132..140].copy_from_slice(&11u64.to_le_bytes());
+        assert!(matches!(decode(&bad), Err(CodecError::BadValue { field: "deliveries.tick", .. })));
+        bad[132..140].copy_from_slice(&8u64.to_le_bytes());
+        assert!(matches!(decode(&bad), Err(CodecError::BadValue { .. })));
+        // A count that disagrees with the length is a length error, before any allocation.
+        let mut bad = b.clone();
+        bad[44..52].copy_from_slice(&u64::MAX.to_le_bytes());
+        assert!(matches!(decode(&bad), Err(CodecError::Size { .. })));
+        let b = encode_states(&States {
+            first: 5,
+            t_s: 0.005,
+            orders: 4,
+            samples: vec![sample(5, 0.005, [1.0; 4]), sample(6, 0.006, [2.0; 4])],
+        })
+        .expect("fits");
+        assert_eq!(b.len(), 36 + 2 * 48);
+        assert_eq!(&b[2..4], &6u16.to_le_bytes());
+        assert_eq!(&b[4..12], &5u64.to_le_bytes());
+        assert_eq!(&b[20..28], &4u64.to_le_bytes());
+        assert_eq!(&b[28..36], &2u64.to_le_bytes());
+        assert_eq!(&b[36..44], &5u64.to_le_bytes());
+        assert_eq!(&b[84..92], &6u64.to_le_bytes());
+        // Samples must be consecutive.
+        let mut bad = b.clone();
+        bad[84..92].copy_from_slice(&7u64.to_le_bytes());
+        assert!(matches!(decode(&bad), Err(CodecError::BadValue { field: "samples.seq", .. })));
         let r = RunInfo {
             seq: 0,
             t_s: 0.0,
@@ -819,19 +1069,20 @@ mod tests {
             decode(&[]),
             Err(CodecError::TooShort { got: 0, .. })
         ));
-        // A step whose count disagrees with its length.
+        // A batch whose count disagrees with its length.
         let d = sample(7, 0.0, [0.0; 4]);
-        let mut b = encode_step(&Step {
-            k: 1,
+        let mut b = encode_states(&States {
+            first: 7,
             t_s: 0.0,
-            deliveries: vec![d],
+            orders: 0,
+            samples: vec![d],
         })
         .expect("fits");
-        b[20..28].copy_from_slice(&u64::MAX.to_le_bytes());
+        b[28..36].copy_from_slice(&u64::MAX.to_le_bytes());
         assert!(matches!(
             decode(&b),
             Err(CodecError::Size {
-                kind: Kind::Step,
+                kind: Kind::States,
                 ..
             })
         ));
@@ -867,37 +1118,60 @@ mod tests {
                 let e = decode(&encode_state(&s)).expect_err("non-finite");
                 assert_eq!(e, CodecError::NonFinite { field });
                 assert!(e.is_non_finite());
-                let step = Step {
+                let step = Steps {
                     k: 1,
                     t_s: 0.0,
-                    deliveries: vec![s],
+                    order: 0,
+                    received: 0,
+                    ticks: 1,
+                    bounds: vec![],
+                    deliveries: vec![(1, s)],
                 };
-                let e = decode(&encode_step(&step).expect("fits")).expect_err("in a step");
+                let e = decode(&encode_steps(&step).expect("fits")).expect_err("in a step");
+                assert!(e.is_non_finite());
+                let batch = States {
+                    first: 3,
+                    t_s: 0.0,
+                    orders: 0,
+                    samples: vec![s],
+                };
+                let e = decode(&encode_states(&batch).expect("fits")).expect_err("in a batch");
                 assert!(e.is_non_finite());
             }
         }
     }
 
     #[test]
-    fn too_many_deliveries_do_not_encode() {
+    fn too_many_samples_do_not_encode() {
         let d = sample(0, 0.0, [0.0; 4]);
-        let step = Step {
-            k: 0,
+        let many = |n: usize| States {
+            first: 0,
             t_s: 0.0,
-            deliveries: vec![d; MAX_DELIVERIES + 1],
+            orders: 0,
+            samples: (0..n as u64).map(|i| StateSample { seq: i, ..d }).collect(),
         };
         assert!(matches!(
-            encode_step(&step),
+            encode_states(&many(MAX_SAMPLES + 1)),
             Err(CodecError::TooLarge { .. })
         ));
-        let step = Step {
+        let b = encode_states(&many(MAX_SAMPLES)).expect("the largest batch fits");
+        assert!(b.len() <= MAX_MESSAGE_BYTES);
+        assert_eq!(decode(&b), Ok(Message::States(many(MAX_SAMPLES))));
+        let steps = |n: usize| Steps {
             k: 0,
             t_s: 0.0,
-            deliveries: vec![d; MAX_DELIVERIES],
+            order: 0,
+            received: 0,
+            ticks: 1,
+            bounds: vec![],
+            deliveries: vec![(0, d); n],
         };
-        let b = encode_step(&step).expect("the largest step fits");
-        assert!(b.len() <= MAX_MESSAGE_BYTES);
-        assert_eq!(decode(&b), Ok(Message::Step(step)));
+        let fits = (MAX_MESSAGE_BYTES - STEPS_BASE_BYTES) / DELIVERY_BYTES;
+        assert!(encode_steps(&steps(fits)).is_ok());
+        assert!(matches!(
+            encode_steps(&steps(fits + 1)),
+            Err(CodecError::TooLarge { .. })
+        ));
     }
 
     #[test]
@@ -936,7 +1210,7 @@ mod tests {
 
         #[test]
         fn random_bytes_behind_a_valid_header_never_panic(
-            kind in 0u16..6,
+            kind in 0u16..8,
             body in proptest::collection::vec(any::<u8>(), 0..200),
         ) {
             let mut b = Vec::new();

@@ -22,6 +22,7 @@
 //! sample already pushed nor a tick already issued.
 
 use crate::channel::Delivery;
+use crate::codec::{Steps, MAX_MESSAGE_BYTES};
 use crate::msg::StateSample;
 use crate::sim::{Network, SimError};
 use crate::scenario::Scenario;
@@ -67,7 +68,8 @@ pub struct LookaheadStats {
 /// side sends and the ticks it is issued.
 #[derive(Debug)]
 pub struct Lookahead {
-    net: Network,
+    /// The channel (the realtime emulator uses it alone).
+    pub net: Network,
     dt_ns: u64,
     steps: u64,
     /// Samples of each side pushed into its outgoing channel (0..pushed).
@@ -95,17 +97,6 @@ impl Lookahead {
             stats: LookaheadStats::default(),
             scratch: Vec::new(),
         })
-    }
-
-    /// The channel.
-    pub fn net(&self) -> &Network {
-        &self.net
-    }
-
-    /// The channel, to queue live changes ([`Network::queue_live`], at
-    /// [`Lookahead::live_tick`]).
-    pub fn net_mut(&mut self) -> &mut Network {
-        &mut self.net
     }
 
     /// Counts so far.
@@ -241,6 +232,127 @@ impl Lookahead {
     }
 }
 
+/// Packs tick orders (consecutive ticks) into [`Steps`] messages of at most
+/// [`MAX_MESSAGE_BYTES`], numbered from `*next_order` on (which it advances), each saying
+/// the receiver's samples taken so far (`received`). A tick with more deliveries than one
+/// message holds goes out as messages of 0 ticks carrying its first deliveries, then one
+/// that runs it.
+pub fn pack(orders: &[TickOrder], dt_s: f64, next_order: &mut u64, received: u64) -> Vec<Steps> {
+    let mut out = Vec::new();
+    let mut cur: Option<Steps> = None;
+    let flush = |cur: &mut Option<Steps>, out: &mut Vec<Steps>| {
+        if let Some(m) = cur.take() {
+            out.push(m);
+        }
+    };
+    let fresh = |k: u64, order: &mut u64| {
+        let m = Steps {
+            k,
+            t_s: k as f64 * dt_s,
+            order: *order,
+            received,
+            ticks: 0,
+            bounds: Vec::new(),
+            deliveries: Vec::new(),
+        };
+        *order += 1;
+        m
+    };
+    for o in orders {
+        let nb = usize::from(o.bound_s.is_some());
+        let fits = |m: &Steps, nd: usize| {
+            Steps::bytes(m.bounds.len() + nb, m.deliveries.len() + nd) <= MAX_MESSAGE_BYTES
+        };
+        if cur.as_ref().is_some_and(|m| !fits(m, o.deliveries.len())) {
+            flush(&mut cur, &mut out);
+        }
+        let mut m = cur.take().unwrap_or_else(|| fresh(o.k, next_order));
+        if let Some(b) = o.bound_s {
+            m.bounds.push((o.k, b));
+        }
+        let mut rest = &o.deliveries[..];
+        // One tick alone too large: its deliveries go ahead in messages of 0 ticks.
+        while Steps::bytes(m.bounds.len(), m.deliveries.len() + rest.len()) > MAX_MESSAGE_BYTES {
+            let room = (MAX_MESSAGE_BYTES - Steps::bytes(m.bounds.len(), m.deliveries.len()))
+                / crate::codec::DELIVERY_BYTES;
+            let (now, later) = rest.split_at(room.min(rest.len()));
+            m.deliveries.extend(now.iter().map(|d| (o.k, *d)));
+            rest = later;
+            out.push(m);
+            m = fresh(o.k, next_order);
+        }
+        m.deliveries.extend(rest.iter().map(|d| (o.k, *d)));
+        m.ticks += 1;
+        cur = Some(m);
+    }
+    flush(&mut cur, &mut out);
+    out
+}
+
+/// What a side makes of a [`Steps`] message ([`Intake::take`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Taken {
+    /// The next message: run these ticks, in order (none for a message of 0 ticks).
+    Run(Vec<TickOrder>),
+    /// A copy of one taken before (the emulator sends again after a silence).
+    Copy,
+    /// Orders are missing before it (one was lost): dropped; the emulator sends them all
+    /// again after a silence.
+    Gap,
+    /// Its first tick is not the side's next one although its order is: refused.
+    WrongTick,
+}
+
+/// A side's end of [`pack`]: takes the emulator's messages in order and turns them back
+/// into tick orders.
+#[derive(Debug, Default)]
+pub struct Intake {
+    next_order: u64,
+    bounds: Vec<(u64, f64)>,
+    deliveries: Vec<(u64, StateSample)>,
+}
+
+impl Intake {
+    /// Messages taken so far (what the side's [`crate::codec::States`] say in `orders`).
+    pub fn orders(&self) -> u64 {
+        self.next_order
+    }
+
+    /// Takes `m` for a side whose next step is `next_tick`.
+    pub fn take(&mut self, m: Steps, next_tick: u64) -> Taken {
+        if m.order < self.next_order {
+            return Taken::Copy;
+        }
+        if m.order > self.next_order {
+            return Taken::Gap;
+        }
+        if m.k != next_tick {
+            return Taken::WrongTick;
+        }
+        self.next_order += 1;
+        self.bounds.extend(m.bounds);
+        self.deliveries.extend(m.deliveries);
+        if m.ticks == 0 {
+            return Taken::Run(Vec::new());
+        }
+        let mut out: Vec<TickOrder> = (m.k..m.k + m.ticks)
+            .map(|k| TickOrder {
+                k,
+                bound_s: None,
+                deliveries: Vec::new(),
+            })
+            .collect();
+        for (k, b) in self.bounds.drain(..) {
+            // A later bound of the same tick replaces an earlier one (none is sent).
+            out[(k - m.k) as usize].bound_s = Some(b);
+        }
+        for (k, d) in self.deliveries.drain(..) {
+            out[(k - m.k) as usize].deliveries.push(d);
+        }
+        Taken::Run(out)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
@@ -256,11 +368,15 @@ mod tests {
     fn run_lookahead(scn: &Scenario, limit: Option<u64>, seed: u64) -> (Vec<u8>, Vec<u8>, String, LookaheadStats) {
         let mut la = Lookahead::new(scn, limit).unwrap();
         let mut sides = [Side::new(scn, Role::Master), Side::new(scn, Role::Slave)];
-        let mut queued: [Vec<TickOrder>; 2] = [Vec::new(), Vec::new()];
+        // What is on its way to each side: the emulator's messages, encoded.
+        let mut inbox: [Vec<Vec<u8>>; 2] = [Vec::new(), Vec::new()];
+        let mut intake = [Intake::default(), Intake::default()];
+        let mut order = [0u64; 2];
         let mut outbox: [Vec<StateSample>; 2] = [vec![sides[0].sample()], vec![sides[1].sample()]];
         let mut rng = Rng::derive(seed, 7);
         let mut turns = 0u64;
-        while !(la.all_issued() && queued.iter().all(Vec::is_empty)) {
+        let mut orders = Vec::new();
+        while !(la.all_issued() && inbox.iter().all(Vec::is_empty)) {
             turns += 1;
             assert!(turns < 10 * scn.steps() + 100, "no progress");
             // The emulator takes whatever samples arrived, in a random amount.
@@ -270,26 +386,82 @@ mod tests {
                     la.offer(i, &s);
                 }
             }
-            for (r, q) in queued.iter_mut().enumerate() {
-                la.issue(r, 1 + (rng.uniform() * 700.0) as u64, q);
+            for (r, q) in inbox.iter_mut().enumerate() {
+                orders.clear();
+                la.issue(r, 1 + (rng.uniform() * 700.0) as u64, &mut orders);
+                for m in pack(&orders, scn.dt_s, &mut order[r], la.pushed(r)) {
+                    q.push(crate::codec::encode_steps(&m).unwrap());
+                }
             }
             let i = usize::from(rng.uniform() < 0.5);
-            for o in queued[i].drain(..) {
+            for b in std::mem::take(&mut inbox[i]) {
+                let crate::codec::Message::Steps(m) = crate::codec::decode(&b).unwrap() else {
+                    panic!("not a Steps message")
+                };
                 let side = &mut sides[i];
-                assert_eq!(o.k, side.step_index());
-                if let Some(b) = o.bound_s {
-                    side.incoming_bound(side.time(), b);
+                let Taken::Run(ticks) = intake[i].take(m, side.step_index()) else {
+                    panic!("a message out of order")
+                };
+                for o in ticks {
+                    assert_eq!(o.k, side.step_index());
+                    if let Some(b) = o.bound_s {
+                        side.incoming_bound(side.time(), b);
+                    }
+                    for d in &o.deliveries {
+                        side.receive(d);
+                    }
+                    side.step();
+                    outbox[i].push(side.sample());
                 }
-                for d in &o.deliveries {
-                    side.receive(d);
-                }
-                side.step();
-                outbox[i].push(side.sample());
             }
         }
         assert_eq!(la.settle(), 0, "a delivery came out after its tick was issued");
         let stats = serde_json::to_string(&[la.net.to_slave.stats(), la.net.to_master.stats()]).unwrap();
         (sides[0].log.to_csv(), sides[1].log.to_csv(), stats, la.stats())
+    }
+
+    #[test]
+    fn packed_orders_come_back_whole_even_past_one_message() {
+        let d = StateSample {
+            seq: 1,
+            t_s: 0.001,
+            q: [0.5; 2],
+            dq: [0.25; 2],
+        };
+        let mut orders: Vec<TickOrder> = (10..2010)
+            .map(|k| TickOrder {
+                k,
+                bound_s: (k % 700 == 0).then_some(0.5),
+                deliveries: vec![StateSample { seq: k, ..d }],
+            })
+            .collect();
+        // A tick with 3000 deliveries: three messages' worth.
+        orders[5].deliveries = (0..3000).map(|i| StateSample { seq: i, ..d }).collect();
+        let mut order = 4;
+        let msgs = pack(&orders, 0.001, &mut order, 77);
+        assert!(msgs.len() >= 5, "{}", msgs.len());
+        let mut intake = Intake {
+            next_order: 4,
+            ..Intake::default()
+        };
+        let mut back = Vec::new();
+        for m in msgs {
+            let b = crate::codec::encode_steps(&m).unwrap();
+            assert!(b.len() <= MAX_MESSAGE_BYTES);
+            let crate::codec::Message::Steps(m) = crate::codec::decode(&b).unwrap() else {
+                panic!("not a Steps")
+            };
+            assert_eq!(m.received, 77);
+            let next = back.last().map_or(10, |o: &TickOrder| o.k + 1);
+            match intake.take(m.clone(), next) {
+                Taken::Run(v) => back.extend(v),
+                other => panic!("{other:?}"),
+            }
+            // A copy is told apart and changes nothing.
+            assert_eq!(intake.take(m, next), Taken::Copy);
+        }
+        assert_eq!(back, orders);
+        assert_eq!(order, intake.orders());
     }
 
     fn reference(scn: &Scenario) -> (Vec<u8>, Vec<u8>, String) {

@@ -109,6 +109,11 @@ pub struct EmulatorArgs {
     /// process has the start message before the first step.
     #[arg(long, default_value_t = 300.0)]
     pub start_lead_ms: f64,
+    /// Lockstep: issue each side at most this many ticks ahead of the other side's newest
+    /// sample (default: as far as the channel's smallest delay allows; 0: the per-tick
+    /// exchange, one round trip per tick). The logs are the same either way.
+    #[arg(long, value_name = "TICKS")]
+    pub lookahead_ticks: Option<u64>,
 }
 
 /// What every process needs to know about the run.
@@ -144,6 +149,8 @@ pub struct EmulatorConfig {
     pub run: RunConfig,
     /// See [`EmulatorArgs::start_lead_ms`].
     pub start_lead: Duration,
+    /// See [`EmulatorArgs::lookahead_ticks`].
+    pub lookahead_ticks: Option<u64>,
 }
 
 fn seconds(name: &'static str, v: f64) -> Result<Duration, ShellError> {
@@ -196,6 +203,7 @@ impl EmulatorArgs {
         Ok(EmulatorConfig {
             run: self.common.to_config()?,
             start_lead: seconds("--start-lead-ms", self.start_lead_ms / 1e3)?,
+            lookahead_ticks: self.lookahead_ticks,
         })
     }
 }
