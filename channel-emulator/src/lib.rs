@@ -27,6 +27,7 @@
 
 use anyhow::Context;
 use crossbeam_queue::ArrayQueue;
+use std::collections::VecDeque;
 use std::sync::atomic::Ordering;
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::Arc;
@@ -35,8 +36,9 @@ use teleop_common::admit::{self, Implausible};
 use teleop_common::channel::schedule;
 use teleop_common::channel::Delivery as Delivered;
 use teleop_common::codec::Bound;
-use teleop_common::codec::{self, ClockKind, Message, RunInfo, Step, Stop, StopReason};
+use teleop_common::codec::{self, ClockKind, Message, RunInfo, Stop, StopReason};
 use teleop_common::keys::Participant;
+use teleop_common::lookahead::{self, Lookahead, Offered};
 use teleop_common::msg::StateSample;
 use teleop_common::sim::{self, Network, RxStats};
 use teleop_shell::args::EmulatorConfig;
@@ -53,6 +55,10 @@ use zenoh::query::{Query, QueryTarget};
 use zenoh::{Session, Wait};
 
 const SLICE: Duration = Duration::from_millis(50);
+
+/// Lockstep: most ticks issued to a side at once (a batch goes out as several messages
+/// when its deliveries need it).
+const MAX_BATCH_TICKS: u64 = 1000;
 
 /// Live-control queries that may wait for the loop; more are refused as busy.
 const QUERIES_WAITING: usize = 16;
@@ -151,7 +157,7 @@ pub async fn run(
         to_slave,
         control,
         shutdown,
-        net,
+        la: Lookahead::with_network(net, &run.scenario, cfg.lookahead_ticks),
         epoch_unix_ns: 0,
         resumed_at_s: None,
         ticks: 0,
@@ -185,32 +191,6 @@ pub async fn run(
     Ok(report)
 }
 
-/// The messages of one step order: the tick's new bound if there is one, the deliveries
-/// beyond what one `Step` holds as plain samples on the same key (in order, so they arrive
-/// first; the side applies them before the step's own), then the `Step`.
-fn step_messages(
-    k: u64,
-    t_s: f64,
-    bound_s: Option<f64>,
-    ds: &[Delivered<StateSample>],
-) -> Result<Vec<Vec<u8>>, ShellError> {
-    let split = ds.len().saturating_sub(codec::MAX_DELIVERIES);
-    let mut out: Vec<Vec<u8>> = bound_s
-        .map(|bound_s| codec::encode_bound(&Bound { k, t_s, bound_s }))
-        .into_iter()
-        .collect();
-    out.extend(ds[..split].iter().map(|d| codec::encode_state(&d.payload)));
-    let step = Step {
-        k,
-        t_s,
-        deliveries: ds[split..].iter().map(|d| d.payload).collect(),
-    };
-    out.push(
-        codec::encode_step(&step).map_err(|e| ShellError::Internal(format!("tick {k}: {e}")))?,
-    );
-    Ok(out)
-}
-
 /// Index of a side in per-side arrays.
 fn idx(p: Participant) -> Option<usize> {
     match p {
@@ -231,7 +211,8 @@ struct Emulator {
     to_slave: Publisher<'static>,
     control: Publisher<'static>,
     shutdown: Shutdown,
-    net: Network,
+    /// The channel, and in lockstep how far each side has been issued.
+    la: Lookahead,
     epoch_unix_ns: u64,
     resumed_at_s: Option<f64>,
     ticks: u64,
@@ -444,52 +425,23 @@ impl Emulator {
         }
     }
 
-    /// Decodes a side's sample and checks it against our clock `now_s` (s since the
-    /// epoch; see `teleop_common::admit`); counts what is rejected.
-    fn sample(
-        &mut self,
-        from: Participant,
-        bytes: &[u8],
-        now_s: f64,
-    ) -> Option<(usize, StateSample)> {
-        let i = idx(from)?;
-        match codec::decode(bytes) {
-            Ok(Message::State(s)) => {
-                match admit::check_sample(&s, self.cfg.run.scenario.dt_s, now_s) {
-                    Ok(()) => return Some((i, s)),
-                    Err(Implausible::Inconsistent) => self.rx_from[i].inconsistent += 1,
-                    Err(Implausible::FromTheFuture) => self.rx_from[i].from_the_future += 1,
-                }
-                None
-            }
-            Ok(_) => {
-                self.link.wrong_kind += 1;
-                None
-            }
-            Err(e) => {
-                count_rejection(&mut self.rx_from[i], &e);
-                None
-            }
-        }
-    }
-
     fn lockstep(&mut self) -> Result<(), ShellError> {
         let scn = self.cfg.run.scenario.clone();
-        let (steps, dt_ns) = (scn.steps(), scn.dt_ns());
+        let steps = scn.steps();
         let mut progress = Progress::new("emulator", steps, scn.dt_s);
-        let mut cur: [Option<StateSample>; 2] = [None, None];
-        let (mut to_s, mut to_m) = (Vec::new(), Vec::new());
         let mut last = Instant::now();
         let mut resent_at = Instant::now();
-        // The messages of the last step order to master and to slave, to send again after
-        // a silence (see `LOCKSTEP_RESEND`).
-        let mut sent: [Vec<Vec<u8>>; 2] = [Vec::new(), Vec::new()];
+        // Per side: the messages sent and not yet taken (order, bytes), to send again
+        // after a silence (see `LOCKSTEP_RESEND`), and the next order number.
+        let mut unacked: [VecDeque<(u64, Vec<u8>)>; 2] = [VecDeque::new(), VecDeque::new()];
+        let mut next_order = [0u64; 2];
         // Past the last tick the sides answer with sample `steps`: wait for both, so the
         // last step orders are known to have arrived before this session closes.
         let mut done = [false; 2];
         let mut finished_at: Option<Instant> = None;
+        let mut orders = Vec::new();
         loop {
-            if self.ticks == steps {
+            if self.la.all_issued() {
                 if done == [true, true] {
                     break;
                 }
@@ -504,35 +456,33 @@ impl Emulator {
                 self.stop(StopReason::Interrupted);
                 return Ok(());
             }
-            // A live change applies at the tick not exchanged yet.
-            self.serve_queries(self.ticks);
+            // A live change applies at the first tick nothing has been issued or pushed for.
+            self.serve_queries(self.la.live_tick());
             let Some(ev) = self.next_event_spinning(teleop_shell::side::LOCKSTEP_SPIN, SLICE)?
             else {
                 if last.elapsed() > self.cfg.run.stall_timeout {
                     return Err(ShellError::Timeout(format!(
-                        "no sample for {:?} at tick {}: a side is gone or stalled",
-                        self.cfg.run.stall_timeout, self.ticks
+                        "no sample for {:?} at tick {} (master) / {} (slave): a side is gone or stalled",
+                        self.cfg.run.stall_timeout,
+                        self.la.pushed(0),
+                        self.la.pushed(1)
                     )));
                 }
                 if last.elapsed() > LOCKSTEP_RESEND && resent_at.elapsed() > LOCKSTEP_RESEND {
-                    // Whoever we still wait for may have lost its step order.
-                    for i in 0..2 {
-                        let waiting = if self.ticks == steps {
-                            !done[i]
-                        } else {
-                            cur[i].is_none()
-                        };
-                        if waiting {
-                            let p = if i == 0 {
-                                &self.to_master
-                            } else {
-                                &self.to_slave
-                            };
-                            for m in &sent[i] {
-                                put(p, m.clone())?;
-                            }
-                            self.link.resent += 1;
+                    // Whoever we still wait for may have lost a step order.
+                    for (i, sent) in unacked.iter().enumerate() {
+                        if done[i] || sent.is_empty() {
+                            continue;
                         }
+                        let p = if i == 0 {
+                            &self.to_master
+                        } else {
+                            &self.to_slave
+                        };
+                        for (_, m) in sent {
+                            put(p, m.clone())?;
+                        }
+                        self.link.resent += 1;
                     }
                     resent_at = Instant::now();
                 }
@@ -540,55 +490,92 @@ impl Emulator {
             };
             match ev {
                 Event::Data { from, bytes, .. } => {
-                    // Sample k is due at tick k (k = steps: the sides' last confirmation).
-                    let now_s = self.ticks as f64 * scn.dt_s;
-                    let Some((i, s)) = self.sample(from, &bytes, now_s) else {
-                        continue;
+                    let Some(i) = idx(from) else { continue };
+                    let batch = match codec::decode(&bytes) {
+                        Ok(Message::States(b)) => b,
+                        Ok(_) => {
+                            self.link.wrong_kind += 1;
+                            continue;
+                        }
+                        Err(e) => {
+                            count_rejection(&mut self.rx_from[i], &e);
+                            continue;
+                        }
                     };
-                    let k = self.ticks;
-                    if k == steps && s.seq == steps {
-                        done[i] = true;
-                    } else if s.seq == k && cur[i].is_none() {
-                        self.rx_from[i].accepted += 1;
-                        cur[i] = Some(s);
-                    } else if s.seq < k {
-                        self.rx_from[i].stale += 1;
-                    } else {
-                        self.link.unexpected_steps += 1;
+                    // What the side has taken needs no resending.
+                    while unacked[i].front().is_some_and(|(o, _)| *o < batch.orders) {
+                        unacked[i].pop_front();
+                    }
+                    // A side's sample k exists once it has been issued tick k − 1.
+                    let now_s = self.la.issued(i) as f64 * scn.dt_s;
+                    let mut progressed = false;
+                    for s in &batch.samples {
+                        match admit::check_sample(s, scn.dt_s, now_s) {
+                            Ok(()) => {}
+                            Err(Implausible::Inconsistent) => {
+                                self.rx_from[i].inconsistent += 1;
+                                continue;
+                            }
+                            Err(Implausible::FromTheFuture) => {
+                                self.rx_from[i].from_the_future += 1;
+                                continue;
+                            }
+                        }
+                        match self.la.offer(i, s) {
+                            Offered::Pushed => {
+                                self.rx_from[i].accepted += 1;
+                                progressed = true;
+                            }
+                            Offered::Stale => self.rx_from[i].stale += 1,
+                            Offered::Ahead => self.link.unexpected_steps += 1,
+                            Offered::Last => {
+                                done[i] = true;
+                                progressed = true;
+                            }
+                        }
+                    }
+                    if progressed {
+                        last = Instant::now();
                     }
                 }
                 Event::Presence(who @ (Participant::Master | Participant::Slave), false) => {
-                    if self.ticks < steps {
+                    if !self.la.all_issued() {
                         return Err(ShellError::Stopped(format!(
                             "{} left at tick {}",
                             who.as_str(),
-                            self.ticks
+                            self.la.pushed(usize::from(who == Participant::Slave))
                         )));
                     }
                 }
                 Event::Presence(..) => {}
             }
-            if let [Some(m), Some(s)] = cur {
-                let k = self.ticks;
-                to_s.clear();
-                to_m.clear();
-                sim::exchange(k * dt_ns, &mut self.net, &m, &s, &mut to_s, &mut to_m);
-                // The tick's bounds go ahead of its step order, as `sim::run` hands them
-                // to the sides before their deliveries.
-                let [for_slave, for_master] = self.net.bound_updates(k * dt_ns);
-                sent[1] = step_messages(k, s.t_s, for_slave.map(|b| b.0), &to_s)?;
-                sent[0] = step_messages(k, m.t_s, for_master.map(|b| b.0), &to_m)?;
-                for (i, p) in [(1, &self.to_slave), (0, &self.to_master)] {
-                    for b in &sent[i] {
-                        put(p, b.clone())?;
-                    }
+            for r in 0..2 {
+                orders.clear();
+                if self.la.issue(r, MAX_BATCH_TICKS, &mut orders) == 0 {
+                    continue;
                 }
-                tracing::trace!(k, to_slave = to_s.len(), to_master = to_m.len(), "tick");
-                cur = [None, None];
-                self.ticks += 1;
-                last = Instant::now();
-                progress.tick(self.ticks);
+                let p = if r == 0 {
+                    &self.to_master
+                } else {
+                    &self.to_slave
+                };
+                let received = self.la.pushed(r);
+                for m in lookahead::pack(&orders, scn.dt_s, &mut next_order[r], received) {
+                    let b = codec::encode_steps(&m)
+                        .map_err(|e| ShellError::Internal(format!("tick {}: {e}", m.k)))?;
+                    put(p, b.clone())?;
+                    unacked[r].push_back((m.order, b));
+                }
+                tracing::trace!(side = r, ticks = orders.len(), "issued");
             }
+            self.ticks = self.la.issued(0).min(self.la.issued(1));
+            progress.tick(self.ticks);
+        }
+        if self.la.settle() != 0 {
+            return Err(ShellError::Internal(
+                "a delivery came out after its tick was issued (the lookahead bound is wrong)"
+                    .into(),
+            ));
         }
         Ok(())
     }
@@ -639,8 +626,8 @@ impl Emulator {
             self.release(now, &mut out);
             progress.tick(now / dt_ns);
             let next = [
-                self.net.to_slave.next_event_ns(),
-                self.net.to_master.next_event_ns(),
+                self.la.net.to_slave.next_event_ns(),
+                self.la.net.to_master.next_event_ns(),
             ]
             .into_iter()
             .flatten()
@@ -661,7 +648,8 @@ impl Emulator {
         }
         // Changes due in a direction no sample came through after their tick (a side gone)
         // still apply, so the record is whole.
-        self.net
+        self.la
+            .net
             .apply_due(self.clock.since_ns(epoch).min(end_ns.saturating_sub(1)));
         Ok(())
     }
@@ -680,11 +668,11 @@ impl Emulator {
                 // a change at tick K concerns the samples stamped K·dt on, as in `teleop
                 // sim`, however late they arrive.
                 let origin = ((a.sample.t_s * 1e9).max(0.0) as u64).min(at);
-                self.net.apply_due_to(origin, i == 0);
+                self.la.net.apply_due_to(origin, i == 0);
                 let ch = if i == 0 {
-                    &mut self.net.to_slave
+                    &mut self.la.net.to_slave
                 } else {
-                    &mut self.net.to_master
+                    &mut self.la.net.to_master
                 };
                 ch.push_from(at, origin, a.sample.seq, a.sample);
             }
@@ -695,8 +683,8 @@ impl Emulator {
     /// Realtime: sends each side the bound of its incoming channel when it changed, or
     /// both when `repeat`; returns whether it sent anything.
     fn send_bounds(&mut self, now: u64, repeat: bool) -> bool {
-        let updates = self.net.bound_updates(now);
-        let current = self.net.bounds();
+        let updates = self.la.net.bound_updates(now);
+        let current = self.la.net.bounds();
         let dt_ns = self.cfg.run.scenario.dt_ns().max(1);
         let mut sent = false;
         for (i, p) in [(0, &self.to_slave), (1, &self.to_master)] {
@@ -724,7 +712,7 @@ impl Emulator {
                 let body = format!(
                     "# the channel in force at tick {tick} of run {}\n{}",
                     self.cfg.run.run_id,
-                    self.net.config_toml()
+                    self.la.net.config_toml()
                 );
                 if let Err(e) = q.reply(key, body).wait() {
                     tracing::warn!(error = %e, "cannot answer a channel query");
@@ -743,7 +731,7 @@ impl Emulator {
                 })
                 .and_then(|changes| {
                     let applied: Vec<_> = changes.iter().map(|c| c.applied(dt_s)).collect();
-                    self.net.queue_live(changes).map(|()| applied)
+                    self.la.net.queue_live(changes).map(|()| applied)
                 });
             match result {
                 Ok(applied) => {
@@ -780,9 +768,9 @@ impl Emulator {
         for dir in 0..2 {
             out.clear();
             let (ch, p) = if dir == 0 {
-                (&mut self.net.to_slave, &self.to_slave)
+                (&mut self.la.net.to_slave, &self.to_slave)
             } else {
-                (&mut self.net.to_master, &self.to_master)
+                (&mut self.la.net.to_master, &self.to_master)
             };
             ch.poll(now, out);
             for d in out.iter() {
@@ -817,8 +805,8 @@ impl Emulator {
             resumed_at_s: self.resumed_at_s,
             ticks: self.ticks,
             interrupted: self.interrupted,
-            channel_to_slave: self.net.to_slave.stats(),
-            channel_to_master: self.net.to_master.stats(),
+            channel_to_slave: self.la.net.to_slave.stats(),
+            channel_to_master: self.la.net.to_master.stats(),
             release_to_slave: ReleaseStats {
                 realtime_priority: self.realtime_priority,
                 lateness_us: self.lateness[0].quantiles_us(),
@@ -831,11 +819,11 @@ impl Emulator {
             rx_from_slave: rx_from[1],
             link,
             lost: teleop_shell::report::departures(&self.events.departures(), self.epoch_unix_ns),
-            changes: self.net.applied().to_vec(),
+            changes: self.la.net.applied().to_vec(),
             live_refused: self
                 .live_refused
                 .iter()
-                .chain(self.net.refused())
+                .chain(self.la.net.refused())
                 .cloned()
                 .collect(),
         }

@@ -656,7 +656,8 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
                 .ok()
                 .and_then(|at| count_at(bytes, at))
                 .ok_or(size_error(kind, at + 8, n))?;
-            let expected = base + u128::from(nb) * TICK_BOUND_BYTES as u128
+            let expected = base
+                + u128::from(nb) * TICK_BOUND_BYTES as u128
                 + u128::from(nd) * DELIVERY_BYTES as u128;
             if expected != n as u128 {
                 return Err(size_error(kind, expected, n));
@@ -703,8 +704,11 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
             Ok(Message::Steps(m))
         }
         Kind::States => {
-            let nc = count_at(bytes, HEADER_BYTES + 8)
-                .ok_or(size_error(kind, STATES_BASE_BYTES as u128, n))?;
+            let nc = count_at(bytes, HEADER_BYTES + 8).ok_or(size_error(
+                kind,
+                STATES_BASE_BYTES as u128,
+                n,
+            ))?;
             let expected = STATES_BASE_BYTES as u128 + u128::from(nc) * SAMPLE_BYTES as u128;
             if expected != n as u128 {
                 return Err(size_error(kind, expected, n));
@@ -834,27 +838,29 @@ mod tests {
                 proptest::collection::vec((0u64..50, 0.0f64..1e3), 0..10),
                 proptest::collection::vec((0u64..50, arb_sample()), 0..20)
             )
-                .prop_map(|(k, t_s, (order, received), ticks, mut bounds, mut deliveries)| {
-                    // Entries within the message's ticks, in tick order.
-                    let span = ticks.max(1);
-                    for b in &mut bounds {
-                        b.0 = k + b.0 % span;
+                .prop_map(
+                    |(k, t_s, (order, received), ticks, mut bounds, mut deliveries)| {
+                        // Entries within the message's ticks, in tick order.
+                        let span = ticks.max(1);
+                        for b in &mut bounds {
+                            b.0 = k + b.0 % span;
+                        }
+                        for d in &mut deliveries {
+                            d.0 = k + d.0 % span;
+                        }
+                        bounds.sort_by_key(|b| b.0);
+                        deliveries.sort_by_key(|d| d.0);
+                        Message::Steps(Steps {
+                            k,
+                            t_s,
+                            order,
+                            received,
+                            ticks,
+                            bounds,
+                            deliveries,
+                        })
                     }
-                    for d in &mut deliveries {
-                        d.0 = k + d.0 % span;
-                    }
-                    bounds.sort_by_key(|b| b.0);
-                    deliveries.sort_by_key(|d| d.0);
-                    Message::Steps(Steps {
-                        k,
-                        t_s,
-                        order,
-                        received,
-                        ticks,
-                        bounds,
-                        deliveries,
-                    })
-                }),
+                ),
             (
                 0u64..1 << 40,
                 any::<u64>(),
@@ -983,7 +989,13 @@ mod tests {
         // An entry outside the message's ticks, or going back, is rejected.
         let mut bad = b.clone();
         bad[132..140].copy_from_slice(&11u64.to_le_bytes());
-        assert!(matches!(decode(&bad), Err(CodecError::BadValue { field: "deliveries.tick", .. })));
+        assert!(matches!(
+            decode(&bad),
+            Err(CodecError::BadValue {
+                field: "deliveries.tick",
+                ..
+            })
+        ));
         bad[132..140].copy_from_slice(&8u64.to_le_bytes());
         assert!(matches!(decode(&bad), Err(CodecError::BadValue { .. })));
         // A count that disagrees with the length is a length error, before any allocation.
@@ -1007,7 +1019,13 @@ mod tests {
         // Samples must be consecutive.
         let mut bad = b.clone();
         bad[84..92].copy_from_slice(&7u64.to_le_bytes());
-        assert!(matches!(decode(&bad), Err(CodecError::BadValue { field: "samples.seq", .. })));
+        assert!(matches!(
+            decode(&bad),
+            Err(CodecError::BadValue {
+                field: "samples.seq",
+                ..
+            })
+        ));
         let r = RunInfo {
             seq: 0,
             t_s: 0.0,

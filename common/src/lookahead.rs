@@ -24,8 +24,8 @@
 use crate::channel::Delivery;
 use crate::codec::{Steps, MAX_MESSAGE_BYTES};
 use crate::msg::StateSample;
-use crate::sim::{Network, SimError};
 use crate::scenario::Scenario;
+use crate::sim::{Network, SimError};
 
 /// The order to run one tick: the incoming channel's new bound if it changed, the
 /// deliveries due (in delivery order), then the step.
@@ -87,8 +87,13 @@ impl Lookahead {
     /// The state at the start of `scn`'s run, with its channel (see [`Network::new`]).
     /// `limit`: at most this many ticks ahead of the peer's samples (None: the bound).
     pub fn new(scn: &Scenario, limit: Option<u64>) -> Result<Self, SimError> {
-        Ok(Self {
-            net: Network::new(scn)?,
+        Ok(Self::with_network(Network::new(scn)?, scn, limit))
+    }
+
+    /// [`Lookahead::new`] with the channel built already.
+    pub fn with_network(net: Network, scn: &Scenario, limit: Option<u64>) -> Self {
+        Self {
+            net,
             dt_ns: scn.dt_ns(),
             steps: scn.steps(),
             pushed: [0, 0],
@@ -96,7 +101,7 @@ impl Lookahead {
             limit,
             stats: LookaheadStats::default(),
             scratch: Vec::new(),
-        })
+        }
     }
 
     /// Counts so far.
@@ -223,10 +228,14 @@ impl Lookahead {
         let at = last.saturating_mul(self.dt_ns);
         self.scratch.clear();
         if self.pushed[0] == self.steps {
-            self.net.to_slave.poll_ahead(Some(at), at, &mut self.scratch);
+            self.net
+                .to_slave
+                .poll_ahead(Some(at), at, &mut self.scratch);
         }
         if self.pushed[1] == self.steps {
-            self.net.to_master.poll_ahead(Some(at), at, &mut self.scratch);
+            self.net
+                .to_master
+                .poll_ahead(Some(at), at, &mut self.scratch);
         }
         self.scratch.len()
     }
@@ -365,7 +374,24 @@ mod tests {
     /// Runs `scn` as the emulator and two sides would, in one process: at each turn a
     /// randomly chosen side runs every tick it has been issued and hands its samples back,
     /// and the emulator issues what it can. Returns both logs as CSV and the channel stats.
-    fn run_lookahead(scn: &Scenario, limit: Option<u64>, seed: u64) -> (Vec<u8>, Vec<u8>, String, LookaheadStats) {
+    fn run_lookahead(
+        scn: &Scenario,
+        limit: Option<u64>,
+        seed: u64,
+    ) -> (Vec<u8>, Vec<u8>, String, LookaheadStats) {
+        run_lookahead_live(scn, limit, seed, None).0
+    }
+
+    /// [`run_lookahead`] with the live change `live.1` queued at turn `live.0`; also
+    /// returns the tick it applied at.
+    #[allow(clippy::type_complexity)]
+    fn run_lookahead_live(
+        scn: &Scenario,
+        limit: Option<u64>,
+        seed: u64,
+        live: Option<(u64, &str)>,
+    ) -> ((Vec<u8>, Vec<u8>, String, LookaheadStats), Option<u64>) {
+        let mut live_tick = None;
         let mut la = Lookahead::new(scn, limit).unwrap();
         let mut sides = [Side::new(scn, Role::Master), Side::new(scn, Role::Slave)];
         // What is on its way to each side: the emulator's messages, encoded.
@@ -379,6 +405,14 @@ mod tests {
         while !(la.all_issued() && inbox.iter().all(Vec::is_empty)) {
             turns += 1;
             assert!(turns < 10 * scn.steps() + 100, "no progress");
+            if let Some((at, text)) = live {
+                if turns == at {
+                    let tick = la.live_tick();
+                    let changes = crate::channel::schedule::parse_live(text, tick, "live").unwrap();
+                    la.net.queue_live(changes).unwrap();
+                    live_tick = Some(tick);
+                }
+            }
             // The emulator takes whatever samples arrived, in a random amount.
             for i in 0..2 {
                 let take = (rng.uniform() * (outbox[i].len() + 1) as f64) as usize;
@@ -415,9 +449,22 @@ mod tests {
                 }
             }
         }
-        assert_eq!(la.settle(), 0, "a delivery came out after its tick was issued");
-        let stats = serde_json::to_string(&[la.net.to_slave.stats(), la.net.to_master.stats()]).unwrap();
-        (sides[0].log.to_csv(), sides[1].log.to_csv(), stats, la.stats())
+        assert_eq!(
+            la.settle(),
+            0,
+            "a delivery came out after its tick was issued"
+        );
+        let stats =
+            serde_json::to_string(&[la.net.to_slave.stats(), la.net.to_master.stats()]).unwrap();
+        (
+            (
+                sides[0].log.to_csv(),
+                sides[1].log.to_csv(),
+                stats,
+                la.stats(),
+            ),
+            live_tick,
+        )
     }
 
     #[test]
@@ -467,7 +514,9 @@ mod tests {
     fn reference(scn: &Scenario) -> (Vec<u8>, Vec<u8>, String) {
         let out = sim::run(scn).unwrap();
         let s = &out.summary;
-        let stats = serde_json::to_string(&[s.channel_to_slave.clone(), s.channel_to_master.clone()]).unwrap();
+        let stats =
+            serde_json::to_string(&[s.channel_to_slave.clone(), s.channel_to_master.clone()])
+                .unwrap();
         (out.master.log.to_csv(), out.slave.log.to_csv(), stats)
     }
 
@@ -495,6 +544,35 @@ mod tests {
         assert!(m == lm && s == ls, "logs differ from teleop sim");
         assert_eq!(st, lst);
         assert_eq!(stats.max_ahead, 500, "{stats:?}");
+    }
+
+    #[test]
+    fn a_live_change_applies_at_the_first_tick_not_issued_and_replays() {
+        // A decrease: a tick issued ahead under the old delay must not be reached by it.
+        let mut ticks = Vec::new();
+        for (turn, seed) in [(1, 4), (2, 5), (3, 6), (5, 7)] {
+            let scn = scenario(&["duration_s=8"]);
+            let ((lm, ls, _, _), tick) = run_lookahead_live(
+                &scn,
+                None,
+                seed,
+                Some((turn, "channel.delay_ms=20\nchannel.to_master.outage_s=0.2")),
+            );
+            let tick = tick.unwrap();
+            assert!(tick < scn.steps(), "{tick}");
+            ticks.push(tick);
+            let at_s = tick as f64 * scn.dt_s;
+            let replay = scenario(&["duration_s=8", &format!(
+                "channel.schedule=[{{at_s={at_s}, direction=\"both\", set={{delay_ms=20}}}}, {{at_s={at_s}, direction=\"to_master\", outage_s=0.2}}]"
+            )]);
+            let (m, s, _) = reference(&replay);
+            assert!(
+                m == lm && s == ls,
+                "turn {turn}: the live change does not replay at tick {tick}"
+            );
+        }
+        // Some of them in the middle of the run, ahead of the other side's samples.
+        assert!(ticks.iter().filter(|&&t| t > 500).count() >= 2, "{ticks:?}");
     }
 
     #[test]

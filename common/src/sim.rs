@@ -785,7 +785,10 @@ impl Network {
     /// returned, with the time (ns) it holds from: the tick of the change that made it, or
     /// `now_ns` (a trace's step). What the driver hands the sides ([`Side::incoming_bound`]).
     pub fn bound_updates(&mut self, now_ns: u64) -> [Option<(f64, u64)>; 2] {
-        [self.bound_update(true, now_ns), self.bound_update(false, now_ns)]
+        [
+            self.bound_update(true, now_ns),
+            self.bound_update(false, now_ns),
+        ]
     }
 
     /// [`Network::bound_updates`] for one direction (`to_slave`, or slave → master), from
@@ -807,10 +810,9 @@ impl Network {
             let next = if c.set.is_empty() {
                 Some(cfg.clone())
             } else {
-                schedule::apply(&cfg, &c.set).ok().filter(|n| {
-                    n.trace_path()
-                        .is_none_or(|p| self.traces.contains_key(p))
-                })
+                schedule::apply(&cfg, &c.set)
+                    .ok()
+                    .filter(|n| n.trace_path().is_none_or(|p| self.traces.contains_key(p)))
             };
             if let Some(n) = next {
                 cfg = n;

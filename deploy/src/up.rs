@@ -58,6 +58,11 @@ pub struct UpArgs {
     /// Loopback port of the emulator's listener (default: one the OS picks).
     #[arg(long)]
     pub port: Option<u16>,
+    /// Lockstep: issue each side at most this many ticks ahead of the other's newest
+    /// sample (default: as far as the channel's smallest delay allows; 0: one round trip
+    /// per tick). The logs are the same either way.
+    #[arg(long, value_name = "TICKS")]
+    pub lookahead_ticks: Option<u64>,
 }
 
 impl Default for UpArgs {
@@ -73,6 +78,7 @@ impl Default for UpArgs {
             insecure: false,
             tls: false,
             port: None,
+            lookahead_ticks: None,
         }
     }
 }
@@ -290,6 +296,10 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     if a.keep_cpus_awake {
         common.push("--keep-cpus-awake".into());
     }
+    let mut emulator_only: Vec<String> = Vec::new();
+    if let Some(n) = a.lookahead_ticks {
+        emulator_only.extend(["--lookahead-ticks".into(), n.to_string()]);
+    }
     if a.insecure {
         common.push("--insecure".into());
     }
@@ -317,6 +327,9 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
         let mut cmd = Command::new(dir.join(program));
         cmd.args(&common);
+        if name == "emulator" {
+            cmd.args(&emulator_only);
+        }
         match &kit_dir {
             // The endpoint is in the configuration.
             Some(d) => {

@@ -326,7 +326,16 @@ fn a_live_change_in_lockstep_replays_byte_for_byte() {
         &dir,
         &out,
         &run_id,
-        &["--clock", "sim", "--set", "duration_s=40"],
+        // One tick ahead per round trip: slow enough (several seconds) for the change to
+        // come in the middle, through the batched path all the same.
+        &[
+            "--clock",
+            "sim",
+            "--set",
+            "duration_s=40",
+            "--lookahead-ticks",
+            "1",
+        ],
     );
     wait_until(&up, "emulator", 3.0);
     let operator = out.join("zenoh/operator.json5").display().to_string();

@@ -35,6 +35,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use teleop_common::codec::{self, ClockKind, CodecError, Message, RunInfo, StopReason};
 use teleop_common::keys::Participant;
+use teleop_common::lookahead::{Intake, Taken};
 use teleop_common::msg::StateSample;
 use teleop_common::sim::{Reception, Role, RxStats, Side};
 use zenoh::pubsub::Publisher;
@@ -410,19 +411,33 @@ impl SideLoop {
         self.side.log.clear();
     }
 
-    fn publish_sample(&mut self) -> Result<(), ShellError> {
-        put(&self.publisher, codec::encode_state(&self.side.sample()))
+    /// Lockstep: sends `samples` (consecutive) as [`codec::States`] messages, saying how
+    /// many step-order messages this side has taken.
+    fn publish_samples(&self, samples: &[StateSample], orders: u64) -> Result<(), ShellError> {
+        for chunk in samples.chunks(codec::MAX_SAMPLES) {
+            let m = codec::States {
+                first: chunk[0].seq,
+                t_s: chunk[0].t_s,
+                orders,
+                samples: chunk.to_vec(),
+            };
+            let b = codec::encode_states(&m).map_err(|e| ShellError::Internal(e.to_string()))?;
+            put(&self.publisher, b)?;
+        }
+        Ok(())
     }
 
     fn lockstep(&mut self) -> Result<(), ShellError> {
         let steps = self.cfg.run.scenario.steps();
         let mut progress = Progress::new(self.name(), steps, self.cfg.run.scenario.dt_s);
-        self.publish_sample()?;
+        let mut intake = Intake::default();
+        // Samples the emulator has not said it has; the last `fresh` of them not sent yet.
+        let mut unacked: Vec<StateSample> = vec![self.side.sample()];
+        self.publish_samples(&unacked, 0)?;
         let mut last = Instant::now();
         let mut resent_at = Instant::now();
         let pending = std::mem::take(&mut self.pending);
         let mut pending = pending.into_iter();
-        let mut early = Vec::new();
         while self.side.step_index() < steps {
             if self.shutdown.is_requested() {
                 self.interrupted = true;
@@ -445,7 +460,7 @@ impl SideLoop {
                         }
                         if last.elapsed() > LOCKSTEP_RESEND && resent_at.elapsed() > LOCKSTEP_RESEND
                         {
-                            self.publish_sample()?;
+                            self.publish_samples(&unacked, intake.orders())?;
                             self.link.resent += 1;
                             resent_at = Instant::now();
                         }
@@ -456,39 +471,51 @@ impl SideLoop {
                     }
                 },
             };
-            match ev {
+            let m = match ev {
                 Event::Data { bytes, .. } => match codec::decode(&bytes) {
-                    Ok(Message::Step(s)) if s.k == self.side.step_index() => {
-                        for d in early.drain(..).chain(s.deliveries.iter().copied()) {
-                            self.side.receive(&d);
-                        }
-                        self.side.step();
-                        self.log_row(true);
-                        tracing::trace!(k = s.k, deliveries = s.deliveries.len(), "step");
-                        self.publish_sample()?;
-                        last = Instant::now();
-                        progress.tick(self.side.step_index());
-                        // A restarted emulator asks: a lockstep run under way cannot resume.
-                        if let Ok(mut i) = self.info.lock() {
-                            i.seq = self.side.step_index();
-                        }
+                    Ok(Message::Steps(m)) => m,
+                    Ok(_) => {
+                        self.link.wrong_kind += 1;
+                        continue;
                     }
-                    Ok(Message::Step(s)) => {
-                        self.link.unexpected_steps += 1;
-                        // A copy of a step already run (the emulator resends after a
-                        // silence): the samples that came ahead of it are copies too.
-                        if s.k < self.side.step_index() {
-                            early.clear();
-                        }
+                    Err(e) => {
+                        count_rejection(&mut self.side.rx, &e);
+                        continue;
                     }
-                    // Deliveries beyond what one step message holds come ahead of it.
-                    Ok(Message::State(d)) => early.push(d),
-                    // The bound of the tick comes ahead of its step order.
-                    Ok(Message::Bound(b)) => self.side.incoming_bound(b.t_s, b.bound_s),
-                    Ok(_) => self.link.wrong_kind += 1,
-                    Err(e) => count_rejection(&mut self.side.rx, &e),
                 },
-                Event::Presence(..) => {}
+                Event::Presence(..) => continue,
+            };
+            let received = m.received;
+            let ticks = match intake.take(m, self.side.step_index()) {
+                Taken::Run(ticks) => ticks,
+                Taken::Copy | Taken::Gap | Taken::WrongTick => {
+                    self.link.unexpected_steps += 1;
+                    continue;
+                }
+            };
+            unacked.retain(|s| s.seq >= received);
+            let fresh = unacked.len();
+            for o in &ticks {
+                if let Some(b) = o.bound_s {
+                    self.side.incoming_bound(self.side.time(), b);
+                }
+                for d in &o.deliveries {
+                    self.side.receive(d);
+                }
+                self.side.step();
+                self.log_row(true);
+                unacked.push(self.side.sample());
+            }
+            if ticks.is_empty() {
+                continue;
+            }
+            tracing::trace!(k = ticks[0].k, ticks = ticks.len(), "steps");
+            self.publish_samples(&unacked[fresh..], intake.orders())?;
+            last = Instant::now();
+            progress.tick(self.side.step_index());
+            // A restarted emulator asks: a lockstep run under way cannot resume.
+            if let Ok(mut i) = self.info.lock() {
+                i.seq = self.side.step_index();
             }
         }
         Ok(())
