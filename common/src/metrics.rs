@@ -7,6 +7,11 @@
 use crate::log::{Log, LogError};
 use serde::{Deserialize, Serialize};
 
+/// JSON has no NaN (serde_json writes `null`): a NaN written reads back as NaN.
+fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 /// The larger of two errors; NaN if either is (`f64::max` drops a NaN, which would make a
 /// diverged run look synchronised).
 fn nan_max(a: f64, b: f64) -> f64 {
@@ -90,6 +95,7 @@ pub struct Metrics {
     /// Sync error at the last row, degrees.
     pub sync_error_end_deg: Option<f64>,
     /// Largest sync error, degrees.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub sync_error_max_deg: f64,
     /// Master parameter error at t = 2 s (fraction).
     pub param_error_master_at_2s: Option<f64>,
@@ -100,8 +106,10 @@ pub struct Metrics {
     /// Slave parameter error at the end.
     pub param_error_slave_end: Option<f64>,
     /// Largest contact force magnitude on the slave, N.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub peak_contact_force_n: f64,
     /// Time in contact, s.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub contact_time_s: f64,
     /// Largest slave parameter error while in contact (after t = 2 s warm-up is not
     /// excluded: every contact row counts).

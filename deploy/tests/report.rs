@@ -224,6 +224,109 @@ fn tiny_sweep_writes_one_row_per_point_and_heat_maps() {
     check_svg(&out.join(format!("{map}.svg")), "<rect");
 }
 
+/// The columns of a results.csv but `run_s` (the only one that varies between runs).
+fn without_run_s(csv: &str) -> Vec<Vec<String>> {
+    let header: Vec<&str> = csv.lines().next().unwrap_or("").split(',').collect();
+    let skip = header
+        .iter()
+        .position(|h| *h == "run_s")
+        .expect("run_s column");
+    csv.lines()
+        .map(|l| {
+            l.split(',')
+                .enumerate()
+                .filter(|(i, _)| *i != skip)
+                .map(|(_, f)| f.to_string())
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn sharded_sweep_merges_into_the_unsharded_result() {
+    let tmp = TempDir::new("shards");
+    let grid = [
+        "--set",
+        "duration_s=1",
+        "--grid",
+        "controller.kind=acgt,pd,cac",
+        "--grid",
+        "channel.delay_ms=0,50,750",
+        "--grid",
+        "channel.loss_p=0,0.5",
+    ];
+    let dir = |name: &str| tmp.0.join(name).to_str().expect("utf-8").to_string();
+    let run = |extra: &[&str], out: &str| {
+        let mut a = vec!["sweep"];
+        a.extend(grid);
+        a.extend(extra);
+        a.extend(["--out", out]);
+        teleop(&a);
+    };
+    run(&[], &dir("whole"));
+    for k in 1..=4 {
+        run(&["--shard", &format!("{k}/4")], &dir(&format!("s{k}")));
+    }
+    // Each shard holds its slice only: 18 points over 4 shards, 5 + 5 + 4 + 4.
+    let rows = |d: &str| {
+        std::fs::read_to_string(Path::new(d).join("results.csv"))
+            .expect("results.csv")
+            .lines()
+            .count()
+            - 1
+    };
+    let sizes: Vec<usize> = (1..=4).map(|k| rows(&dir(&format!("s{k}")))).collect();
+    assert_eq!(sizes, [5, 5, 4, 4]);
+    let shards: Vec<String> = (1..=4).map(|k| dir(&format!("s{k}"))).collect();
+    let mut a = vec!["sweep", "merge", "--out"];
+    let merged = dir("merged");
+    a.push(&merged);
+    a.extend(shards.iter().map(String::as_str));
+    teleop(&a);
+    let read = |d: &str, f: &str| std::fs::read_to_string(Path::new(d).join(f)).expect(f);
+    assert_eq!(
+        without_run_s(&read(&merged, "results.csv")),
+        without_run_s(&read(&dir("whole"), "results.csv"))
+    );
+    // The same heat maps, byte for byte (their data comes from the same summaries).
+    let maps = |d: &str| {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(d)
+            .expect("dir")
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "svg"))
+            .collect();
+        v.sort();
+        v
+    };
+    let (m, w) = (maps(&merged), maps(&dir("whole")));
+    assert!(!w.is_empty() && m.len() == w.len(), "{m:?} vs {w:?}");
+    for (a, b) in m.iter().zip(&w) {
+        assert_eq!(
+            std::fs::read(a).expect("svg"),
+            std::fs::read(b).expect("svg"),
+            "{a:?}"
+        );
+    }
+    // A shard missing, or given twice: refused, naming the problem.
+    for bad in [&shards[..3], &[shards[0].clone(), shards[0].clone()][..]] {
+        let mut a = vec![
+            "sweep".to_string(),
+            "merge".into(),
+            "--out".into(),
+            dir("bad"),
+        ];
+        a.extend(bad.iter().cloned());
+        let out = Command::new(TELEOP).args(&a).output().expect("run");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{err}");
+        assert!(
+            err.contains("in none of the shards") || err.contains("more than one shard"),
+            "{err}"
+        );
+    }
+}
+
 #[test]
 fn report_on_logs_of_unequal_length_says_so_and_does_not_panic() {
     let tmp = TempDir::new("report-truncated");

@@ -31,9 +31,14 @@ use std::time::Instant;
 use teleop_common::scenario::Scenario;
 use teleop_common::sim::Summary;
 
-/// `teleop sweep --scenario FILE --grid KEY=V1,V2,... [--grid ...] [--jobs N] [--out DIR]`
+/// `teleop sweep --scenario FILE --grid KEY=V1,V2,... [--grid ...] [--jobs N] [--out DIR]
+/// [--shard K/N]`, or `teleop sweep merge --out DIR SHARD_DIR...`
 #[derive(clap::Args, Debug, Clone)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct SweepArgs {
+    /// `merge`: join the shards of a sweep.
+    #[command(subcommand)]
+    pub cmd: Option<SweepCmd>,
     #[command(flatten)]
     pub scn: ScenarioArgs,
     /// One axis: KEY=V1,V2,... (values parsed like --set). Repeat for more axes; every
@@ -58,6 +63,61 @@ pub struct SweepArgs {
     /// The metric of the heat maps and pivot tables.
     #[arg(long, value_enum, default_value_t = Metric::Settle02)]
     pub metric: Metric,
+    /// Run only the K-th of N slices of the grid (points whose index is K−1 modulo N),
+    /// for an array job of a cluster scheduler; `teleop sweep merge` joins the slices.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    pub shard: Option<Shard>,
+}
+
+/// What `teleop sweep` does besides a sweep.
+#[derive(clap::Subcommand, Debug, Clone)]
+pub enum SweepCmd {
+    /// Join the output directories of `teleop sweep --shard K/N` runs of one grid into one
+    /// result: results.csv, results.md and the heat maps, as an unsharded sweep writes them.
+    Merge(MergeArgs),
+}
+
+/// `teleop sweep merge`
+#[derive(clap::Args, Debug, Clone)]
+pub struct MergeArgs {
+    /// Output directory of the joined result.
+    #[arg(long, default_value = "runs/sweep")]
+    pub out: PathBuf,
+    /// The metric of the heat maps and pivot tables (default: the shards').
+    #[arg(long, value_enum)]
+    pub metric: Option<Metric>,
+    /// The shards' output directories (each holds the `sweep.json` its run wrote).
+    #[arg(required = true, value_name = "DIR")]
+    pub dirs: Vec<PathBuf>,
+}
+
+/// One slice of a grid: the points whose index is `k − 1` modulo `n`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Shard {
+    /// 1-based slice number.
+    pub k: usize,
+    /// Number of slices.
+    pub n: usize,
+}
+
+impl Shard {
+    fn holds(self, index: usize) -> bool {
+        index % self.n == self.k - 1
+    }
+}
+
+fn parse_shard(s: &str) -> std::result::Result<Shard, String> {
+    let (k, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("{s:?}: expected K/N, e.g. 3/8"))?;
+    let (k, n): (usize, usize) = (
+        k.trim().parse().map_err(|e| format!("{s:?}: K: {e}"))?,
+        n.trim().parse().map_err(|e| format!("{s:?}: N: {e}"))?,
+    );
+    if n == 0 || k == 0 || k > n {
+        return Err(format!("{s:?}: expected 1 <= K <= N"));
+    }
+    Ok(Shard { k, n })
 }
 
 /// What the heat maps and pivot tables show.
@@ -151,15 +211,18 @@ fn diverged(s: &Summary) -> bool {
 }
 
 /// What a finished point reports.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 struct Outcome {
     summary: Summary,
     /// Wall time of the point, s.
     seconds: f64,
 }
 
-/// Runs the sweep and writes its results.
+/// Runs the sweep and writes its results (or joins shards: `merge`).
 pub fn run(a: SweepArgs) -> Result<()> {
+    if let Some(SweepCmd::Merge(m)) = &a.cmd {
+        return merge(m);
+    }
     let axes: Vec<Axis> = a
         .grid
         .iter()
@@ -207,7 +270,12 @@ pub fn run(a: SweepArgs) -> Result<()> {
         None
     };
     let started = Instant::now();
-    let work: Vec<(&Point, &Scenario)> = points.iter().zip(&scenarios).collect();
+    let work: Vec<(&Point, &Scenario)> = points
+        .iter()
+        .zip(&scenarios)
+        .filter(|(p, _)| a.shard.is_none_or(|s| s.holds(p.index)))
+        .collect();
+    bar.set_length(work.len() as u64);
     let outcomes: Vec<std::result::Result<Outcome, String>> = par_map(
         &work,
         jobs,
@@ -233,17 +301,83 @@ pub fn run(a: SweepArgs) -> Result<()> {
         eprintln!();
     }
     let wall = started.elapsed().as_secs_f64();
-    let rows: Vec<(&Point, &std::result::Result<Outcome, String>)> =
-        points.iter().zip(&outcomes).collect();
+    let ran: Vec<&Point> = work.iter().map(|(p, _)| *p).collect();
+    let record = Record {
+        format: RECORD_FORMAT,
+        scenario: a.scn.scenario.clone(),
+        sets: a.scn.sets.clone(),
+        grid: a.grid.clone(),
+        metric: a.metric.slug().to_string(),
+        distributed: a.distributed,
+        dirs: a.keep_logs || a.distributed,
+        points: points.len(),
+        shard: a.shard,
+        jobs,
+        wall_s: wall,
+        outcomes: ran
+            .iter()
+            .map(|p| p.index)
+            .zip(outcomes.iter().cloned())
+            .collect(),
+    };
+    let json = serde_json::to_string(&record).context("encoding sweep.json")?;
+    std::fs::write(a.out.join(SWEEP_JSON), json).context("writing sweep.json")?;
+    write_results(&a, &axes, &ran, &outcomes, jobs, wall, None)
+}
 
-    let csv = results_csv(&axes, &rows, a.keep_logs || a.distributed);
+/// What a sweep (or one shard of it) ran, written to `sweep.json`: the grid as given and
+/// every point's summary, so `teleop sweep merge` can join shards through the same output
+/// code.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Record {
+    format: u32,
+    scenario: Option<PathBuf>,
+    sets: Vec<String>,
+    grid: Vec<String>,
+    metric: String,
+    distributed: bool,
+    /// Point directories were written under `points/`.
+    dirs: bool,
+    /// Points in the whole grid.
+    points: usize,
+    shard: Option<Shard>,
+    jobs: usize,
+    wall_s: f64,
+    /// (point index, its outcome or error), the points this run ran.
+    outcomes: Vec<(usize, std::result::Result<Outcome, String>)>,
+}
+
+const SWEEP_JSON: &str = "sweep.json";
+const RECORD_FORMAT: u32 = 1;
+
+/// Writes results.csv, results.md and (for a whole grid) the heat maps of `ran` points;
+/// `merged`: the shards' wall times, for the markdown.
+fn write_results(
+    a: &SweepArgs,
+    axes: &[Axis],
+    ran: &[&Point],
+    outcomes: &[std::result::Result<Outcome, String>],
+    jobs: usize,
+    wall: f64,
+    merged: Option<&[f64]>,
+) -> Result<()> {
+    let rows: Vec<(&Point, &std::result::Result<Outcome, String>)> =
+        ran.iter().copied().zip(outcomes).collect();
+    let csv = results_csv(axes, &rows, a.keep_logs || a.distributed);
     std::fs::write(a.out.join("results.csv"), csv).context("writing results.csv")?;
-    let heat = heat_maps(&axes, &rows, a.metric);
+    // A slice of the grid has holes: its maps come from `teleop sweep merge`.
+    let heat = match a.shard {
+        Some(_) => output::HeatOutput {
+            figures: Vec::new(),
+            tables: Vec::new(),
+        },
+        None => heat_maps(axes, &rows, a.metric),
+    };
     let mut maps = 0;
     for (stem, fig) in &heat.figures {
         maps += fig.save(&a.out.join(stem), Formats::BOTH)?.len();
     }
-    let md = results_md(&a, &axes, &rows, &heat.tables, jobs, wall);
+    let md = results_md(a, axes, &rows, &heat.tables, jobs, wall, merged);
     std::fs::write(a.out.join("results.md"), md).context("writing results.md")?;
 
     let failed: Vec<&String> = outcomes.iter().filter_map(|o| o.as_ref().err()).collect();
@@ -252,9 +386,14 @@ pub fn run(a: SweepArgs) -> Result<()> {
     } else {
         "in-process"
     };
+    let what = match (a.shard, merged) {
+        (Some(s), _) => format!("shard {}/{} of the grid: ", s.k, s.n),
+        (None, Some(w)) => format!("merged from {} shards: ", w.len()),
+        (None, None) => String::new(),
+    };
     println!(
-        "{} points ({mode}, {jobs} jobs) in {wall:.2} s; {} failed → {}/results.csv, results.md, {maps} heat-map files",
-        points.len(),
+        "{what}{} points ({mode}, {jobs} jobs) in {wall:.2} s; {} failed → {}/results.csv, results.md, {maps} heat-map files",
+        ran.len(),
         failed.len(),
         a.out.display()
     );
@@ -262,10 +401,116 @@ pub fn run(a: SweepArgs) -> Result<()> {
         bail!(
             "{} of {} sweep points failed; the first: {first}",
             failed.len(),
-            points.len()
+            ran.len()
         );
     }
     Ok(())
+}
+
+/// `teleop sweep merge`: reads every shard's `sweep.json`, checks they are slices of one
+/// grid that together hold each point exactly once, and writes the joined result.
+fn merge(m: &MergeArgs) -> Result<()> {
+    let mut records = Vec::new();
+    for d in &m.dirs {
+        let path = d.join(SWEEP_JSON);
+        let text = std::fs::read_to_string(&path).with_context(|| {
+            format!(
+                "reading {} (written by teleop sweep --shard K/N)",
+                path.display()
+            )
+        })?;
+        let r: Record = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a sweep record", path.display()))?;
+        if r.format != RECORD_FORMAT {
+            bail!(
+                "{}: record format {}, expected {RECORD_FORMAT}",
+                path.display(),
+                r.format
+            );
+        }
+        records.push((d, r));
+    }
+    let (d0, first) = &records[0];
+    for (d, r) in &records[1..] {
+        let same = r.scenario == first.scenario
+            && r.sets == first.sets
+            && r.grid == first.grid
+            && r.distributed == first.distributed
+            && r.points == first.points
+            && r.shard.map(|s| s.n) == first.shard.map(|s| s.n);
+        if !same {
+            bail!(
+                "{} and {} are not slices of the same sweep (scenario, --set, --grid, --distributed and N must be equal)",
+                d0.display(),
+                d.display()
+            );
+        }
+    }
+    let mut by_index: Vec<Option<std::result::Result<Outcome, String>>> = vec![None; first.points];
+    for (d, r) in &records {
+        for (i, o) in &r.outcomes {
+            let slot = by_index
+                .get_mut(*i)
+                .with_context(|| format!("{}: point {i} is outside the grid", d.display()))?;
+            if slot.is_some() {
+                bail!(
+                    "point {i} is in more than one shard ({} among them): give each shard once",
+                    d.display()
+                );
+            }
+            *slot = Some(o.clone());
+        }
+    }
+    let missing: Vec<usize> = (0..first.points)
+        .filter(|&i| by_index[i].is_none())
+        .collect();
+    if let Some(&i) = missing.first() {
+        let n = first.shard.map_or(1, |s| s.n);
+        bail!(
+            "{} of {} points are in none of the shards given (the first: point {i}, of shard {}/{n}): give every shard's directory",
+            missing.len(),
+            first.points,
+            i % n + 1
+        );
+    }
+    let metric = match m.metric {
+        Some(x) => x,
+        None => <Metric as clap::ValueEnum>::from_str(&first.metric, false)
+            .map_err(|e| anyhow::anyhow!("metric {:?}: {e}", first.metric))?,
+    };
+    let a = SweepArgs {
+        cmd: None,
+        scn: ScenarioArgs {
+            scenario: first.scenario.clone(),
+            sets: first.sets.clone(),
+        },
+        grid: first.grid.clone(),
+        jobs: Some(first.jobs),
+        out: m.out.clone(),
+        distributed: first.distributed,
+        keep_logs: first.dirs,
+        metric,
+        shard: None,
+    };
+    let axes: Vec<Axis> = a
+        .grid
+        .iter()
+        .map(|g| parse_axis(g))
+        .collect::<Result<_>>()?;
+    let points = product(&axes, &a.scn.sets);
+    anyhow::ensure!(
+        points.len() == first.points,
+        "the grid has {} points but the shards say {}",
+        points.len(),
+        first.points
+    );
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let outcomes: Vec<std::result::Result<Outcome, String>> =
+        by_index.into_iter().flatten().collect();
+    let walls: Vec<f64> = records.iter().map(|(_, r)| r.wall_s).collect();
+    let wall = walls.iter().copied().fold(0.0, f64::max);
+    let ran: Vec<&Point> = points.iter().collect();
+    write_results(&a, &axes, &ran, &outcomes, first.jobs, wall, Some(&walls))
 }
 
 #[cfg(test)]

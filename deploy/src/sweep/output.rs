@@ -115,7 +115,7 @@ pub(super) fn results_csv(
 }
 
 /// Heat-map figures and the matching markdown pivot tables.
-pub(super) struct HeatOutput {
+pub(crate) struct HeatOutput {
     pub(super) figures: Vec<(String, Figure)>,
     pub(super) tables: Vec<String>,
 }
@@ -323,6 +323,7 @@ pub(super) fn results_md(
     tables: &[String],
     jobs: usize,
     wall: f64,
+    merged: Option<&[f64]>,
 ) -> String {
     let mut md = String::new();
     let mut cmd = "teleop sweep".to_string();
@@ -341,6 +342,9 @@ pub(super) fn results_md(
     if a.distributed {
         cmd.push_str(" --distributed");
     }
+    if let Some(s) = a.shard {
+        let _ = write!(cmd, " --shard {}/{}", s.k, s.n);
+    }
     let _ = writeln!(md, "# Sweep results\n");
     let _ = writeln!(md, "`{cmd}`\n");
     let _ =
@@ -351,6 +355,22 @@ pub(super) fn results_md(
         rows.len(),
         if a.distributed { "distributed (teleop up --clock sim)" } else { "in-process" }
     );
+    if let Some(w) = merged {
+        let list: Vec<String> = w.iter().map(|x| format!("{x:.2}")).collect();
+        let _ = writeln!(
+            md,
+            "Joined by `teleop sweep merge` from {} shards (`--shard K/{}`); the wall time above is the longest shard's, each shard's: {} s.\n",
+            w.len(),
+            w.len(),
+            list.join(", ")
+        );
+    }
+    if a.shard.is_some() {
+        let _ = writeln!(
+            md,
+            "One slice of the grid: its heat maps and tables by grid point come from `teleop sweep merge`.\n"
+        );
+    }
     let _ = writeln!(md, "## {} by grid point\n", a.metric.title());
     for t in tables {
         md.push_str(t);

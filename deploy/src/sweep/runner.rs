@@ -8,7 +8,11 @@ pub(super) fn run_in_process(scn: &Scenario, keep: Option<&Path>) -> Result<Summ
         teleop_shell::rundir::write_run(dir, scn, &out)
             .with_context(|| format!("writing {}", dir.display()))?;
     }
-    Ok(out.summary)
+    // As summary.json holds it (an undefined metric, NaN, is null there): the same
+    // numbers as a `--distributed` point, which reads its summary.json, and as
+    // `teleop sweep merge`, which reads sweep.json.
+    let json = serde_json::to_string(&out.summary).context("encoding the summary")?;
+    serde_json::from_str(&json).context("decoding the summary")
 }
 
 /// One point through the three processes: `teleop up ... --clock sim`, then the
