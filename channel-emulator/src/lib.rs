@@ -44,7 +44,9 @@ use teleop_common::sim::{self, Network, RxStats};
 use teleop_shell::args::EmulatorConfig;
 use teleop_shell::clock::{WallClock, SPIN_MARGIN};
 use teleop_shell::ingress::{Handover, Inlet};
-use teleop_shell::report::{write_json, EmulatorReport, LinkStats, ReleaseStats, EMULATOR_JSON};
+use teleop_shell::report::{
+    write_json, EmulatorReport, LinkStats, LockstepTime, ReleaseStats, EMULATOR_JSON,
+};
 use teleop_shell::session::{self, announce, put, Delivery, Event, Events};
 use teleop_shell::shutdown::Shutdown;
 use teleop_shell::side::{check_run_info, count_rejection, LOCKSTEP_RESEND};
@@ -170,6 +172,7 @@ pub async fn run(
         their_fingerprints: Vec::new(),
         queries,
         live_refused: Vec::new(),
+        lockstep_time: LockstepTime::default(),
     };
     std::thread::Builder::new()
         .name("emulator-loop".into())
@@ -180,6 +183,7 @@ pub async fn run(
         })
         .context("spawning the emulator thread")?;
     let (emu, result) = rx.await.context("the emulator loop panicked")?;
+    tracing::debug!("the loop ended");
     drop(queryables);
     // A query that came as the run ended gets an answer, not a timeout.
     while let Some(q) = emu.queries.pop() {
@@ -187,6 +191,7 @@ pub async fn run(
     }
     let report = emu.report();
     write_json(&run.out.join(EMULATOR_JSON), &report)?;
+    tracing::debug!("report written");
     result?;
     Ok(report)
 }
@@ -233,6 +238,8 @@ struct Emulator {
     queries: Arc<ArrayQueue<Query>>,
     /// Live changes refused, with why.
     live_refused: Vec<String>,
+    /// Lockstep: where the time went.
+    lockstep_time: LockstepTime,
 }
 
 impl Emulator {
@@ -395,7 +402,7 @@ impl Emulator {
                 self.interrupted = true;
                 return Ok(false);
             }
-            std::thread::sleep(Duration::from_millis(2));
+            std::thread::sleep(Duration::from_micros(200));
         }
         if self.resumed_at_s.is_none() {
             let start = RunInfo {
@@ -458,8 +465,10 @@ impl Emulator {
             }
             // A live change applies at the first tick nothing has been issued or pushed for.
             self.serve_queries(self.la.live_tick());
-            let Some(ev) = self.next_event_spinning(teleop_shell::side::LOCKSTEP_SPIN, SLICE)?
-            else {
+            let t0 = Instant::now();
+            let next = self.next_event_spinning(teleop_shell::side::LOCKSTEP_SPIN, SLICE)?;
+            let t1 = LockstepTime::lap(&mut self.lockstep_time.wait_s, t0);
+            let Some(ev) = next else {
                 if last.elapsed() > self.cfg.run.stall_timeout {
                     return Err(ShellError::Timeout(format!(
                         "no sample for {:?} at tick {} (master) / {} (slave): a side is gone or stalled",
@@ -481,6 +490,7 @@ impl Emulator {
                         };
                         for (_, m) in sent {
                             put(p, m.clone())?;
+                            self.lockstep_time.messages_out += 1;
                         }
                         self.link.resent += 1;
                     }
@@ -491,7 +501,10 @@ impl Emulator {
             match ev {
                 Event::Data { from, bytes, .. } => {
                     let Some(i) = idx(from) else { continue };
-                    let batch = match codec::decode(&bytes) {
+                    self.lockstep_time.messages_in += 1;
+                    let decoded = codec::decode(&bytes);
+                    let t2 = LockstepTime::lap(&mut self.lockstep_time.decode_s, t1);
+                    let batch = match decoded {
                         Ok(Message::States(b)) => b,
                         Ok(_) => {
                             self.link.wrong_kind += 1;
@@ -502,6 +515,12 @@ impl Emulator {
                             continue;
                         }
                     };
+                    tracing::trace!(
+                        side = i,
+                        first = batch.first,
+                        n = batch.samples.len(),
+                        "samples"
+                    );
                     // What the side has taken needs no resending.
                     while unacked[i].front().is_some_and(|(o, _)| *o < batch.orders) {
                         unacked[i].pop_front();
@@ -537,6 +556,7 @@ impl Emulator {
                     if progressed {
                         last = Instant::now();
                     }
+                    LockstepTime::lap(&mut self.lockstep_time.work_s, t2);
                 }
                 Event::Presence(who @ (Participant::Master | Participant::Slave), false) => {
                     if !self.la.all_issued() {
@@ -551,7 +571,10 @@ impl Emulator {
             }
             for r in 0..2 {
                 orders.clear();
-                if self.la.issue(r, MAX_BATCH_TICKS, &mut orders) == 0 {
+                let t0 = Instant::now();
+                let issued = self.la.issue(r, MAX_BATCH_TICKS, &mut orders);
+                let mut t = LockstepTime::lap(&mut self.lockstep_time.work_s, t0);
+                if issued == 0 {
                     continue;
                 }
                 let p = if r == 0 {
@@ -563,7 +586,10 @@ impl Emulator {
                 for m in lookahead::pack(&orders, scn.dt_s, &mut next_order[r], received) {
                     let b = codec::encode_steps(&m)
                         .map_err(|e| ShellError::Internal(format!("tick {}: {e}", m.k)))?;
+                    t = LockstepTime::lap(&mut self.lockstep_time.encode_s, t);
                     put(p, b.clone())?;
+                    t = LockstepTime::lap(&mut self.lockstep_time.put_s, t);
+                    self.lockstep_time.messages_out += 1;
                     unacked[r].push_back((m.order, b));
                 }
                 tracing::trace!(side = r, ticks = orders.len(), "issued");
@@ -826,6 +852,8 @@ impl Emulator {
                 .chain(self.la.net.refused())
                 .cloned()
                 .collect(),
+            lookahead: (self.cfg.run.clock == ClockKind::Sim).then(|| self.la.stats()),
+            lockstep_time: (self.cfg.run.clock == ClockKind::Sim).then_some(self.lockstep_time),
         }
     }
 }

@@ -11,13 +11,14 @@ use teleop_shell::shutdown::Shutdown;
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() -> ExitCode {
     teleop_shell::init_tracing();
-    match run(EmulatorArgs::parse()).await {
+    let code = match run(EmulatorArgs::parse()).await {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("teleop-channel-emulator: {e:#}");
             ExitCode::FAILURE
         }
-    }
+    };
+    teleop_shell::process::exit(code)
 }
 
 async fn run(args: EmulatorArgs) -> anyhow::Result<()> {
@@ -29,9 +30,11 @@ async fn run(args: EmulatorArgs) -> anyhow::Result<()> {
         .context("opening the Zenoh session")?;
     let out = cfg.run.out.clone();
     let result = teleop_channel_emulator::run(cfg, session.clone(), shutdown).await;
+    let t0 = std::time::Instant::now();
     if let Err(e) = session.close().await {
         tracing::warn!(error = %e, "closing the session");
     }
+    tracing::debug!(ms = t0.elapsed().as_secs_f64() * 1e3, "session closed");
     let report = result?;
     let d = |s: &teleop_common::channel::ChannelStats| {
         format!(

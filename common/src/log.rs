@@ -232,6 +232,17 @@ impl<R: std::io::BufRead> RowReader<R> {
     /// Reads the next row into `row`; `false` at the end. A last line without its newline
     /// (a log cut off mid-write) is the end too, not an error.
     pub fn next_row(&mut self, row: &mut Vec<f64>) -> Result<bool, LogError> {
+        self.next_row_of(row, None)
+    }
+
+    /// [`RowReader::next_row`] that parses only the columns `wanted` marks (the others are
+    /// NaN, and only counted): a reader that needs a third of the columns spends a third
+    /// of the time.
+    pub fn next_row_of(
+        &mut self,
+        row: &mut Vec<f64>,
+        wanted: Option<&[bool]>,
+    ) -> Result<bool, LogError> {
         loop {
             self.buf.clear();
             let n = self
@@ -251,6 +262,10 @@ impl<R: std::io::BufRead> RowReader<R> {
             }
             row.clear();
             for field in line.split(',') {
+                if wanted.is_some_and(|w| !w.get(row.len()).copied().unwrap_or(false)) {
+                    row.push(f64::NAN);
+                    continue;
+                }
                 let v: f64 = field.trim().parse().map_err(|_| LogError::Parse {
                     path: self.path.clone(),
                     line: self.line,

@@ -414,9 +414,9 @@ mod tests {
                 }
             }
             // The emulator takes whatever samples arrived, in a random amount.
-            for i in 0..2 {
-                let take = (rng.uniform() * (outbox[i].len() + 1) as f64) as usize;
-                for s in outbox[i].drain(..take.min(outbox[i].len())) {
+            for (i, out) in outbox.iter_mut().enumerate() {
+                let take = (rng.uniform() * (out.len() + 1) as f64) as usize;
+                for s in out.drain(..take.min(out.len())) {
                     la.offer(i, &s);
                 }
             }

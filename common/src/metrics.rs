@@ -154,6 +154,23 @@ impl Columns {
         })
     }
 
+    /// Which of `n` columns the metrics read.
+    pub fn used(&self, n: usize) -> Vec<bool> {
+        let mut v = vec![false; n];
+        let contact: Vec<usize> = self.contact.map_or(Vec::new(), |c| c.to_vec());
+        for i in [self.t]
+            .iter()
+            .chain(&self.q)
+            .chain(&self.theta)
+            .chain(&contact)
+        {
+            if let Some(x) = v.get_mut(*i) {
+                *x = true;
+            }
+        }
+        v
+    }
+
     /// Finds the columns in `header` (`who` names the log in errors).
     pub fn of(header: &[String], who: &str) -> Result<Self, LogError> {
         let find = |c: &str| {

@@ -797,31 +797,32 @@ impl Network {
     pub fn bound_update(&mut self, to_slave: bool, now_ns: u64) -> Option<(f64, u64)> {
         let i = usize::from(!to_slave);
         let mut from = None;
-        let (mut cfg, mut cursor) = std::mem::take(&mut self.bound_cfg[i]);
-        while let Some((_, c)) = self.changes.get(cursor) {
+        while let Some((_, c)) = self.changes.get(self.bound_cfg[i].1) {
             if c.tick.saturating_mul(self.dt_ns) > now_ns {
                 break;
             }
-            cursor += 1;
+            self.bound_cfg[i].1 += 1;
             if !c.direction.covers(to_slave) {
                 continue;
             }
             // As `apply` does it: a change that does not fit is refused and changes nothing.
-            let next = if c.set.is_empty() {
-                Some(cfg.clone())
-            } else {
-                schedule::apply(&cfg, &c.set)
-                    .ok()
-                    .filter(|n| n.trace_path().is_none_or(|p| self.traces.contains_key(p)))
-            };
-            if let Some(n) = next {
-                cfg = n;
-                from = Some(c.tick.saturating_mul(self.dt_ns));
+            if !c.set.is_empty() {
+                match schedule::apply(&self.bound_cfg[i].0, &c.set) {
+                    Ok(n) if n.trace_path().is_none_or(|p| self.traces.contains_key(p)) => {
+                        self.bound_cfg[i].0 = n;
+                    }
+                    _ => continue,
+                }
             }
+            from = Some(c.tick.saturating_mul(self.dt_ns));
         }
+        let cfg = &self.bound_cfg[i].0;
         let trace = cfg.trace_path().and_then(|p| self.traces.get(p));
-        let b = crate::channel::pipeline::bound_ns_of(&cfg, trace, now_ns);
-        self.bound_cfg[i] = (cfg, cursor);
+        // Without a change or a trace the bound stays what it was.
+        if from.is_none() && trace.is_none() && self.bounds[i].is_some() {
+            return None;
+        }
+        let b = crate::channel::pipeline::bound_ns_of(cfg, trace, now_ns);
         if self.bounds[i].map(|(b, _)| b) == Some(b) {
             return None;
         }

@@ -48,12 +48,15 @@ pub struct BenchArgs {
     /// Repetitions of the NumPy baseline (0 skips it).
     #[arg(long, default_value_t = 3)]
     pub baseline_runs: usize,
-    /// Repetitions of the lockstep three-process run.
-    #[arg(long, default_value_t = 3)]
+    /// Repetitions of the lockstep three-process runs (and of their `teleop sim` baseline).
+    #[arg(long, default_value_t = 5)]
     pub lockstep_runs: usize,
     /// Scenario of the lockstep bench (default: the embedded paper-free).
     #[arg(long)]
     pub scenario: Option<PathBuf>,
+    /// Overrides of the lockstep bench's scenario (`--set channel.delay_ms=0`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
     /// Realtime bench duration, s.
     #[arg(long, default_value_t = 60.0)]
     pub realtime_s: f64,
@@ -145,16 +148,15 @@ fn bench_sim(a: &BenchArgs) -> Result<()> {
     if a.baseline_runs == 0 {
         return Ok(());
     }
-    let has_numpy = Command::new("python3")
-        .args(["-c", "import numpy"])
-        .output()
-        .map(|o| o.status.success())
-        .unwrap_or(false);
-    if !script.exists() || !has_numpy {
-        println!(
-            "  NumPy baseline skipped: needs python3 with numpy and {}",
-            script.display()
-        );
+    let python = match numpy_python() {
+        Ok(p) => p,
+        Err(e) => {
+            println!("  NumPy baseline skipped: {e:#}");
+            return Ok(());
+        }
+    };
+    if !script.exists() {
+        println!("  NumPy baseline skipped: {} is missing", script.display());
         return Ok(());
     }
     // Run the baseline on exactly what the Rust run ran (its scenario.toml, overrides
@@ -169,7 +171,7 @@ fn bench_sim(a: &BenchArgs) -> Result<()> {
     let mut np = Vec::new();
     for _ in 0..a.baseline_runs {
         let t0 = Instant::now();
-        let o = Command::new("python3")
+        let o = Command::new(&python)
             .arg(&script)
             .arg("--scenario")
             .arg(ran.join(teleop_shell::rundir::SCENARIO_TOML))
@@ -196,13 +198,57 @@ fn bench_sim(a: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// The NumPy the baseline is measured with, pinned.
+const NUMPY: &str = "numpy==2.2.6";
+
+/// A Python interpreter with [`NUMPY`]: the virtual environment `target/bench-py` of the
+/// workspace, made on first use from the Python registry (python3 with venv and pip).
+fn numpy_python() -> Result<PathBuf> {
+    let env = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/bench-py");
+    let py = env.join("bin/python");
+    let marker = env.join(format!("installed-{NUMPY}"));
+    if py.is_file() && marker.is_file() {
+        return Ok(py);
+    }
+    println!(
+        "  installing {NUMPY} into {} for the baseline (once)",
+        env.display()
+    );
+    let ok = |c: &mut Command, what: &str| -> Result<()> {
+        let st = c.status().with_context(|| what.to_string())?;
+        anyhow::ensure!(st.success(), "{what} failed ({st})");
+        Ok(())
+    };
+    ok(
+        Command::new("python3").args(["-m", "venv"]).arg(&env),
+        "python3 -m venv target/bench-py",
+    )?;
+    ok(
+        Command::new(&py).args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            NUMPY,
+        ]),
+        "pip install numpy",
+    )?;
+    std::fs::write(&marker, "").context("writing the install marker")?;
+    Ok(py)
+}
+
 /// Runs the selected benchmarks.
 pub fn run(a: BenchArgs) -> Result<()> {
     if matches!(a.what, What::Sim | What::All) {
         bench_sim(&a)?;
     }
     if matches!(a.what, What::Lockstep | What::All) {
-        bench_lockstep(a.scenario.as_deref(), a.lockstep_runs)?;
+        let scn = ScenarioArgs {
+            scenario: a.scenario.clone(),
+            sets: a.sets.clone(),
+        };
+        bench_lockstep(&scn, a.lockstep_runs)?;
     }
     if matches!(a.what, What::Realtime | What::All) {
         bench_realtime(a.realtime_s, a.keep_cpus_awake)?;
@@ -614,45 +660,138 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// `teleop bench` figure: wall time of lockstep three-process runs of `scenario` (default
-/// paper-free), best and median of `runs`, and whether the logs equal `teleop sim`'s.
-fn bench_lockstep(scenario: Option<&Path>, runs: usize) -> Result<()> {
-    let tmp = std::env::temp_dir().join(format!("teleop-bench-lockstep-{}", std::process::id()));
-    let a = UpArgs {
-        scn: ScenarioArgs {
-            scenario: scenario.map(Path::to_path_buf),
-            sets: vec![],
-        },
-        out: tmp.join("up"),
-        clock: ClockArg::Sim,
-        quiet: true,
-        ..UpArgs::default()
-    };
-    let scn = a.scn.load()?;
-    let sim = teleop_common::sim::run(&scn)?;
-    let mut walls = Vec::new();
-    let mut identical = true;
-    for _ in 0..runs.max(1) {
-        let (_, wall) = launch(&a)?;
-        walls.push(wall.as_secs_f64());
-        for (f, log) in [
-            (teleop_shell::rundir::MASTER_CSV, &sim.master.log),
-            (teleop_shell::rundir::SLAVE_CSV, &sim.slave.log),
-        ] {
-            let got = std::fs::read(a.out.join(f)).with_context(|| format!("reading {f}"))?;
-            identical &= got == log.to_csv();
+/// Best and median of `v` (sorted in place).
+fn best_median(v: &mut [f64]) -> (f64, f64) {
+    v.sort_by(f64::total_cmp);
+    (v[0], v[v.len() / 2])
+}
+
+/// `teleop ARGS --quiet --out OUT` on `scn`, as a command.
+fn teleop_cmd(args: &[&str], scn: &ScenarioArgs, out: &Path) -> Result<Command> {
+    let exe = std::env::current_exe().context("locating the teleop executable")?;
+    let mut c = Command::new(&exe);
+    c.args(args).args(["--quiet", "--out"]).arg(out);
+    if let Some(p) = &scn.scenario {
+        c.arg("--scenario").arg(p);
+    }
+    for s in &scn.sets {
+        c.args(["--set", s]);
+    }
+    c.stdout(std::process::Stdio::null());
+    Ok(c)
+}
+
+/// Wall time of one whole process of `cmd`, s.
+fn time_process(mut cmd: Command) -> Result<f64> {
+    let t0 = Instant::now();
+    let status = cmd.status()?;
+    let wall = t0.elapsed().as_secs_f64();
+    anyhow::ensure!(status.success(), "{cmd:?} failed: {status}");
+    Ok(wall)
+}
+
+/// Wall times of `runs` whole `teleop sim` processes of `scn` (after one warm-up), s.
+fn time_sim_process(scn: &ScenarioArgs, out: &Path, runs: usize) -> Result<Vec<f64>> {
+    time_process(teleop_cmd(&["sim"], scn, out)?)?;
+    (0..runs.max(1))
+        .map(|_| time_process(teleop_cmd(&["sim"], scn, out)?))
+        .collect()
+}
+
+/// `teleop bench` figure: lockstep three-process runs of a scenario (default paper-free)
+/// with the lookahead and with the per-tick exchange (`--lookahead-ticks 0`), against the
+/// whole `teleop sim` process in the same invocation; best and median of `runs`, whether
+/// the logs equal `teleop sim`'s, how far ahead the runs went, and where each process's
+/// time went (its own counters, medians over the runs).
+fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
+    let tmp = scratch_dir("lockstep");
+    let loaded = scn.load()?;
+    let sim = teleop_common::sim::run(&loaded)?;
+    let runs = runs.max(1);
+    let mut sim_walls = time_sim_process(scn, &tmp.join("sim"), runs)?;
+    let (sim_best, sim_med) = best_median(&mut sim_walls);
+    println!(
+        "lockstep {} ({:.0} s simulated, {} steps per side):",
+        loaded.name,
+        loaded.duration_s,
+        loaded.steps()
+    );
+    println!(
+        "  teleop sim, whole process: best {:.1} ms, median {:.1} ms over {runs} runs (the baseline; warm-up run not counted, as below)",
+        sim_best * 1e3,
+        sim_med * 1e3
+    );
+    let out = tmp.join("up");
+    for (label, limit) in [
+        ("lookahead", None),
+        ("per-tick exchange (--lookahead-ticks 0)", Some(0)),
+    ] {
+        let up = |out: &Path| -> Result<Command> {
+            let mut c = teleop_cmd(&["up", "--clock", "sim"], scn, out)?;
+            if let Some(n) = limit {
+                c.args(["--lookahead-ticks", &n.to_string()]);
+            }
+            Ok(c)
+        };
+        // The whole `teleop up` process: start-up, the run, and the summary it writes.
+        time_process(up(&out)?)?;
+        let mut walls = Vec::new();
+        let mut identical = true;
+        let mut ahead = Vec::new();
+        let mut times: Vec<[teleop_shell::report::LockstepTime; 3]> = Vec::new();
+        for _ in 0..runs {
+            walls.push(time_process(up(&out)?)?);
+            let s: teleop_shell::report::RunSummary = serde_json::from_str(
+                &std::fs::read_to_string(out.join(teleop_shell::rundir::SUMMARY_JSON))
+                    .context("reading the run's summary.json")?,
+            )
+            .context("parsing the run's summary.json")?;
+            for (f, log) in [
+                (teleop_shell::rundir::MASTER_CSV, &sim.master.log),
+                (teleop_shell::rundir::SLAVE_CSV, &sim.slave.log),
+            ] {
+                let got = std::fs::read(out.join(f)).with_context(|| format!("reading {f}"))?;
+                identical &= got == log.to_csv();
+            }
+            ahead.push(s.emulator.lookahead.unwrap_or_default());
+            times.push([
+                s.master.lockstep_time.unwrap_or_default(),
+                s.slave.lockstep_time.unwrap_or_default(),
+                s.emulator.lockstep_time.unwrap_or_default(),
+            ]);
+        }
+        let (best, med) = best_median(&mut walls);
+        let la = ahead[0];
+        println!(
+            "  teleop up --clock sim, whole process (3 processes), {label}: wall best {:.1} ms, median {:.1} ms ({:.1}× / {:.1}× teleop sim); logs byte-identical to teleop sim: {}; lookahead used: up to {} ticks ahead, {} batches for {} ticks",
+            best * 1e3,
+            med * 1e3,
+            best / sim_best,
+            med / sim_med,
+            if identical { "yes" } else { "NO" },
+            la.max_ahead,
+            la.batches,
+            la.ticks
+        );
+        for (i, who) in ["master", "slave", "emulator"].iter().enumerate() {
+            let part = |f: fn(&teleop_shell::report::LockstepTime) -> f64| {
+                let mut v: Vec<f64> = times.iter().map(|t| f(&t[i]) * 1e3).collect();
+                best_median(&mut v).1
+            };
+            let work = part(|t| t.work_s);
+            let dec = part(|t| t.decode_s);
+            let enc = part(|t| t.encode_s);
+            let put = part(|t| t.put_s);
+            let wait = part(|t| t.wait_s);
+            let t = &times[0][i];
+            println!(
+                "    {who:<8} {} {work:.1} ms, decode {dec:.1}, encode {enc:.1}, Zenoh put {put:.1}, waiting {wait:.1} ms; {} messages in, {} out",
+                if i == 2 { "channel" } else { "stepping" },
+                t.messages_in,
+                t.messages_out
+            );
         }
     }
-    walls.sort_by(f64::total_cmp);
-    println!(
-        "lockstep {} ({:.0} s simulated, 3 processes): wall best {:.3} s, median {:.3} s over {} runs; logs byte-identical to teleop sim: {}",
-        scn.name,
-        scn.duration_s,
-        walls[0],
-        walls[walls.len() / 2],
-        walls.len(),
-        if identical { "yes" } else { "NO" }
-    );
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }

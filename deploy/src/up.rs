@@ -237,6 +237,8 @@ fn terminate(procs: &mut [Proc]) {
 /// Starts the three processes, waits for them, combines their outputs. Returns the summary
 /// and the wall time from the first start to the last exit.
 pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
+    let t_launch = Instant::now();
+    let phase = |what: &str| tracing::debug!(ms = t_launch.elapsed().as_secs_f64() * 1e3, "{what}");
     let scn = a.scn.load()?;
     let dir = find_programs()?;
     let shutdown = Shutdown::on_signals_in_thread().context("installing signal handlers")?;
@@ -319,6 +321,7 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             None => println!("up: --insecure: no authentication, no access control"),
         }
     }
+    phase("credentials and staging written");
     let started = Instant::now();
     let mut procs: Vec<Proc> = Vec::new();
     for (name, program) in PROGRAMS {
@@ -375,6 +378,7 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             seen,
             log,
         });
+        phase(&format!("{name} started"));
     }
     let limit = Duration::from_secs_f64(a.start_timeout_s + 2.0 * scn.duration_s + 60.0);
     let mut next_line = Instant::now() + Duration::from_secs(1);
@@ -405,9 +409,11 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             next_line += Duration::from_secs(1);
             print_progress(&procs, started, scn.dt_s);
         }
-        std::thread::sleep(Duration::from_millis(20));
+        // Short, so the end of a fast run is seen at once (a lockstep run takes tens of ms).
+        std::thread::sleep(Duration::from_millis(2));
     }
     let wall = started.elapsed();
+    phase("every process ended");
     let bad: Vec<String> = procs
         .iter()
         .filter(|p| !p.status.is_some_and(|s| s.success()))
@@ -454,6 +460,7 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     staging
         .commit()
         .context("moving the run's files into place")?;
+    phase("combined");
     if shutdown.is_requested() || summary.master.interrupted || summary.slave.interrupted {
         print_summary(&summary, out);
         bail!("interrupted: the logs hold the rows run so far");

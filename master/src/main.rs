@@ -9,5 +9,7 @@ use teleop_shell::args::SideArgs;
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() -> ExitCode {
     teleop_shell::init_tracing();
-    teleop_shell::process::side_main(Role::Master, SideArgs::parse(), teleop_master::run).await
+    let code =
+        teleop_shell::process::side_main(Role::Master, SideArgs::parse(), teleop_master::run).await;
+    teleop_shell::process::exit(code)
 }

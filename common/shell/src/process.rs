@@ -43,9 +43,11 @@ where
         .context("opening the Zenoh session")?;
     let out = cfg.run.out.clone();
     let result = run(cfg, session.clone(), shutdown).await;
+    let t0 = std::time::Instant::now();
     if let Err(e) = session.close().await {
         tracing::warn!(error = %e, "closing the session");
     }
+    tracing::debug!(ms = t0.elapsed().as_secs_f64() * 1e3, "session closed");
     let r = result?;
     println!(
         "{name}: {} of {} steps{} | rx accepted {} stale {} non-finite {} undecodable {} | log in {}",
@@ -59,6 +61,21 @@ where
         out.join(format!("{name}.csv")).display()
     );
     Ok(())
+}
+
+/// Ends the process with `code` at once, without tearing down the async runtime: once the
+/// session is closed and every file written, waiting for the runtime's and Zenoh's
+/// threads to wind down only delays the exit (by about 20 ms, measured in lockstep runs).
+/// Standard output is flushed first.
+pub fn exit(code: std::process::ExitCode) -> ! {
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    let _ = std::io::stderr().flush();
+    std::process::exit(if code == std::process::ExitCode::SUCCESS {
+        0
+    } else {
+        1
+    })
 }
 
 /// `--exit-with-parent PID`: asks the kernel for SIGTERM (which [`Shutdown`] handles) when

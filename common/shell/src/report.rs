@@ -137,6 +137,9 @@ pub struct SideReport {
     /// Log rows dropped because the disk did not keep up (a realtime loop never waits).
     #[serde(default)]
     pub log_rows_lost: u64,
+    /// Lockstep: where this process's time went.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lockstep_time: Option<LockstepTime>,
 }
 
 impl SideReport {
@@ -197,6 +200,42 @@ pub struct EmulatorReport {
     /// Live changes refused (the query's text and why).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub live_refused: Vec<String>,
+    /// Lockstep: how far ahead the sides were issued.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lookahead: Option<teleop_common::lookahead::LookaheadStats>,
+    /// Lockstep: where this process's time went.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lockstep_time: Option<LockstepTime>,
+}
+
+/// Lockstep: where one process's time went in its run loop, s, by its own clock, and the
+/// messages it exchanged. The parts add up to the loop's time but for bookkeeping.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct LockstepTime {
+    /// A side: running its steps (control, integration, handing rows to the log writer).
+    /// The emulator: the channel (pushing samples, taking each tick's deliveries).
+    pub work_s: f64,
+    /// Decoding and checking the messages received.
+    pub decode_s: f64,
+    /// Packing and encoding the messages sent.
+    pub encode_s: f64,
+    /// Zenoh puts.
+    pub put_s: f64,
+    /// Waiting for the next message (spinning, then blocking).
+    pub wait_s: f64,
+    /// Messages received.
+    pub messages_in: u64,
+    /// Messages sent.
+    pub messages_out: u64,
+}
+
+impl LockstepTime {
+    /// Adds the time since `t0` to `part` and returns now (for the next part).
+    pub fn lap(part: &mut f64, t0: std::time::Instant) -> std::time::Instant {
+        let now = std::time::Instant::now();
+        *part += now.duration_since(t0).as_secs_f64();
+        now
+    }
 }
 
 /// One direction's delays, side by side.
@@ -312,15 +351,56 @@ fn stream_metrics(
         )?)
     };
     let (mut m, mut s) = (open(Role::Master)?, open(Role::Slave)?);
-    let mut acc = MetricsAcc::new(
-        theta,
+    let (mc, sc) = (
         Columns::of(m.header(), crate::rundir::MASTER_CSV)?,
         Columns::of(s.header(), crate::rundir::SLAVE_CSV)?,
     );
-    let (mut mr, mut sr) = (Vec::new(), Vec::new());
-    while acc.rows() < until_rows && m.next_row(&mut mr)? && s.next_row(&mut sr)? {
-        acc.push(&mr, &sr);
-    }
+    // Only the columns the metrics read are parsed, the slave's log on a thread of its
+    // own (in chunks, so memory does not grow with the run).
+    let (mw, sw) = (mc.used(m.header().len()), sc.used(s.header().len()));
+    let width = s.header().len();
+    let mut acc = MetricsAcc::new(theta, mc, sc);
+    const CHUNK: usize = 2048;
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<f64>, ShellError>>(2);
+    std::thread::scope(|scope| {
+        scope.spawn(move || {
+            let mut row = Vec::new();
+            loop {
+                let mut chunk = Vec::with_capacity(CHUNK * width);
+                let mut n = 0;
+                while n < CHUNK {
+                    match s.next_row_of(&mut row, Some(&sw)) {
+                        Ok(true) => {
+                            chunk.extend_from_slice(&row);
+                            n += 1;
+                        }
+                        Ok(false) => break,
+                        Err(e) => {
+                            let _ = tx.send(Err(e.into()));
+                            return;
+                        }
+                    }
+                }
+                let last = n < CHUNK;
+                if (n > 0 && tx.send(Ok(chunk)).is_err()) || last {
+                    return;
+                }
+            }
+        });
+        let mut mr = Vec::new();
+        'rows: while acc.rows() < until_rows {
+            let Ok(chunk) = rx.recv() else { break };
+            for sr in chunk?.chunks_exact(width.max(1)) {
+                if acc.rows() >= until_rows || !m.next_row_of(&mut mr, Some(&mw))? {
+                    break 'rows;
+                }
+                acc.push(&mr, sr);
+            }
+        }
+        // Dropping the receiver ends the reader thread.
+        drop(rx);
+        Ok::<(), ShellError>(())
+    })?;
     Ok((acc.finish(), acc.rows()))
 }
 

@@ -360,7 +360,7 @@ pub fn config_of(kit: &Kit, who: Identity, dictionary: &Path) -> Value {
         "listen": { "endpoints": listen },
         "connect": {
             "endpoints": connect,
-            "retry": { "period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 2 },
+            "retry": { "period_init_ms": 5, "period_max_ms": 500, "period_increase_factor": 2 },
         },
         // Explicit endpoints only; gossip connects to nobody, so the sides never link to
         // each other (everything goes through the emulator).

@@ -109,11 +109,12 @@ fn insecure_defaults(who: Participant) -> Result<zenoh::Config, ShellError> {
     // The stock transport (no `lowlatency`, QoS on), which a stock Zenoh client or
     // zenohd also speaks: a link whose ends disagree on it loses the stream silently.
     set_tx_queue(&mut c)?;
-    // Reconnect fast when the emulator comes back.
+    // Reconnect fast when the emulator comes back; the first retries come quickly, so a
+    // side started a moment before its emulator listens joins within milliseconds.
     set(
         &mut c,
         "connect/retry",
-        "{ period_init_ms: 50, period_max_ms: 500, period_increase_factor: 2 }",
+        "{ period_init_ms: 5, period_max_ms: 500, period_increase_factor: 2 }",
     )?;
     let (listen, connect) = match who {
         Participant::Emulator => (vec![DEFAULT_ENDPOINT.to_string()], vec![]),
@@ -127,9 +128,12 @@ fn insecure_defaults(who: Participant) -> Result<zenoh::Config, ShellError> {
 /// Opens the session of `who`.
 pub async fn open(z: &ZenohArgs, who: Participant) -> Result<Session, ShellError> {
     let c = zenoh_config(z, who)?;
-    zenoh::open(c)
+    let t0 = std::time::Instant::now();
+    let s = zenoh::open(c)
         .await
-        .map_err(|e| ShellError::Zenoh(format!("opening the session: {e}")))
+        .map_err(|e| ShellError::Zenoh(format!("opening the session: {e}")))?;
+    tracing::debug!(ms = t0.elapsed().as_secs_f64() * 1e3, "session open");
+    Ok(s)
 }
 
 pub(crate) fn zerr(what: &str) -> impl Fn(zenoh::Error) -> ShellError + '_ {

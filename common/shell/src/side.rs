@@ -21,7 +21,7 @@
 use crate::args::SideConfig;
 use crate::clock::WallClock;
 use crate::ingress::{Control, Handover, Inlet};
-use crate::report::{write_json, LinkStats, LoopStats, SideReport};
+use crate::report::{write_json, LinkStats, LockstepTime, LoopStats, SideReport};
 use crate::rules::Deadlines;
 use crate::rundir::{csv_name, json_name, CsvWriter};
 use crate::session::{self, announce, put, Delivery, Event, Events};
@@ -42,7 +42,7 @@ use zenoh::pubsub::Publisher;
 use zenoh::{Session, Wait};
 
 /// Lockstep: how long to poll for the next step order before blocking.
-pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(300);
+pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(2000);
 
 /// Lockstep: after this long without progress a process sends its last message again (a
 /// side its sample, the emulator its step order). Lockstep needs every message; a copy is
@@ -55,7 +55,7 @@ pub const LOCKSTEP_RESEND: Duration = Duration::from_millis(100);
 const SLICE: Duration = Duration::from_millis(50);
 
 /// How often the wait for the start looks at the control judge.
-const START_POLL: Duration = Duration::from_millis(2);
+const START_POLL: Duration = Duration::from_micros(500);
 
 /// Counts a message the codec rejected.
 pub fn count_rejection(rx: &mut RxStats, e: &CodecError) {
@@ -170,6 +170,7 @@ pub async fn run_side(
                 e2e: None,
                 wall_s: 0.0,
                 pending: Vec::new(),
+                lockstep_time: None,
             };
             let r = l.run();
             let _ = tx.send((l, r));
@@ -289,6 +290,8 @@ struct SideLoop {
     wall_s: f64,
     /// Data that arrived before the start message.
     pending: Vec<Event>,
+    /// Lockstep: where the time went.
+    lockstep_time: Option<LockstepTime>,
 }
 
 impl SideLoop {
@@ -394,7 +397,7 @@ impl SideLoop {
                     "the emulator started the run but its subscription never arrived".into(),
                 ));
             }
-            std::thread::sleep(Duration::from_millis(2));
+            std::thread::sleep(Duration::from_micros(200));
         }
         Ok(())
     }
@@ -413,8 +416,14 @@ impl SideLoop {
 
     /// Lockstep: sends `samples` (consecutive) as [`codec::States`] messages, saying how
     /// many step-order messages this side has taken.
-    fn publish_samples(&self, samples: &[StateSample], orders: u64) -> Result<(), ShellError> {
+    fn publish_samples(
+        &self,
+        samples: &[StateSample],
+        orders: u64,
+        time: &mut LockstepTime,
+    ) -> Result<(), ShellError> {
         for chunk in samples.chunks(codec::MAX_SAMPLES) {
+            let t0 = Instant::now();
             let m = codec::States {
                 first: chunk[0].seq,
                 t_s: chunk[0].t_s,
@@ -422,7 +431,10 @@ impl SideLoop {
                 samples: chunk.to_vec(),
             };
             let b = codec::encode_states(&m).map_err(|e| ShellError::Internal(e.to_string()))?;
+            let t1 = LockstepTime::lap(&mut time.encode_s, t0);
             put(&self.publisher, b)?;
+            LockstepTime::lap(&mut time.put_s, t1);
+            time.messages_out += 1;
         }
         Ok(())
     }
@@ -431,62 +443,77 @@ impl SideLoop {
         let steps = self.cfg.run.scenario.steps();
         let mut progress = Progress::new(self.name(), steps, self.cfg.run.scenario.dt_s);
         let mut intake = Intake::default();
+        let mut time = LockstepTime::default();
         // Samples the emulator has not said it has; the last `fresh` of them not sent yet.
         let mut unacked: Vec<StateSample> = vec![self.side.sample()];
-        self.publish_samples(&unacked, 0)?;
+        self.publish_samples(&unacked, 0, &mut time)?;
         let mut last = Instant::now();
         let mut resent_at = Instant::now();
         let pending = std::mem::take(&mut self.pending);
         let mut pending = pending.into_iter();
-        while self.side.step_index() < steps {
+        let result = loop {
+            if self.side.step_index() >= steps {
+                break Ok(());
+            }
             if self.shutdown.is_requested() {
                 self.interrupted = true;
-                return Ok(());
+                break Ok(());
             }
             if let Some(r) = self.control.stop() {
-                return self.stopped(r);
+                break self.stopped(r);
             }
-            let ev = match pending.next() {
-                Some(e) => e,
-                None => match session::recv_spinning(&self.events.rx, LOCKSTEP_SPIN, SLICE) {
-                    Ok(e) => e,
-                    Err(RecvTimeoutError::Timeout) => {
-                        if last.elapsed() > self.cfg.run.stall_timeout {
-                            return Err(ShellError::Timeout(format!(
-                                "no step order for {:?} at step {}: the emulator is gone or stalled",
-                                self.cfg.run.stall_timeout,
-                                self.side.step_index()
-                            )));
-                        }
-                        if last.elapsed() > LOCKSTEP_RESEND && resent_at.elapsed() > LOCKSTEP_RESEND
-                        {
-                            self.publish_samples(&unacked, intake.orders())?;
-                            self.link.resent += 1;
-                            resent_at = Instant::now();
-                        }
-                        continue;
+            let t0 = Instant::now();
+            let next = pending
+                .next()
+                .map(Ok)
+                .unwrap_or_else(|| session::recv_spinning(&self.events.rx, LOCKSTEP_SPIN, SLICE));
+            let t1 = LockstepTime::lap(&mut time.wait_s, t0);
+            let ev = match next {
+                Ok(e) => e,
+                Err(RecvTimeoutError::Timeout) => {
+                    if last.elapsed() > self.cfg.run.stall_timeout {
+                        break Err(ShellError::Timeout(format!(
+                            "no step order for {:?} at step {}: the emulator is gone or stalled",
+                            self.cfg.run.stall_timeout,
+                            self.side.step_index()
+                        )));
                     }
-                    Err(RecvTimeoutError::Disconnected) => {
-                        return Err(ShellError::Internal("event queue closed".into()))
+                    if last.elapsed() > LOCKSTEP_RESEND && resent_at.elapsed() > LOCKSTEP_RESEND {
+                        if let Err(e) = self.publish_samples(&unacked, intake.orders(), &mut time) {
+                            break Err(e);
+                        }
+                        self.link.resent += 1;
+                        resent_at = Instant::now();
                     }
-                },
+                    continue;
+                }
+                Err(RecvTimeoutError::Disconnected) => {
+                    break Err(ShellError::Internal("event queue closed".into()))
+                }
             };
-            let m = match ev {
-                Event::Data { bytes, .. } => match codec::decode(&bytes) {
-                    Ok(Message::Steps(m)) => m,
-                    Ok(_) => {
-                        self.link.wrong_kind += 1;
-                        continue;
-                    }
-                    Err(e) => {
-                        count_rejection(&mut self.side.rx, &e);
-                        continue;
-                    }
-                },
+            let decoded = match ev {
+                Event::Data { bytes, .. } => {
+                    time.messages_in += 1;
+                    codec::decode(&bytes)
+                }
                 Event::Presence(..) => continue,
             };
+            let t2 = LockstepTime::lap(&mut time.decode_s, t1);
+            let m = match decoded {
+                Ok(Message::Steps(m)) => m,
+                Ok(_) => {
+                    self.link.wrong_kind += 1;
+                    continue;
+                }
+                Err(e) => {
+                    count_rejection(&mut self.side.rx, &e);
+                    continue;
+                }
+            };
             let received = m.received;
-            let ticks = match intake.take(m, self.side.step_index()) {
+            let taken = intake.take(m, self.side.step_index());
+            let t3 = LockstepTime::lap(&mut time.decode_s, t2);
+            let ticks = match taken {
                 Taken::Run(ticks) => ticks,
                 Taken::Copy | Taken::Gap | Taken::WrongTick => {
                     self.link.unexpected_steps += 1;
@@ -506,19 +533,23 @@ impl SideLoop {
                 self.log_row(true);
                 unacked.push(self.side.sample());
             }
+            LockstepTime::lap(&mut time.work_s, t3);
             if ticks.is_empty() {
                 continue;
             }
             tracing::trace!(k = ticks[0].k, ticks = ticks.len(), "steps");
-            self.publish_samples(&unacked[fresh..], intake.orders())?;
+            if let Err(e) = self.publish_samples(&unacked[fresh..], intake.orders(), &mut time) {
+                break Err(e);
+            }
             last = Instant::now();
             progress.tick(self.side.step_index());
             // A restarted emulator asks: a lockstep run under way cannot resume.
             if let Ok(mut i) = self.info.lock() {
                 i.seq = self.side.step_index();
             }
-        }
-        Ok(())
+        };
+        self.lockstep_time = Some(time);
+        result
     }
 
     fn realtime(&mut self) -> Result<(), ShellError> {
@@ -672,6 +703,7 @@ impl SideLoop {
             ended_early,
             lost,
             log_rows_lost,
+            lockstep_time: self.lockstep_time,
         };
         write_json(&out.join(json_name(self.role)), &report)?;
         tracing::info!(
