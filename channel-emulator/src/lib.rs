@@ -559,11 +559,14 @@ impl Emulator {
                     LockstepTime::lap(&mut self.lockstep_time.work_s, t2);
                 }
                 Event::Presence(who @ (Participant::Master | Participant::Slave), false) => {
-                    if !self.la.all_issued() {
+                    // A side issued every tick may have finished: through a router its
+                    // token can vanish before its last samples arrive, which still count.
+                    let i = usize::from(who == Participant::Slave);
+                    if self.la.issued(i) < scn.steps() {
                         return Err(ShellError::Stopped(format!(
                             "{} left at tick {}",
                             who.as_str(),
-                            self.la.pushed(usize::from(who == Participant::Slave))
+                            self.la.pushed(i)
                         )));
                     }
                 }

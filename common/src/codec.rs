@@ -698,8 +698,10 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
                     });
                 }
             }
+            // A diverged plant's samples are carried as they are (the receiving side counts
+            // them as non-finite, as in `teleop sim`); their time is always finite.
             for (_, d) in &m.deliveries {
-                check_sample(d)?;
+                finite("t_s", d.t_s)?;
             }
             Ok(Message::Steps(m))
         }
@@ -728,7 +730,7 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
                         got: s.seq,
                     });
                 }
-                check_sample(s)?;
+                finite("t_s", s.t_s)?;
             }
             Ok(Message::States(m))
         }
@@ -1145,16 +1147,23 @@ mod tests {
                     bounds: vec![],
                     deliveries: vec![(1, s)],
                 };
-                let e = decode(&encode_steps(&step).expect("fits")).expect_err("in a step");
-                assert!(e.is_non_finite());
                 let batch = States {
                     first: 3,
                     t_s: 0.0,
                     orders: 0,
                     samples: vec![s],
                 };
-                let e = decode(&encode_states(&batch).expect("fits")).expect_err("in a batch");
-                assert!(e.is_non_finite());
+                // In lockstep batches a diverged plant's q and q̇ pass (the receiving
+                // side judges them, as in `teleop sim`); a time never does.
+                let steps = decode(&encode_steps(&step).expect("fits"));
+                let states = decode(&encode_states(&batch).expect("fits"));
+                if i == 0 {
+                    assert!(steps.expect_err("t_s in a step").is_non_finite());
+                    assert!(states.expect_err("t_s in a batch").is_non_finite());
+                } else {
+                    assert!(matches!(steps, Ok(Message::Steps(_))), "{steps:?}");
+                    assert!(matches!(states, Ok(Message::States(_))), "{states:?}");
+                }
             }
         }
     }

@@ -32,6 +32,12 @@ pub enum What {
     /// One long realtime run (`--soak-s`): RSS of the three processes over time, file
     /// sizes, lateness and the drift of t.
     Soak,
+    /// Concurrent lockstep runs (`--router-runs`, distinct run ids) through one `zenohd`
+    /// router on loopback: total steps per second, and whether every run's logs equal
+    /// `teleop sim`'s.
+    Router,
+    /// `teleop sweep` of the README's 80-point grid in-process and `--distributed`.
+    Sweep,
     /// All of the above but flood and soak.
     All,
 }
@@ -72,6 +78,13 @@ pub struct BenchArgs {
     /// Duration of the soak run, s.
     #[arg(long, default_value_t = 600.0)]
     pub soak_s: f64,
+    /// `--what router`: the zenohd binary (default: `zenohd` on PATH; `cargo install
+    /// zenohd --version 1.10.2 --locked`).
+    #[arg(long, value_name = "PATH")]
+    pub zenohd: Option<PathBuf>,
+    /// `--what router`: numbers of concurrent runs to measure.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8")]
+    pub router_runs: Vec<usize>,
 }
 
 fn stats(mut v: Vec<Duration>) -> (f64, f64, f64) {
@@ -262,6 +275,234 @@ pub fn run(a: BenchArgs) -> Result<()> {
     if a.what == What::Soak {
         bench_soak(&a)?;
     }
+    if a.what == What::Router {
+        bench_router(&a)?;
+    }
+    if matches!(a.what, What::Sweep | What::All) {
+        bench_sweep()?;
+    }
+    Ok(())
+}
+
+/// The path of `name` on PATH, if any.
+fn on_path(name: &str) -> Option<PathBuf> {
+    std::env::var_os("PATH").and_then(|p| {
+        std::env::split_paths(&p)
+            .map(|d| d.join(name))
+            .find(|f| f.is_file())
+    })
+}
+
+/// Waits until something accepts TCP connections on 127.0.0.1:`port` (at most `limit`).
+fn wait_for_listener(port: u16, limit: Duration) -> Result<()> {
+    let end = Instant::now() + limit;
+    loop {
+        if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
+            return Ok(());
+        }
+        anyhow::ensure!(
+            Instant::now() < end,
+            "nothing listens on 127.0.0.1:{port} after {limit:?}"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// `teleop bench --what router`: 1, 2, 4, 8 concurrent lockstep runs of paper-free (or
+/// `--scenario`/`--set`) through one stock `zenohd` with `deploy/zenoh/router.json5` on
+/// loopback; every process a client with `deploy/zenoh/client.json5`, unauthenticated
+/// (`--insecure`: the router's configuration has no credentials), each run under its own
+/// run id.
+fn bench_router(a: &BenchArgs) -> Result<()> {
+    let zenohd = a
+        .zenohd
+        .clone()
+        .or_else(|| on_path("zenohd"))
+        .context("no zenohd: give --zenohd PATH or install it (cargo install zenohd --version 1.10.2 --locked)")?;
+    let scn_args = ScenarioArgs {
+        scenario: a.scenario.clone(),
+        sets: a.sets.clone(),
+    };
+    let scn = scn_args.load()?;
+    let sim = teleop_common::sim::run(&scn)?;
+    let (want_m, want_s) = (sim.master.log.to_csv(), sim.slave.log.to_csv());
+    let ws = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let tmp = scratch_dir("router");
+    std::fs::create_dir_all(&tmp)?;
+    let port = crate::up::free_port()?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let router_log = std::fs::File::create(tmp.join("zenohd.log"))?;
+    let mut router = Command::new(&zenohd)
+        .arg("-c")
+        .arg(ws.join("deploy/zenoh/router.json5"))
+        .arg(format!("--cfg=listen/endpoints:[\"{endpoint}\"]"))
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(router_log)
+        .spawn()
+        .with_context(|| format!("starting {}", zenohd.display()))?;
+    let result = (|| -> Result<()> {
+        wait_for_listener(port, Duration::from_secs(10))?;
+        let dir = crate::up::find_programs()?;
+        let client = ws.join("deploy/zenoh/client.json5");
+        println!(
+            "{} ({:.0} s simulated, {} steps) through one zenohd ({}) on {endpoint}, lockstep, --insecure:",
+            scn.name,
+            scn.duration_s,
+            scn.steps(),
+            zenohd.display()
+        );
+        let mut base = f64::NAN;
+        for &n in &a.router_runs {
+            let t0 = Instant::now();
+            let mut children = Vec::new();
+            for i in 0..n {
+                let out = tmp.join(format!("{n}-{i}"));
+                let _ = std::fs::remove_dir_all(&out);
+                let run_id = format!("bench-{}-{n}-{i}", std::process::id());
+                for (_, program) in crate::up::PROGRAMS {
+                    let mut c = Command::new(dir.join(program));
+                    c.args(["--insecure", "--zenoh-config"])
+                        .arg(&client)
+                        .args([
+                            "--connect",
+                            &endpoint,
+                            "--run-id",
+                            &run_id,
+                            "--clock",
+                            "sim",
+                        ])
+                        .args(["--exit-with-parent", &std::process::id().to_string()])
+                        .arg("--out")
+                        .arg(&out);
+                    if let Some(p) = &scn_args.scenario {
+                        c.arg("--scenario").arg(p);
+                    }
+                    for s in &scn_args.sets {
+                        c.args(["--set", s]);
+                    }
+                    c.stdin(std::process::Stdio::null())
+                        .stdout(std::process::Stdio::null())
+                        .stderr(std::fs::File::create(
+                            tmp.join(format!("{n}-{i}-{program}.log")),
+                        )?);
+                    children.push((
+                        program,
+                        c.spawn().with_context(|| format!("starting {program}"))?,
+                    ));
+                }
+            }
+            let mut failed = Vec::new();
+            for (program, mut c) in children {
+                let st = c.wait()?;
+                if !st.success() {
+                    failed.push(format!("{program}: {st}"));
+                }
+            }
+            let wall = t0.elapsed().as_secs_f64();
+            anyhow::ensure!(
+                failed.is_empty(),
+                "{n} concurrent runs: {} (logs in {})",
+                failed.join(", "),
+                tmp.display()
+            );
+            let mut equal = 0;
+            for i in 0..n {
+                let out = tmp.join(format!("{n}-{i}"));
+                let m = std::fs::read(out.join(teleop_shell::rundir::MASTER_CSV))?;
+                let s = std::fs::read(out.join(teleop_shell::rundir::SLAVE_CSV))?;
+                equal += usize::from(m == want_m && s == want_s);
+            }
+            let rate = (n as u64 * scn.steps()) as f64 / wall;
+            if base.is_nan() {
+                base = rate;
+            }
+            println!(
+                "  {n} concurrent run(s): wall {:.0} ms, {:.0} k steps/s in total ({:.2}× one run), logs equal to teleop sim: {equal} of {n}",
+                wall * 1e3,
+                rate / 1e3,
+                rate / base
+            );
+        }
+        Ok(())
+    })();
+    let _ = router.kill();
+    let _ = router.wait();
+    if result.is_ok() {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    result
+}
+
+/// `teleop bench --what sweep`: the README's 80-point sweep (4 controllers × 5 delays × 4
+/// loss rates of paper-free) in-process and `--distributed`, in one invocation.
+fn bench_sweep() -> Result<()> {
+    let exe = std::env::current_exe().context("locating the teleop executable")?;
+    let ws = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let tmp = scratch_dir("sweep");
+    let grid = [
+        "--grid",
+        "controller.kind=acgt,ac,cac,pd",
+        "--grid",
+        "channel.delay_ms=0,100,250,500,750",
+        "--grid",
+        "channel.loss_p=0,0.1,0.5,0.9",
+    ];
+    println!("teleop sweep, the README's 80 points (paper-free 10 s each):");
+    let mut walls = Vec::new();
+    for (label, extra) in [
+        ("in-process", None),
+        ("--distributed", Some("--distributed")),
+    ] {
+        let mut c = Command::new(&exe);
+        c.arg("sweep")
+            .arg("--scenario")
+            .arg(ws.join("deploy/scenarios/paper-free.toml"))
+            .args(grid)
+            .arg("--out")
+            .arg(tmp.join(label.trim_start_matches('-')))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null());
+        if let Some(e) = extra {
+            c.arg(e);
+        }
+        let w = time_process(c)?;
+        walls.push(w);
+        println!(
+            "  {label:<14} wall {w:.2} s{}",
+            if walls.len() == 2 {
+                format!(" ({:.1}× in-process)", w / walls[0])
+            } else {
+                String::new()
+            }
+        );
+    }
+    // The two give the same results but for the run times.
+    let read = |d: &str| std::fs::read_to_string(tmp.join(d).join("results.csv"));
+    // run_s and point_dir differ by design.
+    let strip = |csv: String| -> Vec<String> {
+        let header: Vec<&str> = csv.lines().next().unwrap_or("").split(',').collect();
+        let keep: Vec<bool> = header
+            .iter()
+            .map(|h| *h != "run_s" && *h != "point_dir")
+            .collect();
+        csv.lines()
+            .map(|l| {
+                l.split(',')
+                    .zip(&keep)
+                    .filter(|(_, k)| **k)
+                    .map(|(f, _)| f)
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect()
+    };
+    let same = strip(read("in-process")?) == strip(read("distributed")?);
+    println!(
+        "  results.csv equal but run times and point directories: {}",
+        if same { "yes" } else { "NO" }
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }
 

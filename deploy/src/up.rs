@@ -105,7 +105,7 @@ impl UpArgs {
 }
 
 /// The three programs, in start order.
-const PROGRAMS: [(&str, &str); 3] = [
+pub(crate) const PROGRAMS: [(&str, &str); 3] = [
     ("emulator", "teleop-channel-emulator"),
     ("master", "teleop-master"),
     ("slave", "teleop-slave"),
@@ -134,7 +134,7 @@ pub const BIN_PACKAGES: [&str; 4] = [
 /// Finds the three binaries beside this executable. Under `cargo run` (which builds only
 /// `teleop`) missing ones are built first with the same profile and the same package
 /// selection as [`BIN_PACKAGES`].
-fn find_programs() -> Result<PathBuf> {
+pub(crate) fn find_programs() -> Result<PathBuf> {
     let exe = std::env::current_exe().context("locating this executable")?;
     let dir = exe
         .parent()

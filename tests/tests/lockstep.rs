@@ -191,6 +191,34 @@ fn paper_free_lockstep_equals_teleop_sim() {
 }
 
 #[test]
+fn a_diverging_run_and_a_zero_delay_one_are_the_same_in_lockstep_and_sim() {
+    // CAC without local damping at 750 ms: the master's plant goes non-finite at 9.87 s and
+    // its NaN samples travel through the channel as in `teleop sim`, counted non-finite by
+    // the slave from 10.62 s on (before, a NaN sample was refused on the wire and the run
+    // stalled).
+    let (sim, _) = up_equals_sim_at(
+        &scenario("paper-free"),
+        "diverging",
+        &[
+            "controller.kind=\"cac\"",
+            "channel.delay_ms=750",
+            "duration_s=11",
+        ],
+    );
+    let s = json(&sim.join("summary.json"));
+    assert!(s["diverged_at_s"].as_f64().is_some(), "{s}");
+    assert!(s["slave_rx"]["non_finite"].as_u64() > Some(0), "{s}");
+    // Zero delay: the bound is 0 and the exchange is one round trip per tick.
+    let (_, up) = up_equals_sim_at(
+        &scenario("paper-free"),
+        "zero-delay",
+        &["duration_s=2", "channel.delay_ms=0"],
+    );
+    let e = json(&up.join("channel.json"));
+    assert_eq!(e["lookahead"]["max_ahead"], 0, "{e}");
+}
+
+#[test]
 fn space_link_lockstep_equals_teleop_sim() {
     // 10 Hz sample-and-hold, jitter and Gilbert–Elliott loss: the seeded channel runs in the
     // emulator process and must draw exactly what it draws in-process.
