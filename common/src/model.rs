@@ -35,6 +35,11 @@ pub trait RobotModel<const N: usize, const P: usize> {
     fn end_effector(&self, q: &SVector<f64, N>) -> Vector2<f64>;
     /// Jacobian of [`Self::end_effector`], so that ẋ = J(q) q̇ and τ = Jᵀ F.
     fn jacobian(&self, q: &SVector<f64, N>) -> SMatrix<f64, 2, N>;
+    /// [`Self::end_effector`] and [`Self::jacobian`] together (a model may share their
+    /// trigonometry).
+    fn kinematics(&self, q: &SVector<f64, N>) -> (Vector2<f64>, SMatrix<f64, 2, N>) {
+        (self.end_effector(q), self.jacobian(q))
+    }
 
     /// Joint acceleration `M⁻¹(τ − C q̇ − D q̇)` for a total joint torque `tau`.
     fn forward_dynamics(
@@ -184,19 +189,22 @@ impl RobotModel<2, 3> for TwoLink {
     }
 
     fn end_effector(&self, q: &V2) -> Vector2<f64> {
-        let (l1, le) = (self.params.l1_m, self.params.le_m);
-        let q12 = q[0] + q[1];
-        Vector2::new(
-            l1 * q[0].cos() + le * q12.cos(),
-            l1 * q[0].sin() + le * q12.sin(),
-        )
+        self.kinematics(q).0
     }
 
     fn jacobian(&self, q: &V2) -> SMatrix<f64, 2, 2> {
+        self.kinematics(q).1
+    }
+
+    fn kinematics(&self, q: &V2) -> (Vector2<f64>, SMatrix<f64, 2, 2>) {
+        // One sin/cos pair per angle for both: the surroundings need them at every RK4 stage.
         let (l1, le) = (self.params.l1_m, self.params.le_m);
         let (s1, c1) = q[0].sin_cos();
         let (s12, c12) = (q[0] + q[1]).sin_cos();
-        SMatrix::<f64, 2, 2>::new(-l1 * s1 - le * s12, -le * s12, l1 * c1 + le * c12, le * c12)
+        (
+            Vector2::new(l1 * c1 + le * c12, l1 * s1 + le * s12),
+            SMatrix::<f64, 2, 2>::new(-l1 * s1 - le * s12, -le * s12, l1 * c1 + le * c12, le * c12),
+        )
     }
 
     fn forward_dynamics(&self, q: &V2, dq: &V2, tau: &V2) -> V2 {

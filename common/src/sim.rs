@@ -311,12 +311,7 @@ impl Side {
         let (q, dq) = (self.x.q, self.x.dq);
         let model = &self.model;
         let world = &self.world;
-        let force = world.force(model, t, &q, &dq);
-        let tau_ext = if matches!(world, Surroundings::Free) {
-            Vector2::zeros()
-        } else {
-            model.jacobian(&q).transpose() * force
-        };
+        let (force, tau_ext) = world.force_torque(model, t, &q, &dq);
         let remote = self
             .remote
             .map(|r| (Vector2::from(r.q), Vector2::from(r.dq)));

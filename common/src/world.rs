@@ -160,21 +160,7 @@ impl Surroundings {
         q: &SVector<f64, N>,
         dq: &SVector<f64, N>,
     ) -> Vector2<f64> {
-        match self {
-            Self::Free => Vector2::zeros(),
-            Self::Hand(h) => {
-                if !h.enabled {
-                    return Vector2::zeros();
-                }
-                h.force(t, &model.end_effector(q), &(model.jacobian(q) * dq))
-            }
-            Self::Wall(w) => {
-                if !w.enabled {
-                    return Vector2::zeros();
-                }
-                w.force(&model.end_effector(q), &(model.jacobian(q) * dq))
-            }
-        }
+        self.force_torque(model, t, q, dq).0
     }
 
     /// Joint torque τ_ext = Jᵀ(q) F, N·m.
@@ -185,10 +171,34 @@ impl Surroundings {
         q: &SVector<f64, N>,
         dq: &SVector<f64, N>,
     ) -> SVector<f64, N> {
-        if matches!(self, Self::Free) {
-            return SVector::zeros();
+        self.force_torque(model, t, q, dq).1
+    }
+
+    /// The task-space force F on the end effector (N) and the joint torque Jᵀ(q) F (N·m),
+    /// from one evaluation of the kinematics.
+    pub fn force_torque<const N: usize, const P: usize, M: RobotModel<N, P>>(
+        &self,
+        model: &M,
+        t: f64,
+        q: &SVector<f64, N>,
+        dq: &SVector<f64, N>,
+    ) -> (Vector2<f64>, SVector<f64, N>) {
+        let enabled = match self {
+            Self::Free => false,
+            Self::Hand(h) => h.enabled,
+            Self::Wall(w) => w.enabled,
+        };
+        if !enabled {
+            return (Vector2::zeros(), SVector::zeros());
         }
-        model.jacobian(q).transpose() * self.force(model, t, q, dq)
+        let (p, j) = model.kinematics(q);
+        let v = j * dq;
+        let f = match self {
+            Self::Hand(h) => h.force(t, &p, &v),
+            Self::Wall(w) => w.force(&p, &v),
+            Self::Free => Vector2::zeros(),
+        };
+        (f, j.transpose() * f)
     }
 }
 

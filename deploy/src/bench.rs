@@ -3,8 +3,14 @@
 //!
 //! - `sim`: the whole 10 s paper-free run as a process (`teleop sim` spawned N times:
 //!   start-up, simulation, CSV and JSON writing), against the straightforward NumPy
-//!   implementation in `deploy/bench/numpy_baseline.py` when python3 with numpy is there.
-//! - `lockstep`, `realtime`: the three-process system (see `up`).
+//!   implementation in `deploy/bench/numpy_baseline.py` (NumPy pinned, in its own virtual
+//!   environment `target/bench-py`, made on first use).
+//! - `lockstep`: whole `teleop up --clock sim` processes with and without the lookahead
+//!   against whole `teleop sim` processes, and where each process's time went.
+//! - `sweep`: the README's 80-point sweep in-process and `--distributed`.
+//! - `router`: concurrent lockstep runs through one zenohd.
+//! - `realtime`, `security`, `flood`, `soak`: the three-process system in real time.
+//! - `speed`: sim, lockstep, sweep and router in one invocation.
 
 use crate::common_args::ScenarioArgs;
 use crate::up::{launch, print_summary, UpArgs};
@@ -38,7 +44,11 @@ pub enum What {
     Router,
     /// `teleop sweep` of the README's 80-point grid in-process and `--distributed`.
     Sweep,
-    /// All of the above but flood and soak.
+    /// The speed figures in one invocation: `sim` (with the NumPy baseline), `lockstep`
+    /// (with and without the lookahead, against `teleop sim`), `sweep` and, when a zenohd
+    /// is found, `router`.
+    Speed,
+    /// All of the above but flood, soak and router.
     All,
 }
 
@@ -253,10 +263,10 @@ fn numpy_python() -> Result<PathBuf> {
 
 /// Runs the selected benchmarks.
 pub fn run(a: BenchArgs) -> Result<()> {
-    if matches!(a.what, What::Sim | What::All) {
+    if matches!(a.what, What::Sim | What::All | What::Speed) {
         bench_sim(&a)?;
     }
-    if matches!(a.what, What::Lockstep | What::All) {
+    if matches!(a.what, What::Lockstep | What::All | What::Speed) {
         let scn = ScenarioArgs {
             scenario: a.scenario.clone(),
             sets: a.sets.clone(),
@@ -275,11 +285,15 @@ pub fn run(a: BenchArgs) -> Result<()> {
     if a.what == What::Soak {
         bench_soak(&a)?;
     }
-    if a.what == What::Router {
-        bench_router(&a)?;
-    }
-    if matches!(a.what, What::Sweep | What::All) {
+    if matches!(a.what, What::Sweep | What::All | What::Speed) {
         bench_sweep()?;
+    }
+    if a.what == What::Router
+        || (a.what == What::Speed && (a.zenohd.is_some() || on_path("zenohd").is_some()))
+    {
+        bench_router(&a)?;
+    } else if a.what == What::Speed {
+        println!("router: skipped (no zenohd on PATH; give --zenohd PATH)");
     }
     Ok(())
 }
