@@ -219,6 +219,28 @@ fn a_diverging_run_and_a_zero_delay_one_are_the_same_in_lockstep_and_sim() {
 }
 
 #[test]
+fn the_contact_scenarios_are_the_same_in_lockstep_and_sim_and_run_ahead() {
+    // The shipped scenarios not covered above, whole; each runs ahead by its delay.
+    for (name, ahead) in [
+        ("paper-contact", 0),
+        ("paper-contact-delay", 500),
+        ("outage-contact", 500),
+    ] {
+        let (_, up) = up_equals_sim_at(&scenario(name), name, &[]);
+        let e = json(&up.join("channel.json"));
+        let got = e["lookahead"]["max_ahead"]
+            .as_u64()
+            .expect("lookahead in channel.json");
+        // No delay: none; 0.5 s: 500 ticks, and more after outage-contact's step to 1 s.
+        assert!(
+            (ahead == 0 && got == 0) || (ahead > 0 && got >= ahead),
+            "{name}: {}",
+            e["lookahead"]
+        );
+    }
+}
+
+#[test]
 fn space_link_lockstep_equals_teleop_sim() {
     // 10 Hz sample-and-hold, jitter and Gilbert–Elliott loss: the seeded channel runs in the
     // emulator process and must draw exactly what it draws in-process.
