@@ -42,7 +42,7 @@ use zenoh::pubsub::Publisher;
 use zenoh::{Session, Wait};
 
 /// Lockstep: how long to poll for the next step order before blocking.
-pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(2000);
+pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(300);
 
 /// Lockstep: after this long without progress a process sends its last message again (a
 /// side its sample, the emulator its step order). Lockstep needs every message; a copy is
