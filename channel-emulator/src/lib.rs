@@ -4,10 +4,12 @@
 //! [`Network`] (two seeded [`teleop_common::channel::Impairment`]s) as `teleop sim`, and
 //! publishes what comes out on the peer's inbox key.
 //!
-//! - **Lockstep** (`--clock sim`): the emulator drives the run. For tick k it waits for
-//!   sample k from both sides, calls [`sim::exchange`] at k·dt exactly as [`sim::run`]
-//!   does, and sends each side one `Step` message with its deliveries for tick k; the side
-//!   applies them, steps, and answers with sample k+1. The logs equal `teleop sim`'s.
+//! - **Lockstep** (`--clock sim`): the emulator drives the run through
+//!   [`Lookahead`]: each side's samples go into its direction in order as they come, and
+//!   each side is issued every tick the channel's smallest delay allows (with its bound
+//!   and deliveries), packed into `Steps` messages; the side runs them and answers with
+//!   its samples in a `States` message. With a bound of 0 this is one round trip per
+//!   tick. The logs equal `teleop sim`'s.
 //! - **Realtime**: it announces a start epoch (UNIX ns, `--start-lead-ms` ahead), stamps
 //!   each arriving sample with its arrival time since the epoch (the Zenoh callback judges
 //!   it, [`teleop_shell::ingress`]: only samples newer than every one before from that
@@ -19,9 +21,10 @@
 //! - **Changes during the run**: the scenario's `[[channel.schedule]]` and live changes
 //!   (queries on `teleop/<run>/channel/set`, answered by the loop, which owns the channel;
 //!   `.../channel/config` shows it) apply through [`Network::apply_due`] at their ticks;
-//!   each side gets the bound of its incoming direction for the safe behaviour as a
-//!   `Bound` message (lockstep: ahead of the tick's step order; realtime: at once and
-//!   every [`BOUND_REPEAT`]).
+//!   each side gets the bound of its incoming direction for the safe behaviour (lockstep:
+//!   in the step orders, at its tick; realtime: as a `Bound` message at once and every
+//!   [`BOUND_REPEAT`]). A live change applies in lockstep at
+//!   [`Lookahead::live_tick`], the first tick nothing was issued or pushed for.
 //!
 //! It writes `channel.json` ([`EmulatorReport`]) when it ends.
 

@@ -866,9 +866,11 @@ pub struct RunOutput {
     pub summary: Summary,
 }
 
-/// One lockstep step of the whole system, shared by the in-process run and the emulator:
-/// apply the changes due at t_k, publish both samples at t_k, deliver what is due at t_k.
-/// The driver then hands the sides [`Network::bound_updates`] before their deliveries.
+/// One step of the whole system in time order, as the in-process run makes it: apply the
+/// changes due at t_k, publish both samples at t_k, deliver what is due at t_k. The driver
+/// then hands the sides [`Network::bound_updates`] before their deliveries. (A lockstep
+/// run drives the same channel out of this order, provably to the same result:
+/// [`crate::lookahead`].)
 pub fn exchange(
     now_ns: u64,
     net: &mut Network,

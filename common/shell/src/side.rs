@@ -1,5 +1,7 @@
 //! One side (master or slave) as a process: the same [`Side`] as `teleop sim`, driven
-//! by the emulator's step orders (lockstep) or by its own 1 kHz loop (realtime).
+//! by the emulator's batches of step orders (lockstep, [`codec::Steps`], answered with
+//! batches of samples, [`codec::States`]; see [`teleop_common::lookahead`]) or by its own
+//! 1 kHz loop (realtime).
 //!
 //! Life cycle: declare the inbox, control and presence subscriptions, the state publisher
 //! and the run-description queryable, then the liveliness token; wait for the emulator's
@@ -13,10 +15,11 @@
 //! every message in order from the queue of [`Events`].
 //!
 //! Safe behaviour: the rule of [`teleop_common::safe`] runs inside [`Side`] in both clocks,
-//! on the bounds the emulator sends ([`codec::Bound`], on the inbox key: in lockstep ahead
-//! of the tick's step order, so the bytes equal `teleop sim`'s; in real time at the start,
-//! at every change and once a second). A lockstep side also waits for its step order and
-//! gives up after `--stall-timeout-s`.
+//! on the bounds the emulator sends (in lockstep inside the step orders, applied at their
+//! tick before its deliveries, so the bytes equal `teleop sim`'s; in real time as
+//! [`codec::Bound`] messages on the inbox key, at the start, at every change and once a
+//! second). A lockstep side also waits for its step orders and gives up after
+//! `--stall-timeout-s`.
 
 use crate::args::SideConfig;
 use crate::clock::WallClock;
@@ -444,7 +447,8 @@ impl SideLoop {
         let mut progress = Progress::new(self.name(), steps, self.cfg.run.scenario.dt_s);
         let mut intake = Intake::default();
         let mut time = LockstepTime::default();
-        // Samples the emulator has not said it has; the last `fresh` of them not sent yet.
+        // Samples the emulator has not said it has (sent again after a silence); each batch
+        // of ticks run adds its samples, sent at once.
         let mut unacked: Vec<StateSample> = vec![self.side.sample()];
         self.publish_samples(&unacked, 0, &mut time)?;
         let mut last = Instant::now();
