@@ -1047,6 +1047,63 @@ fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
             );
         }
     }
+    // The three processes alone, as a user starts them by hand: the run's credentials
+    // written before the clock starts, no `teleop up` around them, no summary.
+    let dir = crate::up::find_programs()?;
+    let mut walls = Vec::new();
+    let mut identical = true;
+    for r in 0..=runs {
+        let port = crate::up::free_port()?;
+        let run_id = format!("bench-{}-{r}", std::process::id());
+        let kit = tmp.join(format!("kit-{r}"));
+        let kit = crate::up::write_run_kit(&kit, &run_id, &format!("tcp/127.0.0.1:{port}"), false)?;
+        let out = tmp.join(format!("hand-{r}"));
+        let t0 = Instant::now();
+        let mut children = Vec::new();
+        for (name, program) in crate::up::PROGRAMS {
+            let who = teleop_shell::security::Identity::parse(name).context("an identity per process")?;
+            let mut c = Command::new(dir.join(program));
+            c.arg("--zenoh-config")
+                .arg(kit.join(teleop_shell::security::config_file(who)))
+                .args(["--run-id", &run_id, "--clock", "sim", "--out"])
+                .arg(&out)
+                .args(["--exit-with-parent", &std::process::id().to_string()]);
+            if let Some(p) = &scn.scenario {
+                c.arg("--scenario").arg(p);
+            }
+            for s in &scn.sets {
+                c.args(["--set", s]);
+            }
+            c.stdin(std::process::Stdio::null())
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null());
+            children.push(c.spawn().with_context(|| format!("starting {program}"))?);
+        }
+        for mut c in children {
+            let st = c.wait()?;
+            anyhow::ensure!(st.success(), "a process of the hand-started run failed: {st}");
+        }
+        // The first run warms up, as for the others.
+        if r > 0 {
+            walls.push(t0.elapsed().as_secs_f64());
+        }
+        for (f, log) in [
+            (teleop_shell::rundir::MASTER_CSV, &sim.master.log),
+            (teleop_shell::rundir::SLAVE_CSV, &sim.slave.log),
+        ] {
+            let got = std::fs::read(out.join(f)).with_context(|| format!("reading {f}"))?;
+            identical &= got == log.to_csv();
+        }
+    }
+    let (best, med) = best_median(&mut walls);
+    println!(
+        "  the 3 processes alone (started directly, authenticated, peer mode; no teleop up, no summary): wall best {:.1} ms, median {:.1} ms ({:.1}× / {:.1}× teleop sim); logs byte-identical to teleop sim: {}",
+        best * 1e3,
+        med * 1e3,
+        best / sim_best,
+        med / sim_med,
+        if identical { "yes" } else { "NO" }
+    );
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }
