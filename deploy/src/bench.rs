@@ -1061,7 +1061,8 @@ fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
         let t0 = Instant::now();
         let mut children = Vec::new();
         for (name, program) in crate::up::PROGRAMS {
-            let who = teleop_shell::security::Identity::parse(name).context("an identity per process")?;
+            let who =
+                teleop_shell::security::Identity::parse(name).context("an identity per process")?;
             let mut c = Command::new(dir.join(program));
             c.arg("--zenoh-config")
                 .arg(kit.join(teleop_shell::security::config_file(who)))
@@ -1081,7 +1082,10 @@ fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
         }
         for mut c in children {
             let st = c.wait()?;
-            anyhow::ensure!(st.success(), "a process of the hand-started run failed: {st}");
+            anyhow::ensure!(
+                st.success(),
+                "a process of the hand-started run failed: {st}"
+            );
         }
         // The first run warms up, as for the others.
         if r > 0 {
