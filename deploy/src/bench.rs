@@ -389,12 +389,7 @@ fn bench_router(a: &BenchArgs) -> Result<()> {
                         .args(["--exit-with-parent", &std::process::id().to_string()])
                         .arg("--out")
                         .arg(&out);
-                    if let Some(p) = &scn_args.scenario {
-                        c.arg("--scenario").arg(p);
-                    }
-                    for s in &scn_args.sets {
-                        c.args(["--set", s]);
-                    }
+                    scenario_args(&mut c, &scn_args);
                     c.stdin(std::process::Stdio::null())
                         .stdout(std::process::Stdio::null())
                         .stderr(std::fs::File::create(
@@ -921,17 +916,22 @@ fn best_median(v: &mut [f64]) -> (f64, f64) {
     (v[0], v[v.len() / 2])
 }
 
-/// `teleop ARGS --quiet --out OUT` on `scn`, as a command.
-fn teleop_cmd(args: &[&str], scn: &ScenarioArgs, out: &Path) -> Result<Command> {
-    let exe = std::env::current_exe().context("locating the teleop executable")?;
-    let mut c = Command::new(&exe);
-    c.args(args).args(["--quiet", "--out"]).arg(out);
+/// Adds `--scenario` and every `--set` of `scn` to a command.
+fn scenario_args(c: &mut Command, scn: &ScenarioArgs) {
     if let Some(p) = &scn.scenario {
         c.arg("--scenario").arg(p);
     }
     for s in &scn.sets {
         c.args(["--set", s]);
     }
+}
+
+/// `teleop ARGS --quiet --out OUT` on `scn`, as a command.
+fn teleop_cmd(args: &[&str], scn: &ScenarioArgs, out: &Path) -> Result<Command> {
+    let exe = std::env::current_exe().context("locating the teleop executable")?;
+    let mut c = Command::new(&exe);
+    c.args(args).args(["--quiet", "--out"]).arg(out);
+    scenario_args(&mut c, scn);
     c.stdout(std::process::Stdio::null());
     Ok(c)
 }
@@ -1069,12 +1069,7 @@ fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
                 .args(["--run-id", &run_id, "--clock", "sim", "--out"])
                 .arg(&out)
                 .args(["--exit-with-parent", &std::process::id().to_string()]);
-            if let Some(p) = &scn.scenario {
-                c.arg("--scenario").arg(p);
-            }
-            for s in &scn.sets {
-                c.args(["--set", s]);
-            }
+            scenario_args(&mut c, scn);
             c.stdin(std::process::Stdio::null())
                 .stdout(std::process::Stdio::null())
                 .stderr(std::process::Stdio::null());
