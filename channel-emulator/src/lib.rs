@@ -701,12 +701,10 @@ impl Emulator {
                 // sim`, however late they arrive.
                 let origin = ((a.sample.t_s * 1e9).max(0.0) as u64).min(at);
                 self.la.net.apply_due_to(origin, i == 0);
-                let ch = if i == 0 {
-                    &mut self.la.net.to_slave
-                } else {
-                    &mut self.la.net.to_master
-                };
-                ch.push_from(at, origin, a.sample.seq, a.sample);
+                self.la
+                    .net
+                    .direction_mut(i == 0)
+                    .push_from(at, origin, a.sample.seq, a.sample);
             }
         }
         any

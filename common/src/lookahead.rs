@@ -150,12 +150,7 @@ impl Lookahead {
         let to_slave = i == 0;
         let at = s.seq.saturating_mul(self.dt_ns);
         self.net.apply_due_to(at, to_slave);
-        let ch = if to_slave {
-            &mut self.net.to_slave
-        } else {
-            &mut self.net.to_master
-        };
-        ch.push(at, s.seq, *s);
+        self.net.direction_mut(to_slave).push(at, s.seq, *s);
         self.pushed[i] += 1;
         Offered::Pushed
     }
@@ -197,12 +192,9 @@ impl Lookahead {
             let now = k.saturating_mul(self.dt_ns);
             let bound_s = self.net.bound_update(to_slave, now).map(|b| b.0);
             self.scratch.clear();
-            let ch = if to_slave {
-                &mut self.net.to_slave
-            } else {
-                &mut self.net.to_master
-            };
-            ch.poll_ahead(input, now, &mut self.scratch);
+            self.net
+                .direction_mut(to_slave)
+                .poll_ahead(input, now, &mut self.scratch);
             out.push(TickOrder {
                 k,
                 bound_s,
@@ -227,15 +219,12 @@ impl Lookahead {
         };
         let at = last.saturating_mul(self.dt_ns);
         self.scratch.clear();
-        if self.pushed[0] == self.steps {
-            self.net
-                .to_slave
-                .poll_ahead(Some(at), at, &mut self.scratch);
-        }
-        if self.pushed[1] == self.steps {
-            self.net
-                .to_master
-                .poll_ahead(Some(at), at, &mut self.scratch);
+        for i in 0..2 {
+            if self.pushed[i] == self.steps {
+                self.net
+                    .direction_mut(i == 0)
+                    .poll_ahead(Some(at), at, &mut self.scratch);
+            }
         }
         self.scratch.len()
     }

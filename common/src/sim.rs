@@ -12,7 +12,9 @@
 //! sample the controller follows [`BeforeFirstSample`] (default: e = ė = 0).
 
 use crate::channel::schedule::{self, Applied, Change, Direction, SetError};
-use crate::channel::{ChannelConfig, ChannelError, ChannelStats, DelayTrace, Delivery, Impairment};
+use crate::channel::{
+    ChannelConfig, ChannelError, ChannelStats, DelayTrace, Delivery, Impairment, JitterKind,
+};
 use crate::control::Bilateral;
 use crate::log::Log;
 use crate::metrics::{Columns, Metrics, MetricsAcc};
@@ -695,12 +697,26 @@ impl Network {
         Ok(())
     }
 
-    fn config(&self, to_slave: bool) -> &ChannelConfig {
+    /// One direction: master → slave (`to_slave`) or slave → master.
+    pub fn direction(&self, to_slave: bool) -> &Impairment<StateSample> {
         if to_slave {
-            self.to_slave.config()
+            &self.to_slave
         } else {
-            self.to_master.config()
+            &self.to_master
         }
+    }
+
+    /// [`Network::direction`], to drive it.
+    pub fn direction_mut(&mut self, to_slave: bool) -> &mut Impairment<StateSample> {
+        if to_slave {
+            &mut self.to_slave
+        } else {
+            &mut self.to_master
+        }
+    }
+
+    fn config(&self, to_slave: bool) -> &ChannelConfig {
+        self.direction(to_slave).config()
     }
 
     fn apply(&mut self, c: &Change, to_slave: bool) -> Result<(), SetError> {
@@ -708,23 +724,16 @@ impl Network {
         if !c.set.is_empty() {
             let new = schedule::apply(self.config(to_slave), &c.set)?;
             let trace = new.trace_path().and_then(|p| self.traces.get(p).cloned());
-            let ch = if to_slave {
-                &mut self.to_slave
-            } else {
-                &mut self.to_master
-            };
-            ch.reconfigure(at_ns, &new, trace).map_err(|e| SetError {
-                key: "delay_trace".into(),
-                message: e.to_string(),
-            })?;
+            self.direction_mut(to_slave)
+                .reconfigure(at_ns, &new, trace)
+                .map_err(|e| SetError {
+                    key: "delay_trace".into(),
+                    message: e.to_string(),
+                })?;
         }
         if let Some(o) = c.outage_s {
-            let ch = if to_slave {
-                &mut self.to_slave
-            } else {
-                &mut self.to_master
-            };
-            ch.outage(at_ns, (o * 1e9).round() as u64);
+            self.direction_mut(to_slave)
+                .outage(at_ns, (o * 1e9).round() as u64);
         }
         Ok(())
     }
@@ -736,13 +745,14 @@ impl Network {
     /// conservative lookahead of a lockstep run may issue everything before it. Live
     /// changes not queued yet are not known.
     pub fn earliest_delivery_ns(&self, to_slave: bool, push_ns: u64) -> u64 {
-        let ch = if to_slave {
-            &self.to_slave
-        } else {
-            &self.to_master
-        };
+        use crate::channel::pipeline::{delay_lower_bound_carrying_ns, uniform_reach_ms};
+        let ch = self.direction(to_slave);
         let mut best = ch.earliest_delivery_ns(push_ns);
         let mut cfg = ch.config().clone();
+        // The AR(1) jitter's state goes on across a change that keeps its kind
+        // (`Impairment::reconfigure`): by then it may be as large as the reach of every
+        // setting of that kind since, or as it is now.
+        let mut carry = ch.jitter_carry_ms().max(uniform_reach_ms(&cfg));
         let d = usize::from(!to_slave);
         for (_, c) in &self.changes[self.cursor[d].min(self.changes.len())..] {
             if !c.direction.covers(to_slave) || c.set.is_empty() {
@@ -751,13 +761,15 @@ impl Network {
             let Ok(next) = schedule::apply(&cfg, &c.set) else {
                 continue;
             };
+            if next.jitter.kind == JitterKind::None || next.jitter.kind != cfg.jitter.kind {
+                carry = 0.0;
+            }
             cfg = next;
             let from = push_ns.max(c.tick.saturating_mul(self.dt_ns));
             let trace = cfg.trace_path().and_then(|p| self.traces.get(p));
-            let at = from.saturating_add(crate::channel::pipeline::delay_lower_bound_ns(
-                &cfg, trace, from,
-            ));
+            let at = from.saturating_add(delay_lower_bound_carrying_ns(&cfg, trace, from, carry));
             best = best.min(at);
+            carry = carry.max(uniform_reach_ms(&cfg));
         }
         best
     }

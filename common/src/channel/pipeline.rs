@@ -286,17 +286,37 @@ pub fn bound_ns_of(cfg: &ChannelConfig, trace: Option<&DelayTrace>, at_ns: u64) 
 /// Laplace: 0 (unbounded below); Pareto: the delay (it only adds); a trace: its smallest
 /// value from `from_ns` on.
 pub fn delay_lower_bound_ns(cfg: &ChannelConfig, trace: Option<&DelayTrace>, from_ns: u64) -> u64 {
+    delay_lower_bound_carrying_ns(cfg, trace, from_ns, 0.0)
+}
+
+/// The largest |jitter| the AR(1) uniform jitter of `cfg` reaches from a fresh start,
+/// `ms·√((1+c)/(1−c))`, ms (0 for the other kinds).
+pub fn uniform_reach_ms(cfg: &ChannelConfig) -> f64 {
+    let j = &cfg.jitter;
+    match j.kind {
+        JitterKind::Uniform => j.ms * ((1.0 + j.correlation) / (1.0 - j.correlation)).sqrt(),
+        _ => 0.0,
+    }
+}
+
+/// [`delay_lower_bound_ns`] when the AR(1) jitter goes on from a value as large as
+/// `carry_ms` in magnitude, left by earlier settings of the same kind (a change keeps the
+/// jitter's state): |jitter| then stays within max(`carry_ms`, the reach of `cfg`).
+pub fn delay_lower_bound_carrying_ns(
+    cfg: &ChannelConfig,
+    trace: Option<&DelayTrace>,
+    from_ns: u64,
+    carry_ms: f64,
+) -> u64 {
     if let Some(t) = trace {
         return t.lower_bound_ns(from_ns);
     }
     let base = cfg.delay_ms;
-    let j = &cfg.jitter;
-    match j.kind {
+    match cfg.jitter.kind {
         JitterKind::None | JitterKind::Pareto => ms_to_ns(base),
         JitterKind::Normal | JitterKind::Laplace => 0,
         JitterKind::Uniform => {
-            let c = j.correlation;
-            let reach = j.ms * ((1.0 + c) / (1.0 - c)).sqrt();
+            let reach = uniform_reach_ms(cfg).max(carry_ms);
             // One ns below, for the rounding of the AR(1) arithmetic.
             ms_to_ns(base - reach).saturating_sub(1)
         }
@@ -591,7 +611,17 @@ impl<T> Impairment<T> {
             }
             RateLimiter::Unlimited | RateLimiter::Drop { .. } => push_ns,
         };
-        depart.saturating_add(delay_lower_bound_ns(&self.cfg, self.trace(), depart))
+        depart.saturating_add(delay_lower_bound_carrying_ns(
+            &self.cfg,
+            self.trace(),
+            depart,
+            self.jitter_carry_ms(),
+        ))
+    }
+
+    /// The magnitude of the AR(1) jitter's state, ms: the next draws go on from it.
+    pub fn jitter_carry_ms(&self) -> f64 {
+        self.jitter_previous.map_or(0.0, f64::abs)
     }
 
     fn new_segment(&mut self, at_ns: u64) {
