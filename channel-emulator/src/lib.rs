@@ -48,7 +48,8 @@ use teleop_shell::args::EmulatorConfig;
 use teleop_shell::clock::{WallClock, SPIN_MARGIN};
 use teleop_shell::ingress::{Handover, Inlet};
 use teleop_shell::report::{
-    write_json, EmulatorReport, LinkStats, LockstepTime, ReleaseStats, EMULATOR_JSON,
+    write_json, ChannelStatus, EmulatorReport, LinkStats, LockstepTime, ReleaseStats,
+    EMULATOR_JSON, STATUS_EVERY,
 };
 use teleop_shell::session::{self, announce, put, Delivery, Event, Events};
 use teleop_shell::shutdown::Shutdown;
@@ -64,6 +65,10 @@ const SLICE: Duration = Duration::from_millis(50);
 /// Lockstep: most ticks issued to a side at once (a batch goes out as several messages
 /// when its deliveries need it).
 const MAX_BATCH_TICKS: u64 = 1000;
+
+/// After the run, how long the emulator waits for the sides to leave when an observer
+/// subscribes (their last log rows reach it through the emulator).
+const OBSERVER_LINGER: Duration = Duration::from_secs(2);
 
 /// Live-control queries that may wait for the loop; more are refused as busy.
 const QUERIES_WAITING: usize = 16;
@@ -127,6 +132,7 @@ pub async fn run(
     let to_slave =
         session::publisher(&session, run.run_id.inbox(sim::Role::Slave), delivery).await?;
     let control = session::publisher(&session, run.run_id.control(), Delivery::Reliable).await?;
+    let status = session::observer_publisher(&session, run.run_id.channel_stats()).await?;
     // Live control: the queries wait in a small queue for the loop, which owns the channel.
     let queries: Arc<ArrayQueue<Query>> = Arc::new(ArrayQueue::new(QUERIES_WAITING));
     let loop_thread: Arc<std::sync::OnceLock<std::thread::Thread>> = Arc::default();
@@ -161,6 +167,7 @@ pub async fn run(
         to_master,
         to_slave,
         control,
+        status,
         shutdown,
         la: Lookahead::with_network(net, &run.scenario, cfg.lookahead_ticks),
         epoch_unix_ns: 0,
@@ -195,6 +202,18 @@ pub async fn run(
     let report = emu.report();
     write_json(&run.out.join(EMULATOR_JSON), &report)?;
     tracing::debug!("report written");
+    // With an observer (`teleop view`) connected through us, stay until the sides have
+    // gone: their last log rows, published as they finish, travel through this process.
+    if session::matches(&emu.status) {
+        let until = Instant::now() + OBSERVER_LINGER;
+        while Instant::now() < until
+            && [Participant::Master, Participant::Slave]
+                .iter()
+                .any(|p| emu.events.is_present(*p))
+        {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
     result?;
     Ok(report)
 }
@@ -218,6 +237,8 @@ struct Emulator {
     to_master: Publisher<'static>,
     to_slave: Publisher<'static>,
     control: Publisher<'static>,
+    /// The channel's counters for observers ([`ChannelStatus`]).
+    status: Publisher<'static>,
     shutdown: Shutdown,
     /// The channel, and in lockstep how far each side has been issued.
     la: Lookahead,
@@ -270,11 +291,35 @@ impl Emulator {
                 (true, ClockKind::Sim) => self.lockstep(),
                 (true, ClockKind::Realtime) => self.realtime(),
             });
+        self.publish_status(self.ticks, true);
         if let Err(e) = &r {
             tracing::error!(error = %e, "stopping the run");
             self.stop(StopReason::Failed);
         }
         r
+    }
+
+    /// Publishes the channel's counters so far for observers, if one subscribes.
+    fn publish_status(&self, tick: u64, end: bool) {
+        if !session::matches(&self.status) {
+            return;
+        }
+        let s = ChannelStatus {
+            tick,
+            t_s: tick as f64 * self.cfg.run.scenario.dt_s,
+            end,
+            to_slave: self.la.net.to_slave.stats(),
+            to_master: self.la.net.to_master.stats(),
+            changes: self.la.net.applied().to_vec(),
+        };
+        match serde_json::to_vec(&s) {
+            Ok(b) => {
+                if let Err(e) = put(&self.status, b) {
+                    tracing::debug!(error = %e, "cannot publish the channel status");
+                }
+            }
+            Err(e) => tracing::debug!(error = %e, "channel status not serialisable"),
+        }
     }
 
     /// Sends `Stop` for this run (our fingerprint and epoch; see `teleop_common::admit`),
@@ -637,6 +682,7 @@ impl Emulator {
         }
         self.realtime_priority = priority.is_ok();
         let mut bounds_sent_at = Instant::now();
+        let mut status_at = Instant::now();
         loop {
             if self.shutdown.is_requested() {
                 // The sides integrate on (safe behaviour) and may get a new emulator.
@@ -657,6 +703,10 @@ impl Emulator {
             }
             self.release(now, &mut out);
             progress.tick(now / dt_ns);
+            if status_at.elapsed() >= STATUS_EVERY {
+                status_at = Instant::now();
+                self.publish_status(now / dt_ns, false);
+            }
             let next = [
                 self.la.net.to_slave.next_event_ns(),
                 self.la.net.to_master.next_event_ns(),

@@ -24,8 +24,9 @@ use serde::{Deserialize, Serialize};
 /// Wire-format version written into, and required of, every message. Version 2 added the
 /// run's epoch and scenario fingerprint to [`Stop`], so a stop from another run is told
 /// apart; version 3 made the lockstep step order a batch ([`Steps`], kind 2, which
-/// replaced the one-tick `Step`) and added the sides' batched samples ([`States`], kind 6).
-pub const VERSION: u16 = 3;
+/// replaced the one-tick `Step`) and added the sides' batched samples ([`States`], kind 6);
+/// version 4 added the sides' log rows for observers ([`Rows`], kind 7).
+pub const VERSION: u16 = 4;
 
 /// Largest message accepted or produced, bytes: bounds what a hostile length prefix can
 /// make the decoder allocate, and keeps every message inside one Zenoh batch (64 KiB), which
@@ -56,6 +57,10 @@ pub const STOP_BYTES: usize = HEADER_BYTES + 18;
 pub const BOUND_BYTES: usize = HEADER_BYTES + 8;
 /// Most samples one [`Message::States`] can carry within [`MAX_MESSAGE_BYTES`].
 pub const MAX_SAMPLES: usize = (MAX_MESSAGE_BYTES - STATES_BASE_BYTES) / SAMPLE_BYTES;
+/// [`Rows`] without its values: header, column count, value count.
+pub const ROWS_BASE_BYTES: usize = HEADER_BYTES + 16;
+/// Most log rows one [`Rows`] message holds (333).
+pub const MAX_ROWS: usize = (MAX_MESSAGE_BYTES - ROWS_BASE_BYTES) / (8 * crate::log::COLUMNS.len());
 
 /// What a message is; the u16 at offset 2.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,6 +78,8 @@ pub enum Kind {
     Bound = 5,
     /// Lockstep, side → emulator: consecutive samples.
     States = 6,
+    /// Side → observers: consecutive rows of the side's log.
+    Rows = 7,
 }
 
 impl Kind {
@@ -84,6 +91,7 @@ impl Kind {
             4 => Some(Self::Stop),
             5 => Some(Self::Bound),
             6 => Some(Self::States),
+            7 => Some(Self::Rows),
             _ => None,
         }
     }
@@ -244,6 +252,33 @@ pub struct Bound {
     pub bound_s: f64,
 }
 
+/// Side → observers, on `teleop/<run>/log/<role>`: consecutive rows of the side's log,
+/// exactly as written to `<role>.csv` (the [`crate::log::COLUMNS`], in order; values may be
+/// NaN, as in the log). Sent only while someone subscribes, never blocking the side: an
+/// observer tells a lost message by a gap in `first`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rows {
+    /// Index of the first row among the rows this side has logged (header `seq`).
+    pub first: u64,
+    /// The first row's `t`, s (header `t_s`); finite.
+    pub t_s: f64,
+    /// The rows, row-major, [`crate::log::COLUMNS`]`.len()` values each.
+    pub values: Vec<f64>,
+}
+
+impl Rows {
+    /// Rows held.
+    pub fn rows(&self) -> usize {
+        self.values.len() / crate::log::COLUMNS.len()
+    }
+
+    /// Row `i`.
+    pub fn row(&self, i: usize) -> &[f64] {
+        let w = crate::log::COLUMNS.len();
+        &self.values[i * w..(i + 1) * w]
+    }
+}
+
 /// Every message of the protocol.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Message {
@@ -259,6 +294,8 @@ pub enum Message {
     Bound(Bound),
     /// A batch of lockstep samples.
     States(States),
+    /// A side's log rows.
+    Rows(Rows),
 }
 
 /// Why bytes are not a message.
@@ -400,6 +437,13 @@ struct WireStates {
 }
 
 #[derive(Serialize, Deserialize)]
+struct WireRows {
+    header: Header,
+    columns: u64,
+    values: Vec<f64>,
+}
+
+#[derive(Serialize, Deserialize)]
 struct WireRunInfo {
     header: Header,
     epoch_unix_ns: u64,
@@ -499,6 +543,30 @@ pub fn encode_states(m: &States) -> Result<Vec<u8>, CodecError> {
     ser(&w)
 }
 
+/// Encodes log rows (36 + 8·values bytes). Fails with more than [`MAX_ROWS`] rows, a
+/// partial row, or a non-finite `t_s`.
+pub fn encode_rows(m: &Rows) -> Result<Vec<u8>, CodecError> {
+    let w = crate::log::COLUMNS.len();
+    if m.values.len() > MAX_ROWS * w {
+        return Err(CodecError::TooLarge {
+            got: ROWS_BASE_BYTES + 8 * m.values.len(),
+            limit: MAX_MESSAGE_BYTES,
+        });
+    }
+    if m.values.len() % w != 0 {
+        return Err(CodecError::BadValue {
+            field: "values",
+            got: m.values.len() as u64,
+        });
+    }
+    finite("t_s", m.t_s)?;
+    ser(&WireRows {
+        header: header(Kind::Rows, m.first, m.t_s),
+        columns: w as u64,
+        values: m.values.clone(),
+    })
+}
+
 /// Encodes a run description (54 bytes).
 pub fn encode_run_info(r: &RunInfo) -> Vec<u8> {
     let w = WireRunInfo {
@@ -541,6 +609,7 @@ pub fn encode(m: &Message) -> Result<Vec<u8>, CodecError> {
         Message::Stop(s) => Ok(encode_stop(s)),
         Message::Bound(b) => Ok(encode_bound(b)),
         Message::States(s) => encode_states(s),
+        Message::Rows(r) => encode_rows(r),
     }
 }
 
@@ -734,6 +803,37 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
             }
             Ok(Message::States(m))
         }
+        Kind::Rows => {
+            let nv = count_at(bytes, HEADER_BYTES + 8).ok_or(size_error(
+                kind,
+                ROWS_BASE_BYTES as u128,
+                n,
+            ))?;
+            let expected = ROWS_BASE_BYTES as u128 + u128::from(nv) * 8;
+            if expected != n as u128 {
+                return Err(size_error(kind, expected, n));
+            }
+            let w: WireRows = de(bytes)?;
+            finite("t_s", w.header.t_s)?;
+            let width = crate::log::COLUMNS.len();
+            if w.columns != width as u64 {
+                return Err(CodecError::BadValue {
+                    field: "columns",
+                    got: w.columns,
+                });
+            }
+            if w.values.len() % width != 0 {
+                return Err(CodecError::BadValue {
+                    field: "values",
+                    got: w.values.len() as u64,
+                });
+            }
+            Ok(Message::Rows(Rows {
+                first: w.header.seq,
+                t_s: w.header.t_s,
+                values: w.values,
+            }))
+        }
         Kind::RunInfo => {
             exact(kind, RUN_INFO_BYTES, n)?;
             let w: WireRunInfo = de(bytes)?;
@@ -832,6 +932,19 @@ mod tests {
     fn arb_message() -> impl Strategy<Value = Message> {
         prop_oneof![
             arb_sample().prop_map(Message::State),
+            (
+                any::<u64>(),
+                finite_f64(),
+                0usize..4,
+                proptest::collection::vec(any::<f64>(), 0..100)
+            )
+                .prop_map(|(first, t_s, rows, pool)| {
+                    // Any f64 (NaN and infinities included), `rows` whole rows.
+                    let values = (0..rows * crate::log::COLUMNS.len())
+                        .map(|i| pool.get(i).copied().unwrap_or(i as f64))
+                        .collect();
+                    Message::Rows(Rows { first, t_s, values })
+                }),
             (
                 0u64..1 << 40,
                 finite_f64(),
@@ -1199,6 +1312,51 @@ mod tests {
             encode_steps(&steps(fits + 1)),
             Err(CodecError::TooLarge { .. })
         ));
+    }
+
+    #[test]
+    fn rows_must_be_whole_and_of_the_log_width() {
+        let w = crate::log::COLUMNS.len();
+        let m = Rows {
+            first: 7,
+            t_s: 0.007,
+            values: vec![f64::NAN; 2 * w],
+        };
+        let b = encode_rows(&m).expect("two rows");
+        assert_eq!(b.len(), ROWS_BASE_BYTES + 16 * w);
+        let Ok(Message::Rows(back)) = decode(&b) else {
+            panic!("decodes")
+        };
+        assert_eq!((back.first, back.rows()), (7, 2));
+        assert!(back.row(1).iter().all(|v| v.is_nan()));
+        let partial = Rows {
+            values: vec![0.0; w + 1],
+            ..m.clone()
+        };
+        assert!(encode_rows(&partial).is_err());
+        // A row of another width, crafted: the column count is checked.
+        let mut other = b.clone();
+        other[HEADER_BYTES..HEADER_BYTES + 8].copy_from_slice(&(w as u64 + 1).to_le_bytes());
+        assert_eq!(
+            decode(&other),
+            Err(CodecError::BadValue {
+                field: "columns",
+                got: w as u64 + 1
+            })
+        );
+        let too_many = Rows {
+            values: vec![0.0; (MAX_ROWS + 1) * w],
+            ..m.clone()
+        };
+        assert!(matches!(
+            encode_rows(&too_many),
+            Err(CodecError::TooLarge { .. })
+        ));
+        let most = Rows {
+            values: vec![0.0; MAX_ROWS * w],
+            ..m
+        };
+        assert!(encode_rows(&most).expect("the largest fits").len() <= MAX_MESSAGE_BYTES);
     }
 
     #[test]

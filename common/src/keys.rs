@@ -10,6 +10,8 @@
 //! | `teleop/<run>/state/master`, `.../state/slave` | side → emulator | `State` |
 //! | `teleop/<run>/inbox/master`, `.../inbox/slave` | emulator → side | `State` (realtime) or `Step` (lockstep) |
 //! | `teleop/<run>/control` | emulator → sides | `RunInfo` (start), `Stop` |
+//! | `teleop/<run>/log/master`, `.../log/slave` | side → observers | `Rows` |
+//! | `teleop/<run>/channel/stats` | emulator → observers | JSON (the channel's counters) |
 //! | `teleop/<run>/run/master`, `.../run/slave` | queryable on each side | reply: `RunInfo` |
 //! | `teleop/<run>/alive/master`, `.../slave`, `.../emulator` | liveliness tokens | none |
 //!
@@ -125,6 +127,16 @@ impl RunId {
         self.key(&format!("inbox/{}", Participant::from(role).as_str()))
     }
 
+    /// Where `role` publishes its log rows for observers (`teleop view`).
+    pub fn log(&self, role: Role) -> String {
+        self.key(&format!("log/{}", Participant::from(role).as_str()))
+    }
+
+    /// Where the emulator publishes the channel's counters for observers.
+    pub fn channel_stats(&self) -> String {
+        self.key("channel/stats")
+    }
+
     /// Run control from the emulator (start, stop).
     pub fn control(&self) -> String {
         self.key("control")
@@ -184,6 +196,8 @@ mod tests {
         assert_eq!(r.state(Role::Master), "teleop/exp-1.a_b/state/master");
         assert_eq!(r.inbox(Role::Slave), "teleop/exp-1.a_b/inbox/slave");
         assert_eq!(r.control(), "teleop/exp-1.a_b/control");
+        assert_eq!(r.log(Role::Slave), "teleop/exp-1.a_b/log/slave");
+        assert_eq!(r.channel_stats(), "teleop/exp-1.a_b/channel/stats");
         assert_eq!(r.run_info(Role::Slave), "teleop/exp-1.a_b/run/slave");
         assert_eq!(r.run_info_all(), "teleop/exp-1.a_b/run/*");
         assert_eq!(

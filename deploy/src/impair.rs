@@ -44,24 +44,11 @@ pub struct ImpairArgs {
 /// Runs the command: one query, the answer on stdout (or the refusal as the error).
 pub fn run(a: ImpairArgs) -> Result<()> {
     let run = RunId::new(&a.run_id).with_context(|| format!("--run-id {:?}", a.run_id))?;
-    let config = match (&a.zenoh_config, &a.connect) {
-        (Some(path), _) => zenoh::Config::from_file(path)
-            .map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?,
-        (None, Some(ep)) => {
-            let mut c = zenoh::Config::default();
-            let set = |c: &mut zenoh::Config, k: &str, v: &str| {
-                c.insert_json5(k, v)
-                    .map_err(|e| anyhow::anyhow!("client config {k}: {e}"))
-            };
-            set(&mut c, "mode", "\"client\"")?;
-            set(&mut c, "connect/endpoints", &serde_json::json!([ep]).to_string())?;
-            set(&mut c, "scouting/multicast/enabled", "false")?;
-            c
-        }
-        (None, None) => bail!(
-            "say how to reach the run: --zenoh-config RUN_DIR/zenoh/operator.json5 (an authenticated run: only the operator identity may change the channel), or --connect EP --insecure"
-        ),
-    };
+    let config = client_config(
+        a.zenoh_config.as_deref(),
+        a.connect.as_deref(),
+        "--zenoh-config RUN_DIR/zenoh/operator.json5 (an authenticated run: only the operator identity may change the channel)",
+    )?;
     let timeout = Duration::try_from_secs_f64(a.timeout_s)
         .ok()
         .filter(|d| !d.is_zero())
@@ -103,4 +90,34 @@ pub fn run(a: ImpairArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The Zenoh configuration of a foreign client of a run: `file` (an identity's configuration
+/// written by `teleop up`, `teleop creds` or `teleop certs`), or a plain client of `connect`
+/// (a run started with `--insecure`). `which` says which file to give when neither is.
+pub fn client_config(
+    file: Option<&std::path::Path>,
+    connect: Option<&str>,
+    which: &str,
+) -> Result<zenoh::Config> {
+    match (file, connect) {
+        (Some(path), _) => zenoh::Config::from_file(path)
+            .map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display())),
+        (None, Some(ep)) => {
+            let mut c = zenoh::Config::default();
+            let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+                c.insert_json5(k, v)
+                    .map_err(|e| anyhow::anyhow!("client config {k}: {e}"))
+            };
+            set(&mut c, "mode", "\"client\"")?;
+            set(
+                &mut c,
+                "connect/endpoints",
+                &serde_json::json!([ep]).to_string(),
+            )?;
+            set(&mut c, "scouting/multicast/enabled", "false")?;
+            Ok(c)
+        }
+        (None, None) => bail!("say how to reach the run: {which}, or --connect EP --insecure"),
+    }
 }

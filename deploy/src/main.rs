@@ -1,11 +1,14 @@
 //! `teleop`: run experiments in-process (`sim`), launch the distributed system (`up`), and
-//! turn logs into tables and figures (`report`, `paper`, `sweep`), measure speed (`bench`).
+//! turn logs into tables and figures (`report`, `paper`, `sweep`), measure speed (`bench`),
+//! show a run live in Foxglove (`view`) and keep it as MCAP (`export`).
 //!
 //! Each subcommand lives in its own module with its own clap `Args`.
 
 mod bench;
 mod common_args;
 mod creds;
+mod export;
+mod fox;
 mod impair;
 mod outage;
 mod paper;
@@ -15,6 +18,7 @@ mod report;
 mod sim_cmd;
 mod sweep;
 mod up;
+mod view;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -39,6 +43,10 @@ enum Cmd {
     Up(up::UpArgs),
     /// Plot a run directory's logs (PNG and SVG).
     Report(report::ReportArgs),
+    /// Serve a running experiment live over the Foxglove WebSocket protocol (an observer).
+    View(view::ViewArgs),
+    /// Write a run directory as an MCAP recording (Foxglove, Rerun): the live view's topics.
+    Export(export::ExportArgs),
     /// Run every paper scenario and write the paper's figures and a table.
     Paper(paper::PaperArgs),
     /// Run the cartesian product of scenario overrides in parallel.
@@ -82,6 +90,8 @@ fn run() -> Result<()> {
         Some(Cmd::Sim(a)) => sim_cmd::run(a),
         Some(Cmd::Up(a)) => up::run(a),
         Some(Cmd::Report(a)) => report::run(a),
+        Some(Cmd::Export(a)) => export::run(a),
+        Some(Cmd::View(a)) => view::run(a),
         Some(Cmd::Paper(a)) => paper::run(a),
         Some(Cmd::Sweep(a)) => sweep::run(a),
         Some(Cmd::Bench(a)) => bench::run(a),

@@ -63,6 +63,16 @@ pub struct UpArgs {
     /// per tick). The logs are the same either way.
     #[arg(long, value_name = "TICKS")]
     pub lookahead_ticks: Option<u64>,
+    /// Also start the live view (`teleop view`, as the operator identity, so Foxglove's
+    /// Parameters panel changes the channel) and print the URL to open in Foxglove.
+    #[arg(long)]
+    pub view: bool,
+    /// Port of the live view (0: one the OS picks).
+    #[arg(long, default_value_t = 8765, value_name = "P")]
+    pub view_port: u16,
+    /// Record the run live into this MCAP file (through the live view; starts it).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 impl Default for UpArgs {
@@ -79,6 +89,9 @@ impl Default for UpArgs {
             tls: false,
             port: None,
             lookahead_ticks: None,
+            view: false,
+            view_port: 8765,
+            record: None,
         }
     }
 }
@@ -324,6 +337,7 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     phase("credentials and staging written");
     let started = Instant::now();
     let mut procs: Vec<Proc> = Vec::new();
+    let mut view: Option<Child> = None;
     for (name, program) in PROGRAMS {
         let log = logs.join(format!("{name}.log"));
         let file =
@@ -379,6 +393,29 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             log,
         });
         phase(&format!("{name} started"));
+        if name == "emulator" && (a.view || a.record.is_some()) {
+            // Before the sides, so its subscriptions are there from their first row.
+            match start_view(
+                a,
+                &run_id,
+                kit_dir.as_deref(),
+                &endpoint,
+                &logs,
+                staging.dir(),
+            ) {
+                Ok((child, url)) => {
+                    if !a.quiet || a.view {
+                        println!("up: live view on {url}: open it in Foxglove (Open connection → Foxglove WebSocket), layout deploy/foxglove/teleop-layout.json");
+                    }
+                    view = Some(child);
+                }
+                Err(e) => {
+                    terminate(&mut procs);
+                    return Err(e);
+                }
+            }
+            phase("view started");
+        }
     }
     let limit = Duration::from_secs_f64(a.start_timeout_s + 2.0 * scn.duration_s + 60.0);
     let mut next_line = Instant::now() + Duration::from_secs(1);
@@ -414,6 +451,8 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     }
     let wall = started.elapsed();
     phase("every process ended");
+    // The view ends by itself after the emulator's final status.
+    let view_failed = view.map(|c| end_view(c, &logs)).and_then(|r| r.err());
     let bad: Vec<String> = procs
         .iter()
         .filter(|p| !p.status.is_some_and(|s| s.success()))
@@ -461,11 +500,129 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
         .commit()
         .context("moving the run's files into place")?;
     phase("combined");
+    if let Some(e) = view_failed {
+        print_summary(&summary, out);
+        bail!("the run completed, but {e}");
+    }
     if shutdown.is_requested() || summary.master.interrupted || summary.slave.interrupted {
         print_summary(&summary, out);
         bail!("interrupted: the logs hold the rows run so far");
     }
     Ok((summary, wall))
+}
+
+/// How long the live view may take to serve.
+const VIEW_READY: Duration = Duration::from_secs(20);
+
+/// Starts `teleop view` for the run and waits for its URL line.
+fn start_view(
+    a: &UpArgs,
+    run_id: &str,
+    kit: Option<&Path>,
+    endpoint: &str,
+    logs: &Path,
+    out: &Path,
+) -> Result<(Child, String)> {
+    let log = logs.join("view.log");
+    let file =
+        std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
+    let exe = std::env::current_exe().context("locating this executable")?;
+    let mut cmd = Command::new(exe);
+    cmd.arg("view").args(["--run-id", run_id]);
+    if let Some(p) = &a.scn.scenario {
+        cmd.arg("--scenario").arg(std::fs::canonicalize(p)?);
+    }
+    for set in &a.scn.sets {
+        cmd.args(["--set", set]);
+    }
+    cmd.args(["--exit-with-parent", &std::process::id().to_string()]);
+    // It waits for the run as long as the sides do, plus the time they may take to start.
+    cmd.args(["--start-timeout-s", &(a.start_timeout_s + 10.0).to_string()]);
+    match kit {
+        Some(d) => {
+            cmd.arg("--zenoh-config")
+                .arg(d.join(config_file(Identity::Operator)));
+        }
+        None => {
+            cmd.args(["--connect", endpoint, "--insecure"]);
+        }
+    }
+    cmd.arg("--port").arg(a.view_port.to_string());
+    cmd.arg("--out").arg(out);
+    if let Some(r) = &a.record {
+        cmd.arg("--record").arg(r);
+    }
+    cmd.stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::from(file.try_clone()?));
+    let mut child = cmd.spawn().context("starting teleop view")?;
+    let (tx, rx) = std::sync::mpsc::channel();
+    if let Some(stdout) = child.stdout.take() {
+        let mut file = file;
+        std::thread::spawn(move || {
+            let mut sent = false;
+            for line in BufReader::new(stdout).lines().map_while(|l| l.ok()) {
+                if !sent {
+                    if let Some(url) = line
+                        .strip_prefix("view: ")
+                        .and_then(|l| l.split_whitespace().next())
+                    {
+                        let _ = tx.send(url.to_string());
+                        sent = true;
+                    }
+                }
+                let _ = writeln!(file, "{line}");
+            }
+        });
+    }
+    let deadline = Instant::now() + VIEW_READY;
+    loop {
+        if let Ok(url) = rx.recv_timeout(Duration::from_millis(20)) {
+            return Ok((child, url));
+        }
+        if let Some(st) = child.try_wait()? {
+            bail!(
+                "the live view exited ({st}) before serving: {}",
+                last_error_line(&log).unwrap_or_else(|| format!("see {}", log.display()))
+            );
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            bail!(
+                "the live view did not serve within {VIEW_READY:?}; see {}",
+                log.display()
+            );
+        }
+    }
+}
+
+/// Waits for the view to end after the run (it ends by itself within a second of the
+/// emulator's final status; SIGTERM after 10 s); an error names why it failed.
+fn end_view(mut c: Child, logs: &Path) -> Result<()> {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let st = loop {
+        if let Some(st) = c.try_wait()? {
+            break st;
+        }
+        if Instant::now() > deadline {
+            let _ = Command::new("kill")
+                .arg("-TERM")
+                .arg(c.id().to_string())
+                .status();
+            break c.wait()?;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    if st.success() {
+        Ok(())
+    } else {
+        let log = logs.join("view.log");
+        bail!(
+            "the live view failed ({st}): {}",
+            last_error_line(&log).unwrap_or_else(|| format!("see {}", log.display()))
+        )
+    }
 }
 
 fn parse_progress(line: &str) -> Option<Seen> {
@@ -484,7 +641,7 @@ fn last_error_line(log: &Path) -> Option<String> {
     let text = std::fs::read_to_string(log).ok()?;
     text.lines()
         .rev()
-        .find(|l| l.contains("ERROR") || l.starts_with("teleop-"))
+        .find(|l| l.contains("ERROR") || l.starts_with("teleop-") || l.starts_with("error: "))
         .map(str::to_string)
 }
 

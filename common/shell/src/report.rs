@@ -18,6 +18,28 @@ use teleop_common::metrics::{Columns, Metrics, MetricsAcc};
 use teleop_common::scenario::Scenario;
 use teleop_common::sim::{Role, RunFacts, RxStats, Side, Summary};
 
+/// The channel as the emulator sees it during a run: JSON on `teleop/<run>/channel/stats`,
+/// every [`STATUS_EVERY`] in real time and once at the end (both clocks), only while an
+/// observer subscribes. The counters are those of `channel.json`, so far.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChannelStatus {
+    /// The emulator's tick.
+    pub tick: u64,
+    /// `tick · dt`, s.
+    pub t_s: f64,
+    /// The run ended: these are the final counters.
+    pub end: bool,
+    /// Master → slave so far.
+    pub to_slave: ChannelStats,
+    /// Slave → master so far.
+    pub to_master: ChannelStats,
+    /// Every change applied so far (schedule and live), as in `channel.json`.
+    pub changes: Vec<teleop_common::channel::schedule::Applied>,
+}
+
+/// How often the realtime emulator publishes a [`ChannelStatus`].
+pub const STATUS_EVERY: std::time::Duration = std::time::Duration::from_millis(100);
+
 /// Messages a process received and dropped for reasons outside [`RxStats`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LinkStats {
@@ -43,6 +65,10 @@ pub struct LinkStats {
     /// Realtime: puts that failed (not sent).
     #[serde(default)]
     pub put_errors: u64,
+    /// `Rows` messages of this side's log published for observers (`teleop view`); rows
+    /// are published only while an observer subscribes, so 0 without one.
+    #[serde(default)]
+    pub log_messages: u64,
 }
 
 /// Timing of a realtime control loop.

@@ -35,8 +35,10 @@ pub const CHANNEL_JSON: &str = "channel.json";
 pub const SUMMARY_JSON: &str = "summary.json";
 /// The scenario as run (normalised, overrides applied).
 pub const SCENARIO_TOML: &str = "scenario.toml";
+/// What the live view (`teleop view`, `teleop up --view`) received and showed.
+pub const VIEW_JSON: &str = "view.json";
 /// Every file a run writes.
-pub const RUN_FILES: [&str; 7] = [
+pub const RUN_FILES: [&str; 8] = [
     MASTER_CSV,
     SLAVE_CSV,
     MASTER_JSON,
@@ -44,6 +46,7 @@ pub const RUN_FILES: [&str; 7] = [
     CHANNEL_JSON,
     SUMMARY_JSON,
     SCENARIO_TOML,
+    VIEW_JSON,
 ];
 
 /// File name of a side's log.
@@ -267,6 +270,18 @@ pub const ROW_QUEUE: usize = 16_384;
 
 type Row = [f64; COLUMNS.len()];
 
+/// What else the writer thread does with each row it writes (the side's [`crate::side`]
+/// publishes them for observers): called on the writer thread, never on the loop's.
+pub trait RowTap: Send {
+    /// A row, in order, as written.
+    fn row(&mut self, row: &[f64]);
+    /// The queue is empty for now (the loop is ahead by nothing): hand on what waits,
+    /// if it has waited long enough.
+    fn idle(&mut self);
+    /// The last row was written.
+    fn finish(&mut self);
+}
+
 /// A side's log written while the run goes: the loop hands each row to a lock-free,
 /// preallocated queue; a writer thread formats and writes it to a temporary file, renamed
 /// to the final name by [`CsvWriter::finish`]. Memory does not grow with the run.
@@ -283,6 +298,11 @@ pub struct CsvWriter {
 impl CsvWriter {
     /// Starts writing `path` (under its partial name until finished).
     pub fn create(path: &Path) -> std::io::Result<Self> {
+        Self::create_with_tap(path, None)
+    }
+
+    /// [`CsvWriter::create`] that also hands every row to `tap`, on the writer thread.
+    pub fn create_with_tap(path: &Path, mut tap: Option<Box<dyn RowTap>>) -> std::io::Result<Self> {
         let tmp = partial_name(path);
         let f = std::fs::File::create(&tmp)?;
         let queue = Arc::new(ArrayQueue::<Row>::new(ROW_QUEUE));
@@ -299,6 +319,9 @@ impl CsvWriter {
                     let finished = d.load(Ordering::Acquire);
                     while let Some(r) = q.pop() {
                         format_rows(&r, r.len(), &mut out);
+                        if let Some(t) = tap.as_mut() {
+                            t.row(&r);
+                        }
                         rows += 1;
                         if out.len() >= 1 << 15 {
                             w.write_all(&out)?;
@@ -308,7 +331,13 @@ impl CsvWriter {
                     if finished {
                         break;
                     }
+                    if let Some(t) = tap.as_mut() {
+                        t.idle();
+                    }
                     std::thread::sleep(Duration::from_millis(5));
+                }
+                if let Some(t) = tap.as_mut() {
+                    t.finish();
                 }
                 w.write_all(&out)?;
                 w.flush()?;

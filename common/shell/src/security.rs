@@ -99,7 +99,12 @@ fn rules_of(who: Identity, p: &str) -> Vec<Rule> {
     use Identity::*;
     let side = |me: &str| {
         vec![
-            rule(true, &["put"], &[&format!("state/{me}")], p),
+            rule(
+                true,
+                &["put"],
+                &[&format!("state/{me}"), &format!("log/{me}")],
+                p,
+            ),
             rule(
                 true,
                 &["declare_subscriber"],
@@ -130,7 +135,7 @@ fn rules_of(who: Identity, p: &str) -> Vec<Rule> {
             rule(
                 true,
                 &["put"],
-                &["inbox/master", "inbox/slave", "control"],
+                &["inbox/master", "inbox/slave", "control", "channel/stats"],
                 p,
             ),
             rule(
@@ -608,8 +613,16 @@ mod tests {
             ("master", "state/slave", false),
             ("master", "inbox/slave", false),
             ("master", "control", false),
+            ("master", "log/master", true),
+            ("master", "log/slave", false),
             ("slave", "state/slave", true),
+            ("slave", "log/slave", true),
             ("slave", "inbox/master", false),
+            ("emulator", "channel/stats", true),
+            ("emulator", "log/master", false),
+            ("observer", "log/master", false),
+            ("observer", "channel/stats", false),
+            ("operator", "channel/stats", false),
             ("emulator", "inbox/slave", true),
             ("emulator", "inbox/master", true),
             ("emulator", "control", true),

@@ -401,6 +401,22 @@ pub async fn publisher(
         .map_err(zerr("declaring a publisher"))
 }
 
+/// Declares a publisher for observers (log rows, channel counters): it drops rather than
+/// block and yields to the run's own traffic (lower priority). Express, so a process's
+/// last message is on the wire before it exits.
+pub async fn observer_publisher(
+    session: &Session,
+    key: String,
+) -> Result<Publisher<'static>, ShellError> {
+    session
+        .declare_publisher(key)
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::DataLow)
+        .express(true)
+        .await
+        .map_err(zerr("declaring a publisher"))
+}
+
 /// Publishes bytes from a synchronous thread.
 pub fn put(p: &Publisher<'static>, bytes: Vec<u8>) -> Result<(), ShellError> {
     p.put(bytes).wait().map_err(zerr("publishing"))

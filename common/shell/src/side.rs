@@ -26,7 +26,7 @@ use crate::clock::WallClock;
 use crate::ingress::{Control, Handover, Inlet};
 use crate::report::{write_json, LinkStats, LockstepTime, LoopStats, SideReport};
 use crate::rules::Deadlines;
-use crate::rundir::{csv_name, json_name, CsvWriter};
+use crate::rundir::{csv_name, json_name, CsvWriter, RowTap};
 use crate::session::{self, announce, put, Delivery, Event, Events};
 use crate::shutdown::Shutdown;
 use crate::stats::Hist;
@@ -148,7 +148,11 @@ pub async fn run_side(
 
     let side = Side::new(scn, role);
     let csv = run.out.join(csv_name(role));
-    let writer = CsvWriter::create(&csv).map_err(|source| ShellError::Io { path: csv, source })?;
+    let log_publisher = session::observer_publisher(&session, run.run_id.log(role)).await?;
+    let log_messages = Arc::new(AtomicU64::new(0));
+    let tap = LogTap::new(log_publisher, log_messages.clone());
+    let writer = CsvWriter::create_with_tap(&csv, Some(Box::new(tap)))
+        .map_err(|source| ShellError::Io { path: csv, source })?;
     let (tx, rx) = tokio::sync::oneshot::channel();
     let thread_cfg = cfg.clone();
     std::thread::Builder::new()
@@ -174,6 +178,7 @@ pub async fn run_side(
                 wall_s: 0.0,
                 pending: Vec::new(),
                 lockstep_time: None,
+                log_messages,
             };
             let r = l.run();
             let _ = tx.send((l, r));
@@ -188,6 +193,87 @@ pub async fn run_side(
     let ended_early = result.as_ref().err().map(|e| e.to_string());
     let report = l.finish(&run.out, ended_early)?;
     result.map(|()| report)
+}
+
+/// Log rows per `Rows` message at most (a message every 50 ms of a lockstep run's steps).
+const LOG_ROWS_PER_MESSAGE: usize = 50;
+
+/// A partial batch of log rows goes out once its first row has waited this long (realtime:
+/// 50 messages a second per side).
+const LOG_ROWS_WAIT: Duration = Duration::from_millis(20);
+
+/// Publishes the side's log rows for observers, on the log writer's thread (never the
+/// loop's): [`codec::Rows`] of up to [`LOG_ROWS_PER_MESSAGE`] rows on `teleop/<run>/log/<role>`,
+/// only while someone subscribes (otherwise the rows are only counted, so the row index
+/// stays the log's), on a publisher that drops rather than block.
+struct LogTap {
+    publisher: Publisher<'static>,
+    batch: Vec<f64>,
+    first: u64,
+    next: u64,
+    since: Instant,
+    published: Arc<AtomicU64>,
+}
+
+impl LogTap {
+    fn new(publisher: Publisher<'static>, published: Arc<AtomicU64>) -> Self {
+        Self {
+            publisher,
+            batch: Vec::with_capacity(LOG_ROWS_PER_MESSAGE * teleop_common::log::COLUMNS.len()),
+            first: 0,
+            next: 0,
+            since: Instant::now(),
+            published,
+        }
+    }
+
+    fn flush(&mut self) {
+        if self.batch.is_empty() {
+            return;
+        }
+        let m = codec::Rows {
+            first: self.first,
+            t_s: self.batch[0],
+            values: std::mem::take(&mut self.batch),
+        };
+        if session::matches(&self.publisher) {
+            match codec::encode_rows(&m) {
+                Ok(b) => match put(&self.publisher, b) {
+                    Ok(()) => {
+                        self.published.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Err(e) => tracing::debug!(error = %e, "cannot publish log rows"),
+                },
+                Err(e) => tracing::debug!(error = %e, "log rows not encodable"),
+            }
+        }
+        self.batch = m.values;
+        self.batch.clear();
+    }
+}
+
+impl RowTap for LogTap {
+    fn row(&mut self, row: &[f64]) {
+        if self.batch.is_empty() {
+            self.first = self.next;
+            self.since = Instant::now();
+        }
+        self.batch.extend_from_slice(row);
+        self.next += 1;
+        if self.batch.len() >= LOG_ROWS_PER_MESSAGE * row.len().max(1) {
+            self.flush();
+        }
+    }
+
+    fn idle(&mut self) {
+        if self.since.elapsed() >= LOG_ROWS_WAIT {
+            self.flush();
+        }
+    }
+
+    fn finish(&mut self) {
+        self.flush();
+    }
 }
 
 /// Realtime: samples the publisher thread may fall behind by (64 ms at 1 kHz).
@@ -295,6 +381,8 @@ struct SideLoop {
     pending: Vec<Event>,
     /// Lockstep: where the time went.
     lockstep_time: Option<LockstepTime>,
+    /// `Rows` messages the log writer published for observers.
+    log_messages: Arc<AtomicU64>,
 }
 
 impl SideLoop {
@@ -683,11 +771,13 @@ impl SideLoop {
         }
         let log_rows_lost = self.writer.lost();
         let epoch = self.epoch();
+        let log_messages = self.log_messages.clone();
         let lost = crate::report::departures(&self.events.departures(), epoch);
         let csv = out.join(csv_name(self.role));
         self.writer
             .finish()
             .map_err(|source| ShellError::Io { path: csv, source })?;
+        self.link.log_messages = log_messages.load(Ordering::Relaxed);
         let report = SideReport {
             role: self.role,
             clock: self.cfg.run.clock,

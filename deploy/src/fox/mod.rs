@@ -1,0 +1,620 @@
+//! The Foxglove topics of a run, from its log rows: one conversion for the live view
+//! (`teleop view`, rows from the sides' `log/<role>` keys) and for recordings
+//! (`teleop export` from the CSV logs, `teleop up --record` from the live rows), so a file
+//! and a live session show the same topics with the same schemas.
+//!
+//! Topics (README "Live view and recordings" lists the fields):
+//!
+//! | topic | schema | when |
+//! |---|---|---|
+//! | `/scene` | `foxglove.SceneUpdate` | both arms, the wall, the end-effector paths; every [`SCENE_EVERY`] steps |
+//! | `/master/joints`, `/slave/joints` | `teleop.Joints` (JSON) | every logged step |
+//! | `/master/remote`, `/slave/remote` | `teleop.Remote` | every logged step |
+//! | `/master/torque`, `/slave/torque` | `teleop.Torque` | every logged step |
+//! | `/master/estimate`, `/slave/estimate` | `teleop.Estimate` | every logged step |
+//! | `/master/effector`, `/slave/effector` | `teleop.Effector` | every logged step |
+//! | `/sync` | `teleop.Sync` | every step both arms logged |
+//! | `/link/to_slave`, `/link/to_master` | `teleop.Arrival` | each fresh sample a side took |
+//! | `/channel/stats` | `teleop.ChannelStatus` | the emulator's counters |
+//! | `/events` | `foxglove.Log` | safe behaviour entered / left, channel changes |
+
+pub mod render;
+
+use anyhow::{Context as _, Result};
+use foxglove::messages::{
+    line_primitive, log, Color, CubePrimitive, LinePrimitive, Log, Point3, Pose, Quaternion,
+    SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3,
+};
+use foxglove::{Channel, ChannelBuilder, Context, PartialMetadata, RawChannel, Schema};
+use serde_json::{json, Value};
+use std::collections::VecDeque;
+use std::sync::Arc;
+use teleop_common::channel::schedule::Applied;
+use teleop_common::log::COLUMNS;
+use teleop_common::scenario::Scenario;
+use teleop_common::sim::Role;
+use teleop_common::world::Wall;
+use teleop_shell::report::ChannelStatus;
+
+/// The scene is sent every this many steps (100 Hz at the paper's 1 kHz).
+pub const SCENE_EVERY: u64 = 10;
+
+/// End-effector path: one point every this many steps, at most [`PATH_POINTS`] of them.
+const PATH_EVERY: u64 = 20;
+const PATH_POINTS: usize = 2000;
+
+/// Rows of one side the pairing with the other side's keeps waiting (10 s at 1 kHz).
+const PAIR_WAIT: usize = 10_000;
+
+/// Index of each log column, checked against [`COLUMNS`] at compile time.
+mod col {
+    pub const T: usize = 0;
+    pub const Q: usize = 1;
+    pub const DQ: usize = 3;
+    pub const DDQ: usize = 5;
+    pub const TAU: usize = 7;
+    pub const TAU_EXT: usize = 9;
+    pub const TR: usize = 11;
+    pub const QR: usize = 12;
+    pub const DQR: usize = 14;
+    pub const THETA: usize = 16;
+    pub const X: usize = 19;
+    pub const FX: usize = 21;
+}
+const _: () = {
+    assert!(COLUMNS.len() == 23);
+    assert!(col::FX + 2 == COLUMNS.len());
+};
+
+fn side_name(r: Role) -> &'static str {
+    match r {
+        Role::Master => "master",
+        Role::Slave => "slave",
+    }
+}
+
+/// The JSON schema of each custom topic.
+fn schema(name: &str) -> Value {
+    let num = json!({"type": "number"});
+    let pair = json!({"type": "array", "items": {"type": ["number", "null"]}, "minItems": 2, "maxItems": 2});
+    let triple = json!({"type": "array", "items": {"type": ["number", "null"]}, "minItems": 3, "maxItems": 3});
+    let (title, props) = match name {
+        "teleop.Joints" => (
+            "Joint state of one arm (rad, rad/s, rad/s²; q_deg in degrees)",
+            json!({"t": num, "k": {"type": "integer"}, "q": pair, "dq": pair, "ddq": pair, "q_deg": pair}),
+        ),
+        "teleop.Remote" => (
+            "The remote sample the side uses (null: none, before the first or in the safe behaviour)",
+            json!({"t": num, "tr": {"type": ["number", "null"]}, "age_ms": {"type": ["number", "null"]}, "q": pair, "dq": pair, "safe": {"type": "boolean"}}),
+        ),
+        "teleop.Torque" => (
+            "Control torque and external (hand or wall) torque, N·m",
+            json!({"t": num, "tau": pair, "tau_ext": pair}),
+        ),
+        "teleop.Estimate" => (
+            "Parameter estimate θ̂ against the true θ; error = max|θ̂−θ| / min θ",
+            json!({"t": num, "theta_hat": triple, "theta": triple, "error": {"type": ["number", "null"]}}),
+        ),
+        "teleop.Effector" => (
+            "End effector position (m) and the external force on it (N)",
+            json!({"t": num, "x": num, "y": num, "fx": num, "fy": num, "force_n": num}),
+        ),
+        "teleop.Sync" => (
+            "Synchronisation error q_m − q_s at the same step, degrees",
+            json!({"t": num, "error_deg": num, "joint_deg": pair}),
+        ),
+        "teleop.Arrival" => (
+            "A fresh remote sample the receiving side took: its delay and the samples skipped since the previous one",
+            json!({"t": num, "seq": {"type": "integer"}, "delay_ms": num, "skipped": {"type": "integer"}}),
+        ),
+        "teleop.ChannelStatus" => (
+            "The emulator's channel counters so far (channel.json's fields)",
+            json!({"t": num, "end": {"type": "boolean"}, "to_slave": {"type": "object"}, "to_master": {"type": "object"}, "changes": {"type": "integer"}}),
+        ),
+        _ => ("", json!({})),
+    };
+    json!({"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title, "type": "object", "properties": props})
+}
+
+fn json_channel(ctx: &Arc<Context>, topic: &str, schema_name: &str) -> Result<Arc<RawChannel>> {
+    let s = serde_json::to_vec(&schema(schema_name))?;
+    ChannelBuilder::new(topic)
+        .context(ctx)
+        .message_encoding("json")
+        .schema(Schema::new(schema_name, "jsonschema", s))
+        .build_raw()
+        .with_context(|| format!("declaring the topic {topic}"))
+}
+
+/// JSON of a float; NaN and infinities are null (JSON has neither).
+fn f(v: f64) -> Value {
+    if v.is_finite() {
+        json!(v)
+    } else {
+        Value::Null
+    }
+}
+
+fn pair(r: &[f64], at: usize) -> Value {
+    json!([f(r[at]), f(r[at + 1])])
+}
+
+/// One side's topics and what its rows imply (the fresh samples, the safe behaviour).
+#[derive(Debug)]
+struct SideTopics {
+    role: Role,
+    joints: Arc<RawChannel>,
+    remote: Arc<RawChannel>,
+    torque: Arc<RawChannel>,
+    estimate: Arc<RawChannel>,
+    effector: Arc<RawChannel>,
+    /// The arrivals at this side: `/link/to_<this side>`.
+    arrivals: Arc<RawChannel>,
+    theta: [f64; 3],
+    /// `tr` of the previous row (NaN: none).
+    last_tr: f64,
+    /// Whether this side has had a remote sample.
+    had_remote: bool,
+    /// Rows (k, q1, q2, x, y) waiting for the other side's row of the same step.
+    waiting: VecDeque<(u64, [f64; 4])>,
+    path: VecDeque<Point3>,
+}
+
+/// Messages written per topic so far.
+pub type Counts = std::collections::BTreeMap<String, u64>;
+
+/// Converts a run's rows and channel statuses into Foxglove messages on `ctx`'s channels,
+/// so whatever sinks the context has (a WebSocket server, an MCAP writer) get them.
+#[derive(Debug)]
+pub struct Feed {
+    epoch_unix_ns: u64,
+    dt_s: f64,
+    links: (f64, f64),
+    wall: Wall,
+    sides: [SideTopics; 2],
+    sync: Arc<RawChannel>,
+    scene: Channel<SceneUpdate>,
+    events: Channel<Log>,
+    status: Arc<RawChannel>,
+    changes_seen: usize,
+    counts: Counts,
+    last_scene_k: Option<u64>,
+    /// Keep the last scene at or before this step (`None`: the last one).
+    keep_until: Option<u64>,
+    kept: Option<(f64, SceneUpdate)>,
+}
+
+impl Feed {
+    /// The topics of a run of `scn` that started at `epoch_unix_ns` (message times are
+    /// `epoch + t`).
+    pub fn new(ctx: &Arc<Context>, scn: &Scenario, epoch_unix_ns: u64) -> Result<Self> {
+        let side = |role: Role| -> Result<SideTopics> {
+            let n = side_name(role);
+            let th = teleop_common::sim::Side::new(scn, role).theta();
+            Ok(SideTopics {
+                role,
+                joints: json_channel(ctx, &format!("/{n}/joints"), "teleop.Joints")?,
+                remote: json_channel(ctx, &format!("/{n}/remote"), "teleop.Remote")?,
+                torque: json_channel(ctx, &format!("/{n}/torque"), "teleop.Torque")?,
+                estimate: json_channel(ctx, &format!("/{n}/estimate"), "teleop.Estimate")?,
+                effector: json_channel(ctx, &format!("/{n}/effector"), "teleop.Effector")?,
+                arrivals: json_channel(ctx, &format!("/link/to_{n}"), "teleop.Arrival")?,
+                theta: th,
+                last_tr: f64::NAN,
+                had_remote: false,
+                waiting: VecDeque::new(),
+                path: VecDeque::new(),
+            })
+        };
+        Ok(Self {
+            epoch_unix_ns,
+            dt_s: scn.dt_s,
+            links: (scn.robot.l1_m, scn.robot.le_m),
+            wall: scn.slave.wall.clone(),
+            sides: [side(Role::Master)?, side(Role::Slave)?],
+            sync: json_channel(ctx, "/sync", "teleop.Sync")?,
+            scene: ChannelBuilder::new("/scene").context(ctx).build(),
+            events: ChannelBuilder::new("/events").context(ctx).build(),
+            status: json_channel(ctx, "/channel/stats", "teleop.ChannelStatus")?,
+            changes_seen: 0,
+            counts: Counts::new(),
+            last_scene_k: None,
+            keep_until: Some(0),
+            kept: None,
+        })
+    }
+
+    /// Keep a copy of the last `/scene` message at or before step `k` (`None`: the last
+    /// of the run) for [`Feed::kept_scene`]; by default none is kept.
+    pub fn keep_scene_until(&mut self, k: Option<u64>) {
+        self.keep_until = k;
+        self.kept = None;
+    }
+
+    /// The scene kept ([`Feed::keep_scene_until`]) and its time, s.
+    pub fn kept_scene(&self) -> Option<&(f64, SceneUpdate)> {
+        self.kept.as_ref()
+    }
+
+    /// Messages written per topic so far.
+    pub fn counts(&self) -> &Counts {
+        &self.counts
+    }
+
+    fn time(&self, t_s: f64) -> u64 {
+        self.epoch_unix_ns
+            .saturating_add((t_s.max(0.0) * 1e9).round() as u64)
+    }
+
+    fn put(counts: &mut Counts, ch: &RawChannel, log_time: u64, v: &Value) {
+        if let Ok(b) = serde_json::to_vec(v) {
+            ch.log_with_meta(&b, PartialMetadata::with_log_time(log_time));
+            *counts.entry(ch.topic().to_string()).or_default() += 1;
+        }
+    }
+
+    fn event(&mut self, t_s: f64, level: log::Level, name: &str, message: String) {
+        let at = self.time(t_s);
+        let m = Log {
+            timestamp: Some(stamp(at)),
+            level: level as i32,
+            message,
+            name: name.to_string(),
+            file: String::new(),
+            line: 0,
+        };
+        self.events
+            .log_with_meta(&m, PartialMetadata::with_log_time(at));
+        *self.counts.entry("/events".into()).or_default() += 1;
+    }
+
+    /// One log row of `role` (the [`COLUMNS`], in order), in step order.
+    pub fn row(&mut self, role: Role, r: &[f64]) {
+        if r.len() != COLUMNS.len() || !r[col::T].is_finite() {
+            return;
+        }
+        let i = match role {
+            Role::Master => 0,
+            Role::Slave => 1,
+        };
+        let t = r[col::T];
+        let at = self.time(t);
+        let k = (t / self.dt_s).round() as u64;
+        let s = &mut self.sides[i];
+        let c = &mut self.counts;
+        Self::put(
+            c,
+            &s.joints,
+            at,
+            &json!({"t": t, "k": k, "q": pair(r, col::Q), "dq": pair(r, col::DQ), "ddq": pair(r, col::DDQ),
+                "q_deg": [f(r[col::Q].to_degrees()), f(r[col::Q + 1].to_degrees())]}),
+        );
+        let tr = r[col::TR];
+        let safe = s.had_remote && !tr.is_finite();
+        Self::put(
+            c,
+            &s.remote,
+            at,
+            &json!({"t": t, "tr": f(tr), "age_ms": f((t - tr) * 1e3), "q": pair(r, col::QR), "dq": pair(r, col::DQR), "safe": safe}),
+        );
+        Self::put(
+            c,
+            &s.torque,
+            at,
+            &json!({"t": t, "tau": pair(r, col::TAU), "tau_ext": pair(r, col::TAU_EXT)}),
+        );
+        let th = &r[col::THETA..col::THETA + 3];
+        let min = s.theta.iter().copied().fold(f64::INFINITY, f64::min);
+        let err = th
+            .iter()
+            .zip(&s.theta)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+            / min;
+        Self::put(
+            c,
+            &s.estimate,
+            at,
+            &json!({"t": t, "theta_hat": [f(th[0]), f(th[1]), f(th[2])], "theta": s.theta, "error": f(err)}),
+        );
+        let (fx, fy) = (r[col::FX], r[col::FX + 1]);
+        Self::put(
+            c,
+            &s.effector,
+            at,
+            &json!({"t": t, "x": f(r[col::X]), "y": f(r[col::X + 1]), "fx": f(fx), "fy": f(fy), "force_n": f(fx.hypot(fy))}),
+        );
+        // A fresh sample: `tr` rose.
+        let mut event = None;
+        if tr.is_finite() && !(tr <= s.last_tr) {
+            let skipped = if s.last_tr.is_finite() {
+                ((tr - s.last_tr) / self.dt_s).round() as i64 - 1
+            } else {
+                0
+            };
+            Self::put(
+                c,
+                &s.arrivals,
+                at,
+                &json!({"t": t, "seq": (tr / self.dt_s).round() as u64, "delay_ms": (t - tr) * 1e3, "skipped": skipped.max(0)}),
+            );
+            if s.had_remote && !s.last_tr.is_finite() {
+                event = Some((
+                    log::Level::Info,
+                    format!(
+                        "{} left the safe behaviour at t = {t:.3} s (a fresh sample {:.1} ms old)",
+                        side_name(role),
+                        (t - tr) * 1e3
+                    ),
+                ));
+            }
+            s.had_remote = true;
+        } else if s.had_remote && !tr.is_finite() && s.last_tr.is_finite() {
+            event = Some((
+                log::Level::Warning,
+                format!(
+                    "{} entered the safe behaviour at t = {t:.3} s (no fresh sample since t = {:.3} s)",
+                    side_name(role),
+                    s.last_tr
+                ),
+            ));
+        }
+        s.last_tr = tr;
+        let pose = [r[col::Q], r[col::Q + 1], r[col::X], r[col::X + 1]];
+        if k % PATH_EVERY == 0 && pose[2].is_finite() && pose[3].is_finite() {
+            s.path.push_back(Point3 {
+                x: pose[2],
+                y: pose[3],
+                z: 0.0,
+            });
+            if s.path.len() > PATH_POINTS {
+                s.path.pop_front();
+            }
+        }
+        s.waiting.push_back((k, pose));
+        if s.waiting.len() > PAIR_WAIT {
+            s.waiting.pop_front();
+        }
+        if let Some((level, msg)) = event {
+            self.event(t, level, side_name(role), msg);
+        }
+        self.pair();
+    }
+
+    /// Emits `/sync` and `/scene` for every step both sides have logged.
+    fn pair(&mut self) {
+        loop {
+            let (Some(&(km, m)), Some(&(ks, s))) =
+                (self.sides[0].waiting.front(), self.sides[1].waiting.front())
+            else {
+                return;
+            };
+            if km < ks {
+                self.sides[0].waiting.pop_front();
+                continue;
+            }
+            if ks < km {
+                self.sides[1].waiting.pop_front();
+                continue;
+            }
+            self.sides[0].waiting.pop_front();
+            self.sides[1].waiting.pop_front();
+            let t = km as f64 * self.dt_s;
+            let at = self.time(t);
+            let d = [(m[0] - s[0]).to_degrees(), (m[1] - s[1]).to_degrees()];
+            let e = d[0].abs().max(d[1].abs());
+            Self::put(
+                &mut self.counts,
+                &self.sync,
+                at,
+                &json!({"t": t, "error_deg": f(e), "joint_deg": [f(d[0]), f(d[1])]}),
+            );
+            if km % SCENE_EVERY == 0 && self.last_scene_k.is_none_or(|p| km > p) {
+                self.last_scene_k = Some(km);
+                let u = self.scene_at(at, [m[0], m[1]], [s[0], s[1]]);
+                self.scene
+                    .log_with_meta(&u, PartialMetadata::with_log_time(at));
+                if self.keep_until.is_none_or(|until| km <= until) {
+                    self.kept = Some((t, u));
+                }
+                *self.counts.entry("/scene".into()).or_default() += 1;
+            }
+        }
+    }
+
+    /// The scene with the master at `qm` and the slave at `qs`.
+    pub fn scene_at(&self, at: u64, qm: [f64; 2], qs: [f64; 2]) -> SceneUpdate {
+        let stamp = stamp(at);
+        let mut entities = Vec::new();
+        for (i, q) in [qm, qs].into_iter().enumerate() {
+            let color = if i == 0 { MASTER } else { SLAVE };
+            let name = side_name(self.sides[i].role);
+            let pts = arm_points(self.links, q);
+            if pts.iter().all(|p| p.x.is_finite() && p.y.is_finite()) {
+                entities.push(SceneEntity {
+                    timestamp: Some(stamp),
+                    frame_id: FRAME.into(),
+                    id: format!("{name}_arm"),
+                    frame_locked: true,
+                    lines: vec![LinePrimitive {
+                        r#type: line_primitive::Type::LineStrip as i32,
+                        pose: Some(identity()),
+                        thickness: LINK_THICKNESS,
+                        scale_invariant: false,
+                        points: pts.to_vec(),
+                        color: Some(color),
+                        colors: vec![],
+                        indices: vec![],
+                    }],
+                    spheres: pts
+                        .iter()
+                        .map(|p| SpherePrimitive {
+                            pose: Some(at_point(p)),
+                            size: Some(v3(JOINT_SIZE, JOINT_SIZE, JOINT_SIZE)),
+                            color: Some(color),
+                        })
+                        .collect(),
+                    ..Default::default()
+                });
+            }
+            let path = &self.sides[i].path;
+            if path.len() >= 2 {
+                entities.push(SceneEntity {
+                    timestamp: Some(stamp),
+                    frame_id: FRAME.into(),
+                    id: format!("{name}_path"),
+                    frame_locked: true,
+                    lines: vec![LinePrimitive {
+                        r#type: line_primitive::Type::LineStrip as i32,
+                        pose: Some(identity()),
+                        thickness: PATH_THICKNESS,
+                        scale_invariant: false,
+                        points: path.iter().copied().collect(),
+                        color: Some(Color { a: 0.6, ..color }),
+                        colors: vec![],
+                        indices: vec![],
+                    }],
+                    ..Default::default()
+                });
+            }
+        }
+        let w = &self.wall;
+        if w.enabled && w.x_max_m > w.x_min_m {
+            // The wall's material is above y_m (the arm pushes in +y).
+            entities.push(SceneEntity {
+                timestamp: Some(stamp),
+                frame_id: FRAME.into(),
+                id: "wall".into(),
+                frame_locked: true,
+                cubes: vec![CubePrimitive {
+                    pose: Some(at_point(&Point3 {
+                        x: 0.5 * (w.x_min_m + w.x_max_m),
+                        y: w.y_m + 0.5 * WALL_DEPTH,
+                        z: 0.0,
+                    })),
+                    size: Some(v3(w.x_max_m - w.x_min_m, WALL_DEPTH, WALL_DEPTH)),
+                    color: Some(WALL),
+                }],
+                ..Default::default()
+            });
+        }
+        SceneUpdate {
+            deletions: vec![],
+            entities,
+        }
+    }
+
+    /// A status of the emulator's channel: `/channel/stats`, and an `/events` entry for
+    /// each change applied since the previous status.
+    pub fn status(&mut self, s: &ChannelStatus) {
+        let at = self.time(s.t_s);
+        let v = json!({"t": s.t_s, "end": s.end, "to_slave": s.to_slave, "to_master": s.to_master, "changes": s.changes.len()});
+        Self::put(&mut self.counts, &self.status, at, &v);
+        for a in s.changes.iter().skip(self.changes_seen) {
+            self.change(a);
+        }
+        self.changes_seen = self.changes_seen.max(s.changes.len());
+    }
+
+    /// A channel change as an `/events` entry at its own time.
+    fn change(&mut self, a: &Applied) {
+        let mut what: Vec<String> = a.set.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        if let Some(o) = a.outage_s {
+            what.push(format!("outage {o} s"));
+        }
+        self.event(
+            a.t_s,
+            log::Level::Info,
+            "channel",
+            format!(
+                "channel {:?} changed at t = {:.3} s ({}): {}",
+                a.direction,
+                a.t_s,
+                a.source,
+                what.join(", ")
+            ),
+        );
+    }
+}
+
+/// The frame every entity is in: the arms' common base at the origin, x right, y up.
+pub const FRAME: &str = "world";
+const LINK_THICKNESS: f64 = 0.06;
+const PATH_THICKNESS: f64 = 0.02;
+const JOINT_SIZE: f64 = 0.12;
+const WALL_DEPTH: f64 = 0.2;
+const MASTER: Color = Color {
+    r: 0.12,
+    g: 0.47,
+    b: 0.71,
+    a: 1.0,
+};
+const SLAVE: Color = Color {
+    r: 0.84,
+    g: 0.15,
+    b: 0.16,
+    a: 1.0,
+};
+const WALL: Color = Color {
+    r: 0.5,
+    g: 0.5,
+    b: 0.5,
+    a: 0.8,
+};
+
+/// Base, elbow and end effector of a two-link arm at `q`.
+fn arm_points((l1, le): (f64, f64), q: [f64; 2]) -> [Point3; 3] {
+    let elbow = (l1 * q[0].cos(), l1 * q[0].sin());
+    let tip = (
+        elbow.0 + le * (q[0] + q[1]).cos(),
+        elbow.1 + le * (q[0] + q[1]).sin(),
+    );
+    [
+        Point3 {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+        },
+        Point3 {
+            x: elbow.0,
+            y: elbow.1,
+            z: 0.0,
+        },
+        Point3 {
+            x: tip.0,
+            y: tip.1,
+            z: 0.0,
+        },
+    ]
+}
+
+fn v3(x: f64, y: f64, z: f64) -> Vector3 {
+    Vector3 { x, y, z }
+}
+
+fn identity() -> Pose {
+    at_point(&Point3 {
+        x: 0.0,
+        y: 0.0,
+        z: 0.0,
+    })
+}
+
+fn at_point(p: &Point3) -> Pose {
+    Pose {
+        position: Some(v3(p.x, p.y, p.z)),
+        orientation: Some(Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }),
+    }
+}
+
+fn stamp(unix_ns: u64) -> Timestamp {
+    Timestamp::new(
+        (unix_ns / 1_000_000_000) as u32,
+        (unix_ns % 1_000_000_000) as u32,
+    )
+}

@@ -1,0 +1,695 @@
+//! `teleop view`: a fourth, optional process that joins a run as a Zenoh observer and
+//! serves it live over the Foxglove WebSocket protocol (`ws://127.0.0.1:PORT`), with the
+//! topics of [`crate::fox`]; `--record FILE.mcap` keeps what it shows.
+//!
+//! It is a subscriber like any other: the sides publish their log rows for it from their
+//! log writer threads, only while it subscribes, on publishers that drop rather than block;
+//! the Foxglove server drops the oldest messages of a client that does not keep up. The
+//! channel's settings are Foxglove parameters: set from the Parameters panel, they go to
+//! the emulator's `channel/set` queryable (the live-change path of `teleop impair`), which
+//! only the `operator` identity may query.
+
+use crate::common_args::ScenarioArgs;
+use crate::export::{live_writer, write_run_metadata};
+use crate::fox::{Counts, Feed};
+use anyhow::{bail, Context as _, Result};
+use foxglove::websocket::{
+    AnyClient, GetParametersResponder, Parameter, ParameterHandler, ParameterValue,
+    SetParametersResponder, Status,
+};
+use foxglove::{Context, McapAttachment, WebSocketServer, WebSocketServerHandle};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::{Arc, OnceLock};
+use std::time::{Duration, Instant};
+use teleop_common::codec::{self, Message, RunInfo};
+use teleop_common::keys::{Participant, RunId};
+use teleop_common::sim::Role;
+use teleop_shell::report::ChannelStatus;
+use teleop_shell::shutdown::Shutdown;
+use zenoh::Wait;
+
+/// `teleop view (--zenoh-config FILE | --connect EP --insecure) --run-id R [--port P]
+/// [--scenario FILE --set ...] [--record FILE.mcap] [--out DIR]`
+#[derive(clap::Args, Debug, Clone)]
+pub struct ViewArgs {
+    /// The run's id.
+    #[arg(long)]
+    pub run_id: String,
+    /// Zenoh configuration of the `observer` identity (OUT/zenoh/observer.json5), or of
+    /// `operator` to change the channel from Foxglove's Parameters panel.
+    #[arg(long, conflicts_with = "connect")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Endpoint of an unauthenticated run (`tcp/127.0.0.1:P`); needs `--insecure`.
+    #[arg(long, requires = "insecure")]
+    pub connect: Option<String>,
+    /// Connect without authentication (only a run started with `--insecure` accepts it).
+    #[arg(long)]
+    pub insecure: bool,
+    /// The run's scenario (link lengths, wall, true parameters): the same `--scenario` and
+    /// `--set` as the run's processes; checked against the run's fingerprint.
+    #[command(flatten)]
+    pub scn: ScenarioArgs,
+    /// Loopback port of the Foxglove WebSocket server (0: one the OS picks).
+    #[arg(long, default_value_t = 8765)]
+    pub port: u16,
+    /// Also record what is shown into this MCAP file.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Write `view.json` (messages per topic, rows received and missed) into this directory.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Seconds to wait for the run to start.
+    #[arg(long, default_value_t = 60.0)]
+    pub start_timeout_s: f64,
+    /// Keep serving after the run ended, until SIGINT/SIGTERM.
+    #[arg(long)]
+    pub keep: bool,
+    /// End as on SIGTERM when process PID exits (`teleop up` passes its own).
+    #[arg(long, value_name = "PID")]
+    pub exit_with_parent: Option<u32>,
+}
+
+/// Messages the subscribers may queue for the feed thread (a few seconds of rows).
+const INBOX: usize = 4096;
+
+/// What came from the run.
+enum Input {
+    Rows(Role, codec::Rows),
+    Status(Box<ChannelStatus>),
+    Start(RunInfo),
+}
+
+/// `view.json`: what the view received and showed.
+#[derive(Debug, Default, Serialize)]
+pub struct ViewReport {
+    /// The run.
+    pub run_id: String,
+    /// The run's epoch, UNIX ns.
+    pub epoch_unix_ns: u64,
+    /// Rows received per side (master, slave).
+    pub rows: [u64; 2],
+    /// Rows never received (gaps in the row index), per side.
+    pub rows_missed: [u64; 2],
+    /// `Rows` messages received per side.
+    pub row_messages: [u64; 2],
+    /// Channel statuses received.
+    pub statuses: u64,
+    /// Messages the subscribers could not queue (the feed fell behind).
+    pub inbox_dropped: u64,
+    /// Messages per topic handed to the Foxglove server (and the recording).
+    pub messages: Counts,
+    /// Most Foxglove clients connected at once.
+    pub max_clients: usize,
+    /// Parameter changes sent to the emulator, and refused.
+    pub parameter_sets: u64,
+    /// Refused parameter changes.
+    pub parameter_refusals: u64,
+    /// From the first to the last message, s.
+    pub span_s: f64,
+    /// The recording, if any.
+    pub record: Option<String>,
+    /// Whether the view saw the run's end (the emulator's final status).
+    pub saw_end: bool,
+}
+
+/// Runs the command.
+pub fn run(a: ViewArgs) -> Result<()> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the runtime")?;
+    let code = rt.block_on(serve(a));
+    rt.shutdown_timeout(Duration::from_millis(200));
+    code
+}
+
+async fn serve(a: ViewArgs) -> Result<()> {
+    let run = RunId::new(&a.run_id).with_context(|| format!("--run-id {:?}", a.run_id))?;
+    let scn = a.scn.load()?;
+    let fingerprint = codec::fingerprint(&scn.to_toml());
+    let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
+    teleop_shell::process::exit_with_parent(a.exit_with_parent, &shutdown)?;
+    let config = crate::impair::client_config(
+        a.zenoh_config.as_deref(),
+        a.connect.as_deref(),
+        "--zenoh-config RUN_DIR/zenoh/observer.json5 (operator.json5 to change the channel)",
+    )?;
+    // The run's listener may not be up yet (`teleop up` starts the view right after the
+    // emulator): try again until the start timeout, and stop on a signal.
+    let start_timeout =
+        Duration::try_from_secs_f64(a.start_timeout_s).unwrap_or(Duration::from_secs(60));
+    let opening = Instant::now();
+    let session = loop {
+        match zenoh::open(config.clone()).await {
+            Ok(s) => break s,
+            Err(e) if opening.elapsed() >= start_timeout || shutdown.is_requested() => {
+                bail!(
+                    "opening the Zenoh session (within --start-timeout-s {}): {e}",
+                    a.start_timeout_s
+                )
+            }
+            Err(e) => tracing::debug!(error = %e, "the run is not reachable yet"),
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+
+    let ctx = Context::new();
+    let record = match &a.record {
+        Some(p) => Some(live_writer(&ctx, p)?),
+        None => None,
+    };
+    let server_cell: Arc<OnceLock<WebSocketServerHandle>> = Arc::default();
+    let params = Arc::new(Params {
+        session: session.clone(),
+        run: run.clone(),
+        server: server_cell.clone(),
+        sets: AtomicU64::new(0),
+        refusals: AtomicU64::new(0),
+    });
+    let server = WebSocketServer::new()
+        .name(format!("teleop {}", run))
+        .bind("127.0.0.1", a.port)
+        .context(&ctx)
+        .parameter_handler(params.clone())
+        .start()
+        .await
+        .with_context(|| format!("serving on 127.0.0.1:{}", a.port))?;
+    let port = server.port();
+    let _ = server_cell.set(server);
+    // The one line `teleop up` waits for (and a user reads).
+    println!("view: ws://127.0.0.1:{port} (run {run}; open it in Foxglove: Open connection → Foxglove WebSocket)");
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Input>(INBOX);
+    let dropped = Arc::new(AtomicU64::new(0));
+    let mut subs = Vec::new();
+    for role in [Role::Master, Role::Slave] {
+        let (tx, dropped) = (tx.clone(), dropped.clone());
+        subs.push(
+            session
+                .declare_subscriber(run.log(role))
+                .callback(move |s| {
+                    if let Ok(Message::Rows(r)) = codec::decode(&s.payload().to_bytes()) {
+                        offer(&tx, &dropped, Input::Rows(role, r));
+                    }
+                })
+                .await
+                .map_err(|e| anyhow::anyhow!("subscribing to the log rows: {e}"))?,
+        );
+    }
+    {
+        let (tx, dropped) = (tx.clone(), dropped.clone());
+        subs.push(
+            session
+                .declare_subscriber(run.channel_stats())
+                .callback(move |s| {
+                    if let Ok(st) = serde_json::from_slice::<ChannelStatus>(&s.payload().to_bytes())
+                    {
+                        offer(&tx, &dropped, Input::Status(Box::new(st)));
+                    }
+                })
+                .await
+                .map_err(|e| anyhow::anyhow!("subscribing to the channel status: {e}"))?,
+        );
+    }
+    {
+        let (tx, dropped) = (tx.clone(), dropped.clone());
+        subs.push(
+            session
+                .declare_subscriber(run.control())
+                .callback(move |s| {
+                    if let Ok(Message::RunInfo(i)) = codec::decode(&s.payload().to_bytes()) {
+                        offer(&tx, &dropped, Input::Start(i));
+                    }
+                })
+                .await
+                .map_err(|e| anyhow::anyhow!("subscribing to the run control: {e}"))?,
+        );
+    }
+    // A run already going: its sides answer with the epoch.
+    {
+        let (session, run, tx, shutdown) =
+            (session.clone(), run.clone(), tx.clone(), shutdown.clone());
+        std::thread::Builder::new()
+            .name("run-query".into())
+            .spawn(move || {
+                while !shutdown.is_requested() {
+                    if let Ok(replies) = session
+                        .get(run.run_info_all())
+                        .timeout(Duration::from_millis(500))
+                        .wait()
+                    {
+                        while let Ok(r) = replies.recv() {
+                            if let Ok(s) = r.result() {
+                                if let Ok(Message::RunInfo(i)) =
+                                    codec::decode(&s.payload().to_bytes())
+                                {
+                                    if i.epoch_unix_ns != 0 {
+                                        let _ = tx.send(Input::Start(i));
+                                        return;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    std::thread::sleep(Duration::from_millis(200));
+                }
+            })
+            .context("spawning the run query")?;
+    }
+    drop(tx);
+    let emulator_gone = Arc::new(AtomicUsize::new(0));
+    {
+        let gone = emulator_gone.clone();
+        let key = run.alive(Participant::Emulator);
+        let _ = session
+            .liveliness()
+            .declare_subscriber(key)
+            .history(true)
+            .callback(move |s| {
+                let v = if s.kind() == zenoh::sample::SampleKind::Delete {
+                    2
+                } else {
+                    1
+                };
+                gone.store(v, Ordering::Relaxed);
+            })
+            .background()
+            .await;
+    }
+    let feed_args = FeedArgs {
+        run: run.clone(),
+        fingerprint,
+        scn,
+        start_timeout: Duration::try_from_secs_f64(a.start_timeout_s)
+            .unwrap_or(Duration::from_secs(60)),
+        keep: a.keep,
+    };
+    let ctx2 = ctx.clone();
+    let sd = shutdown.clone();
+    let server_for_count = server_cell.clone();
+    let mut report = tokio::task::spawn_blocking(move || {
+        feed_loop(&ctx2, rx, feed_args, &sd, &emulator_gone, &server_for_count)
+    })
+    .await
+    .context("the feed thread panicked")??;
+    report.inbox_dropped = dropped.load(Ordering::Relaxed);
+    report.parameter_sets = params.sets.load(Ordering::Relaxed);
+    report.parameter_refusals = params.refusals.load(Ordering::Relaxed);
+    if let Some(m) = record {
+        if let Some(p) = &a.record {
+            report.record = Some(p.display().to_string());
+        }
+        let scn = a.scn.load()?;
+        write_run_metadata(
+            &m,
+            &scn,
+            &scn.to_toml(),
+            std::path::Path::new(&format!("live run {run}")),
+        )?;
+        let body = serde_json::to_vec_pretty(&report)?;
+        m.attach(&McapAttachment {
+            log_time: report.epoch_unix_ns,
+            create_time: report.epoch_unix_ns,
+            name: "view.json".into(),
+            media_type: "application/json".into(),
+            data: body.into(),
+        })?;
+        m.attach(&McapAttachment {
+            log_time: report.epoch_unix_ns,
+            create_time: report.epoch_unix_ns,
+            name: "scenario.toml".into(),
+            media_type: "application/toml".into(),
+            data: scn.to_toml().into_bytes().into(),
+        })?;
+        m.close().context("finishing the recording")?;
+    }
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        teleop_shell::rundir::write_atomic(
+            &dir.join("view.json"),
+            &serde_json::to_vec_pretty(&report)?,
+        )
+        .with_context(|| format!("writing {}", dir.join("view.json").display()))?;
+    }
+    drop(subs);
+    if let Some(s) = server_cell.get() {
+        eprintln!(
+            "view: {} rows of the master, {} of the slave ({} and {} missed), {} messages to Foxglove, {} clients at most",
+            report.rows[0],
+            report.rows[1],
+            report.rows_missed[0],
+            report.rows_missed[1],
+            report.messages.values().sum::<u64>(),
+            report.max_clients.max(s.client_count())
+        );
+    }
+    if let Some(s) = Arc::into_inner(server_cell).and_then(|c| c.into_inner()) {
+        s.stop().wait().await;
+    }
+    let _ = session.close().await;
+    Ok(())
+}
+
+/// Queues `m` for the feed; a full queue drops it (counted): a callback never blocks.
+fn offer(tx: &SyncSender<Input>, dropped: &AtomicU64, m: Input) {
+    if let Err(TrySendError::Full(_)) = tx.try_send(m) {
+        dropped.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+struct FeedArgs {
+    run: RunId,
+    fingerprint: u64,
+    scn: teleop_common::scenario::Scenario,
+    start_timeout: Duration,
+    keep: bool,
+}
+
+/// After the emulator's final status, the sides' last rows get this long to come (a side
+/// publishes its last ones when it has written its log).
+const AFTER_END: Duration = Duration::from_secs(3);
+
+fn feed_loop(
+    ctx: &Arc<Context>,
+    rx: Receiver<Input>,
+    a: FeedArgs,
+    shutdown: &Shutdown,
+    emulator: &AtomicUsize,
+    server: &OnceLock<WebSocketServerHandle>,
+) -> Result<ViewReport> {
+    let mut report = ViewReport {
+        run_id: a.run.to_string(),
+        ..Default::default()
+    };
+    let started = Instant::now();
+    let mut early: Vec<Input> = Vec::new();
+    let mut feed: Option<Feed> = None;
+    let mut next_row = [0u64; 2];
+    let mut first_at: Option<Instant> = None;
+    let mut last_at = Instant::now();
+    let mut ended: Option<Instant> = None;
+    loop {
+        if let Some(s) = server.get() {
+            report.max_clients = report.max_clients.max(s.client_count());
+        }
+        if shutdown.is_requested() {
+            break;
+        }
+        if let Some(t) = ended {
+            let all = next_row.iter().all(|n| *n >= a.scn.steps());
+            if (all || t.elapsed() >= AFTER_END) && !a.keep {
+                break;
+            }
+        }
+        if feed.is_none() && started.elapsed() > a.start_timeout {
+            bail!(
+                "run {} did not start within {:?} (is it going, with this --run-id, and may this identity subscribe?)",
+                a.run,
+                a.start_timeout
+            );
+        }
+        // The emulator left without a final status (killed, or gone with its router).
+        if emulator.load(Ordering::Relaxed) == 2 && ended.is_none() && feed.is_some() {
+            ended = Some(Instant::now());
+        }
+        let m = match rx.recv_timeout(Duration::from_millis(50)) {
+            Ok(m) => m,
+            Err(RecvTimeoutError::Timeout) => continue,
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        let Some(f) = feed.as_mut() else {
+            if let Input::Start(i) = &m {
+                if i.fingerprint != a.fingerprint {
+                    bail!(
+                        "run {} runs another scenario (fingerprint {:016x}, ours {:016x}): give teleop view the run's --scenario and --set",
+                        a.run,
+                        i.fingerprint,
+                        a.fingerprint
+                    );
+                }
+                report.epoch_unix_ns = i.epoch_unix_ns;
+                let mut f = Feed::new(ctx, &a.scn, i.epoch_unix_ns)?;
+                for e in early.drain(..) {
+                    apply(&mut f, e, &mut report, &mut next_row, &mut ended);
+                }
+                feed = Some(f);
+            } else if early.len() < INBOX * 4 {
+                early.push(m);
+            }
+            continue;
+        };
+        first_at.get_or_insert_with(Instant::now);
+        last_at = Instant::now();
+        apply(f, m, &mut report, &mut next_row, &mut ended);
+    }
+    if let Some(f) = &feed {
+        report.messages = f.counts().clone();
+    }
+    if report.saw_end {
+        // Rows at the end that never came are missed too.
+        for (m, n) in report.rows_missed.iter_mut().zip(next_row) {
+            *m += a.scn.steps().saturating_sub(n);
+        }
+    }
+    report.span_s = first_at.map_or(0.0, |t| last_at.duration_since(t).as_secs_f64());
+    Ok(report)
+}
+
+fn apply(
+    f: &mut Feed,
+    m: Input,
+    report: &mut ViewReport,
+    next_row: &mut [u64; 2],
+    ended: &mut Option<Instant>,
+) {
+    match m {
+        Input::Rows(role, rows) => {
+            let i = match role {
+                Role::Master => 0,
+                Role::Slave => 1,
+            };
+            report.row_messages[i] += 1;
+            if rows.first < next_row[i] {
+                return; // A copy, or older than what was shown.
+            }
+            report.rows_missed[i] += rows.first - next_row[i];
+            for j in 0..rows.rows() {
+                f.row(role, rows.row(j));
+            }
+            report.rows[i] += rows.rows() as u64;
+            next_row[i] = rows.first + rows.rows() as u64;
+        }
+        Input::Status(s) => {
+            report.statuses += 1;
+            f.status(&s);
+            if s.end {
+                report.saw_end = true;
+                ended.get_or_insert_with(Instant::now);
+            }
+        }
+        Input::Start(_) => {}
+    }
+}
+
+/// The channel's settings as Foxglove parameters, read from and written to the emulator.
+struct Params {
+    session: zenoh::Session,
+    run: RunId,
+    server: Arc<OnceLock<WebSocketServerHandle>>,
+    sets: AtomicU64,
+    refusals: AtomicU64,
+}
+
+impl std::fmt::Debug for Params {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Params").field("run", &self.run).finish()
+    }
+}
+
+/// How long a parameter request waits for the emulator.
+const PARAM_TIMEOUT: Duration = Duration::from_secs(3);
+
+impl Params {
+    /// The settings in force, flattened (`channel.to_slave.delay_ms`, ...).
+    fn current(&self) -> Result<Vec<Parameter>, String> {
+        let text = self.query(self.run.channel_config(), None)?;
+        let doc: toml::Table = text
+            .parse()
+            .map_err(|e| format!("the emulator's channel settings do not parse: {e}"))?;
+        let mut out = Vec::new();
+        flatten("", &toml::Value::Table(doc), &mut out);
+        Ok(out)
+    }
+
+    /// One query; the reply's text, or why there is none.
+    fn query(&self, key: String, payload: Option<String>) -> Result<String, String> {
+        let mut get = self.session.get(key.clone()).timeout(PARAM_TIMEOUT);
+        if let Some(p) = payload {
+            get = get.payload(p);
+        }
+        let replies = get.wait().map_err(|e| format!("querying {key}: {e}"))?;
+        while let Ok(r) = replies.recv() {
+            return match r.result() {
+                Ok(s) => Ok(String::from_utf8_lossy(&s.payload().to_bytes()).into_owned()),
+                Err(e) => Err(format!(
+                    "the emulator refused: {}",
+                    String::from_utf8_lossy(&e.payload().to_bytes())
+                )),
+            };
+        }
+        Err(format!(
+            "no answer on {key}: only the operator identity may read or change the channel (start teleop view with OUT/zenoh/operator.json5), and the run must be going"
+        ))
+    }
+
+    fn status(&self, s: Status) {
+        if let Some(h) = self.server.get() {
+            h.publish_status(s);
+        }
+    }
+}
+
+fn flatten(prefix: &str, v: &toml::Value, out: &mut Vec<Parameter>) {
+    let name = prefix.to_string();
+    match v {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let p = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten(&p, v, out);
+            }
+        }
+        toml::Value::Float(x) => out.push(Parameter::float64(name, *x)),
+        toml::Value::Integer(i) => out.push(Parameter::integer(name, *i)),
+        toml::Value::Boolean(b) => out.push(Parameter {
+            name,
+            r#type: None,
+            value: Some(ParameterValue::Bool(*b)),
+        }),
+        toml::Value::String(s) => out.push(Parameter {
+            name,
+            r#type: None,
+            value: Some(ParameterValue::String(s.clone())),
+        }),
+        // Traces and other arrays are not settable from a panel.
+        toml::Value::Array(_) | toml::Value::Datetime(_) => {}
+    }
+}
+
+/// A parameter as a `KEY=VALUE` line of the live-change syntax (the value as TOML).
+fn line_of(p: &Parameter) -> Option<String> {
+    let v = match p.value.as_ref()? {
+        ParameterValue::Integer(i) => i.to_string(),
+        ParameterValue::Float64(x) if x.is_finite() => {
+            let s = x.to_string();
+            if s.contains(['.', 'e', 'E']) {
+                s
+            } else {
+                format!("{s}.0")
+            }
+        }
+        ParameterValue::Bool(b) => b.to_string(),
+        ParameterValue::String(s) => toml::Value::String(s.clone()).to_string(),
+        _ => return None,
+    };
+    Some(format!("{}={v}", p.name))
+}
+
+fn filter(all: Vec<Parameter>, names: &[String]) -> Vec<Parameter> {
+    if names.is_empty() {
+        return all;
+    }
+    all.into_iter()
+        .filter(|p| names.contains(&p.name))
+        .collect()
+}
+
+impl ParameterHandler for Params {
+    fn get(
+        &self,
+        _client: AnyClient,
+        names: Vec<String>,
+        _request_id: Option<String>,
+        responder: GetParametersResponder,
+    ) {
+        match self.current() {
+            Ok(all) => responder.respond(filter(all, &names)),
+            Err(e) => {
+                self.status(Status::warning(e));
+                responder.respond(Vec::new());
+            }
+        }
+    }
+
+    fn set(
+        &self,
+        _client: AnyClient,
+        parameters: Vec<Parameter>,
+        _request_id: Option<String>,
+        responder: SetParametersResponder,
+    ) {
+        let names: Vec<String> = parameters.iter().map(|p| p.name.clone()).collect();
+        let lines: Vec<String> = parameters.iter().filter_map(line_of).collect();
+        self.sets.fetch_add(1, Ordering::Relaxed);
+        match self.query(self.run.channel_set(), Some(lines.join("\n"))) {
+            Ok(reply) => {
+                tracing::info!(%reply, "channel changed from Foxglove");
+                self.status(Status::info(format!("channel changed: {reply}")));
+            }
+            Err(e) => {
+                self.refusals.fetch_add(1, Ordering::Relaxed);
+                self.status(Status::error(e));
+            }
+        }
+        // The change applies at the emulator's next tick: read back what is in force.
+        std::thread::sleep(Duration::from_millis(5));
+        match self.current() {
+            Ok(all) => {
+                if let Some(h) = self.server.get() {
+                    h.publish_parameter_values(all.clone());
+                }
+                responder.respond(filter(all, &names));
+            }
+            Err(_) => responder.respond(Vec::new()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_flatten_to_dotted_names_and_back_to_lines() {
+        let doc: toml::Table = "[channel.to_slave]\ndelay_ms = 500.0\nrate_hz = 10.0\n[channel.to_slave.jitter]\nkind = \"none\"\n[channel.to_slave.loss]\np = 0.0\nn = 3\n"
+            .parse()
+            .expect("toml");
+        let mut out = Vec::new();
+        flatten("", &toml::Value::Table(doc), &mut out);
+        let lines: Vec<String> = out.iter().filter_map(line_of).collect();
+        assert_eq!(
+            lines,
+            [
+                "channel.to_slave.delay_ms=500.0",
+                "channel.to_slave.jitter.kind=\"none\"",
+                "channel.to_slave.loss.n=3",
+                "channel.to_slave.loss.p=0.0",
+                "channel.to_slave.rate_hz=10.0",
+            ]
+        );
+        // Whole-valued floats from the panel stay floats.
+        assert_eq!(
+            line_of(&Parameter::float64("channel.delay_ms", 800.0)).as_deref(),
+            Some("channel.delay_ms=800.0")
+        );
+    }
+}
