@@ -132,7 +132,8 @@ pub async fn run(
     let to_slave =
         session::publisher(&session, run.run_id.inbox(sim::Role::Slave), delivery).await?;
     let control = session::publisher(&session, run.run_id.control(), Delivery::Reliable).await?;
-    let status = session::observer_publisher(&session, run.run_id.channel_stats()).await?;
+    let status =
+        session::observer_publisher(&session, run.run_id.channel_stats(), delivery).await?;
     // Live control: the queries wait in a small queue for the loop, which owns the channel.
     let queries: Arc<ArrayQueue<Query>> = Arc::new(ArrayQueue::new(QUERIES_WAITING));
     let loop_thread: Arc<std::sync::OnceLock<std::thread::Thread>> = Arc::default();

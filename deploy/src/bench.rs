@@ -44,6 +44,9 @@ pub enum What {
     Router,
     /// `teleop sweep` of the README's 80-point grid in-process and `--distributed`.
     Sweep,
+    /// What the live view costs a realtime run (`--realtime-s`, `--realtime-runs`): no
+    /// view, a view without client, with a reading client, with a stalled client.
+    View,
     /// The speed figures in one invocation: `sim` (with the NumPy baseline), `lockstep`
     /// (with and without the lookahead, against `teleop sim`), `sweep` and, when a zenohd
     /// is found, `router`.
@@ -281,6 +284,9 @@ pub fn run(a: BenchArgs) -> Result<()> {
     }
     if a.what == What::Flood {
         bench_flood(&a)?;
+    }
+    if a.what == What::View {
+        crate::bench_view::bench_view(&a)?;
     }
     if a.what == What::Soak {
         bench_soak(&a)?;

@@ -67,7 +67,11 @@ pub fn write_options() -> McapWriteOptions {
 /// Runs the command.
 pub fn run(a: ExportArgs) -> Result<()> {
     let e = export(&a.run_dir, &a.mcap, a.snapshot.as_deref(), a.at)?;
-    println!(
+    // Written, not printed: a closed pipe (`| head`) ends the listing, not the program.
+    use std::io::Write;
+    let mut o = std::io::stdout().lock();
+    let _ = writeln!(
+        o,
         "{}: {} bytes, {} messages, {:.3} s",
         a.mcap.display(),
         e.bytes,
@@ -75,10 +79,10 @@ pub fn run(a: ExportArgs) -> Result<()> {
         e.seconds
     );
     for (topic, n) in &e.counts {
-        println!("  {topic:<20} {n}");
+        let _ = writeln!(o, "  {topic:<20} {n}");
     }
     if let Some(p) = &a.snapshot {
-        println!("snapshot: {}", p.display());
+        let _ = writeln!(o, "snapshot: {}", p.display());
     }
     Ok(())
 }

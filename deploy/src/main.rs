@@ -5,6 +5,7 @@
 //! Each subcommand lives in its own module with its own clap `Args`.
 
 mod bench;
+mod bench_view;
 mod common_args;
 mod creds;
 mod export;

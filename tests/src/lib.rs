@@ -474,7 +474,57 @@ pub fn python() -> PathBuf {
 }
 
 /// The Python packages the foreign-client tests use, pinned.
-pub const PYTHON_PACKAGES: &[&str] = &["eclipse-zenoh==1.10.2"];
+pub const PYTHON_PACKAGES: &[&str] = &["eclipse-zenoh==1.10.2", "mcap==1.6.0"];
+
+/// The Node packages of the Foxglove client test, pinned: the protocol's own client
+/// library and the WebSocket it runs over.
+pub const NODE_PACKAGES: &[&str] = &["@foxglove/ws-protocol@0.8.0", "ws@8.18.3"];
+
+/// `target/node-clients/node_modules`, made on first use with [`NODE_PACKAGES`] from the
+/// npm registry (what `NODE_PATH` must be for `tests/clients/*.cjs`). Panics (the test
+/// fails) when it cannot be made.
+pub fn node_modules() -> PathBuf {
+    static NM: OnceLock<PathBuf> = OnceLock::new();
+    NM.get_or_init(|| {
+        let root = workspace().join("target/node-clients");
+        let nm = root.join("node_modules");
+        let marker = root.join(format!(
+            "installed-{}",
+            NODE_PACKAGES.join("+").replace('/', "_")
+        ));
+        if marker.is_file() && nm.is_dir() {
+            return nm;
+        }
+        std::fs::create_dir_all(&root).expect("creating target/node-clients");
+        // A package.json of our own, so npm installs here and nowhere above.
+        std::fs::write(
+            root.join("package.json"),
+            "{\"name\": \"teleop-test-clients\", \"private\": true}\n",
+        )
+        .expect("writing package.json");
+        let st = Command::new("npm")
+            .current_dir(&root)
+            .args([
+                "install",
+                "--no-audit",
+                "--no-fund",
+                "--silent",
+                "--no-save",
+            ])
+            .args(NODE_PACKAGES)
+            .status()
+            .unwrap_or_else(|e| {
+                panic!("npm install of the Foxglove client: {e} (is Node installed?)")
+            });
+        assert!(
+            st.success(),
+            "npm install of the Foxglove client failed ({st})"
+        );
+        std::fs::write(&marker, "").expect("writing the install marker");
+        nm
+    })
+    .clone()
+}
 
 /// The Python block after the HTML comment `<!-- MARKER:start -->` in the README: the
 /// snippets the tests run as they stand.

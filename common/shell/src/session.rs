@@ -401,16 +401,23 @@ pub async fn publisher(
         .map_err(zerr("declaring a publisher"))
 }
 
-/// Declares a publisher for observers (log rows, channel counters): it drops rather than
-/// block and yields to the run's own traffic (lower priority). Express, so a process's
-/// last message is on the wire before it exits.
+/// Declares a publisher for observers (log rows, channel counters), yielding to the run's
+/// own traffic (lower priority). Realtime ([`Delivery::NeverBlock`]) drops rather than
+/// block; lockstep waits for room, so a recording of a lockstep run is whole (the rows are
+/// sent from the log writer's thread, which only the row queue ties to the loop). Express,
+/// so a process's last message is on the wire before it exits.
 pub async fn observer_publisher(
     session: &Session,
     key: String,
+    delivery: Delivery,
 ) -> Result<Publisher<'static>, ShellError> {
+    let cc = match delivery {
+        Delivery::Reliable => CongestionControl::Block,
+        Delivery::NeverBlock => CongestionControl::Drop,
+    };
     session
         .declare_publisher(key)
-        .congestion_control(CongestionControl::Drop)
+        .congestion_control(cc)
         .priority(Priority::DataLow)
         .express(true)
         .await

@@ -148,9 +148,14 @@ pub async fn run_side(
 
     let side = Side::new(scn, role);
     let csv = run.out.join(csv_name(role));
-    let log_publisher = session::observer_publisher(&session, run.run_id.log(role)).await?;
+    let log_publisher =
+        session::observer_publisher(&session, run.run_id.log(role), delivery).await?;
     let log_messages = Arc::new(AtomicU64::new(0));
-    let tap = LogTap::new(log_publisher, log_messages.clone());
+    let rows_per_message = match run.clock {
+        ClockKind::Realtime => LOG_ROWS_PER_MESSAGE,
+        ClockKind::Sim => codec::MAX_ROWS,
+    };
+    let tap = LogTap::new(log_publisher, log_messages.clone(), rows_per_message);
     let writer = CsvWriter::create_with_tap(&csv, Some(Box::new(tap)))
         .map_err(|source| ShellError::Io { path: csv, source })?;
     let (tx, rx) = tokio::sync::oneshot::channel();
@@ -195,7 +200,7 @@ pub async fn run_side(
     result.map(|()| report)
 }
 
-/// Log rows per `Rows` message at most (a message every 50 ms of a lockstep run's steps).
+/// Realtime: log rows per `Rows` message at most (lockstep fills them, [`codec::MAX_ROWS`]).
 const LOG_ROWS_PER_MESSAGE: usize = 50;
 
 /// A partial batch of log rows goes out once its first row has waited this long (realtime:
@@ -203,11 +208,12 @@ const LOG_ROWS_PER_MESSAGE: usize = 50;
 const LOG_ROWS_WAIT: Duration = Duration::from_millis(20);
 
 /// Publishes the side's log rows for observers, on the log writer's thread (never the
-/// loop's): [`codec::Rows`] of up to [`LOG_ROWS_PER_MESSAGE`] rows on `teleop/<run>/log/<role>`,
+/// loop's): [`codec::Rows`] of up to `per_message` rows on `teleop/<run>/log/<role>`,
 /// only while someone subscribes (otherwise the rows are only counted, so the row index
-/// stays the log's), on a publisher that drops rather than block.
+/// stays the log's); see [`session::observer_publisher`].
 struct LogTap {
     publisher: Publisher<'static>,
+    per_message: usize,
     batch: Vec<f64>,
     first: u64,
     next: u64,
@@ -216,10 +222,11 @@ struct LogTap {
 }
 
 impl LogTap {
-    fn new(publisher: Publisher<'static>, published: Arc<AtomicU64>) -> Self {
+    fn new(publisher: Publisher<'static>, published: Arc<AtomicU64>, per_message: usize) -> Self {
         Self {
             publisher,
-            batch: Vec::with_capacity(LOG_ROWS_PER_MESSAGE * teleop_common::log::COLUMNS.len()),
+            per_message,
+            batch: Vec::with_capacity(per_message * teleop_common::log::COLUMNS.len()),
             first: 0,
             next: 0,
             since: Instant::now(),
@@ -260,7 +267,7 @@ impl RowTap for LogTap {
         }
         self.batch.extend_from_slice(row);
         self.next += 1;
-        if self.batch.len() >= LOG_ROWS_PER_MESSAGE * row.len().max(1) {
+        if self.batch.len() >= self.per_message * row.len().max(1) {
             self.flush();
         }
     }

@@ -157,7 +157,9 @@ struct SideTopics {
     had_remote: bool,
     /// Rows (k, q1, q2, x, y) waiting for the other side's row of the same step.
     waiting: VecDeque<(u64, [f64; 4])>,
-    path: VecDeque<Point3>,
+    /// End-effector points (step, point); the scene of step k shows the last
+    /// [`PATH_POINTS`] up to k, whatever order the two sides' rows came in.
+    path: VecDeque<(u64, Point3)>,
 }
 
 /// Messages written per topic so far.
@@ -362,12 +364,16 @@ impl Feed {
         s.last_tr = tr;
         let pose = [r[col::Q], r[col::Q + 1], r[col::X], r[col::X + 1]];
         if k % PATH_EVERY == 0 && pose[2].is_finite() && pose[3].is_finite() {
-            s.path.push_back(Point3 {
-                x: pose[2],
-                y: pose[3],
-                z: 0.0,
-            });
-            if s.path.len() > PATH_POINTS {
+            s.path.push_back((
+                k,
+                Point3 {
+                    x: pose[2],
+                    y: pose[3],
+                    z: 0.0,
+                },
+            ));
+            // Room for the points a side can be ahead of the other by.
+            if s.path.len() > PATH_POINTS + PAIR_WAIT / PATH_EVERY as usize {
                 s.path.pop_front();
             }
         }
@@ -411,7 +417,7 @@ impl Feed {
             );
             if km % SCENE_EVERY == 0 && self.last_scene_k.is_none_or(|p| km > p) {
                 self.last_scene_k = Some(km);
-                let u = self.scene_at(at, [m[0], m[1]], [s[0], s[1]]);
+                let u = self.scene_at(km, at, [m[0], m[1]], [s[0], s[1]]);
                 self.scene
                     .log_with_meta(&u, PartialMetadata::with_log_time(at));
                 if self.keep_until.is_none_or(|until| km <= until) {
@@ -422,8 +428,8 @@ impl Feed {
         }
     }
 
-    /// The scene with the master at `qm` and the slave at `qs`.
-    pub fn scene_at(&self, at: u64, qm: [f64; 2], qs: [f64; 2]) -> SceneUpdate {
+    /// The scene of step `k` (log time `at`) with the master at `qm` and the slave at `qs`.
+    pub fn scene_at(&self, k: u64, at: u64, qm: [f64; 2], qs: [f64; 2]) -> SceneUpdate {
         let stamp = stamp(at);
         let mut entities = Vec::new();
         for (i, q) in [qm, qs].into_iter().enumerate() {
@@ -457,7 +463,12 @@ impl Feed {
                     ..Default::default()
                 });
             }
-            let path = &self.sides[i].path;
+            let upto = self.sides[i].path.partition_point(|(pk, _)| *pk <= k);
+            let path: Vec<Point3> = self.sides[i]
+                .path
+                .range(upto.saturating_sub(PATH_POINTS)..upto)
+                .map(|(_, p)| *p)
+                .collect();
             if path.len() >= 2 {
                 entities.push(SceneEntity {
                     timestamp: Some(stamp),
@@ -469,7 +480,7 @@ impl Feed {
                         pose: Some(identity()),
                         thickness: PATH_THICKNESS,
                         scale_invariant: false,
-                        points: path.iter().copied().collect(),
+                        points: path,
                         color: Some(Color { a: 0.6, ..color }),
                         colors: vec![],
                         indices: vec![],
@@ -617,4 +628,67 @@ fn stamp(unix_ns: u64) -> Timestamp {
         (unix_ns / 1_000_000_000) as u32,
         (unix_ns % 1_000_000_000) as u32,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn schema_of(topic: &str) -> Option<&'static str> {
+        let last = topic.rsplit('/').next()?;
+        Some(match (topic, last) {
+            ("/sync", _) => "teleop.Sync",
+            ("/channel/stats", _) => "teleop.ChannelStatus",
+            (_, "joints") => "teleop.Joints",
+            (_, "remote") => "teleop.Remote",
+            (_, "torque") => "teleop.Torque",
+            (_, "estimate") => "teleop.Estimate",
+            (_, "effector") => "teleop.Effector",
+            (t, _) if t.starts_with("/link/") => "teleop.Arrival",
+            _ => return None,
+        })
+    }
+
+    #[test]
+    fn every_path_of_the_shipped_layout_is_a_topic_and_field_the_feed_writes() {
+        // One second of a run, through the feed, to see which topics it writes.
+        let scn = Scenario::load(None, &["duration_s=1".into()]).expect("scenario");
+        let out = teleop_common::sim::run(&scn).expect("run");
+        let ctx = Context::new();
+        let mut feed = Feed::new(&ctx, &scn, 0).expect("feed");
+        for k in 0..out.master.log.rows() {
+            feed.row(Role::Master, out.master.log.row(k));
+            feed.row(Role::Slave, out.slave.log.row(k));
+        }
+        let topics: Vec<&String> = feed.counts().keys().collect();
+        let layout: Value = serde_json::from_str(include_str!("../../foxglove/teleop-layout.json"))
+            .expect("layout");
+        let mut checked = 0;
+        for (id, cfg) in layout["configById"].as_object().expect("panels") {
+            for p in cfg["paths"].as_array().into_iter().flatten() {
+                let path = p["value"].as_str().expect("a path");
+                let (topic, field) = path.split_once('.').expect("topic.field");
+                let field = field.split(['[', '.']).next().expect("field");
+                if topic != "/channel/stats" {
+                    assert!(
+                        topics.iter().any(|t| *t == topic),
+                        "{id}: {topic} not written"
+                    );
+                }
+                let props = &schema(schema_of(topic).expect("a JSON topic"))["properties"];
+                assert!(
+                    props.get(field).is_some(),
+                    "{id}: {topic} has no field {field}"
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked >= 20, "{checked}");
+        assert_eq!(
+            layout["configById"]["RosOut!events"]["topicToRender"],
+            "/events"
+        );
+        assert!(layout["configById"]["3D!scene"]["topics"]["/scene"]["visible"] == true);
+        assert!(topics.iter().any(|t| *t == "/scene"));
+    }
 }

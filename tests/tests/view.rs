@@ -1,0 +1,429 @@
+//! The live view and the recordings, with real clients: the Foxglove protocol's own client
+//! library (`@foxglove/ws-protocol`, run by Node) subscribes to `teleop up --view` and sets
+//! a parameter; the MCAP files are read back by the `mcap` crate and by the Python `mcap`
+//! package.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use teleop_tests::{
+    free_port, json, node_modules, out_dir, python, realtime_slot, teleop, workspace, Proc,
+};
+
+const LIMIT: Duration = Duration::from_secs(120);
+
+/// Every topic of the view.
+const TOPICS: [&str; 16] = [
+    "/scene",
+    "/sync",
+    "/master/joints",
+    "/master/remote",
+    "/master/torque",
+    "/master/estimate",
+    "/master/effector",
+    "/slave/joints",
+    "/slave/remote",
+    "/slave/torque",
+    "/slave/estimate",
+    "/slave/effector",
+    "/link/to_slave",
+    "/link/to_master",
+    "/channel/stats",
+    "/events",
+];
+
+/// The topics with one message per logged step of an arm.
+const PER_STEP: [&str; 10] = [
+    "/master/joints",
+    "/master/remote",
+    "/master/torque",
+    "/master/estimate",
+    "/master/effector",
+    "/slave/joints",
+    "/slave/remote",
+    "/slave/torque",
+    "/slave/estimate",
+    "/slave/effector",
+];
+
+/// What the Rust reader found in a file.
+struct Read {
+    counts: BTreeMap<String, u64>,
+    /// Message bodies per topic, in file order.
+    bodies: BTreeMap<String, Vec<Vec<u8>>>,
+    summary: mcap::Summary,
+    schemas: BTreeMap<String, (String, String)>,
+}
+
+fn read_mcap(path: &Path) -> Read {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut counts = BTreeMap::new();
+    let mut bodies: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+    let mut schemas = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        let m = m.expect("a valid message");
+        let topic = m.channel.topic.clone();
+        *counts.entry(topic.clone()).or_insert(0u64) += 1;
+        if let Some(s) = &m.channel.schema {
+            schemas.insert(
+                topic.clone(),
+                (m.channel.message_encoding.clone(), s.name.clone()),
+            );
+        }
+        bodies.entry(topic).or_default().push(m.data.to_vec());
+    }
+    let summary = mcap::Summary::read(&bytes)
+        .expect("a summary")
+        .expect("the summary section is there");
+    Read {
+        counts,
+        bodies,
+        summary,
+        schemas,
+    }
+}
+
+/// Reads `path` with the Python `mcap` package: messages per topic, chunk compressions,
+/// metadata and attachment names.
+fn read_mcap_python(path: &Path, dir: &Path) -> serde_json::Value {
+    let script = dir.join("read_mcap.py");
+    std::fs::write(
+        &script,
+        r#"
+import json, sys
+from collections import Counter
+from mcap.reader import make_reader
+
+with open(sys.argv[1], "rb") as f:
+    reader = make_reader(f)
+    counts = Counter(channel.topic for _, channel, _ in reader.iter_messages())
+    summary = reader.get_summary()
+    out = {
+        "counts": counts,
+        "compressions": sorted({c.compression for c in summary.chunk_indexes}),
+        "chunks": len(summary.chunk_indexes),
+        "metadata": {m.name: m.metadata for m in reader.iter_metadata()},
+        "attachments": sorted(a.name for a in reader.iter_attachments()),
+    }
+print(json.dumps(out))
+"#,
+    )
+    .expect("script");
+    let py = python();
+    let mut p = Proc::spawn(
+        "read-mcap",
+        py.to_str().expect("utf-8"),
+        &[script.display().to_string(), path.display().to_string()],
+        dir,
+    );
+    p.expect_success(Duration::from_secs(60));
+    serde_json::from_str(&p.stdout_text()).expect("the reader's JSON")
+}
+
+fn node() -> PathBuf {
+    std::env::var_os("PATH")
+        .and_then(|paths| {
+            std::env::split_paths(&paths)
+                .map(|d| d.join("node"))
+                .find(|p| p.is_file())
+        })
+        .expect("node on PATH (the Foxglove client test needs Node)")
+}
+
+fn csv_rows(path: &Path) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(path).expect("csv");
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().expect("a number")).collect())
+        .collect()
+}
+
+#[test]
+fn export_of_the_paper_free_run_is_read_back_by_independent_readers() {
+    let dir = out_dir("view-export");
+    let run = dir.join("run");
+    teleop(
+        &["sim".into(), "--out".into(), run.display().to_string()],
+        &dir,
+        "sim",
+        LIMIT,
+    );
+    let file = dir.join("free.mcap");
+    let png = dir.join("scene.png");
+    let out = teleop(
+        &[
+            "export".into(),
+            run.display().to_string(),
+            "--mcap".into(),
+            file.display().to_string(),
+            "--snapshot".into(),
+            png.display().to_string(),
+        ],
+        &dir,
+        "export",
+        LIMIT,
+    );
+    println!("{out}");
+    let r = read_mcap(&file);
+    let master = csv_rows(&run.join("master.csv"));
+    let slave = csv_rows(&run.join("slave.csv"));
+    assert_eq!((master.len(), slave.len()), (10_000, 10_000));
+    for t in PER_STEP {
+        assert_eq!(r.counts.get(t), Some(&10_000), "{t}: {:?}", r.counts);
+    }
+    assert_eq!(r.counts.get("/sync"), Some(&10_000));
+    assert_eq!(r.counts.get("/scene"), Some(&1_000));
+    assert_eq!(r.counts.get("/channel/stats"), Some(&1));
+    // One arrival per fresh sample: the rows whose remote sample time rose (column tr).
+    for (topic, rows) in [("/link/to_slave", &slave), ("/link/to_master", &master)] {
+        let mut last = f64::NEG_INFINITY;
+        let fresh = rows
+            .iter()
+            .filter(|r| {
+                let rise = r[11].is_finite() && r[11] > last;
+                if r[11].is_finite() {
+                    last = last.max(r[11]);
+                }
+                rise
+            })
+            .count() as u64;
+        assert!(fresh > 9000, "{topic}: {fresh}");
+        assert_eq!(r.counts.get(topic), Some(&fresh), "{topic}");
+    }
+    // The values are the log's, exactly: row 1234 of the slave.
+    let j: serde_json::Value =
+        serde_json::from_slice(&r.bodies["/slave/joints"][1234]).expect("JSON");
+    assert_eq!(j["k"], 1234);
+    assert_eq!(j["q"][0].as_f64(), Some(slave[1234][1]));
+    assert_eq!(j["dq"][1].as_f64(), Some(slave[1234][4]));
+    let e: serde_json::Value =
+        serde_json::from_slice(&r.bodies["/master/estimate"][9999]).expect("JSON");
+    assert_eq!(e["theta_hat"][2].as_f64(), Some(master[9999][18]));
+    // Foxglove's own schemas where the stock panels need them.
+    assert_eq!(
+        r.schemas["/scene"],
+        ("protobuf".to_string(), "foxglove.SceneUpdate".to_string())
+    );
+    assert_eq!(
+        r.schemas["/sync"],
+        ("json".to_string(), "teleop.Sync".to_string())
+    );
+    // Compressed chunks and the indexes a reader seeks with.
+    assert!(!r.summary.chunk_indexes.is_empty());
+    assert!(r
+        .summary
+        .chunk_indexes
+        .iter()
+        .all(|c| c.compression == "zstd" && !c.message_index_offsets.is_empty()));
+    let meta: Vec<&str> = r
+        .summary
+        .metadata_indexes
+        .iter()
+        .map(|m| m.name.as_str())
+        .collect();
+    assert_eq!(meta, ["teleop", "scenario"]);
+    let att: Vec<&str> = r
+        .summary
+        .attachment_indexes
+        .iter()
+        .map(|a| a.name.as_str())
+        .collect();
+    assert_eq!(att, ["scenario.toml", "summary.json"]);
+    let bytes = std::fs::metadata(&file).expect("file").len();
+    let csv = std::fs::metadata(run.join("master.csv"))
+        .expect("csv")
+        .len()
+        + std::fs::metadata(run.join("slave.csv")).expect("csv").len();
+    println!("mcap {bytes} bytes, csv {csv} bytes");
+    // The independent reader agrees.
+    let py = read_mcap_python(&file, &dir);
+    for (t, n) in &r.counts {
+        assert_eq!(py["counts"][t].as_u64(), Some(*n), "python, {t}");
+    }
+    assert_eq!(py["compressions"], serde_json::json!(["zstd"]));
+    assert_eq!(
+        py["metadata"]["teleop"]["scenario"], "paper-free",
+        "{}",
+        py["metadata"]
+    );
+    assert!(py["metadata"]["scenario"]["toml"]
+        .as_str()
+        .is_some_and(|t| t.contains("duration_s = 10")));
+    assert_eq!(
+        py["attachments"],
+        serde_json::json!(["scenario.toml", "summary.json"])
+    );
+    let head = std::fs::read(&png).expect("snapshot");
+    assert!(head.starts_with(b"\x89PNG"), "a PNG");
+}
+
+#[test]
+fn a_lockstep_recording_holds_what_the_export_of_its_run_holds() {
+    let dir = out_dir("view-record-lockstep");
+    let run = dir.join("run");
+    let live = dir.join("live.mcap");
+    teleop(
+        &[
+            "up".into(),
+            "--clock".into(),
+            "sim".into(),
+            "--quiet".into(),
+            "--record".into(),
+            live.display().to_string(),
+            "--view-port".into(),
+            "0".into(),
+            "--set".into(),
+            "duration_s=3".into(),
+            "--out".into(),
+            run.display().to_string(),
+        ],
+        &dir,
+        "up",
+        LIMIT,
+    );
+    let v = json(&run.join("view.json"));
+    assert_eq!(v["rows"], serde_json::json!([3000, 3000]), "{v}");
+    assert_eq!(v["rows_missed"], serde_json::json!([0, 0]), "{v}");
+    let exported = dir.join("exported.mcap");
+    teleop(
+        &[
+            "export".into(),
+            run.display().to_string(),
+            "--mcap".into(),
+            exported.display().to_string(),
+        ],
+        &dir,
+        "export",
+        LIMIT,
+    );
+    let (a, b) = (read_mcap(&live), read_mcap(&exported));
+    // Same rows through the same conversion: the same messages, byte for byte.
+    for t in PER_STEP
+        .iter()
+        .chain(&["/sync", "/scene", "/link/to_slave", "/link/to_master"])
+    {
+        assert_eq!(a.counts.get(*t), b.counts.get(*t), "{t}");
+        assert!(a.bodies[*t] == b.bodies[*t], "{t} differs");
+    }
+    assert_eq!(a.counts["/master/joints"], 3000);
+}
+
+#[test]
+fn the_foxglove_client_library_sees_every_topic_and_sets_the_delay() {
+    let _slot = realtime_slot();
+    let nm = node_modules();
+    let node = node();
+    let dir = out_dir("view-live");
+    let run = dir.join("run");
+    let live = dir.join("live.mcap");
+    let port = free_port();
+    let steps = 4000u64;
+    let mut up = Proc::spawn(
+        "up",
+        "teleop",
+        &[
+            "up".into(),
+            "--view".into(),
+            "--view-port".into(),
+            port.to_string(),
+            "--record".into(),
+            live.display().to_string(),
+            "--set".into(),
+            "duration_s=4".into(),
+            "--out".into(),
+            run.display().to_string(),
+        ],
+        &dir,
+    );
+    let t0 = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the view never listened: {}",
+            up.stderr_text()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let script = workspace().join("tests/clients/foxglove-client.cjs");
+    let mut client = Proc::spawn(
+        "foxglove-client",
+        node.to_str().expect("utf-8"),
+        &[
+            script.display().to_string(),
+            nm.display().to_string(),
+            format!("ws://127.0.0.1:{port}"),
+            "60".into(),
+            "channel.to_slave.delay_ms=700".into(),
+        ],
+        &dir,
+    );
+    up.expect_success(LIMIT);
+    client.expect_success(Duration::from_secs(70));
+    let c: serde_json::Value = serde_json::from_str(&client.stdout_text())
+        .unwrap_or_else(|e| panic!("{e}: {}", client.stdout_text()));
+    println!("client: {}", c["counts"]);
+    assert_eq!(
+        c["closed"], true,
+        "the view closed the connection at the end"
+    );
+    for t in TOPICS {
+        assert!(
+            c["counts"][t].as_u64().unwrap_or(0) > 0,
+            "{t}: {}",
+            c["counts"]
+        );
+    }
+    // The client subscribes as the run starts: it sees (nearly) every step.
+    for t in PER_STEP {
+        let n = c["counts"][t].as_u64().unwrap_or(0);
+        assert!(n >= steps * 9 / 10 && n <= steps, "{t}: {n}");
+    }
+    assert_eq!(c["schemas"]["/scene"], "protobuf/foxglove.SceneUpdate");
+    assert_eq!(c["schemas"]["/events"], "protobuf/foxglove.Log");
+    // The parameters are the channel's, and the set one changed the emulator's delay.
+    let before = c["before"].as_array().expect("parameters read");
+    assert!(
+        before.iter().any(|p| p["name"] == "channel.to_slave.delay_ms"
+            && p["value"].as_f64() == Some(500.0)),
+        "{before:?}"
+    );
+    assert_eq!(
+        c["after"],
+        serde_json::json!([{"name": "channel.to_slave.delay_ms", "type": "float64", "value": 700}]),
+        "{c}"
+    );
+    let ch = json(&run.join("channel.json"));
+    let changes = ch["changes"].as_array().expect("changes");
+    assert_eq!(changes.len(), 1, "{changes:?}");
+    assert_eq!(changes[0]["source"], "live");
+    assert_eq!(changes[0]["direction"], "to_slave");
+    assert_eq!(changes[0]["set"]["delay_ms"], 700.0);
+    let s = json(&run.join("summary.json"));
+    assert_eq!(s["channel_changes"].as_array().map(Vec::len), Some(1));
+    // What the view got, and the recording it made.
+    let v = json(&run.join("view.json"));
+    assert_eq!(v["rows"], serde_json::json!([steps, steps]), "{v}");
+    assert_eq!(v["rows_missed"], serde_json::json!([0, 0]), "{v}");
+    assert_eq!(v["parameter_sets"], 1);
+    assert!(v["max_clients"].as_u64() >= Some(1));
+    let r = read_mcap(&live);
+    for t in PER_STEP {
+        assert_eq!(r.counts.get(t), Some(&steps), "{t}");
+    }
+    // The change is an event in the recording.
+    let events: Vec<String> = r.bodies["/events"]
+        .iter()
+        .map(|b| String::from_utf8_lossy(b).into_owned())
+        .collect();
+    assert!(
+        events.iter().any(|e| e.contains("delay_ms=700")),
+        "{events:?}"
+    );
+    let py = read_mcap_python(&live, &dir);
+    for (t, n) in &r.counts {
+        assert_eq!(py["counts"][t].as_u64(), Some(*n), "python, {t}");
+    }
+    assert!(py["attachments"]
+        .as_array()
+        .is_some_and(|a| a.iter().any(|n| n == "view.json")));
+}
