@@ -553,7 +553,7 @@ pub fn encode_rows(m: &Rows) -> Result<Vec<u8>, CodecError> {
             limit: MAX_MESSAGE_BYTES,
         });
     }
-    if m.values.len() % w != 0 {
+    if !m.values.len().is_multiple_of(w) {
         return Err(CodecError::BadValue {
             field: "values",
             got: m.values.len() as u64,
@@ -822,7 +822,7 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
                     got: w.columns,
                 });
             }
-            if w.values.len() % width != 0 {
+            if !w.values.len().is_multiple_of(width) {
                 return Err(CodecError::BadValue {
                     field: "values",
                     got: w.values.len() as u64,

@@ -534,7 +534,7 @@ impl Params {
             get = get.payload(p);
         }
         let replies = get.wait().map_err(|e| format!("querying {key}: {e}"))?;
-        while let Ok(r) = replies.recv() {
+        if let Ok(r) = replies.recv() {
             return match r.result() {
                 Ok(s) => Ok(String::from_utf8_lossy(&s.payload().to_bytes()).into_owned()),
                 Err(e) => Err(format!(

@@ -328,7 +328,8 @@ impl Feed {
         );
         // A fresh sample: `tr` rose.
         let mut event = None;
-        if tr.is_finite() && !(tr <= s.last_tr) {
+        // (NaN `last_tr`: none yet, so any sample is fresh.)
+        if tr.is_finite() && (s.last_tr.is_nan() || tr > s.last_tr) {
             let skipped = if s.last_tr.is_finite() {
                 ((tr - s.last_tr) / self.dt_s).round() as i64 - 1
             } else {
@@ -363,7 +364,7 @@ impl Feed {
         }
         s.last_tr = tr;
         let pose = [r[col::Q], r[col::Q + 1], r[col::X], r[col::X + 1]];
-        if k % PATH_EVERY == 0 && pose[2].is_finite() && pose[3].is_finite() {
+        if k.is_multiple_of(PATH_EVERY) && pose[2].is_finite() && pose[3].is_finite() {
             s.path.push_back((
                 k,
                 Point3 {
@@ -415,7 +416,7 @@ impl Feed {
                 at,
                 &json!({"t": t, "error_deg": f(e), "joint_deg": [f(d[0]), f(d[1])]}),
             );
-            if km % SCENE_EVERY == 0 && self.last_scene_k.is_none_or(|p| km > p) {
+            if km.is_multiple_of(SCENE_EVERY) && self.last_scene_k.is_none_or(|p| km > p) {
                 self.last_scene_k = Some(km);
                 let u = self.scene_at(km, at, [m[0], m[1]], [s[0], s[1]]);
                 self.scene
