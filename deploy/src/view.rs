@@ -167,8 +167,8 @@ async fn serve(a: ViewArgs) -> Result<()> {
         session: session.clone(),
         run: run.clone(),
         server: server_cell.clone(),
-        sets: AtomicU64::new(0),
-        refusals: AtomicU64::new(0),
+        sets: Arc::default(),
+        refusals: Arc::default(),
     });
     let server = WebSocketServer::new()
         .name(format!("teleop {}", run))
@@ -497,13 +497,16 @@ fn apply(
     }
 }
 
-/// The channel's settings as Foxglove parameters, read from and written to the emulator.
+/// The channel's settings as Foxglove parameters, read from and written to the emulator
+/// (each request on a thread of its own: the queries wait for the emulator, and the
+/// WebSocket server's tasks must not).
+#[derive(Clone)]
 struct Params {
     session: zenoh::Session,
     run: RunId,
     server: Arc<OnceLock<WebSocketServerHandle>>,
-    sets: AtomicU64,
-    refusals: AtomicU64,
+    sets: Arc<AtomicU64>,
+    refusals: Arc<AtomicU64>,
 }
 
 impl std::fmt::Debug for Params {
@@ -613,14 +616,8 @@ fn filter(all: Vec<Parameter>, names: &[String]) -> Vec<Parameter> {
         .collect()
 }
 
-impl ParameterHandler for Params {
-    fn get(
-        &self,
-        _client: AnyClient,
-        names: Vec<String>,
-        _request_id: Option<String>,
-        responder: GetParametersResponder,
-    ) {
+impl Params {
+    fn get_now(&self, names: Vec<String>, responder: GetParametersResponder) {
         match self.current() {
             Ok(all) => responder.respond(filter(all, &names)),
             Err(e) => {
@@ -630,13 +627,7 @@ impl ParameterHandler for Params {
         }
     }
 
-    fn set(
-        &self,
-        _client: AnyClient,
-        parameters: Vec<Parameter>,
-        _request_id: Option<String>,
-        responder: SetParametersResponder,
-    ) {
+    fn set_now(&self, parameters: Vec<Parameter>, responder: SetParametersResponder) {
         let names: Vec<String> = parameters.iter().map(|p| p.name.clone()).collect();
         let lines: Vec<String> = parameters.iter().filter_map(line_of).collect();
         self.sets.fetch_add(1, Ordering::Relaxed);
@@ -661,6 +652,35 @@ impl ParameterHandler for Params {
             }
             Err(_) => responder.respond(Vec::new()),
         }
+    }
+}
+
+impl ParameterHandler for Params {
+    fn get(
+        &self,
+        _client: AnyClient,
+        names: Vec<String>,
+        _request_id: Option<String>,
+        responder: GetParametersResponder,
+    ) {
+        let me = self.clone();
+        // Without a thread the responder is dropped: the client gets an error status.
+        let _ = std::thread::Builder::new()
+            .name("parameters".into())
+            .spawn(move || me.get_now(names, responder));
+    }
+
+    fn set(
+        &self,
+        _client: AnyClient,
+        parameters: Vec<Parameter>,
+        _request_id: Option<String>,
+        responder: SetParametersResponder,
+    ) {
+        let me = self.clone();
+        let _ = std::thread::Builder::new()
+            .name("parameters".into())
+            .spawn(move || me.set_now(parameters, responder));
     }
 }
 
