@@ -162,6 +162,8 @@ async fn serve(a: ViewArgs) -> Result<()> {
         Some(p) => Some(live_writer(&ctx, p)?),
         None => None,
     };
+    // Every topic before the server serves: see `feed_loop`.
+    let mut feed_topics = Some(Feed::new(&ctx, &scn, 0)?);
     let server_cell: Arc<OnceLock<WebSocketServerHandle>> = Arc::default();
     let params = Arc::new(Params {
         session: session.clone(),
@@ -290,11 +292,18 @@ async fn serve(a: ViewArgs) -> Result<()> {
             .unwrap_or(Duration::from_secs(60)),
         keep: a.keep,
     };
-    let ctx2 = ctx.clone();
+    let topics = feed_topics.take().context("the topics")?;
     let sd = shutdown.clone();
     let server_for_count = server_cell.clone();
     let mut report = tokio::task::spawn_blocking(move || {
-        feed_loop(&ctx2, rx, feed_args, &sd, &emulator_gone, &server_for_count)
+        feed_loop(
+            topics,
+            rx,
+            feed_args,
+            &sd,
+            &emulator_gone,
+            &server_for_count,
+        )
     })
     .await
     .context("the feed thread panicked")??;
@@ -376,7 +385,7 @@ struct FeedArgs {
 const AFTER_END: Duration = Duration::from_secs(3);
 
 fn feed_loop(
-    ctx: &Arc<Context>,
+    topics: Feed,
     rx: Receiver<Input>,
     a: FeedArgs,
     shutdown: &Shutdown,
@@ -389,6 +398,9 @@ fn feed_loop(
     };
     let started = Instant::now();
     let mut early: Vec<Input> = Vec::new();
+    // The topics exist from the start (a client that connects early is told of all of
+    // them at once); their times are set when the run's epoch is known.
+    let mut topics = Some(topics);
     let mut feed: Option<Feed> = None;
     let mut next_row = [0u64; 2];
     let mut first_at: Option<Instant> = None;
@@ -434,7 +446,8 @@ fn feed_loop(
                     );
                 }
                 report.epoch_unix_ns = i.epoch_unix_ns;
-                let mut f = Feed::new(ctx, &a.scn, i.epoch_unix_ns)?;
+                let mut f = topics.take().context("started twice")?;
+                f.set_epoch(i.epoch_unix_ns);
                 for e in early.drain(..) {
                     apply(&mut f, e, &mut report, &mut next_row, &mut ended);
                 }

@@ -238,6 +238,12 @@ impl Feed {
         self.kept.as_ref()
     }
 
+    /// The run's epoch (for a feed made before it was known): messages from now on are
+    /// stamped `epoch + t`.
+    pub fn set_epoch(&mut self, epoch_unix_ns: u64) {
+        self.epoch_unix_ns = epoch_unix_ns;
+    }
+
     /// Messages written per topic so far.
     pub fn counts(&self) -> &Counts {
         &self.counts
