@@ -7,15 +7,16 @@ use std::time::Duration;
 use teleop_common::keys::RunId;
 use zenoh::Wait;
 
-/// `teleop impair (--zenoh-config FILE | --connect EP --insecure) --run-id R
-/// (--set channel.KEY=VALUE... | --show)`
+/// How a foreign client (`teleop impair`, `teleop view`) reaches a run:
+/// `--run-id R (--zenoh-config FILE | --connect EP --insecure)`.
 #[derive(clap::Args, Debug, Clone)]
-pub struct ImpairArgs {
+pub struct RunClient {
     /// The run's id (what `teleop up` printed, or `--run-id` of the processes).
     #[arg(long)]
     pub run_id: String,
-    /// Zenoh configuration of the `operator` identity (written by `teleop up` into the run
-    /// directory's `zenoh/operator.json5`, or by `teleop creds` / `teleop certs`).
+    /// Zenoh configuration of an identity of the run: `observer` (watch) or `operator`
+    /// (watch and change the channel), written by `teleop up` into the run directory's
+    /// `zenoh/`, or by `teleop creds` / `teleop certs`.
     #[arg(long, conflicts_with = "connect")]
     pub zenoh_config: Option<PathBuf>,
     /// Endpoint of an unauthenticated run (`tcp/127.0.0.1:P`); needs `--insecure`.
@@ -24,6 +25,25 @@ pub struct ImpairArgs {
     /// Connect without authentication (only a run started with `--insecure` accepts it).
     #[arg(long)]
     pub insecure: bool,
+}
+
+impl RunClient {
+    /// The run id, checked, and the client's Zenoh configuration; `which` says which
+    /// configuration to give when neither was.
+    pub fn resolve(&self, which: &str) -> Result<(RunId, zenoh::Config)> {
+        let run =
+            RunId::new(&self.run_id).with_context(|| format!("--run-id {:?}", self.run_id))?;
+        let config = client_config(self.zenoh_config.as_deref(), self.connect.as_deref(), which)?;
+        Ok((run, config))
+    }
+}
+
+/// `teleop impair (--zenoh-config FILE | --connect EP --insecure) --run-id R
+/// (--set channel.KEY=VALUE... | --show)`
+#[derive(clap::Args, Debug, Clone)]
+pub struct ImpairArgs {
+    #[command(flatten)]
+    pub client: RunClient,
     /// A change: `channel.to_slave.delay_ms=1500`, `channel.to_master.loss.p=0.1`,
     /// `channel.delay_ms=800` (both directions), `channel.to_slave.outage_s=2` (link down
     /// for 2 s). All of one invocation apply at the same tick.
@@ -43,10 +63,7 @@ pub struct ImpairArgs {
 
 /// Runs the command: one query, the answer on stdout (or the refusal as the error).
 pub fn run(a: ImpairArgs) -> Result<()> {
-    let run = RunId::new(&a.run_id).with_context(|| format!("--run-id {:?}", a.run_id))?;
-    let config = client_config(
-        a.zenoh_config.as_deref(),
-        a.connect.as_deref(),
+    let (run, config) = a.client.resolve(
         "--zenoh-config RUN_DIR/zenoh/operator.json5 (an authenticated run: only the operator identity may change the channel)",
     )?;
     let timeout = Duration::try_from_secs_f64(a.timeout_s)
@@ -86,7 +103,7 @@ pub fn run(a: ImpairArgs) -> Result<()> {
     if !answered {
         bail!(
             "no answer on {key} within {timeout:?}: is the run {} going, and may this identity query it (only `operator` may)?",
-            a.run_id
+            a.client.run_id
         );
     }
     Ok(())

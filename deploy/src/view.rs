@@ -35,19 +35,10 @@ use zenoh::Wait;
 /// [--scenario FILE --set ...] [--record FILE.mcap] [--out DIR]`
 #[derive(clap::Args, Debug, Clone)]
 pub struct ViewArgs {
-    /// The run's id.
-    #[arg(long)]
-    pub run_id: String,
-    /// Zenoh configuration of the `observer` identity (OUT/zenoh/observer.json5), or of
-    /// `operator` to change the channel from Foxglove's Parameters panel.
-    #[arg(long, conflicts_with = "connect")]
-    pub zenoh_config: Option<PathBuf>,
-    /// Endpoint of an unauthenticated run (`tcp/127.0.0.1:P`); needs `--insecure`.
-    #[arg(long, requires = "insecure")]
-    pub connect: Option<String>,
-    /// Connect without authentication (only a run started with `--insecure` accepts it).
-    #[arg(long)]
-    pub insecure: bool,
+    /// The run, and the identity (`operator` for Foxglove's Parameters panel to change the
+    /// channel).
+    #[command(flatten)]
+    pub client: crate::impair::RunClient,
     /// The run's scenario (link lengths, wall, true parameters): the same `--scenario` and
     /// `--set` as the run's processes; checked against the run's fingerprint.
     #[command(flatten)]
@@ -128,16 +119,13 @@ pub fn run(a: ViewArgs) -> Result<()> {
 }
 
 async fn serve(a: ViewArgs) -> Result<()> {
-    let run = RunId::new(&a.run_id).with_context(|| format!("--run-id {:?}", a.run_id))?;
+    let (run, config) = a.client.resolve(
+        "--zenoh-config RUN_DIR/zenoh/observer.json5 (operator.json5 to change the channel)",
+    )?;
     let scn = a.scn.load()?;
     let fingerprint = codec::fingerprint(&scn.to_toml());
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
     teleop_shell::process::exit_with_parent(a.exit_with_parent, &shutdown)?;
-    let config = crate::impair::client_config(
-        a.zenoh_config.as_deref(),
-        a.connect.as_deref(),
-        "--zenoh-config RUN_DIR/zenoh/observer.json5 (operator.json5 to change the channel)",
-    )?;
     // The run's listener may not be up yet (`teleop up` starts the view right after the
     // emulator): try again until the start timeout, and stop on a signal.
     let start_timeout =

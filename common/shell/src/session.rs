@@ -388,17 +388,7 @@ pub async fn publisher(
     key: String,
     delivery: Delivery,
 ) -> Result<Publisher<'static>, ShellError> {
-    let cc = match delivery {
-        Delivery::Reliable => CongestionControl::Block,
-        Delivery::NeverBlock => CongestionControl::Drop,
-    };
-    session
-        .declare_publisher(key)
-        .congestion_control(cc)
-        .priority(Priority::RealTime)
-        .express(true)
-        .await
-        .map_err(zerr("declaring a publisher"))
+    declare(session, key, delivery, Priority::RealTime).await
 }
 
 /// Declares a publisher for observers (log rows, channel counters), yielding to the run's
@@ -411,6 +401,16 @@ pub async fn observer_publisher(
     key: String,
     delivery: Delivery,
 ) -> Result<Publisher<'static>, ShellError> {
+    declare(session, key, delivery, Priority::DataLow).await
+}
+
+/// An express publisher: `delivery` says whether it blocks or drops when the link is full.
+async fn declare(
+    session: &Session,
+    key: String,
+    delivery: Delivery,
+    priority: Priority,
+) -> Result<Publisher<'static>, ShellError> {
     let cc = match delivery {
         Delivery::Reliable => CongestionControl::Block,
         Delivery::NeverBlock => CongestionControl::Drop,
@@ -418,7 +418,7 @@ pub async fn observer_publisher(
     session
         .declare_publisher(key)
         .congestion_control(cc)
-        .priority(Priority::DataLow)
+        .priority(priority)
         .express(true)
         .await
         .map_err(zerr("declaring a publisher"))

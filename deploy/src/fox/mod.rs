@@ -449,16 +449,7 @@ impl Feed {
                     frame_id: FRAME.into(),
                     id: format!("{name}_arm"),
                     frame_locked: true,
-                    lines: vec![LinePrimitive {
-                        r#type: line_primitive::Type::LineStrip as i32,
-                        pose: Some(identity()),
-                        thickness: LINK_THICKNESS,
-                        scale_invariant: false,
-                        points: pts.to_vec(),
-                        color: Some(color),
-                        colors: vec![],
-                        indices: vec![],
-                    }],
+                    lines: vec![line_strip(pts.to_vec(), LINK_THICKNESS, color)],
                     spheres: pts
                         .iter()
                         .map(|p| SpherePrimitive {
@@ -482,16 +473,7 @@ impl Feed {
                     frame_id: FRAME.into(),
                     id: format!("{name}_path"),
                     frame_locked: true,
-                    lines: vec![LinePrimitive {
-                        r#type: line_primitive::Type::LineStrip as i32,
-                        pose: Some(identity()),
-                        thickness: PATH_THICKNESS,
-                        scale_invariant: false,
-                        points: path,
-                        color: Some(Color { a: 0.6, ..color }),
-                        colors: vec![],
-                        indices: vec![],
-                    }],
+                    lines: vec![line_strip(path, PATH_THICKNESS, Color { a: 0.6, ..color })],
                     ..Default::default()
                 });
             }
@@ -604,6 +586,20 @@ fn arm_points((l1, le): (f64, f64), q: [f64; 2]) -> [Point3; 3] {
             z: 0.0,
         },
     ]
+}
+
+/// A line through `points`, `thickness` m wide.
+fn line_strip(points: Vec<Point3>, thickness: f64, color: Color) -> LinePrimitive {
+    LinePrimitive {
+        r#type: line_primitive::Type::LineStrip as i32,
+        pose: Some(identity()),
+        thickness,
+        scale_invariant: false,
+        points,
+        color: Some(color),
+        colors: vec![],
+        indices: vec![],
+    }
 }
 
 fn v3(x: f64, y: f64, z: f64) -> Vector3 {
