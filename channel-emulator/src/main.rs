@@ -25,9 +25,14 @@ async fn run(args: EmulatorArgs) -> anyhow::Result<()> {
     let cfg = args.to_config().context("configuration")?;
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
     teleop_shell::process::exit_with_parent(args.common.exit_with_parent, &shutdown)?;
-    let session = teleop_shell::session::open(&args.common.zenoh, Participant::Emulator)
-        .await
-        .context("opening the Zenoh session")?;
+    let session = teleop_shell::session::open(
+        &args.common.zenoh,
+        Participant::Emulator,
+        cfg.run.start_timeout,
+        &shutdown,
+    )
+    .await
+    .context("opening the Zenoh session")?;
     let out = cfg.run.out.clone();
     let result = teleop_channel_emulator::run(cfg, session.clone(), shutdown).await;
     let t0 = std::time::Instant::now();

@@ -70,9 +70,18 @@ pub fn run(a: ImpairArgs) -> Result<()> {
         .ok()
         .filter(|d| !d.is_zero())
         .context("--timeout-s: expected a positive number of seconds")?;
-    let session = zenoh::open(config)
-        .wait()
-        .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
+    // Bounded by --timeout-s (a client of an absent router would wait for ever).
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(zenoh::open(config).wait());
+    });
+    let session = match rx.recv_timeout(timeout) {
+        Ok(Ok(s)) => s,
+        Ok(Err(e)) => bail!("opening the Zenoh session: {e}"),
+        Err(_) => bail!(
+            "could not open the Zenoh session within {timeout:?}: nothing answered at the configuration's endpoints"
+        ),
+    };
     let (key, body) = if a.show {
         (run.channel_config(), String::new())
     } else {

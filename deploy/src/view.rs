@@ -130,20 +130,9 @@ async fn serve(a: ViewArgs) -> Result<()> {
     // emulator): try again until the start timeout, and stop on a signal.
     let start_timeout =
         Duration::try_from_secs_f64(a.start_timeout_s).unwrap_or(Duration::from_secs(60));
-    let opening = Instant::now();
-    let session = loop {
-        match zenoh::open(config.clone()).await {
-            Ok(s) => break s,
-            Err(e) if opening.elapsed() >= start_timeout || shutdown.is_requested() => {
-                bail!(
-                    "opening the Zenoh session (within --start-timeout-s {}): {e}",
-                    a.start_timeout_s
-                )
-            }
-            Err(e) => tracing::debug!(error = %e, "the run is not reachable yet"),
-        }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    };
+    let session = teleop_shell::session::open_config(config, start_timeout, &shutdown, true)
+        .await
+        .context("--start-timeout-s")?;
 
     let ctx = Context::new();
     let record = match &a.record {

@@ -61,6 +61,9 @@ pub enum ShellError {
     /// Waited too long.
     #[error("timeout: {0}")]
     Timeout(String),
+    /// SIGINT or SIGTERM before the process could start its work.
+    #[error("{0}")]
+    Interrupted(String),
     /// The processes disagree about the run.
     #[error("mismatch: {0}")]
     Mismatch(String),

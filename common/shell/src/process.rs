@@ -38,9 +38,14 @@ where
     let cfg = args.to_config().context("configuration")?;
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
     exit_with_parent(args.common.exit_with_parent, &shutdown)?;
-    let session = crate::session::open(&args.common.zenoh, Participant::from(role))
-        .await
-        .context("opening the Zenoh session")?;
+    let session = crate::session::open(
+        &args.common.zenoh,
+        Participant::from(role),
+        cfg.run.start_timeout,
+        &shutdown,
+    )
+    .await
+    .context("opening the Zenoh session")?;
     let out = cfg.run.out.clone();
     let result = run(cfg, session.clone(), shutdown).await;
     let t0 = std::time::Instant::now();

@@ -125,15 +125,99 @@ fn insecure_defaults(who: Participant) -> Result<zenoh::Config, ShellError> {
     Ok(c)
 }
 
-/// Opens the session of `who`.
-pub async fn open(z: &ZenohArgs, who: Participant) -> Result<Session, ShellError> {
-    let c = zenoh_config(z, who)?;
+/// Opens the session of `who`, within `limit` and unless `shutdown` is asked for first
+/// (see [`open_config`]).
+pub async fn open(
+    z: &ZenohArgs,
+    who: Participant,
+    limit: std::time::Duration,
+    shutdown: &crate::shutdown::Shutdown,
+) -> Result<Session, ShellError> {
+    open_config(zenoh_config(z, who)?, limit, shutdown, false).await
+}
+
+/// Opens a session of configuration `c` within `limit`, unless `shutdown` is asked for
+/// first; `retry`: an attempt that fails (a client whose peer does not listen yet) is made
+/// again until then. A client configuration whose router cannot be reached (not started,
+/// a wrong address, a firewall) keeps Zenoh trying for ever (`connect.timeout_ms: -1`,
+/// what rides out a router restart during a run): the wait is bounded here, and the
+/// error names the endpoints.
+pub async fn open_config(
+    c: zenoh::Config,
+    limit: std::time::Duration,
+    shutdown: &crate::shutdown::Shutdown,
+    retry: bool,
+) -> Result<Session, ShellError> {
+    let endpoints = endpoints_of(&c);
     let t0 = std::time::Instant::now();
-    let s = zenoh::open(c)
-        .await
-        .map_err(|e| ShellError::Zenoh(format!("opening the session: {e}")))?;
-    tracing::debug!(ms = t0.elapsed().as_secs_f64() * 1e3, "session open");
-    Ok(s)
+    let mut tick = tokio::time::interval(std::time::Duration::from_millis(20));
+    loop {
+        // On a thread of its own: a client that cannot reach its router blocks the thread
+        // that opens it (measured: the runtime's worker, so no timer or signal was seen).
+        // Given up on, the thread is left behind; the process exits soon after.
+        let (tx, mut rx) = tokio::sync::oneshot::channel();
+        let attempt = c.clone();
+        std::thread::Builder::new()
+            .name("zenoh-open".into())
+            .spawn(move || {
+                let _ = tx.send(zenoh::open(attempt).wait());
+            })
+            .map_err(|e| ShellError::Internal(format!("spawning the session thread: {e}")))?;
+        let failed = loop {
+            tokio::select! {
+                r = &mut rx => match r {
+                    Ok(Ok(s)) => {
+                        tracing::debug!(ms = t0.elapsed().as_secs_f64() * 1e3, "session open");
+                        return Ok(s);
+                    }
+                    Ok(Err(e)) => break e.to_string(),
+                    Err(_) => break "the opening thread ended without a session".to_string(),
+                },
+                _ = tick.tick() => {
+                    if shutdown.is_requested() {
+                        return Err(ShellError::Interrupted(format!(
+                            "interrupted while opening the Zenoh session ({endpoints})"
+                        )));
+                    }
+                    if t0.elapsed() >= limit {
+                        return Err(ShellError::Timeout(format!(
+                            "could not open the Zenoh session within the start timeout ({limit:?}): nothing answered at {endpoints}"
+                        )));
+                    }
+                }
+            }
+        };
+        if !retry || t0.elapsed() >= limit {
+            return Err(ShellError::Zenoh(format!(
+                "opening the session ({endpoints}): {failed}"
+            )));
+        }
+        tracing::debug!(error = %failed, "the session did not open yet");
+        tick.tick().await;
+    }
+}
+
+/// `connect tcp/…, listen tcp/…` of a configuration, for messages.
+fn endpoints_of(c: &zenoh::Config) -> String {
+    let list = |key: &str| {
+        c.get_json(key)
+            .ok()
+            .and_then(|j| serde_json::from_str::<Vec<String>>(&j).ok())
+            .unwrap_or_default()
+    };
+    let (connect, listen) = (list("connect/endpoints"), list("listen/endpoints"));
+    let mut parts = Vec::new();
+    if !connect.is_empty() {
+        parts.push(format!("connect {}", connect.join(", ")));
+    }
+    if !listen.is_empty() {
+        parts.push(format!("listen {}", listen.join(", ")));
+    }
+    if parts.is_empty() {
+        "no endpoint configured".into()
+    } else {
+        parts.join("; ")
+    }
 }
 
 pub(crate) fn zerr(what: &str) -> impl Fn(zenoh::Error) -> ShellError + '_ {
