@@ -70,6 +70,10 @@ const MAX_BATCH_TICKS: u64 = 1000;
 /// subscribes (their last log rows reach it through the emulator).
 const OBSERVER_LINGER: Duration = Duration::from_secs(2);
 
+/// Realtime: how long after the run the emulator waits for the sides' last samples, to
+/// count them (`rx.after_end`).
+const AFTER_END_WAIT: Duration = Duration::from_millis(50);
+
 /// Live-control queries that may wait for the loop; more are refused as busy.
 const QUERIES_WAITING: usize = 16;
 
@@ -193,8 +197,9 @@ pub async fn run(
             let _ = tx.send((emu, r));
         })
         .context("spawning the emulator thread")?;
-    let (emu, result) = rx.await.context("the emulator loop panicked")?;
+    let (mut emu, result) = rx.await.context("the emulator loop panicked")?;
     tracing::debug!("the loop ended");
+    emu.count_after_end();
     drop(queryables);
     // A query that came as the run ended gets an answer, not a timeout.
     while let Some(q) = emu.queries.pop() {
@@ -298,6 +303,32 @@ impl Emulator {
             self.stop(StopReason::Failed);
         }
         r
+    }
+
+    /// Realtime: counts the samples that came after the run's end (a side's last ones,
+    /// sent at the end and late by a host stall), waiting a moment for them: they are no
+    /// delivery, but nothing that arrived goes uncounted.
+    fn count_after_end(&mut self) {
+        if self.cfg.run.clock != ClockKind::Realtime || self.interrupted {
+            return;
+        }
+        let last = self.cfg.run.scenario.steps();
+        let until = Instant::now() + AFTER_END_WAIT;
+        loop {
+            for (i, inlet) in self.inlets.iter().enumerate() {
+                while inlet.take().is_some() {
+                    self.rx_from[i].after_end += 1;
+                }
+            }
+            let all = self
+                .rx_from
+                .iter()
+                .all(|r| r.accepted + r.after_end >= last);
+            if all || Instant::now() >= until {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
     }
 
     /// Publishes the channel's counters so far for observers, if one subscribes.

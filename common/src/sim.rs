@@ -83,6 +83,10 @@ pub struct RxStats {
     /// the control loop's next tick took it (newest wins; 0 in `teleop sim` and lockstep).
     #[serde(default)]
     pub superseded: u64,
+    /// Realtime emulator: valid samples that arrived after the run's end, when the channel
+    /// had closed (never delivered; 0 elsewhere).
+    #[serde(default)]
+    pub after_end: u64,
 }
 
 impl RxStats {

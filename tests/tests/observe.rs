@@ -88,6 +88,7 @@ fn stock_clients_see_every_sample() {
                 "undecodable",
                 "inconsistent",
                 "from_the_future",
+                "after_end",
             ]
             .iter()
             .filter_map(|k| rx[*k].as_u64())

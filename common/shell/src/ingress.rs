@@ -93,6 +93,7 @@ impl AtomicRx {
             inconsistent: g(&self.inconsistent),
             from_the_future: g(&self.from_the_future),
             superseded: g(&self.superseded),
+            after_end: 0,
         }
     }
 }
@@ -110,6 +111,7 @@ pub fn combine(loop_rx: RxStats, inlet: &AtomicRx) -> RxStats {
         inconsistent: loop_rx.inconsistent + i.inconsistent,
         from_the_future: loop_rx.from_the_future + i.from_the_future,
         superseded: loop_rx.superseded + i.superseded,
+        after_end: loop_rx.after_end,
     }
 }
 
