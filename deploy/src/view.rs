@@ -264,7 +264,7 @@ async fn serve(a: ViewArgs) -> Result<()> {
     let feed_args = FeedArgs {
         run: run.clone(),
         fingerprint,
-        scn,
+        scn: scn.clone(),
         start_timeout: Duration::try_from_secs_f64(a.start_timeout_s)
             .unwrap_or(Duration::from_secs(60)),
         keep: a.keep,
@@ -291,7 +291,6 @@ async fn serve(a: ViewArgs) -> Result<()> {
         if let Some(p) = &a.record {
             report.record = Some(p.display().to_string());
         }
-        let scn = a.scn.load()?;
         write_run_metadata(
             &m,
             &scn,
@@ -460,10 +459,7 @@ fn apply(
 ) {
     match m {
         Input::Rows(role, rows) => {
-            let i = match role {
-                Role::Master => 0,
-                Role::Slave => 1,
-            };
+            let i = crate::fox::index(role);
             report.row_messages[i] += 1;
             if rows.first < next_row[i] {
                 return; // A copy, or older than what was shown.

@@ -30,6 +30,7 @@ use serde_json::{json, Value};
 use std::collections::VecDeque;
 use std::sync::Arc;
 use teleop_common::channel::schedule::Applied;
+use teleop_common::keys::Participant;
 use teleop_common::log::COLUMNS;
 use teleop_common::scenario::Scenario;
 use teleop_common::sim::Role;
@@ -67,9 +68,14 @@ const _: () = {
 };
 
 fn side_name(r: Role) -> &'static str {
+    Participant::from(r).as_str()
+}
+
+/// A side's place in per-side arrays (master, slave).
+pub fn index(r: Role) -> usize {
     match r {
-        Role::Master => "master",
-        Role::Slave => "slave",
+        Role::Master => 0,
+        Role::Slave => 1,
     }
 }
 
@@ -281,10 +287,7 @@ impl Feed {
         if r.len() != COLUMNS.len() || !r[col::T].is_finite() {
             return;
         }
-        let i = match role {
-            Role::Master => 0,
-            Role::Slave => 1,
-        };
+        let i = index(role);
         let t = r[col::T];
         let at = self.time(t);
         let k = (t / self.dt_s).round() as u64;
