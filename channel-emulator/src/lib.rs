@@ -159,6 +159,31 @@ pub async fn run(
             .map_err(|e| anyhow::anyhow!("declaring {key}: {e}"))?;
         queryables.push(qa);
     }
+    // The sides' clock-offset exchanges, answered in the callback (`clocksync`).
+    let answers_clock = clock;
+    let clock_queryable = session
+        .declare_queryable(run.run_id.clock())
+        .callback(move |q| {
+            let now = answers_clock.now_unix_ns();
+            let request = q
+                .payload()
+                .map(|p| p.to_bytes().into_owned())
+                .unwrap_or_default();
+            match teleop_shell::clocksync::answer(&request, now) {
+                Some(reply) => {
+                    let key = q.key_expr().clone();
+                    if let Err(e) = q.reply(key, reply.to_vec()).wait() {
+                        tracing::debug!(error = %e, "cannot answer a clock query");
+                    }
+                }
+                None => {
+                    let _ = q.reply_err("a clock query carries 8 bytes (t1)").wait();
+                }
+            }
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("declaring the clock queryable: {e}"))?;
+    queryables.push(clock_queryable);
     let _token = announce(&session, &run.run_id, Participant::Emulator).await?;
     tracing::info!(run_id = %run.run_id, clock = ?run.clock, "waiting for master and slave");
 
@@ -188,6 +213,8 @@ pub async fn run(
         queries,
         live_refused: Vec::new(),
         lockstep_time: LockstepTime::default(),
+        had_router: false,
+        released: [(0, 0); 2],
     };
     std::thread::Builder::new()
         .name("emulator-loop".into())
@@ -270,6 +297,11 @@ struct Emulator {
     live_refused: Vec<String>,
     /// Lockstep: where the time went.
     lockstep_time: LockstepTime,
+    /// The session was connected to a router when the run started.
+    had_router: bool,
+    /// To slave, to master: messages put, and of them those put while the receiving
+    /// side's subscription was known (matched).
+    released: [(u64, u64); 2],
 }
 
 impl Emulator {
@@ -484,6 +516,7 @@ impl Emulator {
             }
             std::thread::sleep(Duration::from_micros(200));
         }
+        self.had_router = session::routers(&self.session) > 0;
         if self.resumed_at_s.is_none() {
             let start = RunInfo {
                 epoch_unix_ns: self.epoch_unix_ns,
@@ -644,8 +677,8 @@ impl Emulator {
                     let i = usize::from(who == Participant::Slave);
                     if self.la.issued(i) < scn.steps() {
                         return Err(ShellError::Stopped(format!(
-                            "{} left at tick {}",
-                            who.as_str(),
+                            "{} at tick {}",
+                            session::departure_cause(&self.session, who.as_str(), self.had_router),
                             self.la.pushed(i)
                         )));
                     }
@@ -885,6 +918,16 @@ impl Emulator {
                 (&mut self.la.net.to_master, &self.to_master)
             };
             ch.poll(now, out);
+            if out.is_empty() {
+                continue;
+            }
+            // Released into a link with no subscriber known behind it (a router gone, the
+            // side gone): counted apart, not taken for a delivery.
+            let matched = session::matches(p);
+            self.released[dir].0 += out.len() as u64;
+            if matched {
+                self.released[dir].1 += out.len() as u64;
+            }
             for d in out.iter() {
                 let late = self
                     .clock
@@ -895,6 +938,17 @@ impl Emulator {
                 }
                 self.lateness[dir].record_ns(late);
             }
+        }
+    }
+
+    /// Release timing and counts of direction `dir` (0: to slave).
+    fn release_stats(&self, dir: usize) -> ReleaseStats {
+        let realtime = self.cfg.run.clock == ClockKind::Realtime;
+        ReleaseStats {
+            realtime_priority: self.realtime_priority,
+            lateness_us: self.lateness[dir].quantiles_us(),
+            released: realtime.then_some(self.released[dir].0),
+            matched: realtime.then_some(self.released[dir].1),
         }
     }
 
@@ -919,14 +973,8 @@ impl Emulator {
             interrupted: self.interrupted,
             channel_to_slave: self.la.net.to_slave.stats(),
             channel_to_master: self.la.net.to_master.stats(),
-            release_to_slave: ReleaseStats {
-                realtime_priority: self.realtime_priority,
-                lateness_us: self.lateness[0].quantiles_us(),
-            },
-            release_to_master: ReleaseStats {
-                realtime_priority: self.realtime_priority,
-                lateness_us: self.lateness[1].quantiles_us(),
-            },
+            release_to_slave: self.release_stats(0),
+            release_to_master: self.release_stats(1),
             rx_from_master: rx_from[0],
             rx_from_slave: rx_from[1],
             link,
@@ -940,6 +988,7 @@ impl Emulator {
                 .collect(),
             lookahead: (self.cfg.run.clock == ClockKind::Sim).then(|| self.la.stats()),
             lockstep_time: (self.cfg.run.clock == ClockKind::Sim).then_some(self.lockstep_time),
+            fingerprint: teleop_shell::report::fingerprint_hex(&self.cfg.run.scenario),
         }
     }
 }

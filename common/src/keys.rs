@@ -13,6 +13,7 @@
 //! | `teleop/<run>/log/master`, `.../log/slave` | side → observers | `Rows` |
 //! | `teleop/<run>/channel/stats` | emulator → observers | JSON (the channel's counters) |
 //! | `teleop/<run>/run/master`, `.../run/slave` | queryable on each side | reply: `RunInfo` |
+//! | `teleop/<run>/clock` | queryable on the emulator | query: 8 bytes, reply: 24 bytes (clock offset) |
 //! | `teleop/<run>/alive/master`, `.../slave`, `.../emulator` | liveliness tokens | none |
 //!
 //! Nothing here touches Zenoh: these are strings, checked so that a run id cannot
@@ -145,6 +146,11 @@ impl RunId {
     /// The queryable on which `role` answers with its run description.
     pub fn run_info(&self, role: Role) -> String {
         self.key(&format!("run/{}", Participant::from(role).as_str()))
+    }
+
+    /// The emulator's clock queryable: the sides' clock-offset exchanges.
+    pub fn clock(&self) -> String {
+        self.key("clock")
     }
 
     /// Selector matching every side's run-description queryable.

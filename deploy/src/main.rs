@@ -1,11 +1,13 @@
-//! `teleop`: run experiments in-process (`sim`), launch the distributed system (`up`), and
-//! turn logs into tables and figures (`report`, `paper`, `sweep`), measure speed (`bench`),
-//! show a run live in Foxglove (`view`) and keep it as MCAP (`export`).
+//! `teleop`: run experiments in-process (`sim`), launch the distributed system (`up`),
+//! combine a run started by hand (`collect`), turn logs into tables and figures (`report`,
+//! `paper`, `sweep`), measure speed (`bench`), show a run live in Foxglove (`view`) and
+//! keep it as MCAP (`export`).
 //!
 //! Each subcommand lives in its own module with its own clap `Args`.
 
 mod bench;
 mod bench_view;
+mod collect;
 mod common_args;
 mod creds;
 mod export;
@@ -42,6 +44,9 @@ enum Cmd {
     Sim(sim_cmd::SimArgs),
     /// Launch master, slave and channel emulator as three processes over Zenoh.
     Up(up::UpArgs),
+    /// Combine the per-process outputs of a run started by hand (one directory per host)
+    /// into one run directory with summary.json and scenario.toml, as `teleop up` writes.
+    Collect(collect::CollectArgs),
     /// Plot a run directory's logs (PNG and SVG).
     Report(report::ReportArgs),
     /// Serve a running experiment live over the Foxglove WebSocket protocol (an observer).
@@ -90,6 +95,7 @@ fn run() -> Result<()> {
         None => up::run(up::UpArgs::default_job()),
         Some(Cmd::Sim(a)) => sim_cmd::run(a),
         Some(Cmd::Up(a)) => up::run(a),
+        Some(Cmd::Collect(a)) => collect::run(a),
         Some(Cmd::Report(a)) => report::run(a),
         Some(Cmd::Export(a)) => export::run(a),
         Some(Cmd::View(a)) => view::run(a),

@@ -703,6 +703,33 @@ pub fn change_text(c: &teleop_common::channel::schedule::Applied) -> String {
 }
 
 /// The safe behaviour's counts, in words.
+/// A side's clock offset in words.
+pub fn clock_text(c: &teleop_shell::clocksync::ClockOffset) -> String {
+    let Some(start) = &c.start else {
+        return "offset to the emulator not measured (no answer)".into();
+    };
+    let mut t = format!(
+        "{:+.3} ms ± {:.3} ms from the emulator's at start",
+        start.offset_ms, start.uncertainty_ms
+    );
+    if let (Some(lo), Some(hi)) = (c.offset_min_ms, c.offset_max_ms) {
+        t.push_str(&format!(
+            "; {} estimates between {lo:+.3} and {hi:+.3} ms",
+            c.estimates
+        ));
+    }
+    if c.failed > 0 {
+        t.push_str(&format!(", {} exchanges unanswered", c.failed));
+    }
+    if c.exceeded {
+        t.push_str(&format!(
+            " — BEYOND --max-clock-offset-ms {}: end-to-end delays are shifted by it",
+            c.tolerance_ms
+        ));
+    }
+    t
+}
+
 pub fn safe_text(s: &teleop_common::safe::SafeStats) -> String {
     let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3} s"));
     let mut t = format!(
@@ -781,6 +808,27 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
             c.direction.as_str(),
             change_text(c)
         );
+    }
+    for r in [&s.master, &s.slave] {
+        if let Some(c) = &r.clock_offset {
+            println!("clock {:<6}: {}", role_name(r), clock_text(c));
+        }
+    }
+    for (name, r) in [
+        ("to slave", &s.emulator.release_to_slave),
+        ("to master", &s.emulator.release_to_master),
+    ] {
+        if let (Some(released), Some(matched)) = (r.released, r.matched) {
+            let unmatched = released - matched.min(released);
+            println!(
+                "release {name}: {released} samples released, {matched} to a known subscriber{}",
+                if unmatched > 0 {
+                    format!(", {unmatched} INTO A LINK WITH NOBODY BEHIND IT")
+                } else {
+                    String::new()
+                }
+            );
+        }
     }
     for r in [&s.master, &s.slave] {
         if let Some(safe) = &r.safe {

@@ -98,6 +98,18 @@ pub struct SideArgs {
     /// real time share it; given here it is an error that says so.
     #[arg(long, hide = true)]
     pub safe_timeout_ms: Option<f64>,
+    /// Realtime: warn when this side's clock is further than this from the emulator's
+    /// (measured at start and every second; see README "Clocks").
+    #[arg(long, default_value_t = 1.0, value_name = "MS")]
+    pub max_clock_offset_ms: f64,
+    /// Realtime: measure the clock offset before announcing this side, and refuse to start
+    /// when it exceeds --max-clock-offset-ms (or cannot be measured within the start
+    /// timeout).
+    #[arg(long)]
+    pub require_clock_sync: bool,
+    /// Test hook: run as if this host's clock were this many ms ahead (negative: behind).
+    #[arg(long, hide = true, value_name = "MS", allow_negative_numbers = true)]
+    pub inject_clock_offset_ms: Option<f64>,
 }
 
 /// The command line of `teleop-channel-emulator`.
@@ -140,6 +152,10 @@ pub struct RunConfig {
 pub struct SideConfig {
     /// The run.
     pub run: RunConfig,
+    /// See [`SideArgs::max_clock_offset_ms`].
+    pub max_clock_offset_ms: f64,
+    /// See [`SideArgs::require_clock_sync`].
+    pub require_clock_sync: bool,
 }
 
 /// The emulator's configuration.
@@ -191,8 +207,19 @@ impl SideArgs {
                 ),
             });
         }
+        if !(self.max_clock_offset_ms.is_finite() && self.max_clock_offset_ms >= 0.0) {
+            return Err(ShellError::Arg {
+                name: "--max-clock-offset-ms",
+                message: format!(
+                    "expected a number of ms ≥ 0, got {}",
+                    self.max_clock_offset_ms
+                ),
+            });
+        }
         Ok(SideConfig {
             run: self.common.to_config()?,
+            max_clock_offset_ms: self.max_clock_offset_ms,
+            require_clock_sync: self.require_clock_sync,
         })
     }
 }

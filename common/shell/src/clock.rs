@@ -11,7 +11,20 @@
 //! spins to it. The spin is kept short because the machine may have two cores for three
 //! processes.
 
+use std::sync::atomic::{AtomicI64, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// Test hook: nanoseconds added to every [`WallClock`] this process makes afterwards, so a
+/// process behaves as on a host whose clock is that far ahead (negative: behind). Set by the
+/// sides' hidden `--inject-clock-offset-ms`, to test the clock-offset estimate
+/// ([`crate::clocksync`]) without skewed hosts; 0 otherwise.
+static INJECTED_OFFSET_NS: AtomicI64 = AtomicI64::new(0);
+
+/// Makes this process's clock read `ns` ahead of the host's from now on (see
+/// [`INJECTED_OFFSET_NS`]). For tests only.
+pub fn inject_offset_ns(ns: i64) {
+    INJECTED_OFFSET_NS.store(ns, Ordering::Relaxed);
+}
 
 /// How long before a deadline a wait stops sleeping and starts spinning.
 pub const SPIN_MARGIN: Duration = Duration::from_micros(150);
@@ -35,8 +48,10 @@ impl WallClock {
         let unix = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .unwrap_or_default();
+        let host = u64::try_from(unix.as_nanos()).unwrap_or(u64::MAX);
+        let offset = INJECTED_OFFSET_NS.load(Ordering::Relaxed);
         Self {
-            base_unix_ns: u64::try_from(unix.as_nanos()).unwrap_or(u64::MAX),
+            base_unix_ns: host.saturating_add_signed(offset),
             base: Instant::now(),
         }
     }

@@ -6,7 +6,8 @@
 //! - [`session`]: Zenoh configuration (router-less defaults), subscriptions into one
 //!   bounded event queue, liveliness, publishers;
 //! - [`side`]: a side's life cycle and its lockstep and realtime loops;
-//! - [`clock`]: wall-clock epoch and precise (sleep, then spin) waits;
+//! - [`clock`]: wall-clock epoch and precise (sleep, then spin) waits; [`clocksync`]: a
+//!   side's clock offset to the emulator, measured NTP-style;
 //! - [`stats`]: bounded histograms; [`report`]: the per-process reports and `summary.json`;
 //! - [`shutdown`]: SIGINT/SIGTERM as a flag the loops poll;
 //! - [`security`]: identities, credentials, the access-control list and the check that a
@@ -17,6 +18,7 @@
 
 pub mod args;
 pub mod clock;
+pub mod clocksync;
 pub mod ingress;
 pub mod process;
 pub mod report;

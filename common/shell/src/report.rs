@@ -166,6 +166,12 @@ pub struct SideReport {
     /// Lockstep: where this process's time went.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lockstep_time: Option<LockstepTime>,
+    /// Realtime: this side's clock against the emulator's ([`crate::clocksync`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clock_offset: Option<crate::clocksync::ClockOffset>,
+    /// The scenario's fingerprint (16 hex digits), the same in every process of a run.
+    #[serde(default)]
+    pub fingerprint: String,
 }
 
 impl SideReport {
@@ -185,6 +191,15 @@ pub struct ReleaseStats {
     pub realtime_priority: bool,
     /// Actual release minus scheduled delivery time, µs (realtime).
     pub lateness_us: Quantiles,
+    /// Realtime: samples put on the receiving side's inbox key (the channel's deliveries
+    /// that left the emulator).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub released: Option<u64>,
+    /// Realtime: of `released`, those put while the receiving side's subscription was
+    /// known to this session (matched); the rest went into a link with nobody behind it
+    /// (a router gone, a side gone). Lockstep resends every step order until it is taken.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub matched: Option<u64>,
 }
 
 /// `channel.json`: what the emulator saw.
@@ -232,6 +247,9 @@ pub struct EmulatorReport {
     /// Lockstep: where this process's time went.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lockstep_time: Option<LockstepTime>,
+    /// The scenario's fingerprint (16 hex digits), the same in every process of a run.
+    #[serde(default)]
+    pub fingerprint: String,
 }
 
 /// Lockstep: where one process's time went in its run loop, s, by its own clock, and the
@@ -314,6 +332,11 @@ pub struct RunSummary {
     pub slave: SideReport,
     /// Emulator's report.
     pub emulator: EmulatorReport,
+}
+
+/// The scenario's fingerprint as the reports write it (16 hex digits).
+pub fn fingerprint_hex(scn: &Scenario) -> String {
+    format!("{:016x}", teleop_common::codec::fingerprint(&scn.to_toml()))
 }
 
 /// Writes `value` as pretty JSON.

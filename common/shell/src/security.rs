@@ -119,6 +119,7 @@ fn rules_of(who: Identity, p: &str) -> Vec<Rule> {
             ),
             rule(true, &["liveliness_token"], &[&format!("alive/{me}")], p),
             rule(true, LIVELINESS_FOLLOW, &["alive/*"], p),
+            rule(true, &["query"], &["clock"], p),
         ]
     };
     let observer = || {
@@ -145,7 +146,12 @@ fn rules_of(who: Identity, p: &str) -> Vec<Rule> {
                 p,
             ),
             rule(true, &["query"], &["run/*"], p),
-            rule(true, &["declare_queryable", "reply"], &["channel/**"], p),
+            rule(
+                true,
+                &["declare_queryable", "reply"],
+                &["channel/**", "clock"],
+                p,
+            ),
             rule(true, &["liveliness_token"], &["alive/emulator"], p),
             rule(true, LIVELINESS_FOLLOW, &["alive/*"], p),
         ],
@@ -829,7 +835,18 @@ mod shipped {
             .filter(|l| !l.trim_start().starts_with("//"))
             .collect::<Vec<_>>()
             .join("\n");
-        let v: Value = serde_json::from_str(&body).expect("plain JSON below the comments");
+        let mut v: Value = serde_json::from_str(&body).expect("plain JSON below the comments");
+        if std::env::var_os("TELEOP_BLESS").is_some() {
+            // `TELEOP_BLESS=1 cargo test -p teleop-shell shipped_tls`: rewrites the ACL.
+            v["access_control"] = acl("*", SubjectBy::CommonName);
+            let comments: Vec<&str> = text
+                .lines()
+                .filter(|l| l.trim_start().starts_with("//"))
+                .collect();
+            let pretty = serde_json::to_string_pretty(&v).expect("JSON");
+            std::fs::write(&path, format!("{}\n{pretty}\n", comments.join("\n")))
+                .expect("writing router-tls.json5");
+        }
         assert_eq!(v["access_control"], acl("*", SubjectBy::CommonName));
         assert_eq!(v["mode"], "router");
         let c = zenoh::Config::from_file(&path).expect("a zenoh configuration");

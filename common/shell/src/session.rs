@@ -520,3 +520,29 @@ pub fn matches(p: &Publisher<'static>) -> bool {
         .map(|m| m.matching())
         .unwrap_or(false)
 }
+
+/// Routers this session is connected to now.
+pub fn routers(session: &Session) -> usize {
+    session.info().routers_zid().wait().count()
+}
+
+/// Why `who`'s liveliness token vanished, in words. A session that was connected to a
+/// router (`had_router`) and is connected to none now lost the router or the link to it:
+/// every token behind it vanished at once, `who`'s included, whatever `who` did. The
+/// router list is looked at for up to 100 ms (the link's loss and the tokens' may be seen
+/// in either order).
+pub fn departure_cause(session: &Session, who: &str, had_router: bool) -> String {
+    if had_router {
+        let until = std::time::Instant::now() + std::time::Duration::from_millis(100);
+        loop {
+            if routers(session) == 0 {
+                return format!("the Zenoh router (or the link to it) was lost, and {who} with it");
+            }
+            if std::time::Instant::now() >= until {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
+    }
+    format!("{who} left")
+}

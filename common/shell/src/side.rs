@@ -143,6 +143,19 @@ pub async fn run_side(
         })
         .await
         .map_err(session::zerr("declaring the run queryable"))?;
+    // Realtime: the clock offset to the emulator, measured while the run goes on (first,
+    // before announcing this side, when a refusal is asked for).
+    let mut clock_monitor = (run.clock == ClockKind::Realtime).then(|| {
+        crate::clocksync::Monitor::start(
+            session.clone(),
+            run.run_id.clock(),
+            cfg.max_clock_offset_ms,
+            me.as_str(),
+        )
+    });
+    if let (true, Some(m)) = (cfg.require_clock_sync, clock_monitor.as_mut()) {
+        check_clock(m, &cfg, &shutdown).await?;
+    }
     let _token = announce(&session, &run.run_id, me).await?;
     tracing::info!(role = me.as_str(), run_id = %run.run_id, clock = ?run.clock, "waiting for the emulator");
 
@@ -160,11 +173,14 @@ pub async fn run_side(
         .map_err(|source| ShellError::Io { path: csv, source })?;
     let (tx, rx) = tokio::sync::oneshot::channel();
     let thread_cfg = cfg.clone();
+    let loop_session = session.clone();
     std::thread::Builder::new()
         .name(format!("{}-loop", me.as_str()))
         .spawn(move || {
             let mut l = SideLoop {
                 role,
+                session: loop_session,
+                had_router: false,
                 cfg: thread_cfg,
                 clock,
                 events,
@@ -196,8 +212,46 @@ pub async fn run_side(
         .await
         .map_err(|_| ShellError::Internal("the side loop panicked".into()))?;
     let ended_early = result.as_ref().err().map(|e| e.to_string());
-    let report = l.finish(&run.out, ended_early)?;
+    let clock_offset = clock_monitor.take().map(|m| m.report());
+    let report = l.finish(&run.out, ended_early, clock_offset)?;
     result.map(|()| report)
+}
+
+/// `--require-clock-sync`: waits (within the start timeout) for the first clock-offset
+/// estimate and refuses to start without one or beyond the tolerance.
+async fn check_clock(
+    m: &mut crate::clocksync::Monitor,
+    cfg: &SideConfig,
+    shutdown: &Shutdown,
+) -> Result<(), ShellError> {
+    let limit = cfg.run.start_timeout;
+    let t0 = Instant::now();
+    let first = loop {
+        if shutdown.is_requested() {
+            return Err(ShellError::Interrupted(
+                "interrupted while measuring the clock offset".into(),
+            ));
+        }
+        let left = limit.saturating_sub(t0.elapsed());
+        if left.is_zero() {
+            break None;
+        }
+        if let Some(e) = m.first(left.min(SLICE)).await {
+            break Some(e);
+        }
+    };
+    let tol = cfg.max_clock_offset_ms;
+    match first {
+        None => Err(ShellError::Timeout(format!(
+            "--require-clock-sync: no clock-offset answer from the emulator of run {} within {limit:?}",
+            cfg.run.run_id
+        ))),
+        Some(e) if e.exceeds(tol) => Err(ShellError::Mismatch(format!(
+            "--require-clock-sync: this host's clock is {:+.3} ms (± {:.3} ms) from the emulator's, beyond --max-clock-offset-ms {tol}: synchronise the hosts' clocks (chrony, PTP) or raise the tolerance",
+            e.offset_ms, e.uncertainty_ms
+        ))),
+        Some(_) => Ok(()),
+    }
 }
 
 /// Realtime: log rows per `Rows` message at most (lockstep fills them, [`codec::MAX_ROWS`]).
@@ -364,6 +418,10 @@ impl Outbox {
 
 struct SideLoop {
     role: Role,
+    /// To tell a lost router from a departed emulator.
+    session: Session,
+    /// The session was connected to a router when the run started.
+    had_router: bool,
     cfg: SideConfig,
     clock: WallClock,
     events: Events,
@@ -409,6 +467,7 @@ impl SideLoop {
             i.epoch_unix_ns = start.epoch_unix_ns;
         }
         self.epoch_unix_ns = Some(start.epoch_unix_ns);
+        self.had_router = session::routers(&self.session) > 0;
         self.wait_for_matching()?;
         let t0 = Instant::now();
         let r = match self.cfg.run.clock {
@@ -595,6 +654,14 @@ impl SideLoop {
                     time.messages_in += 1;
                     codec::decode(&bytes)
                 }
+                Event::Presence(Participant::Emulator, false) => {
+                    // Nothing can drive the run any more: end now, not at the stall timeout.
+                    break Err(ShellError::Stopped(format!(
+                        "{} at step {}",
+                        session::departure_cause(&self.session, "the emulator", self.had_router),
+                        self.side.step_index()
+                    )));
+                }
                 Event::Presence(..) => continue,
             };
             let t2 = LockstepTime::lap(&mut time.decode_s, t1);
@@ -764,6 +831,7 @@ impl SideLoop {
         mut self,
         out: &std::path::Path,
         ended_early: Option<String>,
+        clock_offset: Option<crate::clocksync::ClockOffset>,
     ) -> Result<SideReport, ShellError> {
         self.link.queue_overflow = self.events.overflowed();
         self.link.control_ignored += self.control.ignored();
@@ -805,6 +873,8 @@ impl SideLoop {
             lost,
             log_rows_lost,
             lockstep_time: self.lockstep_time,
+            clock_offset,
+            fingerprint: crate::report::fingerprint_hex(&self.cfg.run.scenario),
         };
         write_json(&out.join(json_name(self.role)), &report)?;
         tracing::info!(
