@@ -676,7 +676,7 @@ impl Emulator {
                     // token can vanish before its last samples arrive, which still count.
                     let i = usize::from(who == Participant::Slave);
                     if self.la.issued(i) < scn.steps() {
-                        return Err(ShellError::Stopped(format!(
+                        return Err(ShellError::Lost(format!(
                             "{} at tick {}",
                             session::departure_cause(&self.session, who.as_str(), self.had_router),
                             self.la.pushed(i)

@@ -72,6 +72,9 @@ pub enum ShellError {
     /// The emulator stopped the run.
     #[error("the emulator stopped the run: {0}")]
     Stopped(String),
+    /// Lockstep: a participant (or the router everything went through) vanished mid-run.
+    #[error("lost: {0}")]
+    Lost(String),
     /// A file could not be written or read.
     #[error("{path}: {source}")]
     Io {

@@ -133,7 +133,14 @@ pub async fn open(
     limit: std::time::Duration,
     shutdown: &crate::shutdown::Shutdown,
 ) -> Result<Session, ShellError> {
-    open_config(zenoh_config(z, who)?, limit, shutdown, false).await
+    let c = zenoh_config(z, who)?;
+    // A client whose router refuses the connection fails at once (Zenoh's
+    // `connect.exit_on_failure`): it tries again until the start timeout, so the processes
+    // and the router can start in any order. A peer keeps trying by itself.
+    let client = c
+        .get_json("mode")
+        .is_ok_and(|m| m.trim_matches('"') == "client");
+    open_config(c, limit, shutdown, client).await
 }
 
 /// Opens a session of configuration `c` within `limit`, unless `shutdown` is asked for
@@ -151,6 +158,7 @@ pub async fn open_config(
     let endpoints = endpoints_of(&c);
     let t0 = std::time::Instant::now();
     let mut tick = tokio::time::interval(std::time::Duration::from_millis(20));
+    let mut warned = false;
     loop {
         // On a thread of its own: a client that cannot reach its router blocks the thread
         // that opens it (measured: the runtime's worker, so no timer or signal was seen).
@@ -192,10 +200,17 @@ pub async fn open_config(
                 "opening the session ({endpoints}): {failed}"
             )));
         }
-        tracing::debug!(error = %failed, "the session did not open yet");
-        tick.tick().await;
+        if !warned {
+            warned = true;
+            tracing::warn!(error = %failed, "the session did not open yet: trying again until the start timeout");
+        }
+        // Not every 20 ms: each attempt that fails logs Zenoh's own warnings.
+        tokio::time::sleep(RETRY.min(limit.saturating_sub(t0.elapsed()))).await;
     }
 }
+
+/// Time between two attempts to open a session that failed (see [`open_config`]).
+const RETRY: std::time::Duration = std::time::Duration::from_millis(250);
 
 /// `connect tcp/…, listen tcp/…` of a configuration, for messages.
 fn endpoints_of(c: &zenoh::Config) -> String {

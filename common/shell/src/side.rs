@@ -656,7 +656,7 @@ impl SideLoop {
                 }
                 Event::Presence(Participant::Emulator, false) => {
                     // Nothing can drive the run any more: end now, not at the stall timeout.
-                    break Err(ShellError::Stopped(format!(
+                    break Err(ShellError::Lost(format!(
                         "{} at step {}",
                         session::departure_cause(&self.session, "the emulator", self.had_router),
                         self.side.step_index()

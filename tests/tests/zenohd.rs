@@ -1,0 +1,362 @@
+//! The three processes through a stock `zenohd` ([`teleop_tests::zenohd`], installed pinned
+//! by the harness), on three hosts: network namespaces when the tests run as root (router
+//! and emulator on one, master and slave on the others), this host's loopback otherwise.
+//! Mutual TLS with `teleop certs --router` (the router enforces the ACL by certificate);
+//! each host writes its own `--out`, combined by `teleop collect` as a user would.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use teleop_tests::{json, out_dir, scenario, teleop, zenohd, Host, Hosts, Proc};
+
+const LIMIT: Duration = Duration::from_secs(180);
+
+fn args(a: &[&str]) -> Vec<String> {
+    a.iter().map(|s| s.to_string()).collect()
+}
+
+/// One run across the [`Hosts`]: certificates, the router, the three processes.
+struct Deployment {
+    hosts: Hosts,
+    dir: PathBuf,
+    certs: PathBuf,
+    port: u16,
+    run_id: String,
+    sets: Vec<String>,
+    clock: &'static str,
+}
+
+impl Deployment {
+    fn new(tag: &str, clock: &'static str, sets: &[&str]) -> Self {
+        let hosts = Hosts::new();
+        let dir = out_dir(tag);
+        let port = teleop_tests::free_port();
+        let run_id = teleop_tests::run_id(tag);
+        let certs = dir.join("certs");
+        let mut a = args(&[
+            "certs",
+            "--out",
+            &certs.display().to_string(),
+            "--router",
+            "--run-id",
+            &run_id,
+            "--endpoint",
+            &format!("tls/localhost:{port}"),
+        ]);
+        for h in [Host::Master, Host::Slave] {
+            a.extend(args(&["--host", hosts.router_address(h)]));
+        }
+        teleop(&a, &dir, "certs", LIMIT);
+        Self {
+            hosts,
+            dir,
+            certs,
+            port,
+            run_id,
+            sets: sets.iter().map(|s| s.to_string()).collect(),
+            clock,
+        }
+    }
+
+    fn host_dir(&self, who: &str) -> PathBuf {
+        self.dir.join("hosts").join(who)
+    }
+
+    /// Starts the stock router with the kit's configuration (this run's ACL), listening on
+    /// every address of its host.
+    fn router(&self, name: &str) -> Proc {
+        let mut c = self.hosts.command(Host::Router, &zenohd());
+        let listen = if self.hosts.separate() {
+            "0.0.0.0"
+        } else {
+            "127.0.0.1"
+        };
+        c.arg("-c")
+            .arg(self.certs.join("router.json5"))
+            .arg("--listen")
+            .arg(format!("tls/{listen}:{}", self.port));
+        let p = Proc::spawn_command(name, c, &self.dir);
+        // Its log line once it listens (the processes would wait for it anyway, as
+        // clients retry until their start timeout).
+        let end = Instant::now() + Duration::from_secs(20);
+        while !p.stdout_text().contains("Zenoh can be reached at") {
+            assert!(
+                Instant::now() < end,
+                "zenohd did not listen:\n{}",
+                p.stderr_text()
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        p
+    }
+
+    /// Starts `who` (emulator, master, slave) on its host, a client of the router.
+    fn process(&self, who: &str, extra: &[String]) -> Proc {
+        let host = match who {
+            "master" => Host::Master,
+            "slave" => Host::Slave,
+            _ => Host::Router,
+        };
+        let program = match who {
+            "emulator" => "teleop-channel-emulator".to_string(),
+            w => format!("teleop-{w}"),
+        };
+        let mut c = self
+            .hosts
+            .command(host, &teleop_tests::bin_dir().join(program));
+        let address = match host {
+            Host::Router => "localhost".to_string(),
+            h => self.hosts.router_address(h).to_string(),
+        };
+        c.args(["--scenario", &scenario("paper-free").display().to_string()]);
+        for s in &self.sets {
+            c.args(["--set", s]);
+        }
+        c.args(["--clock", self.clock, "--run-id", &self.run_id])
+            .arg("--out")
+            .arg(self.host_dir(who))
+            .arg("--zenoh-config")
+            .arg(self.certs.join(format!("{who}.json5")))
+            .args(["--connect", &format!("tls/{address}:{}", self.port)])
+            .args(["--start-timeout-s", "30"])
+            .args(extra);
+        Proc::spawn_command(who, c, &self.dir)
+    }
+
+    fn start(&self, extra: &[String]) -> [Proc; 3] {
+        [
+            self.process("emulator", extra),
+            self.process("master", extra),
+            self.process("slave", extra),
+        ]
+    }
+
+    /// `teleop collect` of the three hosts' outputs into `dir/run`.
+    fn collect(&self) -> PathBuf {
+        let run = self.dir.join("run");
+        let mut a = args(&[
+            "collect",
+            "--scenario",
+            &scenario("paper-free").display().to_string(),
+            "--out",
+            &run.display().to_string(),
+        ]);
+        for s in &self.sets {
+            a.extend(args(&["--set", s]));
+        }
+        for h in ["emulator", "master", "slave"] {
+            a.push(self.host_dir(h).display().to_string());
+        }
+        let printed = teleop(&a, &self.dir, "collect", LIMIT);
+        eprintln!("{printed}");
+        run
+    }
+
+    fn where_(&self) -> &'static str {
+        if self.hosts.separate() {
+            "three network namespaces"
+        } else {
+            "loopback"
+        }
+    }
+}
+
+fn same_bytes(a: &Path, b: &Path) {
+    for f in ["master.csv", "slave.csv"] {
+        let x = std::fs::read(a.join(f)).unwrap_or_else(|e| panic!("{}: {e}", a.display()));
+        let y = std::fs::read(b.join(f)).unwrap_or_else(|e| panic!("{}: {e}", b.display()));
+        assert!(x.len() > 1000, "{f} is nearly empty");
+        assert!(
+            x == y,
+            "{f} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+#[test]
+fn lockstep_through_zenohd_equals_teleop_sim() {
+    let d = Deployment::new("zenohd-lockstep", "sim", &["duration_s=2"]);
+    let mut router = d.router("zenohd");
+    let t0 = Instant::now();
+    let mut procs = d.start(&[]);
+    for p in &mut procs {
+        p.expect_success(LIMIT);
+    }
+    let wall = t0.elapsed();
+    let run = d.collect();
+    let sim = d.dir.join("sim");
+    teleop(
+        &args(&[
+            "sim",
+            "--scenario",
+            &scenario("paper-free").display().to_string(),
+            "--set",
+            "duration_s=2",
+            "--out",
+            &sim.display().to_string(),
+            "-q",
+        ]),
+        &d.dir,
+        "sim",
+        LIMIT,
+    );
+    same_bytes(&sim, &run);
+    let s = json(&run.join("summary.json"));
+    let m = &s["master"];
+    eprintln!(
+        "lockstep through zenohd on {}: 2 s of paper-free, byte-identical to teleop sim; processes {:.0} ms from start to the last exit, master's run loop {:.0} ms",
+        d.where_(),
+        wall.as_secs_f64() * 1e3,
+        m["wall_s"].as_f64().unwrap_or(f64::NAN) * 1e3
+    );
+    assert_eq!(s["complete"], true, "{s}");
+    router.kill();
+}
+
+/// The settle time and the delays of the realtime run through the router, from the
+/// summary `teleop collect` made.
+fn print_realtime(what: &str, s: &serde_json::Value) {
+    for d in ["delay_to_slave", "delay_to_master"] {
+        let e = &s[d]["end_to_end_ms"];
+        eprintln!(
+            "{what}: {d} end to end p50 {} / p99 {} / max {} ms",
+            e["p50"], e["p99"], e["max"]
+        );
+    }
+    eprintln!(
+        "{what}: settle(0.2°) {} s, settle(2°) {} s",
+        s["metrics"]["settle_0_2deg_s"], s["metrics"]["settle_2deg_s"]
+    );
+}
+
+#[test]
+fn realtime_through_zenohd_converges() {
+    let _slot = teleop_tests::realtime_slot();
+    let d = Deployment::new("zenohd-realtime", "realtime", &["duration_s=4"]);
+    let mut router = d.router("zenohd");
+    let mut procs = d.start(&[]);
+    for p in &mut procs {
+        p.expect_success(LIMIT);
+    }
+    let run = d.collect();
+    let s = json(&run.join("summary.json"));
+    print_realtime(&format!("realtime through zenohd on {}", d.where_()), &s);
+    assert_eq!(s["complete"], true, "{s}");
+    // Paper-free converges at 2.134 s in `teleop sim`; a realtime run within 0.5 s of it.
+    let settle = s["metrics"]["settle_0_2deg_s"].as_f64();
+    assert!(
+        settle.is_some_and(|t| (t - 2.134).abs() < 0.5),
+        "settle(0.2°) {settle:?}"
+    );
+    for (dir, side) in [("delay_to_slave", "slave"), ("delay_to_master", "master")] {
+        let e = &s[dir]["end_to_end_ms"];
+        let p50 = e["p50"].as_f64().unwrap_or(f64::NAN);
+        assert!((500.0..510.0).contains(&p50), "{side}: {e}");
+        let c = &s[side]["clock_offset"]["start"];
+        let u = c["uncertainty_ms"].as_f64().unwrap_or(f64::NAN);
+        assert!(u < 5.0, "{side}'s clock offset: {c}");
+    }
+    router.kill();
+}
+
+#[test]
+fn realtime_through_zenohd_rides_out_a_router_restart() {
+    let _slot = teleop_tests::realtime_slot();
+    let d = Deployment::new("zenohd-restart", "realtime", &["duration_s=8"]);
+    let mut router = d.router("zenohd");
+    let mut procs = d.start(&[]);
+    // Kill the router 2 s into the run (after the start lead and the 0.5 s delay), start it
+    // again 1 s later on the same port.
+    wait_until_running(&procs[1]);
+    std::thread::sleep(Duration::from_secs(2));
+    router.kill();
+    let killed = Instant::now();
+    std::thread::sleep(Duration::from_secs(1));
+    let mut again = d.router("zenohd-again");
+    eprintln!(
+        "router restarted {:.0} ms after the SIGKILL",
+        killed.elapsed().as_secs_f64() * 1e3
+    );
+    for p in &mut procs {
+        p.expect_success(LIMIT);
+    }
+    let run = d.collect();
+    let s = json(&run.join("summary.json"));
+    print_realtime(
+        &format!("router restart through zenohd on {}", d.where_()),
+        &s,
+    );
+    for side in ["master", "slave"] {
+        let r = &s[side];
+        let safe = &r["safe"];
+        eprintln!("{side}: safe {safe}, lost {}", r["lost"]);
+        assert_eq!(r["steps"], 8000, "{side}");
+        assert!(
+            safe["entries"].as_u64() >= Some(1),
+            "{side} never went to the safe behaviour: {safe}"
+        );
+        assert!(safe["in_safe_at_end_since_s"].is_null(), "{side}: {safe}");
+    }
+    for dir in ["release_to_slave", "release_to_master"] {
+        let r = &s["emulator"][dir];
+        let (released, matched) = (r["released"].as_u64(), r["matched"].as_u64());
+        eprintln!("{dir}: released {released:?}, matched {matched:?}");
+        assert!(
+            released > matched,
+            "no release went into the dead router? {r}"
+        );
+    }
+    let (e, _) = teleop_tests::last_rows_synchronised(&run);
+    assert!(e < 0.2, "not synchronised at the end: {e}°");
+    again.kill();
+}
+
+/// Waits until the master `p` has started its run (its progress shows on stdout).
+fn wait_until_running(p: &Proc) {
+    let end = Instant::now() + Duration::from_secs(60);
+    while !p.stdout_text().contains("progress master step=") {
+        assert!(Instant::now() < end, "the master never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn lockstep_through_a_failing_router_names_the_router_and_ends_promptly() {
+    // Long enough that the router dies mid-run (lockstep runs 10 s of simulated time in
+    // about 1.5 s through a router here).
+    let d = Deployment::new("zenohd-fail", "sim", &["duration_s=600"]);
+    let mut router = d.router("zenohd");
+    let stall = args(&["--stall-timeout-s", "60"]);
+    let mut procs = d.start(&stall);
+    wait_until_running(&procs[1]);
+    std::thread::sleep(Duration::from_millis(500));
+    router.kill();
+    let killed = Instant::now();
+    let mut ended = Vec::new();
+    for p in &mut procs {
+        let st = p.wait(Duration::from_secs(30));
+        ended.push((p.name.clone(), killed.elapsed(), st));
+        assert!(!st.success(), "{} succeeded after its router died", p.name);
+        let err = p.stderr_text();
+        assert!(
+            err.contains("the Zenoh router (or the link to it) was lost"),
+            "{} did not name the router:\n{}",
+            p.name,
+            err.lines().rev().take(5).collect::<Vec<_>>().join("\n")
+        );
+    }
+    for (name, after, st) in &ended {
+        eprintln!(
+            "{name}: {st} {:.0} ms after the router's SIGKILL (stall timeout 60 s)",
+            after.as_secs_f64() * 1e3
+        );
+        assert!(*after < Duration::from_secs(10), "{name} took {after:?}");
+    }
+    // Every host kept what it ran, and says why it ended.
+    for who in ["master", "slave"] {
+        let r = json(&d.host_dir(who).join(format!("{who}.json")));
+        let why = r["ended_early"].as_str().unwrap_or("");
+        assert!(why.contains("router"), "{who}: {why}");
+    }
+}
