@@ -372,26 +372,31 @@ fn bench_router(a: &BenchArgs) -> Result<()> {
             scn.steps(),
             zenohd.display()
         );
-        let mut base = f64::NAN;
-        for &n in &a.router_runs {
+        // `n` concurrent runs, every process started at once; the wall time from the first
+        // start to the last exit, and how many runs' logs equal `teleop sim`'s.
+        let concurrent = |n: usize, via_router: bool, tag: &str| -> Result<(f64, usize)> {
             let t0 = Instant::now();
             let mut children = Vec::new();
+            let mut outs = Vec::new();
             for i in 0..n {
-                let out = tmp.join(format!("{n}-{i}"));
+                let out = tmp.join(format!("{tag}-{n}-{i}"));
                 let _ = std::fs::remove_dir_all(&out);
-                let run_id = format!("bench-{}-{n}-{i}", std::process::id());
-                for (_, program) in crate::up::PROGRAMS {
+                let run_id = format!("bench-{}-{tag}-{n}-{i}", std::process::id());
+                let direct = format!("tcp/127.0.0.1:{}", crate::up::free_port()?);
+                for (name, program) in crate::up::PROGRAMS {
                     let mut c = Command::new(dir.join(program));
-                    c.args(["--insecure", "--zenoh-config"])
-                        .arg(&client)
-                        .args([
-                            "--connect",
-                            &endpoint,
-                            "--run-id",
-                            &run_id,
-                            "--clock",
-                            "sim",
-                        ])
+                    c.arg("--insecure");
+                    if via_router {
+                        c.arg("--zenoh-config")
+                            .arg(&client)
+                            .args(["--connect", &endpoint]);
+                    } else if name == "emulator" {
+                        // The default deployment: the emulator listens, the sides connect.
+                        c.args(["--listen", &direct]);
+                    } else {
+                        c.args(["--connect", &direct]);
+                    }
+                    c.args(["--run-id", &run_id, "--clock", "sim"])
                         .args(["--exit-with-parent", &std::process::id().to_string()])
                         .arg("--out")
                         .arg(&out);
@@ -399,13 +404,14 @@ fn bench_router(a: &BenchArgs) -> Result<()> {
                     c.stdin(std::process::Stdio::null())
                         .stdout(std::process::Stdio::null())
                         .stderr(std::fs::File::create(
-                            tmp.join(format!("{n}-{i}-{program}.log")),
+                            tmp.join(format!("{tag}-{n}-{i}-{program}.log")),
                         )?);
                     children.push((
                         program,
                         c.spawn().with_context(|| format!("starting {program}"))?,
                     ));
                 }
+                outs.push(out);
             }
             let mut failed = Vec::new();
             for (program, mut c) in children {
@@ -417,17 +423,34 @@ fn bench_router(a: &BenchArgs) -> Result<()> {
             let wall = t0.elapsed().as_secs_f64();
             anyhow::ensure!(
                 failed.is_empty(),
-                "{n} concurrent runs: {} (logs in {})",
+                "{n} concurrent runs ({tag}): {} (logs in {})",
                 failed.join(", "),
                 tmp.display()
             );
             let mut equal = 0;
-            for i in 0..n {
-                let out = tmp.join(format!("{n}-{i}"));
+            for out in &outs {
                 let m = std::fs::read(out.join(teleop_shell::rundir::MASTER_CSV))?;
                 let s = std::fs::read(out.join(teleop_shell::rundir::SLAVE_CSV))?;
                 equal += usize::from(m == want_m && s == want_s);
             }
+            Ok((wall, equal))
+        };
+        // One run through the router against the same run on the default loopback
+        // deployment (no router), interleaved, best of 3 each.
+        let (mut direct, mut routed) = (f64::INFINITY, f64::INFINITY);
+        for _ in 0..3 {
+            direct = direct.min(concurrent(1, false, "direct")?.0);
+            routed = routed.min(concurrent(1, true, "routed")?.0);
+        }
+        println!(
+            "  one run, best of 3: through the router {:.0} ms, without one (the emulator listening, the sides its peers) {:.0} ms: {:.2}× the loopback time",
+            routed * 1e3,
+            direct * 1e3,
+            routed / direct
+        );
+        let mut base = f64::NAN;
+        for &n in &a.router_runs {
+            let (wall, equal) = concurrent(n, true, "routed")?;
             let rate = (n as u64 * scn.steps()) as f64 / wall;
             if base.is_nan() {
                 base = rate;

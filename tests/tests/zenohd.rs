@@ -360,3 +360,78 @@ fn lockstep_through_a_failing_router_names_the_router_and_ends_promptly() {
         assert!(why.contains("router"), "{who}: {why}");
     }
 }
+
+/// Starts a stock zenohd on loopback with `config` (none: its defaults); returns it once
+/// it listens, and its endpoint.
+fn loopback_router(dir: &Path, name: &str, config: Option<&Path>) -> (Proc, String) {
+    let endpoint = format!("tcp/127.0.0.1:{}", teleop_tests::free_port());
+    let mut c = std::process::Command::new(zenohd());
+    if let Some(f) = config {
+        c.arg("-c").arg(f);
+    }
+    c.args(["--listen", &endpoint, "--no-multicast-scouting"]);
+    let p = Proc::spawn_command(name, c, dir);
+    let end = Instant::now() + Duration::from_secs(20);
+    while !p.stdout_text().contains("Zenoh can be reached at") {
+        assert!(
+            Instant::now() < end,
+            "zenohd did not listen:\n{}",
+            p.stderr_text()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    (p, endpoint)
+}
+
+/// Replies a stock client gets from the router's admin space.
+async fn admin_space_replies(endpoint: &str) -> usize {
+    let mut cfg = zenoh::Config::default();
+    cfg.insert_json5("mode", "\"client\"").expect("mode");
+    cfg.insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+        .expect("endpoint");
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+        .expect("scouting");
+    let s = zenoh::open(cfg).await.expect("a client of the router");
+    let replies = s
+        .get("@/**")
+        .timeout(Duration::from_secs(2))
+        .await
+        .expect("a query");
+    let mut n = 0;
+    let me = s.zid().to_string();
+    while let Ok(r) = replies.recv_async().await {
+        if let Ok(sample) = r.result() {
+            // The client's own session answers for itself (`@/<its id>/...`).
+            let key = sample.key_expr().as_str();
+            if !key.contains(&me) {
+                eprintln!("admin space of the router: {key}");
+                n += 1;
+            }
+        }
+    }
+    s.close().await.expect("close");
+    n
+}
+
+/// zenohd enables its admin space and plugin loading whatever the file says; the shipped
+/// router configuration closes the admin space with permissions zenohd honours. The same
+/// query to a zenohd on its defaults gets answers, so the check can fail.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_shipped_router_config_closes_a_stock_zenohds_admin_space() {
+    let dir = out_dir("zenohd-admin");
+    let shipped = teleop_tests::workspace().join("deploy/zenoh/router.json5");
+    let (mut ours, endpoint) = loopback_router(&dir, "zenohd-shipped", Some(&shipped));
+    let conf = ours.stdout_text();
+    assert!(
+        conf.contains(r#""permissions":{"read":false,"write":false}"#),
+        "zenohd did not take the admin-space permissions:\n{conf}"
+    );
+    let closed = admin_space_replies(&endpoint).await;
+    ours.kill();
+    let (mut stock, endpoint) = loopback_router(&dir, "zenohd-defaults", None);
+    let open = admin_space_replies(&endpoint).await;
+    stock.kill();
+    eprintln!("admin-space replies: shipped router.json5 {closed}, zenohd's defaults {open}");
+    assert_eq!(closed, 0);
+    assert!(open > 0, "a stock zenohd answers its admin space");
+}

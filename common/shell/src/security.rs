@@ -399,6 +399,10 @@ pub fn router_config(kit: &Kit, dictionary: &Path) -> Value {
         dictionary,
     );
     c["mode"] = json!("router");
+    // zenohd turns the admin space on whatever the file says (its command line sets
+    // `adminspace.enabled`); these permissions, which it honours, close it to every
+    // client (the ACL denies `@/**` too).
+    c["adminspace"] = json!({ "permissions": { "read": false, "write": false } });
     if let Auth::Tls(certs) = &kit.auth {
         c["transport"]["link"]["tls"]["listen_certificate"] =
             json!(path_str(&certs.cert("router")));
