@@ -273,9 +273,15 @@ async fn an_observer_sees_the_run_and_steers_nothing() {
     let run_id = teleop_tests::run_id("observer");
     let mut up = spawn_up(&dir, &out, &run_id);
     let cfg_path = out.join("zenoh/observer.json5");
-    let session = zenoh::open(zenoh::Config::from_file(&cfg_path).expect("observer.json5"))
-        .await
-        .expect("the observer connects");
+    // The file is written before the emulator starts: it may not listen yet.
+    let end = Instant::now() + Duration::from_secs(20);
+    let session = loop {
+        match zenoh::open(zenoh::Config::from_file(&cfg_path).expect("observer.json5")).await {
+            Ok(s) => break s,
+            Err(e) if Instant::now() > end => panic!("the observer never got in: {e}"),
+            Err(_) => tokio::time::sleep(Duration::from_millis(20)).await,
+        }
+    };
     let id = RunId::new(&run_id).expect("run id");
     let counts: Arc<Mutex<[u64; 2]>> = Arc::default();
     let c = counts.clone();
