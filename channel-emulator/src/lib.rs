@@ -31,7 +31,7 @@
 use anyhow::Context;
 use crossbeam_queue::ArrayQueue;
 use std::collections::VecDeque;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -135,6 +135,12 @@ pub async fn run(
         session::publisher(&session, run.run_id.inbox(sim::Role::Master), delivery).await?;
     let to_slave =
         session::publisher(&session, run.run_id.inbox(sim::Role::Slave), delivery).await?;
+    // Whether each side's subscription is known, kept by Zenoh's matching callbacks so the
+    // release loop reads an atomic, not the routing tables (to slave, to master).
+    let subscribed = [
+        session::matching_flag(&to_slave).await?,
+        session::matching_flag(&to_master).await?,
+    ];
     let control = session::publisher(&session, run.run_id.control(), Delivery::Reliable).await?;
     let status =
         session::observer_publisher(&session, run.run_id.channel_stats(), delivery).await?;
@@ -215,6 +221,7 @@ pub async fn run(
         lockstep_time: LockstepTime::default(),
         had_router: false,
         released: [(0, 0); 2],
+        subscribed,
     };
     std::thread::Builder::new()
         .name("emulator-loop".into())
@@ -302,6 +309,8 @@ struct Emulator {
     /// To slave, to master: messages put, and of them those put while the receiving
     /// side's subscription was known (matched).
     released: [(u64, u64); 2],
+    /// To slave, to master: the receiving side's subscription is known now.
+    subscribed: [Arc<AtomicBool>; 2],
 }
 
 impl Emulator {
@@ -923,7 +932,7 @@ impl Emulator {
             }
             // Released into a link with no subscriber known behind it (a router gone, the
             // side gone): counted apart, not taken for a delivery.
-            let matched = session::matches(p);
+            let matched = self.subscribed[dir].load(Ordering::Relaxed);
             self.released[dir].0 += out.len() as u64;
             if matched {
                 self.released[dir].1 += out.len() as u64;

@@ -57,9 +57,7 @@ fn find(name: &str, src: &[PathBuf]) -> Result<Option<PathBuf>> {
         };
         match &found {
             None => found = Some((p, bytes)),
-            Some((first, b)) if *b == bytes => {
-                let _ = first;
-            }
+            Some((_, b)) if *b == bytes => {}
             Some((first, _)) => bail!(
                 "{name} is in {} and in {} with different contents: give each process's output once",
                 first.display(),

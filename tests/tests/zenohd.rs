@@ -74,19 +74,9 @@ impl Deployment {
             .arg(self.certs.join("router.json5"))
             .arg("--listen")
             .arg(format!("tls/{listen}:{}", self.port));
-        let p = Proc::spawn_command(name, c, &self.dir);
-        // Its log line once it listens (the processes would wait for it anyway, as
-        // clients retry until their start timeout).
-        let end = Instant::now() + Duration::from_secs(20);
-        while !p.stdout_text().contains("Zenoh can be reached at") {
-            assert!(
-                Instant::now() < end,
-                "zenohd did not listen:\n{}",
-                p.stderr_text()
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        p
+        // The processes would wait for it anyway (clients retry until their start
+        // timeout); waiting here keeps their start-up out of the figures.
+        listening(Proc::spawn_command(name, c, &self.dir))
     }
 
     /// Starts `who` (emulator, master, slave) on its host, a client of the router.
@@ -370,7 +360,11 @@ fn loopback_router(dir: &Path, name: &str, config: Option<&Path>) -> (Proc, Stri
         c.arg("-c").arg(f);
     }
     c.args(["--listen", &endpoint, "--no-multicast-scouting"]);
-    let p = Proc::spawn_command(name, c, dir);
+    (listening(Proc::spawn_command(name, c, dir)), endpoint)
+}
+
+/// Returns the zenohd `p` once its log says it listens.
+fn listening(p: Proc) -> Proc {
     let end = Instant::now() + Duration::from_secs(20);
     while !p.stdout_text().contains("Zenoh can be reached at") {
         assert!(
@@ -380,7 +374,7 @@ fn loopback_router(dir: &Path, name: &str, config: Option<&Path>) -> (Proc, Stri
         );
         std::thread::sleep(Duration::from_millis(10));
     }
-    (p, endpoint)
+    p
 }
 
 /// Replies a stock client gets from the router's admin space.

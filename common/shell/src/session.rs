@@ -536,6 +536,23 @@ pub fn matches(p: &Publisher<'static>) -> bool {
         .unwrap_or(false)
 }
 
+/// A flag that follows whether some remote subscriber matches `p` (Zenoh's matching
+/// callback sets it), for loops that must not query the routing tables per message.
+pub async fn matching_flag(
+    p: &Publisher<'static>,
+) -> Result<Arc<std::sync::atomic::AtomicBool>, ShellError> {
+    let flag = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let f = flag.clone();
+    p.matching_listener()
+        .callback(move |m| f.store(m.matching(), Ordering::Relaxed))
+        .background()
+        .await
+        .map_err(zerr("declaring a matching listener"))?;
+    // A subscriber known before the listener existed.
+    flag.fetch_or(matches(p), Ordering::Relaxed);
+    Ok(flag)
+}
+
 /// Routers this session is connected to now.
 pub fn routers(session: &Session) -> usize {
     session.info().routers_zid().wait().count()
