@@ -2,7 +2,19 @@
 //!
 //! - sync error(t) = max_j |q_m,j(t) − q_s,j(t)|, degrees;
 //! - settle(tol) = the earliest time after which the sync error stays ≤ tol (None: never);
-//! - parameter error(t) = max_k |θ̂_k(t) − θ_k| / min_k θ_k.
+//! - parameter error(t) = max_k |θ̂_k(t) − θ_k| / min_k θ_k;
+//! - tracking error(t) = max_j |q_m,j(t − T) − q_s,j(t)|, degrees, with T the master →
+//!   slave `delay_ms` of the scenario at the start: the error left once the delay is
+//!   accounted for (what the passivity-based literature reports); its value at the end
+//!   is the position drift;
+//! - force tracking error(t) = |F_h(t) + F_e(t − T_back)|, N, in contact: the hand force
+//!   on the master against the environment force on the slave as the master can know it
+//!   (T_back the slave → master delay), zero for a transparent teleoperator;
+//! - port energy = ∫ τ_port·q̇ dt per side, J: the passivity observer of the channel's
+//!   port on that side, τ_port being the torque the remote side sets (the coupling: τ
+//!   minus what the controller applies without a remote sample, −k q̇, or nothing for
+//!   CAC). Positive: the channel delivered energy to that arm. Their sum is the energy
+//!   the channel generated overall (positive: active).
 
 use crate::log::{Log, LogError};
 use serde::{Deserialize, Serialize};
@@ -116,14 +128,73 @@ pub struct Metrics {
     pub param_error_slave_max_in_contact: Option<f64>,
     /// Largest |x_master − x_slave| of the end effectors along the wall while in contact, m.
     pub along_wall_error_max_in_contact_m: Option<f64>,
+    /// RMS of the tracking error q_m(t − T) − q_s(t) over the rows from T on, degrees.
+    #[serde(default)]
+    pub tracking_rms_deg: Option<f64>,
+    /// Largest tracking error over the rows from T on, degrees.
+    #[serde(default)]
+    pub tracking_max_deg: Option<f64>,
+    /// The tracking error at the last row: the position drift, degrees.
+    #[serde(default)]
+    pub drift_end_deg: Option<f64>,
+    /// RMS of |F_h(t) + F_e(t − T_back)| over the rows whose F_e is in contact, N.
+    #[serde(default)]
+    pub force_tracking_rms_n: Option<f64>,
+    /// Energy the channel's port delivered to the master arm, J.
+    #[serde(default)]
+    pub port_energy_master_j: Option<f64>,
+    /// Energy the channel's port delivered to the slave arm, J.
+    #[serde(default)]
+    pub port_energy_slave_j: Option<f64>,
+    /// Their sum: the energy the channel generated (positive: active), J.
+    #[serde(default)]
+    pub channel_energy_j: Option<f64>,
+}
+
+/// What the metrics need of the run beyond its logs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MetricsSpec {
+    /// Master → slave delay in rows (T / dt).
+    pub lag_rows: usize,
+    /// Slave → master delay in rows.
+    pub back_rows: usize,
+    /// The torque the controller applies without a remote sample is −`local_damping`·q̇.
+    pub local_damping: f64,
+}
+
+impl MetricsSpec {
+    /// The delays (each direction's `delay_ms` at the start) and the controller of `scn`.
+    pub fn of(scn: &crate::scenario::Scenario) -> Self {
+        let rows = |ms: f64| {
+            let r = (ms / 1e3 / scn.dt_s).round();
+            if r.is_finite() && r > 0.0 {
+                r as usize
+            } else {
+                0
+            }
+        };
+        Self {
+            lag_rows: rows(scn.channel.to_slave.delay_ms),
+            back_rows: rows(scn.channel.to_master.delay_ms),
+            local_damping: match scn.controller.kind {
+                crate::control::ControllerKind::Cac => 0.0,
+                _ => scn.controller.k,
+            },
+        }
+    }
 }
 
 impl Metrics {
     /// Computes every metric from the two logs, over the rows both have.
-    pub fn from_logs(master: &Log, slave: &Log, theta: [f64; 3]) -> Result<Self, LogError> {
+    pub fn from_logs(
+        master: &Log,
+        slave: &Log,
+        theta: [f64; 3],
+        spec: MetricsSpec,
+    ) -> Result<Self, LogError> {
         let mc = Columns::of(master.header(), "master")?;
         let sc = Columns::of(slave.header(), "slave")?;
-        let mut acc = MetricsAcc::new(theta, mc, sc);
+        let mut acc = MetricsAcc::new(theta, mc, sc, spec);
         for i in 0..master.rows().min(slave.rows()) {
             acc.push(master.row(i), slave.row(i));
         }
@@ -136,6 +207,8 @@ impl Metrics {
 pub struct Columns {
     t: usize,
     q: [usize; 2],
+    /// q̇ and τ (optional: a log without them has no port energy).
+    dq_tau: Option<[usize; 4]>,
     theta: [usize; 3],
     /// x, fx, fy (optional: a log without them has no contact metrics).
     contact: Option<[usize; 3]>,
@@ -149,6 +222,7 @@ impl Columns {
         Self::of(&h, "log").unwrap_or(Self {
             t: 0,
             q: [1, 2],
+            dq_tau: Some([3, 4, 7, 8]),
             theta: [16, 17, 18],
             contact: Some([19, 21, 22]),
         })
@@ -158,11 +232,13 @@ impl Columns {
     pub fn used(&self, n: usize) -> Vec<bool> {
         let mut v = vec![false; n];
         let contact: Vec<usize> = self.contact.map_or(Vec::new(), |c| c.to_vec());
+        let dq_tau: Vec<usize> = self.dq_tau.map_or(Vec::new(), |c| c.to_vec());
         for i in [self.t]
             .iter()
             .chain(&self.q)
             .chain(&self.theta)
             .chain(&contact)
+            .chain(&dq_tau)
         {
             if let Some(x) = v.get_mut(*i) {
                 *x = true;
@@ -186,6 +262,10 @@ impl Columns {
         Ok(Self {
             t: find("t")?,
             q: [find("q1")?, find("q2")?],
+            dq_tau: match (opt("dq1"), opt("dq2"), opt("tau1"), opt("tau2")) {
+                (Some(a), Some(b), Some(c), Some(d)) => Some([a, b, c, d]),
+                _ => None,
+            },
             theta: [find("theta1")?, find("theta2")?, find("theta3")?],
             contact: match (opt("x"), opt("fx"), opt("fy")) {
                 (Some(x), Some(fx), Some(fy)) => Some([x, fx, fy]),
@@ -212,12 +292,25 @@ pub struct MetricsAcc {
     contact_rows: u64,
     pmax: Option<f64>,
     along: Option<f64>,
+    spec: MetricsSpec,
+    /// The master's last `lag_rows + 1` positions and the slave's last `back_rows + 1`
+    /// contact forces (fx, fy), oldest first.
+    master_q: std::collections::VecDeque<[f64; 2]>,
+    slave_f: std::collections::VecDeque<[f64; 2]>,
+    tracking_rows: u64,
+    tracking_sq: f64,
+    tracking_max: f64,
+    tracking_end: Option<f64>,
+    force_rows: u64,
+    force_sq: f64,
+    /// Σ τ_port·q̇ per side (× dt at the end).
+    port_sum: [f64; 2],
     m: Metrics,
 }
 
 impl MetricsAcc {
     /// An empty accumulator for logs with columns `mc` (master) and `sc` (slave).
-    pub fn new(theta: [f64; 3], mc: Columns, sc: Columns) -> Self {
+    pub fn new(theta: [f64; 3], mc: Columns, sc: Columns, spec: MetricsSpec) -> Self {
         Self {
             theta,
             theta_min: theta.iter().copied().fold(f64::INFINITY, f64::min),
@@ -231,7 +324,60 @@ impl MetricsAcc {
             contact_rows: 0,
             pmax: None,
             along: None,
+            spec,
+            master_q: std::collections::VecDeque::with_capacity(spec.lag_rows + 1),
+            slave_f: std::collections::VecDeque::with_capacity(spec.back_rows + 1),
+            tracking_rows: 0,
+            tracking_sq: 0.0,
+            tracking_max: 0.0,
+            tracking_end: None,
+            force_rows: 0,
+            force_sq: 0.0,
+            port_sum: [0.0; 2],
             m: Metrics::default(),
+        }
+    }
+
+    /// The tracking error, the force tracking error and the port energy of one row pair.
+    fn passivity_metrics(&mut self, master: &[f64], slave: &[f64]) {
+        let (mc, sc) = (self.mc, self.sc);
+        self.master_q.push_back([master[mc.q[0]], master[mc.q[1]]]);
+        if self.master_q.len() > self.spec.lag_rows + 1 {
+            self.master_q.pop_front();
+        }
+        if self.master_q.len() == self.spec.lag_rows + 1 {
+            if let Some(qm) = self.master_q.front() {
+                let e = (0..2)
+                    .map(|j| (qm[j] - slave[sc.q[j]]).abs())
+                    .fold(0.0, nan_max)
+                    .to_degrees();
+                self.tracking_rows += 1;
+                self.tracking_sq += e * e;
+                self.tracking_max = nan_max(self.tracking_max, e);
+                self.tracking_end = Some(e);
+            }
+        }
+        if let (Some([_, fx, fy]), Some([_, hx, hy])) = (sc.contact, mc.contact) {
+            self.slave_f.push_back([slave[fx], slave[fy]]);
+            if self.slave_f.len() > self.spec.back_rows + 1 {
+                self.slave_f.pop_front();
+            }
+            if self.slave_f.len() == self.spec.back_rows + 1 {
+                if let Some(fe) = self.slave_f.front() {
+                    if fe[0].hypot(fe[1]) > 0.0 {
+                        let e = (master[hx] + fe[0]).hypot(master[hy] + fe[1]);
+                        self.force_rows += 1;
+                        self.force_sq += e * e;
+                    }
+                }
+            }
+        }
+        let c = self.spec.local_damping;
+        for (i, (row, cols)) in [(master, mc), (slave, sc)].into_iter().enumerate() {
+            if let Some([dq1, dq2, t1, t2]) = cols.dq_tau {
+                let p = (row[t1] + c * row[dq1]) * row[dq1] + (row[t2] + c * row[dq2]) * row[dq2];
+                self.port_sum[i] += p;
+            }
         }
     }
 
@@ -292,6 +438,7 @@ impl MetricsAcc {
                 self.along = Some(self.along.map_or(d, |a| a.max(d)));
             }
         }
+        self.passivity_metrics(master, slave);
         self.rows += 1;
     }
 
@@ -307,6 +454,20 @@ impl MetricsAcc {
         m.contact_time_s = self.contact_rows as f64 * dt;
         m.param_error_slave_max_in_contact = self.pmax;
         m.along_wall_error_max_in_contact_m = self.along;
+        if self.tracking_rows > 0 {
+            m.tracking_rms_deg = Some((self.tracking_sq / self.tracking_rows as f64).sqrt());
+            m.tracking_max_deg = Some(self.tracking_max);
+            m.drift_end_deg = self.tracking_end;
+        }
+        if self.force_rows > 0 {
+            m.force_tracking_rms_n = Some((self.force_sq / self.force_rows as f64).sqrt());
+        }
+        if self.mc.dq_tau.is_some() && self.sc.dq_tau.is_some() && self.rows > 0 {
+            let [a, b] = self.port_sum.map(|p| p * dt);
+            m.port_energy_master_j = Some(a);
+            m.port_energy_slave_j = Some(b);
+            m.channel_energy_j = Some(a + b);
+        }
         m
     }
 }
@@ -314,6 +475,67 @@ impl MetricsAcc {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A standard row with the given t, q, q̇, τ and force (x, y are 0).
+    fn row(t: f64, q: [f64; 2], dq: [f64; 2], tau: [f64; 2], f: [f64; 2]) -> Vec<f64> {
+        let mut r = vec![0.0; crate::log::COLUMNS.len()];
+        r[0] = t;
+        r[1..3].copy_from_slice(&q);
+        r[3..5].copy_from_slice(&dq);
+        r[7..9].copy_from_slice(&tau);
+        r[16..19].copy_from_slice(&[1.0, 1.0, 1.0]);
+        r[21..23].copy_from_slice(&f);
+        r
+    }
+
+    #[test]
+    fn tracking_force_and_port_energy_have_their_analytic_values() {
+        let (lag, back, k, dt) = (50usize, 30usize, 10.0, 1e-3);
+        let spec = MetricsSpec {
+            lag_rows: lag,
+            back_rows: back,
+            local_damping: k,
+        };
+        let mut acc = MetricsAcc::new([1.0; 3], Columns::standard(), Columns::standard(), spec);
+        let n = 2000;
+        let qm = |i: usize| (i as f64 * dt).sin();
+        // The environment force at row i; the hand answers it `back` rows later, 2 N off.
+        let fe = |i: usize| {
+            if i >= 500 {
+                [0.0, -10.0 - i as f64 * 1e-3]
+            } else {
+                [0.0; 2]
+            }
+        };
+        for i in 0..n {
+            let t = i as f64 * dt;
+            // The slave is the master `lag` rows late: no tracking error.
+            let qs = if i >= lag { qm(i - lag) } else { 0.0 };
+            let fh = if i >= back {
+                let e = fe(i - back);
+                [-e[0], -e[1] + 2.0]
+            } else {
+                [0.0; 2]
+            };
+            // Port torque τ + k q̇ = 3 on joint 1 at q̇ = 0.5 (master), 0 on the slave.
+            let m = row(t, [qm(i), 0.0], [0.5, 0.0], [3.0 - k * 0.5, 0.0], fh);
+            let s = row(t, [qs, 0.0], [0.2, 0.0], [-k * 0.2, 0.0], fe(i));
+            acc.push(&m, &s);
+        }
+        let m = acc.finish();
+        assert!(m.tracking_max_deg.is_some_and(|e| e < 1e-9), "{m:?}");
+        assert!(m.drift_end_deg.is_some_and(|e| e < 1e-9));
+        assert!(m.sync_error_max_deg > 1.0, "the sync error sees the delay");
+        let f = m.force_tracking_rms_n.expect("contact rows");
+        assert!((f - 2.0).abs() < 1e-9, "force tracking RMS {f}");
+        let e = m.port_energy_master_j.expect("energy");
+        assert!(
+            (e - 3.0 * 0.5 * n as f64 * dt).abs() < 1e-9,
+            "master port {e}"
+        );
+        assert!(m.port_energy_slave_j.is_some_and(|e| e.abs() < 1e-12));
+        assert_eq!(m.channel_energy_j, Some(e + 0.0));
+    }
 
     #[test]
     fn settle_is_the_last_entry_into_the_band() {

@@ -918,7 +918,12 @@ where
     let mut net = Network::new(scn)?;
     let mut master = Side::new(scn, Role::Master);
     let mut slave = Side::new(scn, Role::Slave);
-    let mut acc = MetricsAcc::new(slave.theta(), Columns::standard(), Columns::standard());
+    let mut acc = MetricsAcc::new(
+        slave.theta(),
+        Columns::standard(),
+        Columns::standard(),
+        crate::metrics::MetricsSpec::of(scn),
+    );
     let dt_ns = scn.dt_ns();
     let (mut to_s, mut to_m) = (Vec::new(), Vec::new());
     let mut sent = 0usize;

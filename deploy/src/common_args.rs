@@ -63,5 +63,34 @@ pub fn describe(s: &teleop_common::sim::Summary) -> String {
     if let Some(t) = s.diverged_at_s {
         line.push_str(&format!(" | DIVERGED at t={t:.3} s"));
     }
+    let passivity = passivity_text(m);
+    if !passivity.is_empty() {
+        line.push('\n');
+        line.push_str(&passivity);
+    }
     line
+}
+
+/// The delay-compensated tracking, force tracking and port-energy metrics in words.
+pub fn passivity_text(m: &teleop_common::metrics::Metrics) -> String {
+    let mut parts = Vec::new();
+    if let (Some(rms), Some(max)) = (m.tracking_rms_deg, m.tracking_max_deg) {
+        parts.push(format!(
+            "tracking q_m(t−T)−q_s RMS {rms:.3}° (max {max:.3}°), drift at the end {:.4}°",
+            m.drift_end_deg.unwrap_or(f64::NAN)
+        ));
+    }
+    if let Some(f) = m.force_tracking_rms_n {
+        parts.push(format!("force tracking RMS {f:.2} N in contact"));
+    }
+    if let (Some(c), Some(a), Some(b)) = (
+        m.channel_energy_j,
+        m.port_energy_master_j,
+        m.port_energy_slave_j,
+    ) {
+        parts.push(format!(
+            "channel generated {c:.3} J (master port {a:.3}, slave port {b:.3})"
+        ));
+    }
+    parts.join(" | ")
 }

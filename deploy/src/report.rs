@@ -17,7 +17,7 @@ use anyhow::{bail, Context, Result};
 use plotters::style::RGBColor;
 use std::path::{Path, PathBuf};
 use teleop_common::log::Log;
-use teleop_common::metrics::Metrics;
+use teleop_common::metrics::{Metrics, MetricsSpec};
 use teleop_common::model::{RobotModel, TwoLink, TwoLinkParams};
 use teleop_common::scenario::Scenario;
 use teleop_common::world::Wall;
@@ -114,6 +114,11 @@ pub fn summary_line(d: &RunData) -> String {
     if let Some(t) = d.diverged_at {
         line.push_str(&format!(", DIVERGED at {t:.3} s"));
     }
+    let passivity = crate::common_args::passivity_text(m);
+    if !passivity.is_empty() {
+        line.push_str("; ");
+        line.push_str(&passivity);
+    }
     line
 }
 
@@ -201,6 +206,13 @@ pub struct RunData {
     pub incomplete: Option<String>,
 }
 
+/// What a run's figures need besides its logs: the arm, the wall, the metrics' delays.
+struct Setting<'a> {
+    robot: &'a TwoLinkParams,
+    wall: Wall,
+    spec: MetricsSpec,
+}
+
 impl RunData {
     /// Reads a run directory. The logs must be there with the standard columns; a
     /// missing or unreadable `summary.json`/`scenario.toml` only costs labels.
@@ -280,7 +292,17 @@ impl RunData {
             .as_ref()
             .and_then(|v| v.get("diverged_at_s"))
             .and_then(|t| t.as_f64());
-        let mut d = Self::build(name, &master, &slave, theta, &robot, wall, diverged_at)?;
+        // Without scenario.toml, the delays and gains of the embedded default.
+        let spec = match &scn {
+            Some(s) => MetricsSpec::of(s),
+            None => MetricsSpec::of(&Scenario::load(None, &[])?),
+        };
+        let setting = Setting {
+            robot: &robot,
+            wall,
+            spec,
+        };
+        let mut d = Self::build(name, &master, &slave, theta, setting, diverged_at)?;
         if let Some(why) = text("why_incomplete") {
             d.incomplete = Some(why);
         }
@@ -298,8 +320,11 @@ impl RunData {
             &out.master.log,
             &out.slave.log,
             out.summary.theta,
-            &scn.robot,
-            scn.slave.wall.clone(),
+            Setting {
+                robot: &scn.robot,
+                wall: scn.slave.wall.clone(),
+                spec: MetricsSpec::of(scn),
+            },
             out.summary.diverged_at_s,
         )
     }
@@ -309,17 +334,18 @@ impl RunData {
         master: &Log,
         slave: &Log,
         theta: [f64; 3],
-        robot: &TwoLinkParams,
-        wall: Wall,
+        setting: Setting<'_>,
         diverged_at: Option<f64>,
     ) -> Result<Self> {
+        let Setting { robot, wall, spec } = setting;
         let m = ArmLog::from_log(master, teleop_shell::rundir::MASTER_CSV)?;
         let s = ArmLog::from_log(slave, teleop_shell::rundir::SLAVE_CSV)?;
         let force = [
             column(slave, teleop_shell::rundir::SLAVE_CSV, "fx")?,
             column(slave, teleop_shell::rundir::SLAVE_CSV, "fy")?,
         ];
-        let metrics = Metrics::from_logs(master, slave, theta).context("computing metrics")?;
+        let metrics =
+            Metrics::from_logs(master, slave, theta, spec).context("computing metrics")?;
         let incomplete = (master.rows() != slave.rows()).then(|| {
             format!(
                 "{} has {} rows and {} has {}: the metrics cover the first {}",

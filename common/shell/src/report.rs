@@ -387,6 +387,7 @@ fn stream_metrics(
     dir: &Path,
     theta: [f64; 3],
     until_rows: u64,
+    spec: teleop_common::metrics::MetricsSpec,
 ) -> Result<(Metrics, u64), ShellError> {
     let open = |role: Role| -> Result<_, ShellError> {
         let p = dir.join(csv_name(role));
@@ -408,7 +409,7 @@ fn stream_metrics(
     // own (in chunks, so memory does not grow with the run).
     let (mw, sw) = (mc.used(m.header().len()), sc.used(s.header().len()));
     let width = s.header().len();
-    let mut acc = MetricsAcc::new(theta, mc, sc);
+    let mut acc = MetricsAcc::new(theta, mc, sc, spec);
     const CHUNK: usize = 2048;
     let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<f64>, ShellError>>(2);
     std::thread::scope(|scope| {
@@ -520,7 +521,8 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
     let emulator: EmulatorReport = read_json(&dir.join(EMULATOR_JSON))?;
     let theta = Side::new(scn, Role::Slave).theta();
     let (why_incomplete, valid_rows) = validity(scn, &master, &slave, &emulator);
-    let (metrics, metrics_rows) = stream_metrics(dir, theta, valid_rows)?;
+    let spec = teleop_common::metrics::MetricsSpec::of(scn);
+    let (metrics, metrics_rows) = stream_metrics(dir, theta, valid_rows, spec)?;
     let summary = Summary::new(
         scn,
         RunFacts {

@@ -141,6 +141,18 @@ pub enum Metric {
     /// Peak contact force on the slave, N.
     #[value(name = "peak-force")]
     PeakForce,
+    /// RMS of the delay-compensated tracking error q_m(t − T) − q_s(t), degrees.
+    #[value(name = "tracking-rms")]
+    TrackingRms,
+    /// The tracking error at the end (position drift), degrees.
+    #[value(name = "drift-end")]
+    DriftEnd,
+    /// RMS force tracking error in contact, N.
+    #[value(name = "force-rms")]
+    ForceRms,
+    /// Energy the channel generated (both ports; positive: active), J.
+    #[value(name = "channel-energy")]
+    ChannelEnergy,
 }
 
 impl Metric {
@@ -152,6 +164,10 @@ impl Metric {
             Self::ParamEnd => "parameter error at the end (worse side)",
             Self::SyncMax => "largest sync error",
             Self::PeakForce => "peak contact force",
+            Self::TrackingRms => "tracking error q_m(t − T) − q_s(t), RMS",
+            Self::DriftEnd => "position drift at the end",
+            Self::ForceRms => "force tracking error in contact, RMS",
+            Self::ChannelEnergy => "energy the channel generated",
         }
     }
 
@@ -161,7 +177,9 @@ impl Metric {
             Self::Error18 => "°",
             Self::ParamEnd => "%",
             Self::SyncMax => "°",
-            Self::PeakForce => "N",
+            Self::PeakForce | Self::ForceRms => "N",
+            Self::TrackingRms | Self::DriftEnd => "°",
+            Self::ChannelEnergy => "J",
         }
     }
 
@@ -173,6 +191,10 @@ impl Metric {
             Self::ParamEnd => "param-end",
             Self::SyncMax => "sync-max",
             Self::PeakForce => "peak-force",
+            Self::TrackingRms => "tracking-rms",
+            Self::DriftEnd => "drift-end",
+            Self::ForceRms => "force-rms",
+            Self::ChannelEnergy => "channel-energy",
         }
     }
 
@@ -196,6 +218,10 @@ impl Metric {
             },
             Self::SyncMax => Some(m.sync_error_max_deg),
             Self::PeakForce => Some(m.peak_contact_force_n),
+            Self::TrackingRms => m.tracking_rms_deg,
+            Self::DriftEnd => m.drift_end_deg,
+            Self::ForceRms => m.force_tracking_rms_n,
+            Self::ChannelEnergy => m.channel_energy_j,
         };
         match v {
             Some(v) => Cell::Value(v),

@@ -15,7 +15,7 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-const CSV_METRICS: [&str; 21] = [
+const CSV_METRICS: [&str; 28] = [
     "scenario",
     "controller",
     "settle_2deg_s",
@@ -29,6 +29,13 @@ const CSV_METRICS: [&str; 21] = [
     "param_error_slave_end",
     "peak_contact_force_n",
     "contact_time_s",
+    "tracking_rms_deg",
+    "tracking_max_deg",
+    "drift_end_deg",
+    "force_tracking_rms_n",
+    "port_energy_master_j",
+    "port_energy_slave_j",
+    "channel_energy_j",
     "lost_to_slave",
     "lost_to_master",
     "did_not_settle",
@@ -91,6 +98,13 @@ pub(super) fn results_csv(
                     opt(m.param_error_slave_end),
                     format!("{}", m.peak_contact_force_n),
                     format!("{}", m.contact_time_s),
+                    opt(m.tracking_rms_deg),
+                    opt(m.tracking_max_deg),
+                    opt(m.drift_end_deg),
+                    opt(m.force_tracking_rms_n),
+                    opt(m.port_energy_master_j),
+                    opt(m.port_energy_slave_j),
+                    opt(m.channel_energy_j),
                     s.channel_to_slave.lost.to_string(),
                     s.channel_to_master.lost.to_string(),
                     (m.settle_0_2deg_s.is_none()).to_string(),
