@@ -215,6 +215,8 @@ impl Monitor {
                 for _ in 0..n {
                     match exchange(&session, &key, &clock).await {
                         Some(x) => got.push(x),
+                        // No emulator yet: try again later, not 16 times at once.
+                        None if !answered => break,
                         None => failed += 1,
                     }
                 }
