@@ -9,7 +9,8 @@
 //!   Christoffel-form Coriolis matrix), regressor `Y(q, q̇, v, a)`.
 //! - [`plant`]: fixed-step RK4 integration with the torque held over the step.
 //! - [`world`]: the human operator model (master) and the wall with its force sensor (slave).
-//! - [`control`]: ACGT (eq. 10, 14–16, 41–42), AC (Nuño 2010), CAC, P+d.
+//! - [`control`]: ACGT (eq. 10, 14–16, 41–42), AC (Nuño 2010), CAC, P+d;
+//!   [`passivity`]: wave variables and the passivity observer.
 //! - [`rng`]: the seeded random generator every random draw comes from.
 //! - [`channel`]: the network impairment model (delay, jitter, rate limit, loss, order).
 //! - [`scenario`]: typed TOML scenarios with `--set key=value` overrides.
@@ -31,6 +32,7 @@ pub mod lookahead;
 pub mod metrics;
 pub mod model;
 pub mod msg;
+pub mod passivity;
 pub mod plant;
 pub mod rng;
 pub mod safe;

@@ -1,0 +1,455 @@
+//! Passivity-based bilateral baselines: wave variables (scattering) and the passivity
+//! observer that measures the energy a channel port generates.
+//!
+//! **Wave variables** (Anderson & Spong 1989; Niemeyer & Slotine 1991), per joint with
+//! wave impedance b > 0, in the velocity–force architecture. The master encodes its
+//! velocity q̇_m and the force it applies to the channel F_m into the forward wave u_m and
+//! feels −F_m; the slave decodes the incoming wave u_s(t) = u_m(t − T) into a desired
+//! velocity q̇_sd, tracks it with a local PD controller whose effort F_s drives the arm, and
+//! returns the wave v_s; the master receives v_m(t) = v_s(t − T):
+//!
+//! - master: F_m = b q̇_m − √(2b) v_m, u_m = √(2b) q̇_m − v_m;
+//! - slave: q̇_sd = (√(2b) u_s − F_s)/b, v_s = u_s − √(2/b) F_s.
+//!
+//! The channel's power F_m q̇_m − F_s q̇_sd equals ½(u_m² − v_m²) − ½(u_s² − v_s²): what the
+//! waves carry in is stored in flight and comes out T later, so the channel is passive for
+//! any constant delay T (Niemeyer & Slotine 1991).
+//!
+//! **Position drift.** Plain waves carry velocities: the slave's desired position is the
+//! integral of q̇_sd, so an initial offset never closes, and any distortion of the waves
+//! (held samples of a 10 Hz link, losses) accumulates into position drift. The correction
+//! of Niemeyer & Slotine 2004 transmits *wave integrals*, U_m = √(2b) q_m − V_m with V the
+//! integral of v: the slave decodes its desired position directly, q_sd = (√(2b) U_s −
+//! p_s)/b with p_s = ∫F_s, which a held or lost sample only delays; absolute positions in
+//! U_m also close the initial offset. [`WaveDrift::Integrals`] switches it on.
+//!
+//! **The passivity observer** ([`PortEnergy`]; Hannaford & Ryu 2002) integrates the power
+//! a port exchanges with its arm. For any controller, the *port torque* is the part of the
+//! torque that the remote side sets (the coupling), and `generated_j` = ∫ τ_port·q̇ dt the
+//! energy the channel delivered to the arm through that port: a passive channel never
+//! delivers, over both ports, more than it was given.
+
+use nalgebra::SVector;
+use serde::{Deserialize, Serialize};
+
+/// Which position-drift correction the wave controller uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WaveDrift {
+    /// Plain wave variables: velocities only; the slave integrates its desired velocity.
+    None,
+    /// Wave integrals (Niemeyer & Slotine 2004): the slave decodes its desired position.
+    Integrals,
+}
+
+/// `[controller.wave]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WaveConfig {
+    /// Wave impedance b per joint, N·m·s/rad.
+    pub b: [f64; 2],
+    /// Position-drift correction.
+    pub drift: WaveDrift,
+    /// The slave's local controller: position gain, N·m/rad.
+    pub kp: f64,
+    /// The slave's local controller: velocity gain, N·m·s/rad.
+    pub kd: f64,
+}
+
+impl Default for WaveConfig {
+    fn default() -> Self {
+        Self {
+            b: [5.0, 2.0],
+            drift: WaveDrift::Integrals,
+            kp: 150.0,
+            kd: 20.0,
+        }
+    }
+}
+
+/// A wave and its integral, per joint (what one side sends the other).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Wave {
+    /// The wave u (forward) or v (returned).
+    pub w: [f64; 2],
+    /// Its integral U or V since the start.
+    pub int: [f64; 2],
+}
+
+/// What one step of a wave side produces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WaveOutput {
+    /// Torque on the arm, N·m.
+    pub tau: SVector<f64, 2>,
+    /// The wave to send.
+    pub out: Wave,
+    /// The port's force on the arm (master −F_m, slave F_s), N·m: see [`PortEnergy`].
+    pub port_tau: SVector<f64, 2>,
+}
+
+/// The master's wave encoder.
+#[derive(Debug, Clone)]
+pub struct WaveMaster {
+    cfg: WaveConfig,
+    dt: f64,
+    /// Integral of u_m sent so far (plain waves).
+    u_int: [f64; 2],
+}
+
+impl WaveMaster {
+    /// A master stepping every `dt`.
+    pub fn new(cfg: &WaveConfig, dt: f64) -> Self {
+        Self {
+            cfg: cfg.clone(),
+            dt,
+            u_int: [0.0; 2],
+        }
+    }
+
+    /// One step at (q, q̇) with the newest returned wave (`None` before the first: v = 0).
+    pub fn step(
+        &mut self,
+        q: &SVector<f64, 2>,
+        dq: &SVector<f64, 2>,
+        remote: Option<&Wave>,
+    ) -> WaveOutput {
+        let v = remote.copied().unwrap_or_default();
+        let mut tau = SVector::<f64, 2>::zeros();
+        let mut out = Wave::default();
+        for j in 0..2 {
+            let b = self.cfg.b[j];
+            let r = (2.0 * b).sqrt();
+            let f = b * dq[j] - r * v.w[j];
+            tau[j] = -f;
+            out.w[j] = r * dq[j] - v.w[j];
+            out.int[j] = match self.cfg.drift {
+                // U_m = √(2b) q_m − V_m: exact, whatever was held or lost on the way in.
+                // Before the first returned wave, V_m = √(b/2) q_m (a slave at rest where
+                // the master is, p = 0): the slave then decodes q_sd = q_m.
+                WaveDrift::Integrals => match remote {
+                    Some(v) => r * q[j] - v.int[j],
+                    None => r * q[j] - (b / 2.0).sqrt() * q[j],
+                },
+                WaveDrift::None => {
+                    self.u_int[j] += out.w[j] * self.dt;
+                    self.u_int[j]
+                }
+            };
+        }
+        WaveOutput {
+            tau,
+            out,
+            port_tau: tau,
+        }
+    }
+}
+
+/// The slave's wave decoder and local controller.
+#[derive(Debug, Clone)]
+pub struct WaveSlave {
+    cfg: WaveConfig,
+    dt: f64,
+    /// Desired position q_sd (plain waves: the integral of q̇_sd; `None` before the first
+    /// wave, when the slave holds where it is).
+    q_sd: Option<[f64; 2]>,
+    /// p_s = ∫F_s dt since the first wave.
+    p: [f64; 2],
+    /// Integral of v_s sent so far.
+    v_int: [f64; 2],
+}
+
+impl WaveSlave {
+    /// A slave stepping every `dt`.
+    pub fn new(cfg: &WaveConfig, dt: f64) -> Self {
+        Self {
+            cfg: cfg.clone(),
+            dt,
+            q_sd: None,
+            p: [0.0; 2],
+            v_int: [0.0; 2],
+        }
+    }
+
+    /// The desired position the local controller tracks, if a wave has come.
+    pub fn desired(&self) -> Option<[f64; 2]> {
+        self.q_sd
+    }
+
+    /// One step at (q, q̇) with the newest incoming wave (`None` before the first: the
+    /// slave damps its own motion and returns v = 0).
+    pub fn step(
+        &mut self,
+        q: &SVector<f64, 2>,
+        dq: &SVector<f64, 2>,
+        remote: Option<&Wave>,
+    ) -> WaveOutput {
+        let (kp, kd) = (self.cfg.kp, self.cfg.kd);
+        let Some(u) = remote else {
+            let tau = -dq * kd;
+            return WaveOutput {
+                tau,
+                out: Wave::default(),
+                port_tau: SVector::zeros(),
+            };
+        };
+        let mut q_sd = self.q_sd.unwrap_or([q[0], q[1]]);
+        let mut tau = SVector::<f64, 2>::zeros();
+        let mut out = Wave::default();
+        for j in 0..2 {
+            let b = self.cfg.b[j];
+            let r = (2.0 * b).sqrt();
+            if self.cfg.drift == WaveDrift::Integrals {
+                q_sd[j] = (r * u.int[j] - self.p[j]) / b;
+            }
+            // F = kp(q_sd − q) + kd(q̇_sd − q̇) with q̇_sd = (√(2b) u − F)/b, solved for F.
+            let f = (kp * (q_sd[j] - q[j]) + kd * (r * u.w[j] / b - dq[j])) / (1.0 + kd / b);
+            let dq_sd = (r * u.w[j] - f) / b;
+            tau[j] = f;
+            out.w[j] = u.w[j] - (2.0 / b).sqrt() * f;
+            self.p[j] += f * self.dt;
+            self.v_int[j] += out.w[j] * self.dt;
+            out.int[j] = match self.cfg.drift {
+                // V_s = U_s − √(2/b) p_s, consistent with the decoded position.
+                WaveDrift::Integrals => u.int[j] - (2.0 / b).sqrt() * self.p[j],
+                WaveDrift::None => self.v_int[j],
+            };
+            if self.cfg.drift == WaveDrift::None {
+                q_sd[j] += dq_sd * self.dt;
+            }
+        }
+        self.q_sd = Some(q_sd);
+        WaveOutput {
+            tau,
+            out,
+            port_tau: tau,
+        }
+    }
+}
+
+/// The passivity observer of one port: the energy the channel delivered to the arm
+/// through it, ∫ τ_port·q̇ dt, split into what it gave (power > 0) and took.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PortEnergy {
+    /// ∫ τ_port·q̇ dt: energy delivered to the arm (net), J.
+    pub generated_j: f64,
+    /// Of it, the steps where the port delivered energy, J (≥ 0).
+    pub out_j: f64,
+    /// The steps where the port absorbed energy, J (≥ 0).
+    pub in_j: f64,
+}
+
+impl PortEnergy {
+    /// Adds one step of length `dt` with port torque `tau` and joint velocity `dq`.
+    pub fn add(&mut self, tau: &SVector<f64, 2>, dq: &SVector<f64, 2>, dt: f64) {
+        let e = tau.dot(dq) * dt;
+        if e.is_finite() {
+            self.generated_j += e;
+            if e > 0.0 {
+                self.out_j += e;
+            } else {
+                self.in_j -= e;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{RobotModel, TwoLink};
+    use crate::plant::{integrate, ArmState};
+    use std::collections::VecDeque;
+
+    const DT: f64 = 1e-3;
+
+    /// A pure delay of `ticks` steps with a sample-and-hold at `hold` steps (1: every
+    /// sample), the two directions of a wave link.
+    struct Link {
+        to_slave: VecDeque<Wave>,
+        to_master: VecDeque<Wave>,
+        ticks: usize,
+        hold: u64,
+        held: [Option<Wave>; 2],
+    }
+
+    impl Link {
+        fn new(delay_s: f64, hold: u64) -> Self {
+            let ticks = (delay_s / DT).round() as usize;
+            Self {
+                to_slave: VecDeque::new(),
+                to_master: VecDeque::new(),
+                ticks,
+                hold,
+                held: [None, None],
+            }
+        }
+
+        /// Sends this tick's waves (only every `hold` ticks: a rate limit holding the
+        /// last sample) and returns what arrives now.
+        fn exchange(&mut self, k: u64, m: Wave, s: Wave) -> (Option<Wave>, Option<Wave>) {
+            if k % self.hold == 0 {
+                self.to_slave.push_back(m);
+                self.to_master.push_back(s);
+            } else {
+                // Nothing sent this tick: a placeholder keeps the delay exact.
+                self.to_slave.push_back(Wave {
+                    w: [f64::NAN; 2],
+                    int: [f64::NAN; 2],
+                });
+                self.to_master.push_back(Wave {
+                    w: [f64::NAN; 2],
+                    int: [f64::NAN; 2],
+                });
+            }
+            let take = |q: &mut VecDeque<Wave>, i: usize, held: &mut [Option<Wave>; 2]| {
+                if q.len() > self.ticks {
+                    if let Some(w) = q.pop_front() {
+                        if w.w[0].is_finite() {
+                            held[i] = Some(w);
+                        }
+                    }
+                }
+                held[i]
+            };
+            let mut held = self.held;
+            let a = take(&mut self.to_slave, 0, &mut held);
+            let b = take(&mut self.to_master, 1, &mut held);
+            self.held = held;
+            (a, b)
+        }
+    }
+
+    struct Run {
+        /// Joint error q_m(t − T) − q_s(t) at the end, rad (max over joints).
+        end_error: f64,
+        /// Largest |q| reached by either arm, rad.
+        max_q: f64,
+        /// The channel's energy balance, min over the run: energy put in by both ports
+        /// minus energy delivered, J (≥ 0 for a passive channel).
+        min_stored_j: f64,
+        /// Final kinetic-ish measure: the largest |q̇| over the last second, rad/s.
+        end_speed: f64,
+    }
+
+    /// Master pushed by a torque pulse for 1 s, then released; slave in free space; both
+    /// start `offset` rad apart on joint 1.
+    fn run(cfg: &WaveConfig, delay_s: f64, hold: u64, seconds: f64, offset: f64) -> Run {
+        let model = TwoLink::paper();
+        let mut xm = ArmState {
+            q: SVector::<f64, 2>::new(0.3, 0.6),
+            dq: SVector::zeros(),
+        };
+        let mut xs = ArmState {
+            q: SVector::<f64, 2>::new(0.3 + offset, 0.6),
+            dq: SVector::zeros(),
+        };
+        let mut master = WaveMaster::new(cfg, DT);
+        let mut slave = WaveSlave::new(cfg, DT);
+        let mut link = Link::new(delay_s, hold);
+        let (mut in_m, mut in_s): (Option<Wave>, Option<Wave>) = (None, None);
+        let mut history: VecDeque<SVector<f64, 2>> = VecDeque::new();
+        let lag = (delay_s / DT).round() as usize;
+        let steps = (seconds / DT).round() as u64;
+        let (mut em, mut es) = (PortEnergy::default(), PortEnergy::default());
+        let mut r = Run {
+            end_error: 0.0,
+            max_q: 0.0,
+            min_stored_j: 0.0,
+            end_speed: 0.0,
+        };
+        for k in 0..steps {
+            let t = k as f64 * DT;
+            let om = master.step(&xm.q, &xm.dq, in_m.as_ref());
+            let os = slave.step(&xs.q, &xs.dq, in_s.as_ref());
+            em.add(&om.port_tau, &xm.dq, DT);
+            es.add(&os.port_tau, &xs.dq, DT);
+            // Energy delivered by the channel to both arms, with the sign of a store.
+            r.min_stored_j = r.min_stored_j.min(-(em.generated_j + es.generated_j));
+            let hand = if t < 0.5 {
+                SVector::<f64, 2>::new(0.5, -0.25)
+            } else {
+                SVector::zeros()
+            };
+            let zero = |_: f64, _: &SVector<f64, 2>, _: &SVector<f64, 2>| SVector::zeros();
+            let push = move |_: f64, _: &SVector<f64, 2>, _: &SVector<f64, 2>| hand;
+            xm = integrate::<2, 3, _, _>(&model, &xm, t, DT, 1, &om.tau, &push);
+            xs = integrate::<2, 3, _, _>(&model, &xs, t, DT, 1, &os.tau, &zero);
+            let (a, b) = link.exchange(k, om.out, os.out);
+            in_s = a;
+            in_m = b;
+            history.push_back(xm.q);
+            if history.len() > lag + 1 {
+                history.pop_front();
+            }
+            r.max_q = r.max_q.max(xm.q.abs().max()).max(xs.q.abs().max());
+            if t > seconds - 1.0 {
+                r.end_speed = r.end_speed.max(xm.dq.abs().max()).max(xs.dq.abs().max());
+            }
+        }
+        let qm_delayed = history.front().copied().unwrap_or(xm.q);
+        r.end_error = (qm_delayed - xs.q).abs().max();
+        eprintln!(
+            "delay {delay_s} hold {hold} {:?}: qm {:?} qs {:?} qsd {:?} end err {}",
+            cfg.drift,
+            xm.q.as_slice(),
+            xs.q.as_slice(),
+            slave.desired(),
+            r.end_error
+        );
+        let _ = model.theta();
+        r
+    }
+
+    fn cfg(drift: WaveDrift) -> WaveConfig {
+        WaveConfig {
+            drift,
+            ..WaveConfig::default()
+        }
+    }
+
+    #[test]
+    fn wave_variables_are_stable_and_passive_for_any_constant_delay() {
+        for delay in [0.0, 0.05, 0.5, 2.0] {
+            for drift in [WaveDrift::None, WaveDrift::Integrals] {
+                let r = run(&cfg(drift), delay, 1, 12.0, 0.0);
+                // The channel never gives back more than it got (discretisation aside),
+                // whatever the delay: the arms can only spend what the hand put in.
+                assert!(
+                    r.min_stored_j > -1e-3,
+                    "delay {delay} {drift:?}: the channel generated {} J",
+                    -r.min_stored_j
+                );
+                assert!(r.max_q < 10.0, "delay {delay} {drift:?}: |q| reached {}", r.max_q);
+            }
+        }
+    }
+
+    #[test]
+    fn plain_waves_drift_and_wave_integrals_bound_it() {
+        // 0.5 s each way, the slave starting 0.2 rad off: velocities alone never close it.
+        let plain = run(&cfg(WaveDrift::None), 0.5, 1, 12.0, 0.2);
+        let integrals = run(&cfg(WaveDrift::Integrals), 0.5, 1, 12.0, 0.2);
+        assert!(
+            plain.end_error > 0.1,
+            "plain waves: end error {} rad",
+            plain.end_error
+        );
+        assert!(
+            integrals.end_error < 0.01,
+            "wave integrals: end error {} rad",
+            integrals.end_error
+        );
+    }
+
+    #[test]
+    fn the_observer_splits_energy_by_direction() {
+        let mut e = PortEnergy::default();
+        let tau = SVector::<f64, 2>::new(2.0, 0.0);
+        e.add(&tau, &nalgebra::Vector2::new(1.0, 0.0), 0.5);
+        e.add(&tau, &nalgebra::Vector2::new(-0.5, 0.0), 1.0);
+        assert!((e.generated_j - 0.0).abs() < 1e-12);
+        assert!((e.out_j - 1.0).abs() < 1e-12 && (e.in_j - 1.0).abs() < 1e-12);
+        e.add(&tau, &nalgebra::Vector2::new(f64::NAN, 0.0), 1.0);
+        assert!(e.generated_j.is_finite());
+    }
+}
