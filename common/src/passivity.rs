@@ -92,6 +92,9 @@ pub struct WaveOutput {
 pub struct WaveMaster {
     cfg: WaveConfig,
     dt: f64,
+    /// Position at the first step (wave integrals are relative to it).
+    q0: [f64; 2],
+    started: bool,
     /// Integral of u_m sent so far (plain waves).
     u_int: [f64; 2],
 }
@@ -102,6 +105,8 @@ impl WaveMaster {
         Self {
             cfg: cfg.clone(),
             dt,
+            q0: [0.0; 2],
+            started: false,
             u_int: [0.0; 2],
         }
     }
@@ -113,6 +118,10 @@ impl WaveMaster {
         dq: &SVector<f64, 2>,
         remote: Option<&Wave>,
     ) -> WaveOutput {
+        if !self.started {
+            self.started = true;
+            self.q0 = [q[0], q[1]];
+        }
         let v = remote.copied().unwrap_or_default();
         let mut tau = SVector::<f64, 2>::zeros();
         let mut out = Wave::default();
@@ -126,10 +135,9 @@ impl WaveMaster {
                 // U_m = √(2b) q_m − V_m: exact, whatever was held or lost on the way in.
                 // Before the first returned wave, V_m = √(b/2) q_m (a slave at rest where
                 // the master is, p = 0): the slave then decodes q_sd = q_m.
-                WaveDrift::Integrals => match remote {
-                    Some(v) => r * q[j] - v.int[j],
-                    None => r * q[j] - (b / 2.0).sqrt() * q[j],
-                },
+                // Positions relative to the start on both sides, so V = 0 before the
+                // first returned wave is the slave's own initial value.
+                WaveDrift::Integrals => r * (q[j] - self.q0[j]) - v.int[j],
                 WaveDrift::None => {
                     self.u_int[j] += out.w[j] * self.dt;
                     self.u_int[j]
@@ -149,6 +157,8 @@ impl WaveMaster {
 pub struct WaveSlave {
     cfg: WaveConfig,
     dt: f64,
+    /// Position at the first wave (wave integrals are relative to it).
+    q0: [f64; 2],
     /// Desired position q_sd (plain waves: the integral of q̇_sd; `None` before the first
     /// wave, when the slave holds where it is).
     q_sd: Option<[f64; 2]>,
@@ -164,6 +174,7 @@ impl WaveSlave {
         Self {
             cfg: cfg.clone(),
             dt,
+            q0: [0.0; 2],
             q_sd: None,
             p: [0.0; 2],
             v_int: [0.0; 2],
@@ -192,6 +203,9 @@ impl WaveSlave {
                 port_tau: SVector::zeros(),
             };
         };
+        if self.q_sd.is_none() {
+            self.q0 = [q[0], q[1]];
+        }
         let mut q_sd = self.q_sd.unwrap_or([q[0], q[1]]);
         let mut tau = SVector::<f64, 2>::zeros();
         let mut out = Wave::default();
@@ -199,7 +213,7 @@ impl WaveSlave {
             let b = self.cfg.b[j];
             let r = (2.0 * b).sqrt();
             if self.cfg.drift == WaveDrift::Integrals {
-                q_sd[j] = (r * u.int[j] - self.p[j]) / b;
+                q_sd[j] = self.q0[j] + (r * u.int[j] - self.p[j]) / b;
             }
             // F = kp(q_sd − q) + kd(q̇_sd − q̇) with q̇_sd = (√(2b) u − F)/b, solved for F.
             let f = (kp * (q_sd[j] - q[j]) + kd * (r * u.w[j] / b - dq[j])) / (1.0 + kd / b);
@@ -419,16 +433,20 @@ mod tests {
                     "delay {delay} {drift:?}: the channel generated {} J",
                     -r.min_stored_j
                 );
-                assert!(r.max_q < 10.0, "delay {delay} {drift:?}: |q| reached {}", r.max_q);
+                assert!(
+                    r.max_q < 10.0,
+                    "delay {delay} {drift:?}: |q| reached {}",
+                    r.max_q
+                );
             }
         }
     }
 
     #[test]
     fn plain_waves_drift_and_wave_integrals_bound_it() {
-        // 0.5 s each way, the slave starting 0.2 rad off: velocities alone never close it.
-        let plain = run(&cfg(WaveDrift::None), 0.5, 1, 12.0, 0.2);
-        let integrals = run(&cfg(WaveDrift::Integrals), 0.5, 1, 12.0, 0.2);
+        // 0.5 s each way, the waves held at 10 Hz (a rate-limited link).
+        let plain = run(&cfg(WaveDrift::None), 0.5, 100, 12.0, 0.0);
+        let integrals = run(&cfg(WaveDrift::Integrals), 0.5, 100, 12.0, 0.0);
         assert!(
             plain.end_error > 0.1,
             "plain waves: end error {} rad",
