@@ -67,13 +67,53 @@ impl Default for WaveConfig {
     }
 }
 
-/// A wave and its integral, per joint (what one side sends the other).
+/// A wave, its integral and its energy, per joint (what one side sends the other).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Wave {
     /// The wave u (forward) or v (returned).
     pub w: [f64; 2],
     /// Its integral U or V since the start.
     pub int: [f64; 2],
+    /// The energy it carried since the start, ½∫w² dt, J.
+    pub energy: [f64; 2],
+}
+
+/// Time over which a rebuilt wave closes its gap to the received integral, s.
+const REBUILD_S: f64 = 0.05;
+
+/// Rebuilds a wave from the received integrals without ever releasing more wave energy
+/// than the sender put in (the energy-limited reconstruction of Niemeyer & Slotine 2004):
+/// each step the rebuilt wave closes the gap between the received integral and its own,
+/// as fast as the energy received and not yet spent allows. A held or lost sample then
+/// only delays the integral; what it carried comes out later, never twice.
+#[derive(Debug, Clone, Copy, Default)]
+struct Rebuild {
+    int: [f64; 2],
+    spent: [f64; 2],
+}
+
+impl Rebuild {
+    fn step(&mut self, rx: &Wave, dt: f64) -> Wave {
+        let mut out = Wave::default();
+        for j in 0..2 {
+            // Closing the gap over `REBUILD_S` rather than in one step: the energy a wave
+            // costs grows with its square, so a gentle catch-up keeps energy in hand.
+            let want = (rx.int[j] - self.int[j]) / REBUILD_S.max(dt);
+            let left = (rx.energy[j] - self.spent[j]).max(0.0);
+            let most = (2.0 * left / dt).sqrt();
+            let w = if want.is_finite() {
+                want.clamp(-most, most)
+            } else {
+                0.0
+            };
+            self.int[j] += w * dt;
+            self.spent[j] += 0.5 * w * w * dt;
+            out.w[j] = w;
+            out.int[j] = self.int[j];
+            out.energy[j] = self.spent[j];
+        }
+        out
+    }
 }
 
 /// What one step of a wave side produces.
@@ -87,16 +127,26 @@ pub struct WaveOutput {
     pub port_tau: SVector<f64, 2>,
 }
 
+/// The incoming wave a side uses this step: as received (plain), or rebuilt from the
+/// received integrals (wave integrals); zero before the first.
+fn incoming(drift: WaveDrift, rebuild: &mut Rebuild, remote: Option<&Wave>, dt: f64) -> Wave {
+    match (drift, remote) {
+        (_, None) => Wave::default(),
+        (WaveDrift::None, Some(w)) => *w,
+        (WaveDrift::Integrals, Some(w)) => rebuild.step(w, dt),
+    }
+}
+
 /// The master's wave encoder.
 #[derive(Debug, Clone)]
 pub struct WaveMaster {
     cfg: WaveConfig,
     dt: f64,
     /// Position at the first step (wave integrals are relative to it).
-    q0: [f64; 2],
-    started: bool,
-    /// Integral of u_m sent so far (plain waves).
-    u_int: [f64; 2],
+    q0: Option<[f64; 2]>,
+    rebuild: Rebuild,
+    /// What has been sent: the integral and the energy of u_m.
+    sent: Wave,
 }
 
 impl WaveMaster {
@@ -105,9 +155,9 @@ impl WaveMaster {
         Self {
             cfg: cfg.clone(),
             dt,
-            q0: [0.0; 2],
-            started: false,
-            u_int: [0.0; 2],
+            q0: None,
+            rebuild: Rebuild::default(),
+            sent: Wave::default(),
         }
     }
 
@@ -118,35 +168,26 @@ impl WaveMaster {
         dq: &SVector<f64, 2>,
         remote: Option<&Wave>,
     ) -> WaveOutput {
-        if !self.started {
-            self.started = true;
-            self.q0 = [q[0], q[1]];
-        }
-        let v = remote.copied().unwrap_or_default();
+        let q0 = *self.q0.get_or_insert([q[0], q[1]]);
+        let v = incoming(self.cfg.drift, &mut self.rebuild, remote, self.dt);
         let mut tau = SVector::<f64, 2>::zeros();
-        let mut out = Wave::default();
         for j in 0..2 {
             let b = self.cfg.b[j];
             let r = (2.0 * b).sqrt();
-            let f = b * dq[j] - r * v.w[j];
-            tau[j] = -f;
-            out.w[j] = r * dq[j] - v.w[j];
-            out.int[j] = match self.cfg.drift {
-                // U_m = √(2b) q_m − V_m: exact, whatever was held or lost on the way in.
-                // Before the first returned wave, V_m = √(b/2) q_m (a slave at rest where
-                // the master is, p = 0): the slave then decodes q_sd = q_m.
-                // Positions relative to the start on both sides, so V = 0 before the
-                // first returned wave is the slave's own initial value.
-                WaveDrift::Integrals => r * (q[j] - self.q0[j]) - v.int[j],
-                WaveDrift::None => {
-                    self.u_int[j] += out.w[j] * self.dt;
-                    self.u_int[j]
-                }
+            tau[j] = -(b * dq[j] - r * v.w[j]);
+            let u = r * dq[j] - v.w[j];
+            self.sent.w[j] = u;
+            self.sent.energy[j] += 0.5 * u * u * self.dt;
+            self.sent.int[j] = match self.cfg.drift {
+                // U_m = √(2b)(q_m − q_m0) − V_m, with V_m the integral of the v used: the
+                // integral of u_m, exact whatever was held or lost on the way.
+                WaveDrift::Integrals => r * (q[j] - q0[j]) - v.int[j],
+                WaveDrift::None => self.sent.int[j] + u * self.dt,
             };
         }
         WaveOutput {
             tau,
-            out,
+            out: self.sent,
             port_tau: tau,
         }
     }
@@ -164,8 +205,9 @@ pub struct WaveSlave {
     q_sd: Option<[f64; 2]>,
     /// p_s = ∫F_s dt since the first wave.
     p: [f64; 2],
-    /// Integral of v_s sent so far.
-    v_int: [f64; 2],
+    rebuild: Rebuild,
+    /// What has been sent: the integral and the energy of v_s.
+    sent: Wave,
 }
 
 impl WaveSlave {
@@ -177,7 +219,8 @@ impl WaveSlave {
             q0: [0.0; 2],
             q_sd: None,
             p: [0.0; 2],
-            v_int: [0.0; 2],
+            rebuild: Rebuild::default(),
+            sent: Wave::default(),
         }
     }
 
@@ -195,23 +238,23 @@ impl WaveSlave {
         remote: Option<&Wave>,
     ) -> WaveOutput {
         let (kp, kd) = (self.cfg.kp, self.cfg.kd);
-        let Some(u) = remote else {
-            let tau = -dq * kd;
+        if remote.is_none() {
             return WaveOutput {
-                tau,
-                out: Wave::default(),
+                tau: -dq * kd,
+                out: self.sent,
                 port_tau: SVector::zeros(),
             };
-        };
+        }
+        let u = incoming(self.cfg.drift, &mut self.rebuild, remote, self.dt);
         if self.q_sd.is_none() {
             self.q0 = [q[0], q[1]];
         }
         let mut q_sd = self.q_sd.unwrap_or([q[0], q[1]]);
         let mut tau = SVector::<f64, 2>::zeros();
-        let mut out = Wave::default();
         for j in 0..2 {
             let b = self.cfg.b[j];
             let r = (2.0 * b).sqrt();
+            let g = (2.0 / b).sqrt();
             if self.cfg.drift == WaveDrift::Integrals {
                 q_sd[j] = self.q0[j] + (r * u.int[j] - self.p[j]) / b;
             }
@@ -219,13 +262,14 @@ impl WaveSlave {
             let f = (kp * (q_sd[j] - q[j]) + kd * (r * u.w[j] / b - dq[j])) / (1.0 + kd / b);
             let dq_sd = (r * u.w[j] - f) / b;
             tau[j] = f;
-            out.w[j] = u.w[j] - (2.0 / b).sqrt() * f;
+            let v = u.w[j] - g * f;
             self.p[j] += f * self.dt;
-            self.v_int[j] += out.w[j] * self.dt;
-            out.int[j] = match self.cfg.drift {
-                // V_s = U_s − √(2/b) p_s, consistent with the decoded position.
-                WaveDrift::Integrals => u.int[j] - (2.0 / b).sqrt() * self.p[j],
-                WaveDrift::None => self.v_int[j],
+            self.sent.w[j] = v;
+            self.sent.energy[j] += 0.5 * v * v * self.dt;
+            self.sent.int[j] = match self.cfg.drift {
+                // V_s = U_s − √(2/b) p_s: the integral of v_s.
+                WaveDrift::Integrals => u.int[j] - g * self.p[j],
+                WaveDrift::None => self.sent.int[j] + v * self.dt,
             };
             if self.cfg.drift == WaveDrift::None {
                 q_sd[j] += dq_sd * self.dt;
@@ -234,7 +278,7 @@ impl WaveSlave {
         self.q_sd = Some(q_sd);
         WaveOutput {
             tau,
-            out,
+            out: self.sent,
             port_tau: tau,
         }
     }
@@ -306,14 +350,13 @@ mod tests {
                 self.to_master.push_back(s);
             } else {
                 // Nothing sent this tick: a placeholder keeps the delay exact.
-                self.to_slave.push_back(Wave {
+                let gap = Wave {
                     w: [f64::NAN; 2],
                     int: [f64::NAN; 2],
-                });
-                self.to_master.push_back(Wave {
-                    w: [f64::NAN; 2],
-                    int: [f64::NAN; 2],
-                });
+                    energy: [f64::NAN; 2],
+                };
+                self.to_slave.push_back(gap);
+                self.to_master.push_back(gap);
             }
             let take = |q: &mut VecDeque<Wave>, i: usize, held: &mut [Option<Wave>; 2]| {
                 if q.len() > self.ticks {
@@ -345,8 +388,8 @@ mod tests {
         end_speed: f64,
     }
 
-    /// Master pushed by a torque pulse for 1 s, then released; slave in free space; both
-    /// start `offset` rad apart on joint 1.
+    /// Master pushed by a torque pulse for 0.5 s, then held by a damping hand; slave in
+    /// free space; both start `offset` rad apart on joint 1.
     fn run(cfg: &WaveConfig, delay_s: f64, hold: u64, seconds: f64, offset: f64) -> Run {
         let model = TwoLink::paper();
         let mut xm = ArmState {
@@ -379,13 +422,15 @@ mod tests {
             es.add(&os.port_tau, &xs.dq, DT);
             // Energy delivered by the channel to both arms, with the sign of a store.
             r.min_stored_j = r.min_stored_j.min(-(em.generated_j + es.generated_j));
-            let hand = if t < 0.5 {
-                SVector::<f64, 2>::new(0.5, -0.25)
-            } else {
-                SVector::zeros()
-            };
+            // The operator pushes for 0.5 s, then holds the master with a damping hand.
             let zero = |_: f64, _: &SVector<f64, 2>, _: &SVector<f64, 2>| SVector::zeros();
-            let push = move |_: f64, _: &SVector<f64, 2>, _: &SVector<f64, 2>| hand;
+            let push = |t: f64, _: &SVector<f64, 2>, dq: &SVector<f64, 2>| {
+                if t < 0.5 {
+                    SVector::<f64, 2>::new(0.5, -0.25)
+                } else {
+                    -dq * 2.0
+                }
+            };
             xm = integrate::<2, 3, _, _>(&model, &xm, t, DT, 1, &om.tau, &push);
             xs = integrate::<2, 3, _, _>(&model, &xs, t, DT, 1, &os.tau, &zero);
             let (a, b) = link.exchange(k, om.out, os.out);
@@ -456,6 +501,16 @@ mod tests {
             integrals.end_error < 0.01,
             "wave integrals: end error {} rad",
             integrals.end_error
+        );
+        // The rebuilt waves never carry more energy than was sent: passive when held too.
+        assert!(
+            integrals.min_stored_j > -1e-3,
+            "wave integrals, held: the channel generated {} J",
+            -integrals.min_stored_j
+        );
+        eprintln!(
+            "held at 10 Hz: plain waves end {:.4} rad off, the channel's least stored energy {:.4} J; wave integrals {:.5} rad, {:.4} J",
+            plain.end_error, plain.min_stored_j, integrals.end_error, integrals.min_stored_j
         );
     }
 
