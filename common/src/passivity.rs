@@ -79,7 +79,7 @@ pub struct Wave {
 }
 
 /// Time over which a rebuilt wave closes its gap to the received integral, s.
-const REBUILD_S: f64 = 0.05;
+const REBUILD_S: f64 = 0.2;
 
 /// Rebuilds a wave from the received integrals without ever releasing more wave energy
 /// than the sender put in (the energy-limited reconstruction of Niemeyer & Slotine 2004):
@@ -322,57 +322,46 @@ mod tests {
 
     /// A pure delay of `ticks` steps with a sample-and-hold at `hold` steps (1: every
     /// sample), the two directions of a wave link.
+    /// A wave link, both directions: a delay of `delay_s` that swings by ± `swing_s`
+    /// (sinusoidally, 0.2 Hz; fifo: nothing overtakes), sending only every `hold` ticks (a
+    /// rate limit); the receiver holds the newest wave.
     struct Link {
-        to_slave: VecDeque<Wave>,
-        to_master: VecDeque<Wave>,
-        ticks: usize,
+        queues: [VecDeque<(u64, Wave)>; 2],
+        last_at: [u64; 2],
+        delay_s: f64,
+        swing_s: f64,
         hold: u64,
         held: [Option<Wave>; 2],
     }
 
     impl Link {
-        fn new(delay_s: f64, hold: u64) -> Self {
-            let ticks = (delay_s / DT).round() as usize;
+        fn new(delay_s: f64, hold: u64, swing_s: f64) -> Self {
             Self {
-                to_slave: VecDeque::new(),
-                to_master: VecDeque::new(),
-                ticks,
+                queues: [VecDeque::new(), VecDeque::new()],
+                last_at: [0; 2],
+                delay_s,
+                swing_s,
                 hold,
                 held: [None, None],
             }
         }
 
-        /// Sends this tick's waves (only every `hold` ticks: a rate limit holding the
-        /// last sample) and returns what arrives now.
+        /// Sends this tick's waves and returns what the slave and the master hold now.
         fn exchange(&mut self, k: u64, m: Wave, s: Wave) -> (Option<Wave>, Option<Wave>) {
-            if k % self.hold == 0 {
-                self.to_slave.push_back(m);
-                self.to_master.push_back(s);
-            } else {
-                // Nothing sent this tick: a placeholder keeps the delay exact.
-                let gap = Wave {
-                    w: [f64::NAN; 2],
-                    int: [f64::NAN; 2],
-                    energy: [f64::NAN; 2],
-                };
-                self.to_slave.push_back(gap);
-                self.to_master.push_back(gap);
-            }
-            let take = |q: &mut VecDeque<Wave>, i: usize, held: &mut [Option<Wave>; 2]| {
-                if q.len() > self.ticks {
-                    if let Some(w) = q.pop_front() {
-                        if w.w[0].is_finite() {
-                            held[i] = Some(w);
-                        }
-                    }
+            let t = k as f64 * DT;
+            let d = self.delay_s + self.swing_s * (2.0 * std::f64::consts::PI * 0.2 * t).sin();
+            let due = k + (d.max(0.0) / DT).round() as u64;
+            for (i, w) in [m, s].into_iter().enumerate() {
+                if k % self.hold == 0 {
+                    let at = due.max(self.last_at[i]);
+                    self.last_at[i] = at;
+                    self.queues[i].push_back((at, w));
                 }
-                held[i]
-            };
-            let mut held = self.held;
-            let a = take(&mut self.to_slave, 0, &mut held);
-            let b = take(&mut self.to_master, 1, &mut held);
-            self.held = held;
-            (a, b)
+                while self.queues[i].front().is_some_and(|(at, _)| *at <= k) {
+                    self.held[i] = self.queues[i].pop_front().map(|(_, w)| w);
+                }
+            }
+            (self.held[0], self.held[1])
         }
     }
 
@@ -390,7 +379,15 @@ mod tests {
 
     /// Master pushed by a torque pulse for 0.5 s, then held by a damping hand; slave in
     /// free space; both start `offset` rad apart on joint 1.
-    fn run(cfg: &WaveConfig, delay_s: f64, hold: u64, seconds: f64, offset: f64) -> Run {
+    fn run(
+        cfg: &WaveConfig,
+        delay_s: f64,
+        hold: u64,
+        seconds: f64,
+        offset: f64,
+        shake_s: f64,
+        swing_s: f64,
+    ) -> Run {
         let model = TwoLink::paper();
         let mut xm = ArmState {
             q: SVector::<f64, 2>::new(0.3, 0.6),
@@ -402,7 +399,7 @@ mod tests {
         };
         let mut master = WaveMaster::new(cfg, DT);
         let mut slave = WaveSlave::new(cfg, DT);
-        let mut link = Link::new(delay_s, hold);
+        let mut link = Link::new(delay_s, hold, swing_s);
         let (mut in_m, mut in_s): (Option<Wave>, Option<Wave>) = (None, None);
         let mut history: VecDeque<SVector<f64, 2>> = VecDeque::new();
         let lag = (delay_s / DT).round() as usize;
@@ -427,6 +424,11 @@ mod tests {
             let push = |t: f64, _: &SVector<f64, 2>, dq: &SVector<f64, 2>| {
                 if t < 0.5 {
                     SVector::<f64, 2>::new(0.5, -0.25)
+                } else if t < shake_s {
+                    // Then shakes it back and forth, as an operator exploring.
+                    let w = 2.0 * std::f64::consts::PI * 1.3;
+                    SVector::<f64, 2>::new(0.6 * (w * t).sin(), -0.4 * (0.7 * w * t).cos())
+                        - dq * 0.5
                 } else {
                     -dq * 2.0
                 }
@@ -447,6 +449,17 @@ mod tests {
         }
         let qm_delayed = history.front().copied().unwrap_or(xm.q);
         r.end_error = (qm_delayed - xs.q).abs().max();
+        if let (Some(a), Some(b)) = (in_s, in_m) {
+            eprintln!(
+                "  slave rebuild int {:?} rx int {:?} energy left {:?}; master rebuild int {:?} rx int {:?} left {:?}",
+                slave.rebuild.int,
+                a.int,
+                [a.energy[0] - slave.rebuild.spent[0], a.energy[1] - slave.rebuild.spent[1]],
+                master.rebuild.int,
+                b.int,
+                [b.energy[0] - master.rebuild.spent[0], b.energy[1] - master.rebuild.spent[1]]
+            );
+        }
         eprintln!(
             "delay {delay_s} hold {hold} {:?}: qm {:?} qs {:?} qsd {:?} end err {}",
             cfg.drift,
@@ -470,7 +483,7 @@ mod tests {
     fn wave_variables_are_stable_and_passive_for_any_constant_delay() {
         for delay in [0.0, 0.05, 0.5, 2.0] {
             for drift in [WaveDrift::None, WaveDrift::Integrals] {
-                let r = run(&cfg(drift), delay, 1, 12.0, 0.0);
+                let r = run(&cfg(drift), delay, 1, 12.0, 0.0, 0.5, 0.0);
                 // The channel never gives back more than it got (discretisation aside),
                 // whatever the delay: the arms can only spend what the hand put in.
                 assert!(
@@ -490,8 +503,8 @@ mod tests {
     #[test]
     fn plain_waves_drift_and_wave_integrals_bound_it() {
         // 0.5 s each way, the waves held at 10 Hz (a rate-limited link).
-        let plain = run(&cfg(WaveDrift::None), 0.5, 100, 12.0, 0.0);
-        let integrals = run(&cfg(WaveDrift::Integrals), 0.5, 100, 12.0, 0.0);
+        let plain = run(&cfg(WaveDrift::None), 0.5, 100, 20.0, 0.0, 12.0, 0.3);
+        let integrals = run(&cfg(WaveDrift::Integrals), 0.5, 100, 20.0, 0.0, 12.0, 0.3);
         assert!(
             plain.end_error > 0.1,
             "plain waves: end error {} rad",
