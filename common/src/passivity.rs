@@ -284,6 +284,179 @@ impl WaveSlave {
     }
 }
 
+/// `[controller.tdpa]`: the time-domain passivity approach (Ryu, Artigas & Preusche
+/// 2010) on a position–force coupling.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TdpaConfig {
+    /// The slave's position controller toward the delayed master position: stiffness,
+    /// N·m/rad.
+    pub kp: f64,
+    /// Its damping on the velocity error, N·m·s/rad.
+    pub kd: f64,
+    /// The passivity controllers (off: the bare coupling, unstable under delay).
+    pub passivity_control: bool,
+}
+
+impl Default for TdpaConfig {
+    fn default() -> Self {
+        Self {
+            kp: 100.0,
+            kd: 2.0,
+            passivity_control: true,
+        }
+    }
+}
+
+/// What a TDPA side sends besides its state: the slave's force (to the master) and the
+/// energy that entered the channel at the sender's port so far, per joint.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Power {
+    /// The slave's controller torque (slave → master), N·m; 0 master → slave.
+    pub f: [f64; 2],
+    /// Energy into the channel at the sender's port since the start, J (≥ 0).
+    pub e_in: [f64; 2],
+}
+
+/// One port of a TDPA channel: the energy bookkeeping of Ryu et al. and its passivity
+/// controller, per joint. The port torque τ (what the channel applies to the arm) and the
+/// arm's velocity q̇ give the power τ·q̇ delivered to the arm: positive, energy leaves the
+/// channel (`e_out`); negative, it enters (`e_in`). The observer W = E_in(remote, as
+/// received) − E_out(here) says how much the channel can still give; when a step would
+/// make it negative, the controller adds the damping α that dissipates exactly the
+/// deficit: τ' = τ − α q̇, α = −W/(q̇² dt).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TdpaPort {
+    /// Energy out of the channel at this port (to the arm), J.
+    pub e_out: [f64; 2],
+    /// Energy into the channel at this port (from the arm), J.
+    pub e_in: [f64; 2],
+    /// Energy the passivity controller dissipated, J.
+    pub dissipated: [f64; 2],
+    /// The smallest W observed after the controller, J.
+    pub w_min: f64,
+}
+
+impl TdpaPort {
+    /// The port torque of this step after the passivity controller (if `control`), and
+    /// the energies updated, given the remote port's energy input as received.
+    pub fn step(
+        &mut self,
+        tau: &SVector<f64, 2>,
+        dq: &SVector<f64, 2>,
+        remote_e_in: [f64; 2],
+        control: bool,
+        dt: f64,
+    ) -> SVector<f64, 2> {
+        let mut out = *tau;
+        for j in 0..2 {
+            let p = tau[j] * dq[j] * dt;
+            let w = remote_e_in[j] - self.e_out[j] - p.max(0.0);
+            if control && w < 0.0 && dq[j].abs() > 1e-9 {
+                let alpha = -w / (dq[j] * dq[j] * dt);
+                out[j] = tau[j] - alpha * dq[j];
+                self.dissipated[j] += alpha * dq[j] * dq[j] * dt;
+            }
+            let p = out[j] * dq[j] * dt;
+            if p > 0.0 {
+                self.e_out[j] += p;
+            } else {
+                self.e_in[j] -= p;
+            }
+            let w = remote_e_in[j] - self.e_out[j];
+            self.w_min = self.w_min.min(w);
+        }
+        out
+    }
+}
+
+/// The master of a TDPA position–force coupling: it sends its state and energy input,
+/// feels the slave's controller force.
+#[derive(Debug, Clone, Default)]
+pub struct TdpaMaster {
+    control: bool,
+    dt: f64,
+    /// Its port's energies and passivity controller.
+    pub port: TdpaPort,
+}
+
+impl TdpaMaster {
+    /// A master stepping every `dt`.
+    pub fn new(cfg: &TdpaConfig, dt: f64) -> Self {
+        Self {
+            control: cfg.passivity_control,
+            dt,
+            port: TdpaPort::default(),
+        }
+    }
+
+    /// The torque on the master (−F_s as received, after the passivity controller) and
+    /// what to send.
+    pub fn step(
+        &mut self,
+        dq: &SVector<f64, 2>,
+        remote: Option<&Power>,
+    ) -> (SVector<f64, 2>, Power) {
+        let r = remote.copied().unwrap_or_default();
+        let tau = -SVector::<f64, 2>::from(r.f);
+        let tau = self.port.step(&tau, dq, r.e_in, self.control, self.dt);
+        (
+            tau,
+            Power {
+                f: [0.0; 2],
+                e_in: self.port.e_in,
+            },
+        )
+    }
+}
+
+/// The slave of a TDPA position–force coupling: a PD controller toward the master's
+/// delayed position and velocity, its force sent back.
+#[derive(Debug, Clone, Default)]
+pub struct TdpaSlave {
+    kp: f64,
+    kd: f64,
+    control: bool,
+    dt: f64,
+    /// Its port's energies and passivity controller.
+    pub port: TdpaPort,
+}
+
+impl TdpaSlave {
+    /// A slave stepping every `dt`.
+    pub fn new(cfg: &TdpaConfig, dt: f64) -> Self {
+        Self {
+            kp: cfg.kp,
+            kd: cfg.kd,
+            control: cfg.passivity_control,
+            dt,
+            port: TdpaPort::default(),
+        }
+    }
+
+    /// The torque on the slave and what to send, given the master's state and power as
+    /// received (`None` before the first: the slave only damps itself).
+    pub fn step(
+        &mut self,
+        q: &SVector<f64, 2>,
+        dq: &SVector<f64, 2>,
+        remote: Option<(&SVector<f64, 2>, &SVector<f64, 2>, &Power)>,
+    ) -> (SVector<f64, 2>, Power) {
+        let Some((qm, dqm, p)) = remote else {
+            return (-dq * self.kd, Power::default());
+        };
+        let f = (qm - q) * self.kp + (dqm - dq) * self.kd;
+        let f = self.port.step(&f, dq, p.e_in, self.control, self.dt);
+        (
+            f,
+            Power {
+                f: [f[0], f[1]],
+                e_in: self.port.e_in,
+            },
+        )
+    }
+}
+
 /// The passivity observer of one port: the energy the channel delivered to the arm
 /// through it, ∫ τ_port·q̇ dt, split into what it gave (power > 0) and took.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -525,6 +698,109 @@ mod tests {
             "held at 10 Hz: plain waves end {:.4} rad off, the channel's least stored energy {:.4} J; wave integrals {:.5} rad, {:.4} J",
             plain.end_error, plain.min_stored_j, integrals.end_error, integrals.min_stored_j
         );
+    }
+
+    struct TdpaRun {
+        max_q: f64,
+        w_min: f64,
+        dissipated: f64,
+        end_speed: f64,
+    }
+
+    /// A TDPA coupling over a constant delay: the master pushed for 0.5 s, then held by a
+    /// light damping hand; the slave in free space.
+    fn tdpa_run(cfg: &TdpaConfig, delay_s: f64, seconds: f64) -> TdpaRun {
+        let model = TwoLink::paper();
+        let mut xm = ArmState {
+            q: SVector::<f64, 2>::new(0.3, 0.6),
+            dq: SVector::zeros(),
+        };
+        let mut xs = xm;
+        let mut master = TdpaMaster::new(cfg, DT);
+        let mut slave = TdpaSlave::new(cfg, DT);
+        let lag = (delay_s / DT).round() as usize;
+        let mut to_slave: VecDeque<(SVector<f64, 2>, SVector<f64, 2>, Power)> = VecDeque::new();
+        let mut to_master: VecDeque<Power> = VecDeque::new();
+        let (mut at_slave, mut at_master) = (None, None);
+        let mut r = TdpaRun {
+            max_q: 0.0,
+            w_min: 0.0,
+            dissipated: 0.0,
+            end_speed: 0.0,
+        };
+        let steps = (seconds / DT).round() as u64;
+        for k in 0..steps {
+            let t = k as f64 * DT;
+            let (tm, pm) = master.step(&xm.dq, at_master.as_ref());
+            let (ts, ps) = slave.step(
+                &xs.q,
+                &xs.dq,
+                at_slave.as_ref().map(|(q, dq, p)| (q, dq, p)),
+            );
+            let push = |t: f64, _: &SVector<f64, 2>, dq: &SVector<f64, 2>| {
+                if t < 0.5 {
+                    SVector::<f64, 2>::new(0.5, -0.25)
+                } else {
+                    -dq * 0.2
+                }
+            };
+            let zero = |_: f64, _: &SVector<f64, 2>, _: &SVector<f64, 2>| SVector::zeros();
+            to_slave.push_back((xm.q, xm.dq, pm));
+            to_master.push_back(ps);
+            xm = integrate::<2, 3, _, _>(&model, &xm, t, DT, 1, &tm, &push);
+            xs = integrate::<2, 3, _, _>(&model, &xs, t, DT, 1, &ts, &zero);
+            if to_slave.len() > lag {
+                at_slave = to_slave.pop_front();
+            }
+            if to_master.len() > lag {
+                at_master = to_master.pop_front();
+            }
+            let q = xm.q.abs().max().max(xs.q.abs().max());
+            if !q.is_finite() {
+                r.max_q = f64::INFINITY;
+                break;
+            }
+            r.max_q = r.max_q.max(q);
+            if t > seconds - 1.0 {
+                r.end_speed = r.end_speed.max(xm.dq.abs().max()).max(xs.dq.abs().max());
+            }
+        }
+        r.w_min = master.port.w_min.min(slave.port.w_min);
+        r.dissipated = master
+            .port
+            .dissipated
+            .iter()
+            .chain(&slave.port.dissipated)
+            .sum();
+        r
+    }
+
+    #[test]
+    fn tdpa_keeps_the_observed_energy_non_negative_and_the_bare_coupling_is_unstable() {
+        let on = TdpaConfig::default();
+        let off = TdpaConfig {
+            passivity_control: false,
+            ..TdpaConfig::default()
+        };
+        let bare = tdpa_run(&off, 0.5, 20.0);
+        let tdpa = tdpa_run(&on, 0.5, 20.0);
+        eprintln!(
+            "0.5 s: bare coupling max |q| {:.3} rad, W min {:.4} J; with the passivity controllers max |q| {:.3} rad, W min {:.2e} J, dissipated {:.3} J, end speed {:.4} rad/s",
+            bare.max_q, bare.w_min, tdpa.max_q, tdpa.w_min, tdpa.dissipated, tdpa.end_speed
+        );
+        assert!(
+            bare.w_min < -0.1,
+            "the bare coupling stayed passive: {}",
+            bare.w_min
+        );
+        assert!(
+            bare.max_q > 10.0,
+            "the bare coupling stayed bounded: {}",
+            bare.max_q
+        );
+        assert!(tdpa.w_min > -1e-9, "observed energy went to {}", tdpa.w_min);
+        assert!(tdpa.max_q < 10.0, "|q| reached {}", tdpa.max_q);
+        assert!(tdpa.dissipated > 0.0);
     }
 
     #[test]
