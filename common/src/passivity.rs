@@ -525,7 +525,7 @@ mod tests {
             let d = self.delay_s + self.swing_s * (2.0 * std::f64::consts::PI * 0.2 * t).sin();
             let due = k + (d.max(0.0) / DT).round() as u64;
             for (i, w) in [m, s].into_iter().enumerate() {
-                if k % self.hold == 0 {
+                if k.is_multiple_of(self.hold) {
                     let at = due.max(self.last_at[i]);
                     self.last_at[i] = at;
                     self.queues[i].push_back((at, w));
