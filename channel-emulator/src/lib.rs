@@ -106,10 +106,12 @@ pub async fn run(
     let inlets = [
         Arc::new(Inlet::new(
             run.scenario.dt_s,
+            run.scenario.controller.kind.layout(),
             Handover::Fifo(INLET_CAPACITY),
         )),
         Arc::new(Inlet::new(
             run.scenario.dt_s,
+            run.scenario.controller.kind.layout(),
             Handover::Fifo(INLET_CAPACITY),
         )),
     ];
@@ -627,7 +629,11 @@ impl Emulator {
                     let decoded = codec::decode(&bytes);
                     let t2 = LockstepTime::lap(&mut self.lockstep_time.decode_s, t1);
                     let batch = match decoded {
-                        Ok(Message::States(b)) => b,
+                        Ok(Message::States(b)) if b.layout == scn.controller.kind.layout() => b,
+                        Ok(Message::States(b)) => {
+                            self.rx_from[i].wrong_layout += b.samples.len() as u64;
+                            continue;
+                        }
                         Ok(_) => {
                             self.link.wrong_kind += 1;
                             continue;
@@ -708,7 +714,13 @@ impl Emulator {
                     &self.to_slave
                 };
                 let received = self.la.pushed(r);
-                for m in lookahead::pack(&orders, scn.dt_s, &mut next_order[r], received) {
+                for m in lookahead::pack(
+                    &orders,
+                    scn.dt_s,
+                    scn.controller.kind.layout(),
+                    &mut next_order[r],
+                    received,
+                ) {
                     let b = codec::encode_steps(&m)
                         .map_err(|e| ShellError::Internal(format!("tick {}: {e}", m.k)))?;
                     t = LockstepTime::lap(&mut self.lockstep_time.encode_s, t);

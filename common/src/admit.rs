@@ -100,12 +100,7 @@ mod tests {
     use crate::codec::StopReason;
 
     fn s(seq: u64, t_s: f64) -> StateSample {
-        StateSample {
-            seq,
-            t_s,
-            q: [0.0; 2],
-            dq: [0.0; 2],
-        }
+        StateSample::state(seq, t_s, [0.0; 2], [0.0; 2])
     }
 
     const DT: f64 = 1e-3;

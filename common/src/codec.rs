@@ -17,7 +17,7 @@
 //! bytes parse, and every float is finite. A message that fails any check is an error to
 //! count and drop, never a panic: the network can send anything.
 
-use crate::msg::StateSample;
+use crate::msg::{Layout, Port, Power, StateSample, Wave};
 use bincode::Options;
 use serde::{Deserialize, Serialize};
 
@@ -25,8 +25,10 @@ use serde::{Deserialize, Serialize};
 /// run's epoch and scenario fingerprint to [`Stop`], so a stop from another run is told
 /// apart; version 3 made the lockstep step order a batch ([`Steps`], kind 2, which
 /// replaced the one-tick `Step`) and added the sides' batched samples ([`States`], kind 6);
-/// version 4 added the sides' log rows for observers ([`Rows`], kind 7).
-pub const VERSION: u16 = 4;
+/// version 4 added the sides' log rows for observers ([`Rows`], kind 7); version 5 added
+/// the samples of the passivity-based controllers (kinds 8 [`Kind::Wave`] and 9
+/// [`Kind::Power`]) and a sample `layout` to [`Steps`] and [`States`].
+pub const VERSION: u16 = 5;
 
 /// Largest message accepted or produced, bytes: bounds what a hostile length prefix can
 /// make the decoder allocate, and keeps every message inside one Zenoh batch (64 KiB), which
@@ -35,28 +37,49 @@ pub const MAX_MESSAGE_BYTES: usize = 60 * 1024;
 
 /// Bytes of the common header.
 pub const HEADER_BYTES: usize = 20;
-/// Bytes of a [`Message::State`].
+/// Bytes of a [`Message::State`] of kind [`Kind::State`] (no port values).
 pub const STATE_BYTES: usize = HEADER_BYTES + 32;
-/// Bytes of one sample inside a [`Message::States`] (a `State` without its header's
-/// version and kind: `seq`, `t_s`, `q`, `dq`).
+/// Bytes of a [`Message::State`] of kind [`Kind::Wave`].
+pub const WAVE_BYTES: usize = STATE_BYTES + 48;
+/// Bytes of a [`Message::State`] of kind [`Kind::Power`].
+pub const POWER_BYTES: usize = STATE_BYTES + 32;
+/// Bytes of one sample of layout [`Layout::State`] inside a [`Message::States`] or a
+/// delivery (a `State` without its header's version and kind: `seq`, `t_s`, `q`, `dq`).
 pub const SAMPLE_BYTES: usize = 48;
-/// Bytes of one delivery inside a [`Message::Steps`]: the tick, then a sample.
-pub const DELIVERY_BYTES: usize = 8 + SAMPLE_BYTES;
 /// Bytes of one bound inside a [`Message::Steps`]: the tick, then the bound.
 pub const TICK_BOUND_BYTES: usize = 16;
-/// Bytes of a [`Message::Steps`] without bounds and deliveries: header, `order`,
-/// `received`, `ticks` and the two counts.
-pub const STEPS_BASE_BYTES: usize = HEADER_BYTES + 40;
-/// Bytes of a [`Message::States`] without samples: header, `orders`, the count.
-pub const STATES_BASE_BYTES: usize = HEADER_BYTES + 16;
+/// Bytes of a [`Message::Steps`] without bounds and deliveries: header, `layout`,
+/// `order`, `received`, `ticks` and the two counts.
+pub const STEPS_BASE_BYTES: usize = HEADER_BYTES + 42;
+/// Bytes of a [`Message::States`] without samples: header, `layout`, `orders`, the count.
+pub const STATES_BASE_BYTES: usize = HEADER_BYTES + 18;
+
+/// Bytes of one sample of `layout` inside a [`Message::States`]: [`SAMPLE_BYTES`], then
+/// the port values (wave: 48, power: 32).
+pub const fn sample_bytes(layout: Layout) -> usize {
+    SAMPLE_BYTES
+        + match layout {
+            Layout::State => 0,
+            Layout::Wave => 48,
+            Layout::Power => 32,
+        }
+}
+
+/// Bytes of one delivery of `layout` inside a [`Message::Steps`]: the tick, then a sample.
+pub const fn delivery_bytes(layout: Layout) -> usize {
+    8 + sample_bytes(layout)
+}
+
+/// Most samples of `layout` one [`Message::States`] can carry within [`MAX_MESSAGE_BYTES`].
+pub const fn max_samples(layout: Layout) -> usize {
+    (MAX_MESSAGE_BYTES - STATES_BASE_BYTES) / sample_bytes(layout)
+}
 /// Bytes of a [`Message::RunInfo`].
 pub const RUN_INFO_BYTES: usize = HEADER_BYTES + 34;
 /// Bytes of a [`Message::Stop`].
 pub const STOP_BYTES: usize = HEADER_BYTES + 18;
 /// Bytes of a [`Message::Bound`].
 pub const BOUND_BYTES: usize = HEADER_BYTES + 8;
-/// Most samples one [`Message::States`] can carry within [`MAX_MESSAGE_BYTES`].
-pub const MAX_SAMPLES: usize = (MAX_MESSAGE_BYTES - STATES_BASE_BYTES) / SAMPLE_BYTES;
 /// [`Rows`] without its values: header, column count, value count.
 pub const ROWS_BASE_BYTES: usize = HEADER_BYTES + 16;
 /// Most log rows one [`Rows`] message holds (333).
@@ -80,9 +103,22 @@ pub enum Kind {
     States = 6,
     /// Side → observers: consecutive rows of the side's log.
     Rows = 7,
+    /// A wave-variable side's state sample with its wave (layout [`Layout::Wave`]).
+    Wave = 8,
+    /// A TDPA side's state sample with its force and energy (layout [`Layout::Power`]).
+    Power = 9,
 }
 
 impl Kind {
+    /// The kind of a single sample of `layout`.
+    pub fn of(layout: Layout) -> Self {
+        match layout {
+            Layout::State => Self::State,
+            Layout::Wave => Self::Wave,
+            Layout::Power => Self::Power,
+        }
+    }
+
     fn from_u16(v: u16) -> Option<Self> {
         match v {
             1 => Some(Self::State),
@@ -92,6 +128,8 @@ impl Kind {
             5 => Some(Self::Bound),
             6 => Some(Self::States),
             7 => Some(Self::Rows),
+            8 => Some(Self::Wave),
+            9 => Some(Self::Power),
             _ => None,
         }
     }
@@ -134,6 +172,8 @@ pub struct Steps {
     pub k: u64,
     /// Its time k·dt, s (header `t_s`).
     pub t_s: f64,
+    /// The layout of every delivery (the run's controller: [`Layout`]).
+    pub layout: Layout,
     /// This message's place among the emulator's messages to this side (0, 1, …): a copy
     /// is told apart, a gap means one was lost.
     pub order: u64,
@@ -149,9 +189,10 @@ pub struct Steps {
 }
 
 impl Steps {
-    /// Encoded size of a message with `bounds` bounds and `deliveries` deliveries.
-    pub fn bytes(bounds: usize, deliveries: usize) -> usize {
-        STEPS_BASE_BYTES + bounds * TICK_BOUND_BYTES + deliveries * DELIVERY_BYTES
+    /// Encoded size of a message with `bounds` bounds and `deliveries` deliveries of
+    /// `layout`.
+    pub fn bytes(layout: Layout, bounds: usize, deliveries: usize) -> usize {
+        STEPS_BASE_BYTES + bounds * TICK_BOUND_BYTES + deliveries * delivery_bytes(layout)
     }
 
     /// The ticks its entries may name: `k .. k + max(ticks, 1)`.
@@ -168,6 +209,8 @@ pub struct States {
     pub first: u64,
     /// Its time, s (header `t_s`; 0 with no samples).
     pub t_s: f64,
+    /// The layout of every sample (the run's controller: [`Layout`]).
+    pub layout: Layout,
     /// [`Steps`] messages taken (orders `0..orders`): the emulator sends again only the
     /// ones after.
     pub orders: u64,
@@ -381,59 +424,115 @@ pub struct Header {
     pub t_s: f64,
 }
 
+/// The port values of one layout as they go on the wire: nothing, a [`Wave`] (w, int,
+/// energy: 48 bytes) or a [`Power`] (f, e_in: 32 bytes).
+trait PortWire: Serialize + serde::de::DeserializeOwned + Copy {
+    const LAYOUT: Layout;
+    fn from_port(p: &Port) -> Option<Self>;
+    fn into_port(self) -> Port;
+}
+
+impl PortWire for () {
+    const LAYOUT: Layout = Layout::State;
+    fn from_port(p: &Port) -> Option<Self> {
+        matches!(p, Port::None).then_some(())
+    }
+    fn into_port(self) -> Port {
+        Port::None
+    }
+}
+
+impl PortWire for Wave {
+    const LAYOUT: Layout = Layout::Wave;
+    fn from_port(p: &Port) -> Option<Self> {
+        match p {
+            Port::Wave(w) => Some(*w),
+            _ => None,
+        }
+    }
+    fn into_port(self) -> Port {
+        Port::Wave(self)
+    }
+}
+
+impl PortWire for Power {
+    const LAYOUT: Layout = Layout::Power;
+    fn from_port(p: &Port) -> Option<Self> {
+        match p {
+            Port::Power(w) => Some(*w),
+            _ => None,
+        }
+    }
+    fn into_port(self) -> Port {
+        Port::Power(self)
+    }
+}
+
 #[derive(Serialize, Deserialize)]
-struct WireState {
+struct WireState<P> {
     header: Header,
     q: [f64; 2],
     dq: [f64; 2],
+    port: P,
 }
 
 /// A state sample without the version/kind header.
 #[derive(Serialize, Deserialize)]
-struct WireSample {
+struct WireSample<P> {
     seq: u64,
     t_s: f64,
     q: [f64; 2],
     dq: [f64; 2],
+    port: P,
 }
 
-impl From<&StateSample> for WireSample {
-    fn from(s: &StateSample) -> Self {
-        Self {
-            seq: s.seq,
-            t_s: s.t_s,
-            q: s.q,
-            dq: s.dq,
-        }
-    }
+/// The wire form of `s`, or an error naming `field` when its port is not of layout `P`.
+fn wire_sample<P: PortWire>(
+    s: &StateSample,
+    field: &'static str,
+) -> Result<WireSample<P>, CodecError> {
+    let port = P::from_port(&s.port).ok_or(CodecError::BadValue {
+        field,
+        got: u64::from(s.port.layout().to_u16()),
+    })?;
+    Ok(WireSample {
+        seq: s.seq,
+        t_s: s.t_s,
+        q: s.q,
+        dq: s.dq,
+        port,
+    })
 }
 
-impl From<WireSample> for StateSample {
-    fn from(w: WireSample) -> Self {
+impl<P: PortWire> From<WireSample<P>> for StateSample {
+    fn from(w: WireSample<P>) -> Self {
         Self {
             seq: w.seq,
             t_s: w.t_s,
             q: w.q,
             dq: w.dq,
+            port: w.port.into_port(),
         }
     }
 }
 
 #[derive(Serialize, Deserialize)]
-struct WireSteps {
+struct WireSteps<P> {
     header: Header,
+    layout: u16,
     order: u64,
     received: u64,
     ticks: u64,
     bounds: Vec<(u64, f64)>,
-    deliveries: Vec<(u64, WireSample)>,
+    deliveries: Vec<(u64, WireSample<P>)>,
 }
 
 #[derive(Serialize, Deserialize)]
-struct WireStates {
+struct WireStates<P> {
     header: Header,
+    layout: u16,
     orders: u64,
-    samples: Vec<WireSample>,
+    samples: Vec<WireSample<P>>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -490,57 +589,89 @@ fn ser<T: Serialize>(v: &T) -> Result<Vec<u8>, CodecError> {
         .map_err(|e| CodecError::Malformed(e.to_string()))
 }
 
-/// Encodes a state sample (52 bytes).
-pub fn encode_state(s: &StateSample) -> Vec<u8> {
+fn state_wire<P: PortWire>(kind: Kind, s: &StateSample, port: P) -> Vec<u8> {
     let w = WireState {
-        header: header(Kind::State, s.seq, s.t_s),
+        header: header(kind, s.seq, s.t_s),
         q: s.q,
         dq: s.dq,
+        port,
     };
     // Fixed-size plain data cannot exceed the limit: serialisation cannot fail.
     ser(&w).unwrap_or_default()
 }
 
-/// Encodes a batch of step orders ([`Steps::bytes`] bytes). Fails only when that is more
-/// than [`MAX_MESSAGE_BYTES`].
+/// Encodes a state sample: kind [`Kind::State`] (52 bytes), [`Kind::Wave`] (100) or
+/// [`Kind::Power`] (84), after its port.
+pub fn encode_state(s: &StateSample) -> Vec<u8> {
+    match s.port {
+        Port::None => state_wire(Kind::State, s, ()),
+        Port::Wave(w) => state_wire(Kind::Wave, s, w),
+        Port::Power(p) => state_wire(Kind::Power, s, p),
+    }
+}
+
+fn steps_wire<P: PortWire>(m: &Steps) -> Result<Vec<u8>, CodecError> {
+    let deliveries = m
+        .deliveries
+        .iter()
+        .map(|(k, d)| Ok((*k, wire_sample::<P>(d, "deliveries.layout")?)))
+        .collect::<Result<Vec<_>, CodecError>>()?;
+    ser(&WireSteps {
+        header: header(Kind::Steps, m.k, m.t_s),
+        layout: P::LAYOUT.to_u16(),
+        order: m.order,
+        received: m.received,
+        ticks: m.ticks,
+        bounds: m.bounds.clone(),
+        deliveries,
+    })
+}
+
+/// Encodes a batch of step orders ([`Steps::bytes`] bytes). Fails when that is more than
+/// [`MAX_MESSAGE_BYTES`], or when a delivery is not of the message's layout.
 pub fn encode_steps(m: &Steps) -> Result<Vec<u8>, CodecError> {
-    let got = Steps::bytes(m.bounds.len(), m.deliveries.len());
+    let got = Steps::bytes(m.layout, m.bounds.len(), m.deliveries.len());
     if got > MAX_MESSAGE_BYTES {
         return Err(CodecError::TooLarge {
             got,
             limit: MAX_MESSAGE_BYTES,
         });
     }
-    let w = WireSteps {
-        header: header(Kind::Steps, m.k, m.t_s),
-        order: m.order,
-        received: m.received,
-        ticks: m.ticks,
-        bounds: m.bounds.clone(),
-        deliveries: m
-            .deliveries
-            .iter()
-            .map(|(k, d)| (*k, WireSample::from(d)))
-            .collect(),
-    };
-    ser(&w)
+    match m.layout {
+        Layout::State => steps_wire::<()>(m),
+        Layout::Wave => steps_wire::<Wave>(m),
+        Layout::Power => steps_wire::<Power>(m),
+    }
 }
 
-/// Encodes a batch of samples (36 + 48·n bytes). Fails only with more than
-/// [`MAX_SAMPLES`] samples.
+fn states_wire<P: PortWire>(m: &States) -> Result<Vec<u8>, CodecError> {
+    let samples = m
+        .samples
+        .iter()
+        .map(|d| wire_sample::<P>(d, "samples.layout"))
+        .collect::<Result<Vec<_>, CodecError>>()?;
+    ser(&WireStates {
+        header: header(Kind::States, m.first, m.t_s),
+        layout: P::LAYOUT.to_u16(),
+        orders: m.orders,
+        samples,
+    })
+}
+
+/// Encodes a batch of samples (38 + n·[`sample_bytes`] bytes). Fails with more than
+/// [`max_samples`] samples, or one not of the message's layout.
 pub fn encode_states(m: &States) -> Result<Vec<u8>, CodecError> {
-    if m.samples.len() > MAX_SAMPLES {
+    if m.samples.len() > max_samples(m.layout) {
         return Err(CodecError::TooLarge {
-            got: STATES_BASE_BYTES + m.samples.len() * SAMPLE_BYTES,
+            got: STATES_BASE_BYTES + m.samples.len() * sample_bytes(m.layout),
             limit: MAX_MESSAGE_BYTES,
         });
     }
-    let w = WireStates {
-        header: header(Kind::States, m.first, m.t_s),
-        orders: m.orders,
-        samples: m.samples.iter().map(WireSample::from).collect(),
-    };
-    ser(&w)
+    match m.layout {
+        Layout::State => states_wire::<()>(m),
+        Layout::Wave => states_wire::<Wave>(m),
+        Layout::Power => states_wire::<Power>(m),
+    }
 }
 
 /// Encodes log rows (36 + 8·values bytes). Fails with more than [`MAX_ROWS`] rows, a
@@ -654,7 +785,69 @@ fn check_sample(s: &StateSample) -> Result<(), CodecError> {
     finite("q1", s.q[0])?;
     finite("q2", s.q[1])?;
     finite("dq1", s.dq[0])?;
-    finite("dq2", s.dq[1])
+    finite("dq2", s.dq[1])?;
+    for (field, v) in s.port.fields() {
+        finite(field, v)?;
+    }
+    Ok(())
+}
+
+/// The u16 at `at`, if the message is long enough to hold it.
+fn u16_at(bytes: &[u8], at: usize) -> Option<u16> {
+    let b: [u8; 2] = bytes.get(at..at + 2)?.try_into().ok()?;
+    Some(u16::from_le_bytes(b))
+}
+
+/// The sample layout at offset 20 of a `Steps` or `States` message.
+fn layout_at(kind: Kind, bytes: &[u8], base: usize) -> Result<Layout, CodecError> {
+    let v = u16_at(bytes, HEADER_BYTES).ok_or(size_error(kind, base as u128, bytes.len()))?;
+    Layout::from_u16(v).ok_or(CodecError::BadValue {
+        field: "layout",
+        got: u64::from(v),
+    })
+}
+
+fn decode_state<P: PortWire>(kind: Kind, bytes: &[u8]) -> Result<Message, CodecError> {
+    let w: WireState<P> = de(bytes)?;
+    let s = StateSample {
+        seq: w.header.seq,
+        t_s: w.header.t_s,
+        q: w.q,
+        dq: w.dq,
+        port: w.port.into_port(),
+    };
+    debug_assert_eq!(kind, Kind::of(P::LAYOUT));
+    check_sample(&s)?;
+    Ok(Message::State(s))
+}
+
+fn decode_steps<P: PortWire>(bytes: &[u8]) -> Result<Steps, CodecError> {
+    let w: WireSteps<P> = de(bytes)?;
+    Ok(Steps {
+        k: w.header.seq,
+        t_s: w.header.t_s,
+        layout: P::LAYOUT,
+        order: w.order,
+        received: w.received,
+        ticks: w.ticks,
+        bounds: w.bounds,
+        deliveries: w
+            .deliveries
+            .into_iter()
+            .map(|(k, d)| (k, StateSample::from(d)))
+            .collect(),
+    })
+}
+
+fn decode_states<P: PortWire>(bytes: &[u8]) -> Result<States, CodecError> {
+    let w: WireStates<P> = de(bytes)?;
+    Ok(States {
+        first: w.header.seq,
+        t_s: w.header.t_s,
+        layout: P::LAYOUT,
+        orders: w.orders,
+        samples: w.samples.into_iter().map(StateSample::from).collect(),
+    })
 }
 
 fn de<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, CodecError> {
@@ -706,46 +899,38 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
     match kind {
         Kind::State => {
             exact(kind, STATE_BYTES, n)?;
-            let w: WireState = de(bytes)?;
-            let s = StateSample {
-                seq: w.header.seq,
-                t_s: w.header.t_s,
-                q: w.q,
-                dq: w.dq,
-            };
-            check_sample(&s)?;
-            Ok(Message::State(s))
+            decode_state::<()>(kind, bytes)
+        }
+        Kind::Wave => {
+            exact(kind, WAVE_BYTES, n)?;
+            decode_state::<Wave>(kind, bytes)
+        }
+        Kind::Power => {
+            exact(kind, POWER_BYTES, n)?;
+            decode_state::<Power>(kind, bytes)
         }
         Kind::Steps => {
             // The counts must agree with the length, before bincode allocates for them.
             let base = STEPS_BASE_BYTES as u128;
-            let nb = count_at(bytes, HEADER_BYTES + 24).ok_or(size_error(kind, base, n))?;
-            let at = u128::from(nb) * TICK_BOUND_BYTES as u128 + (HEADER_BYTES + 32) as u128;
+            let layout = layout_at(kind, bytes, STEPS_BASE_BYTES)?;
+            let nb = count_at(bytes, HEADER_BYTES + 26).ok_or(size_error(kind, base, n))?;
+            let at = u128::from(nb) * TICK_BOUND_BYTES as u128 + (HEADER_BYTES + 34) as u128;
             let nd = usize::try_from(at)
                 .ok()
                 .and_then(|at| count_at(bytes, at))
                 .ok_or(size_error(kind, at + 8, n))?;
             let expected = base
                 + u128::from(nb) * TICK_BOUND_BYTES as u128
-                + u128::from(nd) * DELIVERY_BYTES as u128;
+                + u128::from(nd) * delivery_bytes(layout) as u128;
             if expected != n as u128 {
                 return Err(size_error(kind, expected, n));
             }
-            let w: WireSteps = de(bytes)?;
-            finite("t_s", w.header.t_s)?;
-            let m = Steps {
-                k: w.header.seq,
-                t_s: w.header.t_s,
-                order: w.order,
-                received: w.received,
-                ticks: w.ticks,
-                bounds: w.bounds,
-                deliveries: w
-                    .deliveries
-                    .into_iter()
-                    .map(|(k, d)| (k, StateSample::from(d)))
-                    .collect(),
+            let m = match layout {
+                Layout::State => decode_steps::<()>(bytes)?,
+                Layout::Wave => decode_steps::<Wave>(bytes)?,
+                Layout::Power => decode_steps::<Power>(bytes)?,
             };
+            finite("t_s", m.t_s)?;
             if let Some(t) = out_of_order(&m, m.bounds.iter().map(|b| b.0)) {
                 return Err(CodecError::BadValue {
                     field: "bounds.tick",
@@ -775,23 +960,23 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
             Ok(Message::Steps(m))
         }
         Kind::States => {
-            let nc = count_at(bytes, HEADER_BYTES + 8).ok_or(size_error(
+            let layout = layout_at(kind, bytes, STATES_BASE_BYTES)?;
+            let nc = count_at(bytes, HEADER_BYTES + 10).ok_or(size_error(
                 kind,
                 STATES_BASE_BYTES as u128,
                 n,
             ))?;
-            let expected = STATES_BASE_BYTES as u128 + u128::from(nc) * SAMPLE_BYTES as u128;
+            let expected =
+                STATES_BASE_BYTES as u128 + u128::from(nc) * sample_bytes(layout) as u128;
             if expected != n as u128 {
                 return Err(size_error(kind, expected, n));
             }
-            let w: WireStates = de(bytes)?;
-            finite("t_s", w.header.t_s)?;
-            let m = States {
-                first: w.header.seq,
-                t_s: w.header.t_s,
-                orders: w.orders,
-                samples: w.samples.into_iter().map(StateSample::from).collect(),
+            let m = match layout {
+                Layout::State => decode_states::<()>(bytes)?,
+                Layout::Wave => decode_states::<Wave>(bytes)?,
+                Layout::Power => decode_states::<Power>(bytes)?,
             };
+            finite("t_s", m.t_s)?;
             for (i, s) in m.samples.iter().enumerate() {
                 if Some(s.seq) != m.first.checked_add(i as u64) {
                     return Err(CodecError::BadValue {
@@ -902,12 +1087,28 @@ mod tests {
     use proptest::prelude::*;
 
     fn sample(seq: u64, t_s: f64, v: [f64; 4]) -> StateSample {
-        StateSample {
-            seq,
-            t_s,
-            q: [v[0], v[1]],
-            dq: [v[2], v[3]],
+        StateSample::state(seq, t_s, [v[0], v[1]], [v[2], v[3]])
+    }
+
+    /// A port of `layout` whose values are `v` (cycled).
+    fn port_of(layout: Layout, v: &[f64]) -> Port {
+        let g = |i: usize| v[i % v.len()];
+        match layout {
+            Layout::State => Port::None,
+            Layout::Wave => Port::Wave(Wave {
+                w: [g(0), g(1)],
+                int: [g(2), g(3)],
+                energy: [g(4), g(5)],
+            }),
+            Layout::Power => Port::Power(Power {
+                f: [g(0), g(1)],
+                e_in: [g(2), g(3)],
+            }),
         }
+    }
+
+    fn arb_layout() -> impl Strategy<Value = Layout> {
+        prop_oneof![Just(Layout::State), Just(Layout::Wave), Just(Layout::Power)]
     }
 
     fn finite_f64() -> impl Strategy<Value = f64> {
@@ -920,18 +1121,31 @@ mod tests {
         ]
     }
 
-    fn arb_sample() -> impl Strategy<Value = StateSample> {
+    fn arb_sample(layout: Layout) -> impl Strategy<Value = StateSample> {
         (
             any::<u64>(),
             finite_f64(),
             [finite_f64(), finite_f64(), finite_f64(), finite_f64()],
+            [
+                finite_f64(),
+                finite_f64(),
+                finite_f64(),
+                finite_f64(),
+                finite_f64(),
+                finite_f64(),
+            ],
         )
-            .prop_map(|(seq, t, v)| sample(seq, t, v))
+            .prop_map(move |(seq, t, v, p)| StateSample {
+                port: port_of(layout, &p),
+                ..sample(seq, t, v)
+            })
     }
 
     fn arb_message() -> impl Strategy<Value = Message> {
         prop_oneof![
-            arb_sample().prop_map(Message::State),
+            arb_layout()
+                .prop_flat_map(arb_sample)
+                .prop_map(Message::State),
             (
                 any::<u64>(),
                 finite_f64(),
@@ -945,16 +1159,18 @@ mod tests {
                         .collect();
                     Message::Rows(Rows { first, t_s, values })
                 }),
-            (
-                0u64..1 << 40,
-                finite_f64(),
-                any::<(u64, u64)>(),
-                0u64..50,
-                proptest::collection::vec((0u64..50, 0.0f64..1e3), 0..10),
-                proptest::collection::vec((0u64..50, arb_sample()), 0..20)
-            )
+            arb_layout()
+                .prop_flat_map(|layout| (
+                    Just(layout),
+                    0u64..1 << 40,
+                    finite_f64(),
+                    any::<(u64, u64)>(),
+                    0u64..50,
+                    proptest::collection::vec((0u64..50, 0.0f64..1e3), 0..10),
+                    proptest::collection::vec((0u64..50, arb_sample(layout)), 0..20)
+                ))
                 .prop_map(
-                    |(k, t_s, (order, received), ticks, mut bounds, mut deliveries)| {
+                    |(layout, k, t_s, (order, received), ticks, mut bounds, mut deliveries)| {
                         // Entries within the message's ticks, in tick order.
                         let span = ticks.max(1);
                         for b in &mut bounds {
@@ -968,6 +1184,7 @@ mod tests {
                         Message::Steps(Steps {
                             k,
                             t_s,
+                            layout,
                             order,
                             received,
                             ticks,
@@ -976,12 +1193,14 @@ mod tests {
                         })
                     }
                 ),
-            (
-                0u64..1 << 40,
-                any::<u64>(),
-                proptest::collection::vec(arb_sample(), 0..20)
-            )
-                .prop_map(|(first, orders, mut samples)| {
+            arb_layout()
+                .prop_flat_map(|layout| (
+                    Just(layout),
+                    0u64..1 << 40,
+                    any::<u64>(),
+                    proptest::collection::vec(arb_sample(layout), 0..20)
+                ))
+                .prop_map(|(layout, first, orders, mut samples)| {
                     for (i, s) in samples.iter_mut().enumerate() {
                         s.seq = first + i as u64;
                     }
@@ -989,6 +1208,7 @@ mod tests {
                     Message::States(States {
                         first,
                         t_s,
+                        layout,
                         orders,
                         samples,
                     })
@@ -1080,6 +1300,7 @@ mod tests {
         let b = encode_steps(&Steps {
             k: 9,
             t_s: 0.009,
+            layout: Layout::State,
             order: 3,
             received: 8,
             ticks: 2,
@@ -1087,23 +1308,24 @@ mod tests {
             deliveries: vec![(9, d), (10, d)],
         })
         .expect("fits");
-        assert_eq!(b.len(), 60 + 16 + 2 * 56);
+        assert_eq!(b.len(), 62 + 16 + 2 * 56);
         assert_eq!(&b[2..4], &2u16.to_le_bytes());
         assert_eq!(&b[4..12], &9u64.to_le_bytes());
-        assert_eq!(&b[20..28], &3u64.to_le_bytes());
-        assert_eq!(&b[28..36], &8u64.to_le_bytes());
-        assert_eq!(&b[36..44], &2u64.to_le_bytes());
-        assert_eq!(&b[44..52], &1u64.to_le_bytes());
-        assert_eq!(&b[52..60], &10u64.to_le_bytes());
-        assert_eq!(&b[60..68], &0.5f64.to_le_bytes());
-        assert_eq!(&b[68..76], &2u64.to_le_bytes());
-        assert_eq!(&b[76..84], &9u64.to_le_bytes());
-        assert_eq!(&b[84..92], &7u64.to_le_bytes());
-        assert_eq!(&b[92..100], &0.007f64.to_le_bytes());
-        assert_eq!(&b[132..140], &10u64.to_le_bytes());
+        assert_eq!(&b[20..22], &0u16.to_le_bytes());
+        assert_eq!(&b[22..30], &3u64.to_le_bytes());
+        assert_eq!(&b[30..38], &8u64.to_le_bytes());
+        assert_eq!(&b[38..46], &2u64.to_le_bytes());
+        assert_eq!(&b[46..54], &1u64.to_le_bytes());
+        assert_eq!(&b[54..62], &10u64.to_le_bytes());
+        assert_eq!(&b[62..70], &0.5f64.to_le_bytes());
+        assert_eq!(&b[70..78], &2u64.to_le_bytes());
+        assert_eq!(&b[78..86], &9u64.to_le_bytes());
+        assert_eq!(&b[86..94], &7u64.to_le_bytes());
+        assert_eq!(&b[94..102], &0.007f64.to_le_bytes());
+        assert_eq!(&b[134..142], &10u64.to_le_bytes());
         // An entry outside the message's ticks, or going back, is rejected.
         let mut bad = b.clone();
-        bad[132..140].copy_from_slice(&11u64.to_le_bytes());
+        bad[134..142].copy_from_slice(&11u64.to_le_bytes());
         assert!(matches!(
             decode(&bad),
             Err(CodecError::BadValue {
@@ -1111,29 +1333,43 @@ mod tests {
                 ..
             })
         ));
-        bad[132..140].copy_from_slice(&8u64.to_le_bytes());
+        bad[134..142].copy_from_slice(&8u64.to_le_bytes());
         assert!(matches!(decode(&bad), Err(CodecError::BadValue { .. })));
         // A count that disagrees with the length is a length error, before any allocation.
         let mut bad = b.clone();
-        bad[44..52].copy_from_slice(&u64::MAX.to_le_bytes());
+        bad[46..54].copy_from_slice(&u64::MAX.to_le_bytes());
         assert!(matches!(decode(&bad), Err(CodecError::Size { .. })));
+        // Another layout changes every delivery's size: the length no longer agrees.
+        let mut bad = b.clone();
+        bad[20..22].copy_from_slice(&1u16.to_le_bytes());
+        assert!(matches!(decode(&bad), Err(CodecError::Size { .. })));
+        bad[20..22].copy_from_slice(&3u16.to_le_bytes());
+        assert_eq!(
+            decode(&bad),
+            Err(CodecError::BadValue {
+                field: "layout",
+                got: 3
+            })
+        );
         let b = encode_states(&States {
             first: 5,
             t_s: 0.005,
+            layout: Layout::State,
             orders: 4,
             samples: vec![sample(5, 0.005, [1.0; 4]), sample(6, 0.006, [2.0; 4])],
         })
         .expect("fits");
-        assert_eq!(b.len(), 36 + 2 * 48);
+        assert_eq!(b.len(), 38 + 2 * 48);
         assert_eq!(&b[2..4], &6u16.to_le_bytes());
         assert_eq!(&b[4..12], &5u64.to_le_bytes());
-        assert_eq!(&b[20..28], &4u64.to_le_bytes());
-        assert_eq!(&b[28..36], &2u64.to_le_bytes());
-        assert_eq!(&b[36..44], &5u64.to_le_bytes());
-        assert_eq!(&b[84..92], &6u64.to_le_bytes());
+        assert_eq!(&b[20..22], &0u16.to_le_bytes());
+        assert_eq!(&b[22..30], &4u64.to_le_bytes());
+        assert_eq!(&b[30..38], &2u64.to_le_bytes());
+        assert_eq!(&b[38..46], &5u64.to_le_bytes());
+        assert_eq!(&b[86..94], &6u64.to_le_bytes());
         // Samples must be consecutive.
         let mut bad = b.clone();
-        bad[84..92].copy_from_slice(&7u64.to_le_bytes());
+        bad[86..94].copy_from_slice(&7u64.to_le_bytes());
         assert!(matches!(
             decode(&bad),
             Err(CodecError::BadValue {
@@ -1207,11 +1443,12 @@ mod tests {
         let mut b = encode_states(&States {
             first: 7,
             t_s: 0.0,
+            layout: Layout::State,
             orders: 0,
             samples: vec![d],
         })
         .expect("fits");
-        b[28..36].copy_from_slice(&u64::MAX.to_le_bytes());
+        b[30..38].copy_from_slice(&u64::MAX.to_le_bytes());
         assert!(matches!(
             decode(&b),
             Err(CodecError::Size {
@@ -1254,6 +1491,7 @@ mod tests {
                 let step = Steps {
                     k: 1,
                     t_s: 0.0,
+                    layout: Layout::State,
                     order: 0,
                     received: 0,
                     ticks: 1,
@@ -1263,6 +1501,7 @@ mod tests {
                 let batch = States {
                     first: 3,
                     t_s: 0.0,
+                    layout: Layout::State,
                     orders: 0,
                     samples: vec![s],
                 };
@@ -1283,34 +1522,149 @@ mod tests {
 
     #[test]
     fn too_many_samples_do_not_encode() {
-        let d = sample(0, 0.0, [0.0; 4]);
-        let many = |n: usize| States {
-            first: 0,
-            t_s: 0.0,
-            orders: 0,
-            samples: (0..n as u64).map(|i| StateSample { seq: i, ..d }).collect(),
+        for layout in [Layout::State, Layout::Wave, Layout::Power] {
+            let d = StateSample {
+                port: layout.zero(),
+                ..sample(0, 0.0, [0.0; 4])
+            };
+            let many = |n: usize| States {
+                first: 0,
+                t_s: 0.0,
+                layout,
+                orders: 0,
+                samples: (0..n as u64).map(|i| StateSample { seq: i, ..d }).collect(),
+            };
+            let most = max_samples(layout);
+            assert!(matches!(
+                encode_states(&many(most + 1)),
+                Err(CodecError::TooLarge { .. })
+            ));
+            let b = encode_states(&many(most)).expect("the largest batch fits");
+            assert!(b.len() <= MAX_MESSAGE_BYTES);
+            assert_eq!(decode(&b), Ok(Message::States(many(most))));
+            let steps = |n: usize| Steps {
+                k: 0,
+                t_s: 0.0,
+                layout,
+                order: 0,
+                received: 0,
+                ticks: 1,
+                bounds: vec![],
+                deliveries: vec![(0, d); n],
+            };
+            let fits = (MAX_MESSAGE_BYTES - STEPS_BASE_BYTES) / delivery_bytes(layout);
+            assert!(encode_steps(&steps(fits)).is_ok());
+            assert!(matches!(
+                encode_steps(&steps(fits + 1)),
+                Err(CodecError::TooLarge { .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn wave_and_power_samples_have_the_documented_layout() {
+        let wave = Wave {
+            w: [1.0, 2.0],
+            int: [3.0, 4.0],
+            energy: [5.0, 6.0],
         };
+        let s = StateSample {
+            port: Port::Wave(wave),
+            ..sample(7, 0.007, [0.1, 0.2, 0.3, 0.4])
+        };
+        let b = encode_state(&s);
+        assert_eq!(b.len(), WAVE_BYTES);
+        assert_eq!(b.len(), 100);
+        assert_eq!(&b[2..4], &8u16.to_le_bytes());
+        assert_eq!(&b[44..52], &0.4f64.to_le_bytes());
+        for (i, v) in [1.0f64, 2.0, 3.0, 4.0, 5.0, 6.0].iter().enumerate() {
+            assert_eq!(&b[52 + 8 * i..60 + 8 * i], &v.to_le_bytes());
+        }
+        assert_eq!(decode(&b), Ok(Message::State(s)));
+        let power = Power {
+            f: [-1.0, -2.0],
+            e_in: [0.5, 0.25],
+        };
+        let p = StateSample {
+            port: Port::Power(power),
+            ..s
+        };
+        let b = encode_state(&p);
+        assert_eq!(b.len(), POWER_BYTES);
+        assert_eq!(b.len(), 84);
+        assert_eq!(&b[2..4], &9u16.to_le_bytes());
+        for (i, v) in [-1.0f64, -2.0, 0.5, 0.25].iter().enumerate() {
+            assert_eq!(&b[52 + 8 * i..60 + 8 * i], &v.to_le_bytes());
+        }
+        assert_eq!(decode(&b), Ok(Message::State(p)));
+        // The kind fixes the length: a wave message of a power sample's size is refused.
+        let mut bad = b.clone();
+        bad[2..4].copy_from_slice(&8u16.to_le_bytes());
         assert!(matches!(
-            encode_states(&many(MAX_SAMPLES + 1)),
-            Err(CodecError::TooLarge { .. })
+            decode(&bad),
+            Err(CodecError::Size {
+                kind: Kind::Wave,
+                expected: 100,
+                got: 84
+            })
         ));
-        let b = encode_states(&many(MAX_SAMPLES)).expect("the largest batch fits");
-        assert!(b.len() <= MAX_MESSAGE_BYTES);
-        assert_eq!(decode(&b), Ok(Message::States(many(MAX_SAMPLES))));
-        let steps = |n: usize| Steps {
-            k: 0,
-            t_s: 0.0,
+        // A non-finite port value is refused by name.
+        let mut nan = wave;
+        nan.energy[1] = f64::NAN;
+        let e = decode(&encode_state(&StateSample {
+            port: Port::Wave(nan),
+            ..s
+        }));
+        assert_eq!(e, Err(CodecError::NonFinite { field: "energy2" }));
+        // Batches: the layout at offset 20, each sample 96 (wave) or 80 (power) bytes.
+        let batch = States {
+            first: 7,
+            t_s: 0.007,
+            layout: Layout::Wave,
+            orders: 1,
+            samples: vec![s, StateSample { seq: 8, ..s }],
+        };
+        let b = encode_states(&batch).expect("fits");
+        assert_eq!(b.len(), 38 + 2 * 96);
+        assert_eq!(&b[20..22], &1u16.to_le_bytes());
+        assert_eq!(&b[38 + 96..46 + 96], &8u64.to_le_bytes());
+        assert_eq!(decode(&b), Ok(Message::States(batch.clone())));
+        // A sample of another layout than the batch's does not encode.
+        let mixed = States {
+            samples: vec![s, StateSample { seq: 8, ..p }],
+            ..batch
+        };
+        assert_eq!(
+            encode_states(&mixed),
+            Err(CodecError::BadValue {
+                field: "samples.layout",
+                got: 2
+            })
+        );
+        let steps = Steps {
+            k: 7,
+            t_s: 0.007,
+            layout: Layout::Power,
             order: 0,
             received: 0,
             ticks: 1,
             bounds: vec![],
-            deliveries: vec![(0, d); n],
+            deliveries: vec![(7, p)],
         };
-        let fits = (MAX_MESSAGE_BYTES - STEPS_BASE_BYTES) / DELIVERY_BYTES;
-        assert!(encode_steps(&steps(fits)).is_ok());
+        let b = encode_steps(&steps).expect("fits");
+        assert_eq!(b.len(), 62 + 8 + 80);
+        assert_eq!(&b[20..22], &2u16.to_le_bytes());
+        assert_eq!(decode(&b), Ok(Message::Steps(steps.clone())));
+        let wrong = Steps {
+            deliveries: vec![(7, s)],
+            ..steps
+        };
         assert!(matches!(
-            encode_steps(&steps(fits + 1)),
-            Err(CodecError::TooLarge { .. })
+            encode_steps(&wrong),
+            Err(CodecError::BadValue {
+                field: "deliveries.layout",
+                ..
+            })
         ));
     }
 

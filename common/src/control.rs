@@ -28,6 +28,45 @@ pub enum ControllerKind {
     Cac,
     /// Eq. (10) with θ̂ frozen at θ̂0: proportional coupling plus local damping.
     Pd,
+    /// Wave variables (scattering) in the velocity–force architecture, with or without
+    /// the wave-integral drift correction ([`crate::passivity`], `[controller.wave]`).
+    Wave,
+    /// The time-domain passivity approach on a position–force coupling
+    /// ([`crate::passivity`], `[controller.tdpa]`).
+    Tdpa,
+}
+
+impl ControllerKind {
+    /// Every controller, in the order the comparisons list them.
+    pub const ALL: [Self; 6] = [
+        Self::Acgt,
+        Self::Ac,
+        Self::Cac,
+        Self::Pd,
+        Self::Wave,
+        Self::Tdpa,
+    ];
+
+    /// What its samples carry besides the state.
+    pub fn layout(self) -> crate::msg::Layout {
+        match self {
+            Self::Wave => crate::msg::Layout::Wave,
+            Self::Tdpa => crate::msg::Layout::Power,
+            _ => crate::msg::Layout::State,
+        }
+    }
+
+    /// Its scenario name (`controller.kind`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Acgt => "acgt",
+            Self::Ac => "ac",
+            Self::Cac => "cac",
+            Self::Pd => "pd",
+            Self::Wave => "wave",
+            Self::Tdpa => "tdpa",
+        }
+    }
 }
 
 /// How the identification part of ACGT and CAC obtains its regressor.
@@ -113,6 +152,10 @@ pub struct ControllerConfig {
     pub cac_gamma: [f64; 3],
     /// CAC weight of the prediction-error term.
     pub cac_kappa: f64,
+    /// Wave-variable constants (`kind = "wave"`).
+    pub wave: crate::passivity::WaveConfig,
+    /// TDPA constants (`kind = "tdpa"`).
+    pub tdpa: crate::passivity::TdpaConfig,
 }
 
 /// The single source of the controller defaults: the paper's free-motion settings. ACGT with
@@ -134,6 +177,8 @@ impl Default for ControllerConfig {
             ac_gamma: [2.0; 3],
             cac_gamma: [2.0; 3],
             cac_kappa: 1.0,
+            wave: crate::passivity::WaveConfig::default(),
+            tdpa: crate::passivity::TdpaConfig::default(),
         }
     }
 }
@@ -368,7 +413,9 @@ impl<const N: usize, const P: usize> Bilateral<N, P> {
         };
         let dt = self.dt;
         match c.kind {
-            ControllerKind::Pd => {}
+            // The passivity-based controllers run elsewhere (`crate::passivity`): here they
+            // would be P+d.
+            ControllerKind::Pd | ControllerKind::Wave | ControllerKind::Tdpa => {}
             ControllerKind::Ac => {
                 let g = ybar.transpose() * s;
                 let gamma =

@@ -2,15 +2,17 @@
 //!
 //! Columns (README, "Logs and metrics"): `t,q1,q2,dq1,dq2,ddq1,ddq2,tau1,tau2,tau_ext1,tau_ext2,tr,qr1,qr2,
 //! dqr1,dqr2,theta1,theta2,theta3`, then `x,y,fx,fy`: the end effector (m) and the
-//! external force on it (N): the wall's on the slave, the hand's on the master.
+//! external force on it (N): the wall's on the slave, the hand's on the master; then
+//! `e_pc`: the energy this side's passivity controller has dissipated so far (J; TDPA
+//! only, 0 for the other controllers).
 //! Floats are written in shortest round-trip form, so equal runs give equal bytes.
 
 use std::io::Write;
 
 /// Column names, in order.
-pub const COLUMNS: [&str; 23] = [
+pub const COLUMNS: [&str; 24] = [
     "t", "q1", "q2", "dq1", "dq2", "ddq1", "ddq2", "tau1", "tau2", "tau_ext1", "tau_ext2", "tr",
-    "qr1", "qr2", "dqr1", "dqr2", "theta1", "theta2", "theta3", "x", "y", "fx", "fy",
+    "qr1", "qr2", "dqr1", "dqr2", "theta1", "theta2", "theta3", "x", "y", "fx", "fy", "e_pc",
 ];
 
 /// Errors reading a log back.
@@ -315,7 +317,7 @@ mod tests {
     #[test]
     fn csv_round_trips_exactly() {
         let mut log = Log::standard(2);
-        let row: Vec<f64> = (0..23)
+        let row: Vec<f64> = (0..COLUMNS.len())
             .map(|i| (i as f64).sin() * 1e-3 + 1.0 / 3.0)
             .collect();
         log.push(&row);

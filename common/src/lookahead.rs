@@ -23,7 +23,7 @@
 
 use crate::channel::Delivery;
 use crate::codec::{Steps, MAX_MESSAGE_BYTES};
-use crate::msg::StateSample;
+use crate::msg::{Layout, StateSample};
 use crate::scenario::Scenario;
 use crate::sim::{Network, SimError};
 
@@ -235,7 +235,13 @@ impl Lookahead {
 /// the receiver's samples taken so far (`received`). A tick with more deliveries than one
 /// message holds goes out as messages of 0 ticks carrying its first deliveries, then one
 /// that runs it.
-pub fn pack(orders: &[TickOrder], dt_s: f64, next_order: &mut u64, received: u64) -> Vec<Steps> {
+pub fn pack(
+    orders: &[TickOrder],
+    dt_s: f64,
+    layout: Layout,
+    next_order: &mut u64,
+    received: u64,
+) -> Vec<Steps> {
     let mut out = Vec::new();
     let mut cur: Option<Steps> = None;
     let flush = |cur: &mut Option<Steps>, out: &mut Vec<Steps>| {
@@ -247,6 +253,7 @@ pub fn pack(orders: &[TickOrder], dt_s: f64, next_order: &mut u64, received: u64
         let m = Steps {
             k,
             t_s: k as f64 * dt_s,
+            layout,
             order: *order,
             received,
             ticks: 0,
@@ -259,7 +266,7 @@ pub fn pack(orders: &[TickOrder], dt_s: f64, next_order: &mut u64, received: u64
     for o in orders {
         let nb = usize::from(o.bound_s.is_some());
         let fits = |m: &Steps, nd: usize| {
-            Steps::bytes(m.bounds.len() + nb, m.deliveries.len() + nd) <= MAX_MESSAGE_BYTES
+            Steps::bytes(layout, m.bounds.len() + nb, m.deliveries.len() + nd) <= MAX_MESSAGE_BYTES
         };
         if cur.as_ref().is_some_and(|m| !fits(m, o.deliveries.len())) {
             flush(&mut cur, &mut out);
@@ -270,9 +277,12 @@ pub fn pack(orders: &[TickOrder], dt_s: f64, next_order: &mut u64, received: u64
         }
         let mut rest = &o.deliveries[..];
         // One tick alone too large: its deliveries go ahead in messages of 0 ticks.
-        while Steps::bytes(m.bounds.len(), m.deliveries.len() + rest.len()) > MAX_MESSAGE_BYTES {
-            let room = (MAX_MESSAGE_BYTES - Steps::bytes(m.bounds.len(), m.deliveries.len()))
-                / crate::codec::DELIVERY_BYTES;
+        while Steps::bytes(layout, m.bounds.len(), m.deliveries.len() + rest.len())
+            > MAX_MESSAGE_BYTES
+        {
+            let room = (MAX_MESSAGE_BYTES
+                - Steps::bytes(layout, m.bounds.len(), m.deliveries.len()))
+                / crate::codec::delivery_bytes(layout);
             let (now, later) = rest.split_at(room.min(rest.len()));
             m.deliveries.extend(now.iter().map(|d| (o.k, *d)));
             rest = later;
@@ -412,7 +422,13 @@ mod tests {
             for (r, q) in inbox.iter_mut().enumerate() {
                 orders.clear();
                 la.issue(r, 1 + (rng.uniform() * 700.0) as u64, &mut orders);
-                for m in pack(&orders, scn.dt_s, &mut order[r], la.pushed(r)) {
+                for m in pack(
+                    &orders,
+                    scn.dt_s,
+                    scn.controller.kind.layout(),
+                    &mut order[r],
+                    la.pushed(r),
+                ) {
                     q.push(crate::codec::encode_steps(&m).unwrap());
                 }
             }
@@ -458,12 +474,7 @@ mod tests {
 
     #[test]
     fn packed_orders_come_back_whole_even_past_one_message() {
-        let d = StateSample {
-            seq: 1,
-            t_s: 0.001,
-            q: [0.5; 2],
-            dq: [0.25; 2],
-        };
+        let d = StateSample::state(1, 0.001, [0.5; 2], [0.25; 2]);
         let mut orders: Vec<TickOrder> = (10..2010)
             .map(|k| TickOrder {
                 k,
@@ -474,7 +485,7 @@ mod tests {
         // A tick with 3000 deliveries: three messages' worth.
         orders[5].deliveries = (0..3000).map(|i| StateSample { seq: i, ..d }).collect();
         let mut order = 4;
-        let msgs = pack(&orders, 0.001, &mut order, 77);
+        let msgs = pack(&orders, 0.001, Layout::State, &mut order, 77);
         assert!(msgs.len() >= 5, "{}", msgs.len());
         let mut intake = Intake {
             next_order: 4,

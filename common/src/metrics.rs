@@ -14,7 +14,10 @@
 //!   port on that side, τ_port being the torque the remote side sets (the coupling: τ
 //!   minus what the controller applies without a remote sample, −k q̇, or nothing for
 //!   CAC). Positive: the channel delivered energy to that arm. Their sum is the energy
-//!   the channel generated overall (positive: active).
+//!   the channel generated overall (positive: active). For the wave and TDPA controllers
+//!   every torque is the port's (local damping 0);
+//! - passivity-controller dissipation = the last `e_pc` of both logs, J: the energy the
+//!   TDPA passivity controllers took out to keep the observed energy non-negative.
 
 use crate::log::{Log, LogError};
 use serde::{Deserialize, Serialize};
@@ -149,6 +152,9 @@ pub struct Metrics {
     /// Their sum: the energy the channel generated (positive: active), J.
     #[serde(default)]
     pub channel_energy_j: Option<f64>,
+    /// Energy the passivity controllers of both sides dissipated (TDPA; 0 otherwise), J.
+    #[serde(default)]
+    pub pc_dissipated_j: Option<f64>,
 }
 
 /// What the metrics need of the run beyond its logs.
@@ -177,7 +183,9 @@ impl MetricsSpec {
             lag_rows: rows(scn.channel.to_slave.delay_ms),
             back_rows: rows(scn.channel.to_master.delay_ms),
             local_damping: match scn.controller.kind {
-                crate::control::ControllerKind::Cac => 0.0,
+                crate::control::ControllerKind::Cac
+                | crate::control::ControllerKind::Wave
+                | crate::control::ControllerKind::Tdpa => 0.0,
                 _ => scn.controller.k,
             },
         }
@@ -212,6 +220,8 @@ pub struct Columns {
     theta: [usize; 3],
     /// x, fx, fy (optional: a log without them has no contact metrics).
     contact: Option<[usize; 3]>,
+    /// e_pc (optional: logs without it have no dissipation figure).
+    e_pc: Option<usize>,
 }
 
 impl Columns {
@@ -225,6 +235,7 @@ impl Columns {
             dq_tau: Some([3, 4, 7, 8]),
             theta: [16, 17, 18],
             contact: Some([19, 21, 22]),
+            e_pc: Some(23),
         })
     }
 
@@ -235,6 +246,7 @@ impl Columns {
         let dq_tau: Vec<usize> = self.dq_tau.map_or(Vec::new(), |c| c.to_vec());
         for i in [self.t]
             .iter()
+            .chain(&self.e_pc)
             .chain(&self.q)
             .chain(&self.theta)
             .chain(&contact)
@@ -271,6 +283,7 @@ impl Columns {
                 (Some(x), Some(fx), Some(fy)) => Some([x, fx, fy]),
                 _ => None,
             },
+            e_pc: opt("e_pc"),
         })
     }
 }
@@ -305,6 +318,8 @@ pub struct MetricsAcc {
     force_sq: f64,
     /// Σ τ_port·q̇ per side (× dt at the end).
     port_sum: [f64; 2],
+    /// The last e_pc of each side.
+    e_pc: [f64; 2],
     m: Metrics,
 }
 
@@ -334,6 +349,7 @@ impl MetricsAcc {
             force_rows: 0,
             force_sq: 0.0,
             port_sum: [0.0; 2],
+            e_pc: [0.0; 2],
             m: Metrics::default(),
         }
     }
@@ -377,6 +393,9 @@ impl MetricsAcc {
             if let Some([dq1, dq2, t1, t2]) = cols.dq_tau {
                 let p = (row[t1] + c * row[dq1]) * row[dq1] + (row[t2] + c * row[dq2]) * row[dq2];
                 self.port_sum[i] += p;
+            }
+            if let Some(e) = cols.e_pc {
+                self.e_pc[i] = row[e];
             }
         }
     }
@@ -467,6 +486,9 @@ impl MetricsAcc {
             m.port_energy_master_j = Some(a);
             m.port_energy_slave_j = Some(b);
             m.channel_energy_j = Some(a + b);
+        }
+        if self.mc.e_pc.is_some() && self.sc.e_pc.is_some() && self.rows > 0 {
+            m.pc_dissipated_j = Some(self.e_pc[0] + self.e_pc[1]);
         }
         m
     }

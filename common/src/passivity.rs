@@ -29,6 +29,7 @@
 //! energy the channel delivered to the arm through that port: a passive channel never
 //! delivers, over both ports, more than it was given.
 
+pub use crate::msg::{Power, Wave};
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
@@ -65,17 +66,6 @@ impl Default for WaveConfig {
             kd: 20.0,
         }
     }
-}
-
-/// A wave, its integral and its energy, per joint (what one side sends the other).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Wave {
-    /// The wave u (forward) or v (returned).
-    pub w: [f64; 2],
-    /// Its integral U or V since the start.
-    pub int: [f64; 2],
-    /// The energy it carried since the start, ½∫w² dt, J.
-    pub energy: [f64; 2],
 }
 
 /// Time over which a rebuilt wave closes its gap to the received integral, s.
@@ -128,9 +118,15 @@ pub struct WaveOutput {
 }
 
 /// The incoming wave a side uses this step: as received (plain), or rebuilt from the
-/// received integrals (wave integrals); zero before the first.
+/// received integrals (wave integrals); zero without one (before the first, or in the
+/// safe behaviour), the rebuilt integral then held.
 fn incoming(drift: WaveDrift, rebuild: &mut Rebuild, remote: Option<&Wave>, dt: f64) -> Wave {
     match (drift, remote) {
+        (WaveDrift::Integrals, None) => Wave {
+            w: [0.0; 2],
+            int: rebuild.int,
+            energy: rebuild.spent,
+        },
         (_, None) => Wave::default(),
         (WaveDrift::None, Some(w)) => *w,
         (WaveDrift::Integrals, Some(w)) => rebuild.step(w, dt),
@@ -198,7 +194,9 @@ impl WaveMaster {
 pub struct WaveSlave {
     cfg: WaveConfig,
     dt: f64,
-    /// Position at the first wave (wave integrals are relative to it).
+    /// The origin of the decoded position: the master's start position when known, else
+    /// the slave's own position at the first wave (wave integrals are relative to it).
+    origin: Option<[f64; 2]>,
     q0: [f64; 2],
     /// Desired position q_sd (plain waves: the integral of q̇_sd; `None` before the first
     /// wave, when the slave holds where it is).
@@ -211,11 +209,14 @@ pub struct WaveSlave {
 }
 
 impl WaveSlave {
-    /// A slave stepping every `dt`.
-    pub fn new(cfg: &WaveConfig, dt: f64) -> Self {
+    /// A slave stepping every `dt`. With wave integrals, `origin` is the master's start
+    /// position (rad), so the slave tracks where the master is, not only how far it moved
+    /// (`None`: its own position at the first wave); plain waves ignore it.
+    pub fn new(cfg: &WaveConfig, dt: f64, origin: Option<[f64; 2]>) -> Self {
         Self {
             cfg: cfg.clone(),
             dt,
+            origin,
             q0: [0.0; 2],
             q_sd: None,
             p: [0.0; 2],
@@ -239,6 +240,8 @@ impl WaveSlave {
     ) -> WaveOutput {
         let (kp, kd) = (self.cfg.kp, self.cfg.kd);
         if remote.is_none() {
+            // No wave to answer: the returned wave is zero, its integral held.
+            self.sent.w = [0.0; 2];
             return WaveOutput {
                 tau: -dq * kd,
                 out: self.sent,
@@ -247,7 +250,7 @@ impl WaveSlave {
         }
         let u = incoming(self.cfg.drift, &mut self.rebuild, remote, self.dt);
         if self.q_sd.is_none() {
-            self.q0 = [q[0], q[1]];
+            self.q0 = self.origin.unwrap_or([q[0], q[1]]);
         }
         let mut q_sd = self.q_sd.unwrap_or([q[0], q[1]]);
         let mut tau = SVector::<f64, 2>::zeros();
@@ -308,16 +311,6 @@ impl Default for TdpaConfig {
     }
 }
 
-/// What a TDPA side sends besides its state: the slave's force (to the master) and the
-/// energy that entered the channel at the sender's port so far, per joint.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Power {
-    /// The slave's controller torque (slave → master), N·m; 0 master → slave.
-    pub f: [f64; 2],
-    /// Energy into the channel at the sender's port since the start, J (≥ 0).
-    pub e_in: [f64; 2],
-}
-
 /// One port of a TDPA channel: the energy bookkeeping of Ryu et al. and its passivity
 /// controller, per joint. The port torque τ (what the channel applies to the arm) and the
 /// arm's velocity q̇ give the power τ·q̇ delivered to the arm: positive, energy leaves the
@@ -376,6 +369,8 @@ impl TdpaPort {
 pub struct TdpaMaster {
     control: bool,
     dt: f64,
+    /// The energy input last received from the slave (kept while none comes).
+    remote_e_in: [f64; 2],
     /// Its port's energies and passivity controller.
     pub port: TdpaPort,
 }
@@ -386,6 +381,7 @@ impl TdpaMaster {
         Self {
             control: cfg.passivity_control,
             dt,
+            remote_e_in: [0.0; 2],
             port: TdpaPort::default(),
         }
     }
@@ -397,9 +393,19 @@ impl TdpaMaster {
         dq: &SVector<f64, 2>,
         remote: Option<&Power>,
     ) -> (SVector<f64, 2>, Power) {
-        let r = remote.copied().unwrap_or_default();
-        let tau = -SVector::<f64, 2>::from(r.f);
-        let tau = self.port.step(&tau, dq, r.e_in, self.control, self.dt);
+        // Without a sample (before the first, in the safe behaviour) no force is reflected;
+        // the energy the slave's port took in so far stays what was last received.
+        let f = match remote {
+            Some(r) => {
+                self.remote_e_in = r.e_in;
+                r.f
+            }
+            None => [0.0; 2],
+        };
+        let tau = -SVector::<f64, 2>::from(f);
+        let tau = self
+            .port
+            .step(&tau, dq, self.remote_e_in, self.control, self.dt);
         (
             tau,
             Power {
@@ -443,7 +449,13 @@ impl TdpaSlave {
         remote: Option<(&SVector<f64, 2>, &SVector<f64, 2>, &Power)>,
     ) -> (SVector<f64, 2>, Power) {
         let Some((qm, dqm, p)) = remote else {
-            return (-dq * self.kd, Power::default());
+            return (
+                -dq * self.kd,
+                Power {
+                    f: [0.0; 2],
+                    e_in: self.port.e_in,
+                },
+            );
         };
         let f = (qm - q) * self.kp + (dqm - dq) * self.kd;
         let f = self.port.step(&f, dq, p.e_in, self.control, self.dt);
@@ -571,7 +583,7 @@ mod tests {
             dq: SVector::zeros(),
         };
         let mut master = WaveMaster::new(cfg, DT);
-        let mut slave = WaveSlave::new(cfg, DT);
+        let mut slave = WaveSlave::new(cfg, DT, None);
         let mut link = Link::new(delay_s, hold, swing_s);
         let (mut in_m, mut in_s): (Option<Wave>, Option<Wave>) = (None, None);
         let mut history: VecDeque<SVector<f64, 2>> = VecDeque::new();

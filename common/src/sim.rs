@@ -15,11 +15,12 @@ use crate::channel::schedule::{self, Applied, Change, Direction, SetError};
 use crate::channel::{
     ChannelConfig, ChannelError, ChannelStats, DelayTrace, Delivery, Impairment, JitterKind,
 };
-use crate::control::Bilateral;
+use crate::control::{Bilateral, ControllerKind};
 use crate::log::Log;
 use crate::metrics::{Columns, Metrics, MetricsAcc};
 use crate::model::{RobotModel, TwoLink};
-use crate::msg::StateSample;
+use crate::msg::{Layout, Port, StateSample};
+use crate::passivity::{TdpaMaster, TdpaSlave, WaveMaster, WaveSlave};
 use crate::plant::{integrate, ArmState};
 use crate::safe::{SafeAction, SafeRule, SafeStats};
 use crate::scenario::{BeforeFirstSample, Scenario, ScenarioError};
@@ -62,6 +63,8 @@ pub enum Reception {
     Inconsistent,
     /// Stamped ahead of the receiver's clock ([`crate::admit`]): dropped.
     FromTheFuture,
+    /// Its port values are of another controller's layout than the run's: dropped.
+    WrongLayout,
 }
 
 /// Counters of what a side received.
@@ -87,6 +90,10 @@ pub struct RxStats {
     /// had closed (never delivered; 0 elsewhere).
     #[serde(default)]
     pub after_end: u64,
+    /// Samples whose port values are of another controller's layout than the run's (a
+    /// wave where a state was expected, …).
+    #[serde(default)]
+    pub wrong_layout: u64,
 }
 
 impl RxStats {
@@ -98,6 +105,7 @@ impl RxStats {
             Reception::NonFinite => self.non_finite += 1,
             Reception::Inconsistent => self.inconsistent += 1,
             Reception::FromTheFuture => self.from_the_future += 1,
+            Reception::WrongLayout => self.wrong_layout += 1,
         }
     }
 }
@@ -107,7 +115,17 @@ impl Reception {
     /// `now_s` (s since the epoch) at a receiver with step `dt_s` whose newest accepted
     /// sequence number is `newest`. [`Side::receive_at`] and the realtime receive path of
     /// the processes (which judges in the network callback) both call it.
-    pub fn judge(s: &StateSample, dt_s: f64, now_s: f64, newest: Option<u64>) -> Self {
+    /// A sample whose port is not of `layout` (the run's) is [`Reception::WrongLayout`].
+    pub fn judge(
+        s: &StateSample,
+        layout: Layout,
+        dt_s: f64,
+        now_s: f64,
+        newest: Option<u64>,
+    ) -> Self {
+        if s.port.layout() != layout {
+            return Self::WrongLayout;
+        }
         if !s.is_finite() {
             return Self::NonFinite;
         }
@@ -149,6 +167,17 @@ pub enum SimError {
     },
 }
 
+/// A side's controller: one of the position–position family (ACGT, AC, CAC, P+d) or a
+/// passivity-based one ([`crate::passivity`]).
+#[derive(Debug, Clone)]
+enum Ctrl {
+    Bilateral(Bilateral<2, 3>),
+    WaveMaster(WaveMaster),
+    WaveSlave(WaveSlave),
+    TdpaMaster(TdpaMaster),
+    TdpaSlave(TdpaSlave),
+}
+
 /// One side: its plant, controller, surroundings and log.
 #[derive(Debug, Clone)]
 pub struct Side {
@@ -156,7 +185,15 @@ pub struct Side {
     pub role: Role,
     model: TwoLink,
     x: ArmState<2>,
-    ctrl: Bilateral<2, 3>,
+    ctrl: Ctrl,
+    /// θ̂0: what the log shows as θ̂ for controllers without an estimate.
+    theta0: Vector3<f64>,
+    /// The run's sample layout ([`ControllerKind::layout`]).
+    layout: Layout,
+    /// What this side's next sample carries besides its state (computed by the last step).
+    port_out: Port,
+    /// Energy this side's passivity controller dissipated so far, J (TDPA; 0 otherwise).
+    e_pc: f64,
     world: Surroundings,
     remote: Option<StateSample>,
     /// Sequence number of the newest real sample accepted; kept when the remote sample is
@@ -197,12 +234,27 @@ impl Side {
             ),
         };
         let th = scn.controller.theta0;
-        let ctrl = Bilateral::new(
-            &scn.controller,
-            Vector3::new(th[0], th[1], th[2]),
-            scn.dt_s,
-            role == Role::Slave,
-        );
+        let theta0 = Vector3::new(th[0], th[1], th[2]);
+        let c = &scn.controller;
+        let ctrl = match (c.kind, role) {
+            (ControllerKind::Wave, Role::Master) => {
+                Ctrl::WaveMaster(WaveMaster::new(&c.wave, scn.dt_s))
+            }
+            (ControllerKind::Wave, Role::Slave) => {
+                // The master's start position is the scenario's: the slave decodes the
+                // master's absolute position from the wave integrals.
+                let o = deg2(scn.master.q0_deg);
+                Ctrl::WaveSlave(WaveSlave::new(&c.wave, scn.dt_s, Some([o[0], o[1]])))
+            }
+            (ControllerKind::Tdpa, Role::Master) => {
+                Ctrl::TdpaMaster(TdpaMaster::new(&c.tdpa, scn.dt_s))
+            }
+            (ControllerKind::Tdpa, Role::Slave) => {
+                Ctrl::TdpaSlave(TdpaSlave::new(&c.tdpa, scn.dt_s))
+            }
+            _ => Ctrl::Bilateral(Bilateral::new(c, theta0, scn.dt_s, role == Role::Slave)),
+        };
+        let layout = c.kind.layout();
         let remote = match scn.before_first_sample {
             BeforeFirstSample::Hold => None,
             BeforeFirstSample::InitialState => {
@@ -216,6 +268,7 @@ impl Side {
                     t_s: 0.0,
                     q: [q[0], q[1]],
                     dq: [dq[0], dq[1]],
+                    port: layout.zero(),
                 })
             }
         };
@@ -227,6 +280,10 @@ impl Side {
             },
             model,
             ctrl,
+            theta0,
+            layout,
+            port_out: layout.zero(),
+            e_pc: 0.0,
             world,
             remote,
             newest_seq: None,
@@ -259,7 +316,18 @@ impl Side {
             t_s: self.time(),
             q: [self.x.q[0], self.x.q[1]],
             dq: [self.x.dq[0], self.x.dq[1]],
+            port: self.port_out,
         }
+    }
+
+    /// The run's sample layout.
+    pub fn layout(&self) -> Layout {
+        self.layout
+    }
+
+    /// Energy this side's passivity controller dissipated so far, J (0 without one).
+    pub fn pc_dissipated_j(&self) -> f64 {
+        self.e_pc
     }
 
     /// Offers a sample delivered at this side's own step time ([`Side::time`]): what
@@ -274,7 +342,7 @@ impl Side {
     /// the safe behaviour an accepted sample is used only if it is fresh enough to end it
     /// ([`SafeRule::fresh`]); its sequence number raises the mark either way.
     pub fn receive_at(&mut self, s: &StateSample, now_s: f64) -> Reception {
-        let r = Reception::judge(s, self.dt, now_s, self.newest_seq);
+        let r = Reception::judge(s, self.layout, self.dt, now_s, self.newest_seq);
         self.rx.count(r);
         if r == Reception::Accepted {
             self.newest_seq = Some(s.seq);
@@ -321,19 +389,58 @@ impl Side {
         let remote = self
             .remote
             .map(|r| (Vector2::from(r.q), Vector2::from(r.dq)));
-        let tau = self.ctrl.step(
-            model,
-            &crate::control::Input {
-                t,
-                q,
-                dq,
-                tau_ext,
-                ddq_prev: self.ddq_prev,
-                remote,
-            },
-        );
+        let port = self.remote.map(|r| r.port);
+        let wave = match port {
+            Some(Port::Wave(w)) => Some(w),
+            _ => None,
+        };
+        let power = match port {
+            Some(Port::Power(p)) => Some(p),
+            _ => None,
+        };
+        let (tau, th) = match &mut self.ctrl {
+            Ctrl::Bilateral(c) => {
+                let tau = c.step(
+                    model,
+                    &crate::control::Input {
+                        t,
+                        q,
+                        dq,
+                        tau_ext,
+                        ddq_prev: self.ddq_prev,
+                        remote,
+                    },
+                );
+                (tau, c.theta_hat())
+            }
+            Ctrl::WaveMaster(c) => {
+                let o = c.step(&q, &dq, wave.as_ref());
+                self.port_out = Port::Wave(o.out);
+                (o.tau, self.theta0)
+            }
+            Ctrl::WaveSlave(c) => {
+                let o = c.step(&q, &dq, wave.as_ref());
+                self.port_out = Port::Wave(o.out);
+                (o.tau, self.theta0)
+            }
+            Ctrl::TdpaMaster(c) => {
+                let (tau, out) = c.step(&dq, power.as_ref());
+                self.port_out = Port::Power(out);
+                self.e_pc = c.port.dissipated.iter().sum();
+                (tau, self.theta0)
+            }
+            Ctrl::TdpaSlave(c) => {
+                let r = match (remote, power.as_ref()) {
+                    (Some((qr, dqr)), Some(p)) => Some((qr, dqr, p)),
+                    _ => None,
+                };
+                let (tau, out) = c.step(&q, &dq, r.as_ref().map(|(a, b, p)| (a, b, *p)));
+                self.port_out = Port::Power(out);
+                self.e_pc = c.port.dissipated.iter().sum();
+                (tau, self.theta0)
+            }
+        };
         let ddq = model.forward_dynamics(&q, &dq, &(tau + tau_ext));
-        let th = self.ctrl.theta_hat();
         let p = model.end_effector(&q);
         let (tr, qr, dqr) = match &self.remote {
             Some(r) => (r.t_s, r.q, r.dq),
@@ -342,6 +449,7 @@ impl Side {
         self.log.push(&[
             t, q[0], q[1], dq[0], dq[1], ddq[0], ddq[1], tau[0], tau[1], tau_ext[0], tau_ext[1],
             tr, qr[0], qr[1], dqr[0], dqr[1], th[0], th[1], th[2], p.x, p.y, force.x, force.y,
+            self.e_pc,
         ]);
         let ext = |t: f64, q: &Vector2<f64>, dq: &Vector2<f64>| world.torque(model, t, q, dq);
         let next = integrate(model, &self.x, t, self.dt, self.substeps, &tau, &ext);
@@ -1025,12 +1133,7 @@ mod tests {
     use super::*;
 
     fn sample(seq: u64, t_s: f64, q: f64) -> StateSample {
-        StateSample {
-            seq,
-            t_s,
-            q: [q; 2],
-            dq: [0.0; 2],
-        }
+        StateSample::state(seq, t_s, [q; 2], [0.0; 2])
     }
 
     fn slave() -> Side {

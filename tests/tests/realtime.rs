@@ -183,6 +183,7 @@ async fn garbage_and_nan_are_counted_and_ignored() {
                     t_s: 0.0,
                     q: [0.0; 2],
                     dq: [0.0; 2],
+                    ..Default::default()
                 })[..30]
                     .to_vec(),
                 _ => {
@@ -191,6 +192,7 @@ async fn garbage_and_nan_are_counted_and_ignored() {
                         t_s: 0.0,
                         q: [0.0; 2],
                         dq: [0.0; 2],
+                        ..Default::default()
                     });
                     b[0] = 9; // version 9
                     b
@@ -204,6 +206,7 @@ async fn garbage_and_nan_are_counted_and_ignored() {
                 t_s: 0.0,
                 q: [f64::NAN, 0.0],
                 dq: [0.0, f64::INFINITY],
+                ..Default::default()
             };
             p.put(codec::encode_state(&s)).wait().expect("put");
         }

@@ -41,6 +41,7 @@ fn forged_state(seq: u64, t_s: f64) -> Vec<u8> {
         t_s,
         q: [FORGED_Q; 2],
         dq: [0.0; 2],
+        ..Default::default()
     })
 }
 

@@ -26,7 +26,7 @@ use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, OnceLock};
 use teleop_common::admit::{self, RunIdentity, StartVerdict};
 use teleop_common::codec::{self, Bound, ClockKind, Message, RunInfo, StopReason};
-use teleop_common::msg::StateSample;
+use teleop_common::msg::{Layout, StateSample};
 use teleop_common::sim::{Reception, RxStats};
 
 /// A sample the callback admitted, with its arrival time.
@@ -48,6 +48,7 @@ pub struct AtomicRx {
     inconsistent: AtomicU64,
     from_the_future: AtomicU64,
     superseded: AtomicU64,
+    wrong_layout: AtomicU64,
     /// Valid messages of another kind than a state sample.
     pub wrong_kind: AtomicU64,
     /// Samples that arrived before the run's epoch was known.
@@ -69,6 +70,7 @@ impl AtomicRx {
             Reception::NonFinite => &self.non_finite,
             Reception::Inconsistent => &self.inconsistent,
             Reception::FromTheFuture => &self.from_the_future,
+            Reception::WrongLayout => &self.wrong_layout,
         });
     }
 
@@ -94,6 +96,7 @@ impl AtomicRx {
             from_the_future: g(&self.from_the_future),
             superseded: g(&self.superseded),
             after_end: 0,
+            wrong_layout: g(&self.wrong_layout),
         }
     }
 }
@@ -112,6 +115,7 @@ pub fn combine(loop_rx: RxStats, inlet: &AtomicRx) -> RxStats {
         from_the_future: loop_rx.from_the_future + i.from_the_future,
         superseded: loop_rx.superseded + i.superseded,
         after_end: loop_rx.after_end,
+        wrong_layout: loop_rx.wrong_layout + i.wrong_layout,
     }
 }
 
@@ -128,6 +132,7 @@ pub enum Handover {
 #[derive(Debug)]
 pub struct Inlet {
     dt_s: f64,
+    layout: Layout,
     /// The run's epoch, UNIX ns; 0 until known.
     epoch: AtomicU64,
     /// 1 + the newest sequence number admitted; 0: none yet.
@@ -147,14 +152,15 @@ pub struct Inlet {
 const BOUNDS_KEPT: usize = 16;
 
 impl Inlet {
-    /// An inlet for a run with step `dt_s`.
-    pub fn new(dt_s: f64, handover: Handover) -> Self {
+    /// An inlet for a run with step `dt_s` whose samples are of `layout`.
+    pub fn new(dt_s: f64, layout: Layout, handover: Handover) -> Self {
         let cap = match handover {
             Handover::Newest => 1,
             Handover::Fifo(n) => n.max(1),
         };
         Self {
             dt_s,
+            layout,
             epoch: AtomicU64::new(0),
             newest: AtomicU64::new(0),
             queue: ArrayQueue::new(cap),
@@ -207,7 +213,7 @@ impl Inlet {
         };
         let now_s = at_unix_ns.saturating_sub(epoch) as f64 / 1e9;
         let newest = self.newest.load(Ordering::Acquire).checked_sub(1);
-        let verdict = Reception::judge(&s, self.dt_s, now_s, newest);
+        let verdict = Reception::judge(&s, self.layout, self.dt_s, now_s, newest);
         if verdict != Reception::Accepted {
             return self.rx.count(verdict);
         }
@@ -376,6 +382,7 @@ mod tests {
             t_s: seq as f64 * DT,
             q: [0.1; 2],
             dq: [0.0; 2],
+            ..Default::default()
         })
     }
 
@@ -385,7 +392,7 @@ mod tests {
 
     #[test]
     fn the_newest_wins_and_a_flood_of_stale_samples_never_reaches_the_loop() {
-        let inlet = Inlet::new(DT, Handover::Newest);
+        let inlet = Inlet::new(DT, Layout::State, Handover::Newest);
         inlet.offer(&bytes(5), at(0.5));
         assert_eq!(inlet.rx.before_start.load(Ordering::Relaxed), 1);
         inlet.set_epoch(EPOCH);
@@ -407,7 +414,7 @@ mod tests {
 
     #[test]
     fn a_fifo_keeps_every_admitted_sample_in_order_and_counts_overflow() {
-        let inlet = Inlet::new(DT, Handover::Fifo(2));
+        let inlet = Inlet::new(DT, Layout::State, Handover::Fifo(2));
         inlet.set_epoch(EPOCH);
         for k in [10, 11, 11, 12] {
             inlet.offer(&bytes(k), at(1.0));
@@ -424,7 +431,7 @@ mod tests {
 
     #[test]
     fn control_accepts_our_start_and_only_a_stop_for_this_run() {
-        let inlet = Arc::new(Inlet::new(DT, Handover::Newest));
+        let inlet = Arc::new(Inlet::new(DT, Layout::State, Handover::Newest));
         let c = Control::new(7, ClockKind::Realtime, Some(inlet.clone()));
         let info = RunInfo {
             seq: 0,

@@ -105,7 +105,11 @@ pub async fn run_side(
     // (`ingress`); lockstep: every message, in order, through the queue.
     let inlet = match run.clock {
         ClockKind::Realtime => {
-            let inlet = Arc::new(Inlet::new(scn.dt_s, Handover::Newest));
+            let inlet = Arc::new(Inlet::new(
+                scn.dt_s,
+                scn.controller.kind.layout(),
+                Handover::Newest,
+            ));
             events
                 .inlet(&session, run.run_id.inbox(role), inlet.clone(), clock)
                 .await?;
@@ -579,11 +583,13 @@ impl SideLoop {
         orders: u64,
         time: &mut LockstepTime,
     ) -> Result<(), ShellError> {
-        for chunk in samples.chunks(codec::MAX_SAMPLES) {
+        let layout = self.side.layout();
+        for chunk in samples.chunks(codec::max_samples(layout)) {
             let t0 = Instant::now();
             let m = codec::States {
                 first: chunk[0].seq,
                 t_s: chunk[0].t_s,
+                layout,
                 orders,
                 samples: chunk.to_vec(),
             };

@@ -61,10 +61,12 @@ mod col {
     pub const THETA: usize = 16;
     pub const X: usize = 19;
     pub const FX: usize = 21;
+    /// `e_pc`, the last column (not published: it is in the recording's log).
+    pub const E_PC: usize = 23;
 }
 const _: () = {
-    assert!(COLUMNS.len() == 23);
-    assert!(col::FX + 2 == COLUMNS.len());
+    assert!(COLUMNS.len() == 24);
+    assert!(col::FX + 2 == col::E_PC && col::E_PC + 1 == COLUMNS.len());
 };
 
 fn side_name(r: Role) -> &'static str {
