@@ -57,13 +57,18 @@ pub struct WaveConfig {
     pub kd: f64,
 }
 
+/// The shipped gains, chosen by the rule of the ACGT gains (README, "Controller gains"):
+/// a grid search on `paper-free` (0.5 s each way) over b ∈ {1 … 500}·[1, 0.4],
+/// kp ∈ {10 … 400}, kd ∈ {5 … 400}. No point meets ACGT's criteria (settle(2°) ≤ 1.5 s,
+/// settle(0.2°) ≤ 2.5 s), so the one that settles to 0.2° first: b = [200, 80], kp = 100,
+/// kd = 40 (settle(0.2°) 5.28 s).
 impl Default for WaveConfig {
     fn default() -> Self {
         Self {
-            b: [5.0, 2.0],
+            b: [200.0, 80.0],
             drift: WaveDrift::Integrals,
-            kp: 150.0,
-            kd: 20.0,
+            kp: 100.0,
+            kd: 40.0,
         }
     }
 }
@@ -301,11 +306,15 @@ pub struct TdpaConfig {
     pub passivity_control: bool,
 }
 
+/// The shipped gains, chosen by the rule of the ACGT gains (README, "Controller gains"):
+/// a grid search on `paper-free` over kp ∈ {25 … 400}, kd ∈ {1 … 20}. No point settles
+/// (the passivity controllers hold back the energy of the initial offset, which no
+/// operator supplies), so the one with the smallest tracking RMS: kp = 100, kd = 20.
 impl Default for TdpaConfig {
     fn default() -> Self {
         Self {
             kp: 100.0,
-            kd: 2.0,
+            kd: 20.0,
             passivity_control: true,
         }
     }
@@ -646,10 +655,15 @@ mod tests {
         r
     }
 
+    /// The tests' wave gains: a low wave impedance (b = [5, 2], kp = 150, kd = 20), as in
+    /// the literature's demonstrations, where the drift of plain waves is largest (with
+    /// the shipped b = [200, 80] plain waves drift about 20 times less).
     fn cfg(drift: WaveDrift) -> WaveConfig {
         WaveConfig {
             drift,
-            ..WaveConfig::default()
+            b: [5.0, 2.0],
+            kp: 150.0,
+            kd: 20.0,
         }
     }
 
@@ -781,10 +795,15 @@ mod tests {
 
     #[test]
     fn tdpa_keeps_the_observed_energy_non_negative_and_the_bare_coupling_is_unstable() {
-        let on = TdpaConfig::default();
+        // A lightly damped coupling (kd = 2; the shipped 20 damps the bare coupling's
+        // runaway to |q| 5.5 rad in this test), as in Ryu et al.'s demonstrations.
+        let on = TdpaConfig {
+            kd: 2.0,
+            ..TdpaConfig::default()
+        };
         let off = TdpaConfig {
             passivity_control: false,
-            ..TdpaConfig::default()
+            ..on.clone()
         };
         let bare = tdpa_run(&off, 0.5, 20.0);
         let tdpa = tdpa_run(&on, 0.5, 20.0);

@@ -92,5 +92,8 @@ pub fn passivity_text(m: &teleop_common::metrics::Metrics) -> String {
             "channel generated {c:.3} J (master port {a:.3}, slave port {b:.3})"
         ));
     }
+    if let Some(d) = m.pc_dissipated_j.filter(|d| *d != 0.0) {
+        parts.push(format!("passivity controllers dissipated {d:.3} J"));
+    }
     parts.join(" | ")
 }

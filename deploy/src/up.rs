@@ -751,7 +751,7 @@ pub fn safe_text(s: &teleop_common::safe::SafeStats) -> String {
 /// Every receive counter of one receiver, in one line.
 fn rx_line(rx: &teleop_common::sim::RxStats, l: &LinkStats) -> String {
     format!(
-        "accepted {}, superseded {}, stale {}, non-finite {}, undecodable {}, inconsistent {}, from the future {}, wrong kind {}, before start {}, control ignored {}, queue overflow {}, unexpected steps {}, resent {}",
+        "accepted {}, superseded {}, stale {}, non-finite {}, undecodable {}, inconsistent {}, from the future {}, wrong layout {}, wrong kind {}, before start {}, control ignored {}, queue overflow {}, unexpected steps {}, resent {}",
         rx.accepted,
         rx.superseded,
         rx.stale,
@@ -759,6 +759,7 @@ fn rx_line(rx: &teleop_common::sim::RxStats, l: &LinkStats) -> String {
         rx.undecodable,
         rx.inconsistent,
         rx.from_the_future,
+        rx.wrong_layout,
         l.wrong_kind,
         l.before_start,
         l.control_ignored,

@@ -241,6 +241,36 @@ fn the_contact_scenarios_are_the_same_in_lockstep_and_sim_and_run_ahead() {
 }
 
 #[test]
+fn the_passivity_based_controllers_are_the_same_in_lockstep_and_sim() {
+    // Wave variables (both drift modes) through space-link's 10 Hz hold, jitter and loss:
+    // the emulator impairs wave samples (kind 8 on the wire, layout 1 in the batches)
+    // exactly as `teleop sim` does; TDPA (kind 9, layout 2) against the wall at 0.5 s.
+    for (name, tag, kind) in [
+        ("space-link", "wave-integrals", "controller.kind=\"wave\""),
+        ("space-link", "wave-plain", "controller.wave.drift=\"none\""),
+        ("paper-contact-delay", "tdpa", "controller.kind=\"tdpa\""),
+    ] {
+        let mut sets = vec!["duration_s=3", kind];
+        if tag == "wave-plain" {
+            sets.push("controller.kind=\"wave\"");
+        }
+        let (sim, up) = up_equals_sim_at(&scenario(name), tag, &sets);
+        for dir in [&sim, &up] {
+            let s = json(&dir.join("summary.json"));
+            for side in ["master_rx", "slave_rx"] {
+                assert_eq!(s[side]["wrong_layout"], 0, "{tag}: {s}");
+                assert!(s[side]["accepted"].as_u64() > Some(0), "{tag}: {s}");
+            }
+            let d = s["metrics"]["pc_dissipated_j"]
+                .as_f64()
+                .expect("pc_dissipated_j");
+            // Only TDPA has passivity controllers; against the wall at 0.5 s they work.
+            assert!(if tag == "tdpa" { d > 0.0 } else { d == 0.0 }, "{tag}: {d}");
+        }
+    }
+}
+
+#[test]
 fn space_link_lockstep_equals_teleop_sim() {
     // 10 Hz sample-and-hold, jitter and Gilbert–Elliott loss: the seeded channel runs in the
     // emulator process and must draw exactly what it draws in-process.

@@ -153,6 +153,9 @@ pub enum Metric {
     /// Energy the channel generated (both ports; positive: active), J.
     #[value(name = "channel-energy")]
     ChannelEnergy,
+    /// Energy the passivity controllers dissipated (TDPA), J.
+    #[value(name = "pc-dissipated")]
+    PcDissipated,
 }
 
 impl Metric {
@@ -168,6 +171,7 @@ impl Metric {
             Self::DriftEnd => "position drift at the end",
             Self::ForceRms => "force tracking error in contact, RMS",
             Self::ChannelEnergy => "energy the channel generated",
+            Self::PcDissipated => "energy the passivity controllers dissipated",
         }
     }
 
@@ -179,7 +183,7 @@ impl Metric {
             Self::SyncMax => "°",
             Self::PeakForce | Self::ForceRms => "N",
             Self::TrackingRms | Self::DriftEnd => "°",
-            Self::ChannelEnergy => "J",
+            Self::ChannelEnergy | Self::PcDissipated => "J",
         }
     }
 
@@ -195,6 +199,7 @@ impl Metric {
             Self::DriftEnd => "drift-end",
             Self::ForceRms => "force-rms",
             Self::ChannelEnergy => "channel-energy",
+            Self::PcDissipated => "pc-dissipated",
         }
     }
 
@@ -222,6 +227,7 @@ impl Metric {
             Self::DriftEnd => m.drift_end_deg,
             Self::ForceRms => m.force_tracking_rms_n,
             Self::ChannelEnergy => m.channel_energy_j,
+            Self::PcDissipated => m.pc_dissipated_j,
         };
         match v {
             Some(v) => Cell::Value(v),

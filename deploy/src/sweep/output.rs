@@ -15,7 +15,7 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-const CSV_METRICS: [&str; 28] = [
+const CSV_METRICS: [&str; 29] = [
     "scenario",
     "controller",
     "settle_2deg_s",
@@ -36,6 +36,7 @@ const CSV_METRICS: [&str; 28] = [
     "port_energy_master_j",
     "port_energy_slave_j",
     "channel_energy_j",
+    "pc_dissipated_j",
     "lost_to_slave",
     "lost_to_master",
     "did_not_settle",
@@ -105,6 +106,7 @@ pub(super) fn results_csv(
                     opt(m.port_energy_master_j),
                     opt(m.port_energy_slave_j),
                     opt(m.channel_energy_j),
+                    opt(m.pc_dissipated_j),
                     s.channel_to_slave.lost.to_string(),
                     s.channel_to_master.lost.to_string(),
                     (m.settle_0_2deg_s.is_none()).to_string(),
