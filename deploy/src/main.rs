@@ -14,6 +14,7 @@ mod export;
 mod fox;
 mod impair;
 mod outage;
+mod baselines;
 mod paper;
 mod plot;
 mod pool;

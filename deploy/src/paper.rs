@@ -37,11 +37,15 @@ pub struct PaperArgs {
     /// outage: figures and table.md).
     #[arg(long, default_value = "docs/outage")]
     pub outage_out: PathBuf,
+    /// Where the baseline comparison goes (the six controllers and TDPA without its
+    /// passivity controllers on both tasks at 0 and 0.5 s: figures and table.md).
+    #[arg(long, default_value = "docs/baselines")]
+    pub baselines_out: PathBuf,
 }
 
-const FREE: &str = include_str!("../scenarios/paper-free.toml");
-const CONTACT: &str = include_str!("../scenarios/paper-contact.toml");
-const CONTACT_DELAY: &str = include_str!("../scenarios/paper-contact-delay.toml");
+pub(crate) const FREE: &str = include_str!("../scenarios/paper-free.toml");
+pub(crate) const CONTACT: &str = include_str!("../scenarios/paper-contact.toml");
+pub(crate) const CONTACT_DELAY: &str = include_str!("../scenarios/paper-contact-delay.toml");
 
 /// The paper's four simulation settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -214,6 +218,13 @@ pub fn run(a: PaperArgs) -> Result<()> {
         "outage study: 8 runs and 3 figures in {:.2} s → {}",
         t_out.elapsed().as_secs_f64(),
         a.outage_out.join("table.md").display()
+    );
+    let t_base = Instant::now();
+    crate::baselines::study(&a.baselines_out, jobs, formats)?;
+    println!(
+        "baselines: 28 runs and 4 figures in {:.2} s → {}",
+        t_base.elapsed().as_secs_f64(),
+        a.baselines_out.join("table.md").display()
     );
     println!("wall time {:.2} s", started.elapsed().as_secs_f64());
     Ok(())

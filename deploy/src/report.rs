@@ -378,7 +378,7 @@ impl RunData {
     }
 
     /// First and last time stamp.
-    fn span(&self) -> (f64, f64) {
+    pub(crate) fn span(&self) -> (f64, f64) {
         let t = &self.slave.t;
         (
             t.first().copied().unwrap_or(0.0),
@@ -395,12 +395,12 @@ fn theta_of(robot: &TwoLinkParams) -> [f64; 3] {
 /// Curve resolution: 800 min/max buckets, enough for a 1000-px-wide panel.
 const BUCKETS: usize = 800;
 
-fn series(t: &[f64], v: &[f64], f: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
+pub(crate) fn series(t: &[f64], v: &[f64], f: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
     let pts: Vec<(f64, f64)> = t.iter().zip(v).map(|(&t, &v)| (t, f(v))).collect();
     decimate(&pts, BUCKETS)
 }
 
-const TIME: &str = "time t [s]";
+pub(crate) const TIME: &str = "time t [s]";
 
 /// Both arms' joint variables: master solid, slave dashed, joint 1 blue, joint 2 orange.
 fn both_arms(d: &RunData, pick: impl Fn(&ArmLog) -> &[Vec<f64>; 2], unit: &str) -> Vec<Line> {
