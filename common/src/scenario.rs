@@ -318,11 +318,21 @@ impl Scenario {
                 return bad(key, format!("expected a positive number, got {v}"));
             }
         }
+        if c.wave.b.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return bad(
+                "controller.wave.b",
+                format!("expected positive wave impedances, got {:?}", c.wave.b),
+            );
+        }
         for (key, v) in [
             ("controller.acgt.xi2", a.xi2),
             ("controller.acgt.alpha", a.alpha),
             ("controller.acgt.v_min_rad_s", a.v_min_rad_s),
             ("controller.cac_kappa", c.cac_kappa),
+            ("controller.wave.kp", c.wave.kp),
+            ("controller.wave.kd", c.wave.kd),
+            ("controller.tdpa.kp", c.tdpa.kp),
+            ("controller.tdpa.kd", c.tdpa.kd),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(key, format!("expected a non-negative number, got {v}"));

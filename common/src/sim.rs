@@ -169,6 +169,9 @@ pub enum SimError {
 
 /// A side's controller: one of the position–position family (ACGT, AC, CAC, P+d) or a
 /// passivity-based one ([`crate::passivity`]).
+// One per side, stepped every tick: the size difference costs nothing, a box would cost
+// an indirection per step.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 enum Ctrl {
     Bilateral(Bilateral<2, 3>),

@@ -22,9 +22,24 @@ const KINDS: [(&str, &str, &[&str], RGBColor); 7] = [
         &["controller.kind=\"acgt\""],
         RGBColor(31, 119, 180),
     ),
-    ("ac", "AC", &["controller.kind=\"ac\""], RGBColor(255, 127, 14)),
-    ("cac", "CAC", &["controller.kind=\"cac\""], RGBColor(44, 160, 44)),
-    ("pd", "P+d", &["controller.kind=\"pd\""], RGBColor(214, 39, 40)),
+    (
+        "ac",
+        "AC",
+        &["controller.kind=\"ac\""],
+        RGBColor(255, 127, 14),
+    ),
+    (
+        "cac",
+        "CAC",
+        &["controller.kind=\"cac\""],
+        RGBColor(44, 160, 44),
+    ),
+    (
+        "pd",
+        "P+d",
+        &["controller.kind=\"pd\""],
+        RGBColor(214, 39, 40),
+    ),
     (
         "wave",
         "wave (integrals)",
@@ -149,7 +164,10 @@ fn error(d: &RunData, lag: usize) -> Vec<f64> {
         .map(|i| match i.checked_sub(lag) {
             Some(k) => (0..2)
                 .map(|j| (d.master.q[j][k] - d.slave.q[j][i]).abs().to_degrees())
-                .fold(0.0, |a: f64, b| if b.is_nan() { f64::NAN } else { a.max(b) }),
+                .fold(
+                    0.0,
+                    |a: f64, b| if b.is_nan() { f64::NAN } else { a.max(b) },
+                ),
             None => f64::NAN,
         })
         .collect()
@@ -276,13 +294,10 @@ mod tests {
     #[test]
     fn every_baseline_case_loads_with_its_overrides() {
         for ti in 0..TASKS.len() {
-            for ki in 0..KINDS.len() {
+            for (ki, (id, ..)) in KINDS.iter().enumerate() {
                 let s = scenario(ti, ki).expect("loads");
-                assert_eq!(s.controller.kind.name(), KINDS[ki].0.trim_end_matches("-bare"));
-                assert_eq!(
-                    s.controller.tdpa.passivity_control,
-                    KINDS[ki].0 != "tdpa-bare"
-                );
+                assert_eq!(s.controller.kind.name(), id.trim_end_matches("-bare"));
+                assert_eq!(s.controller.tdpa.passivity_control, *id != "tdpa-bare");
             }
         }
     }

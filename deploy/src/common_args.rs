@@ -40,18 +40,30 @@ pub fn describe(s: &teleop_common::sim::Summary) -> String {
             s.metrics_until_s
         ));
     }
-    line += &format!(
-        "{} [{:?}/{:?}] settle(2°)={} s settle(0.2°)={} s | param err @2s master={} slave={} | end master={} slave={}",
-        s.scenario,
-        s.controller,
-        s.regressor,
-        f(m.settle_2deg_s),
-        f(m.settle_0_2deg_s),
-        p(m.param_error_master_at_2s),
-        p(m.param_error_slave_at_2s),
-        p(m.param_error_master_end),
-        p(m.param_error_slave_end),
-    );
+    use teleop_common::control::ControllerKind;
+    if matches!(s.controller, ControllerKind::Wave | ControllerKind::Tdpa) {
+        // No estimate and no regressor: the passivity-based controllers.
+        line += &format!(
+            "{} [{:?}] settle(2°)={} s settle(0.2°)={} s",
+            s.scenario,
+            s.controller,
+            f(m.settle_2deg_s),
+            f(m.settle_0_2deg_s),
+        );
+    } else {
+        line += &format!(
+            "{} [{:?}/{:?}] settle(2°)={} s settle(0.2°)={} s | param err @2s master={} slave={} | end master={} slave={}",
+            s.scenario,
+            s.controller,
+            s.regressor,
+            f(m.settle_2deg_s),
+            f(m.settle_0_2deg_s),
+            p(m.param_error_master_at_2s),
+            p(m.param_error_slave_at_2s),
+            p(m.param_error_master_end),
+            p(m.param_error_slave_end),
+        );
+    }
     if m.peak_contact_force_n > 0.0 {
         line.push_str(&format!(
             " | contact {:.2} s, peak force {:.1} N, slave param err in contact ≤ {}",

@@ -136,10 +136,11 @@ pub fn export(
             BufReader::with_capacity(1 << 16, f),
             &p.display().to_string(),
         )?;
-        if r.header()
-            .iter()
-            .map(String::as_str)
-            .ne(COLUMNS.iter().copied())
+        // Logs written before the `e_pc` column (the last) have every other column.
+        let h = r.header();
+        let old = &COLUMNS[..COLUMNS.len() - 1];
+        if h.iter().map(String::as_str).ne(COLUMNS.iter().copied())
+            && h.iter().map(String::as_str).ne(old.iter().copied())
         {
             bail!(
                 "{}: the columns are not the standard log's ({})",
@@ -175,6 +176,9 @@ pub fn export(
         for (i, role) in [Role::Master, Role::Slave].into_iter().enumerate() {
             if open_[i] {
                 if readers[i].next_row(&mut row)? {
+                    // An older log without `e_pc`: its passivity controller dissipated
+                    // nothing (there was none).
+                    row.resize(COLUMNS.len(), 0.0);
                     feed.row(role, &row);
                 } else {
                     open_[i] = false;

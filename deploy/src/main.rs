@@ -5,6 +5,7 @@
 //!
 //! Each subcommand lives in its own module with its own clap `Args`.
 
+mod baselines;
 mod bench;
 mod bench_view;
 mod collect;
@@ -14,7 +15,6 @@ mod export;
 mod fox;
 mod impair;
 mod outage;
-mod baselines;
 mod paper;
 mod plot;
 mod pool;
