@@ -191,7 +191,10 @@ fn controller_kind_names_are_the_documented_ones() {
         ("ac", ControllerKind::Ac),
         ("cac", ControllerKind::Cac),
         ("pd", ControllerKind::Pd),
+        ("wave", ControllerKind::Wave),
+        ("tdpa", ControllerKind::Tdpa),
     ] {
+        assert_eq!(want.name(), k);
         assert_eq!(
             scenario("paper-free", &[&format!("controller.kind={k}")])
                 .controller
@@ -199,4 +202,43 @@ fn controller_kind_names_are_the_documented_ones() {
             want
         );
     }
+}
+
+#[test]
+fn the_passivity_based_channels_generate_no_energy_and_bare_tdpa_runs_away() {
+    // Free motion at 0.5 s each way, the shipped gains. The passivity observer of the
+    // channel's ports (`channel_energy_j`): the position coupling of ACGT is active
+    // (+170 J measured), wave variables and TDPA are not (−0.08 J and −0.26 J measured).
+    let acgt = metrics("paper-free", &[]);
+    let wave = metrics("paper-free", &["controller.kind=\"wave\""]);
+    let tdpa = metrics("paper-free", &["controller.kind=\"tdpa\""]);
+    assert!(acgt.channel_energy_j.unwrap() > 100.0, "{acgt:?}");
+    for m in [&wave, &tdpa] {
+        assert!(m.channel_energy_j.unwrap() < 0.05, "{m:?}");
+    }
+    // Wave integrals close the initial offset (settle(0.2°) 5.28 s measured); plain waves
+    // carry no position and never move: the 60° offset stays.
+    assert!(wave.settle_0_2deg_s.unwrap() < 8.0, "{wave:?}");
+    let plain = metrics(
+        "paper-free",
+        &["controller.kind=\"wave\"", "controller.wave.drift=\"none\""],
+    );
+    assert!(plain.drift_end_deg.unwrap() > 50.0, "{plain:?}");
+    // TDPA's passivity controllers do the work (65.6 J dissipated measured); without them
+    // the same coupling runs away (4.8e6 J generated, tracking RMS 1086° measured).
+    assert!(tdpa.pc_dissipated_j.unwrap() > 10.0, "{tdpa:?}");
+    assert_eq!(wave.pc_dissipated_j, Some(0.0));
+    let bare = sim::run(&scenario(
+        "paper-free",
+        &[
+            "controller.kind=\"tdpa\"",
+            "controller.tdpa.passivity_control=false",
+        ],
+    ))
+    .expect("run")
+    .summary
+    .metrics;
+    assert!(bare.channel_energy_j.unwrap() > 1e4, "{bare:?}");
+    assert!(bare.tracking_rms_deg.unwrap() > 100.0, "{bare:?}");
+    assert_eq!(bare.pc_dissipated_j, Some(0.0));
 }
