@@ -8,7 +8,7 @@ use crate::report::RunData;
 use anyhow::{Context, Result};
 use plotters::style::RGBColor;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use teleop_common::scenario::Scenario;
 use teleop_common::sim::Summary;
 
@@ -81,14 +81,8 @@ pub fn study(out: &Path, jobs: usize, formats: Formats) -> Result<String> {
         || {},
     );
     let runs: Vec<Run> = runs.into_iter().collect::<Result<_>>()?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let mut files: Vec<PathBuf> = Vec::new();
-    for (stem, fig) in figures(&runs) {
-        files.extend(fig.save(&out.join(stem), formats)?);
-    }
     let table = table(&runs);
-    let path = out.join("table.md");
-    std::fs::write(&path, &table).with_context(|| format!("writing {}", path.display()))?;
+    crate::plot::save_study(out, &figures(&runs), &table, formats)?;
     Ok(table)
 }
 

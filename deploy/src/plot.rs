@@ -317,6 +317,22 @@ impl Figure {
 }
 
 /// `stem` + `suffix`: stems may hold dots (`heatmap_settle-0.2_...`), which
+/// Writes a study into `out` (created if need be): every figure as `out/<stem>.png` (and
+/// `.svg`), then `out/table.md`.
+pub fn save_study(
+    out: &Path,
+    figures: &[(String, Figure)],
+    table: &str,
+    formats: Formats,
+) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    for (stem, fig) in figures {
+        fig.save(&out.join(stem), formats)?;
+    }
+    let path = out.join("table.md");
+    std::fs::write(&path, table).with_context(|| format!("writing {}", path.display()))
+}
+
 /// `Path::with_extension` would take for an extension and replace.
 pub fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
     let mut s = stem.as_os_str().to_owned();
