@@ -90,30 +90,26 @@ impl Port {
         }
     }
 
-    /// Its values in wire order (wave: w, int, energy; power: f, e_in), with their names.
-    pub fn fields(&self) -> Vec<(&'static str, f64)> {
-        match self {
-            Self::None => Vec::new(),
-            Self::Wave(w) => vec![
-                ("w1", w.w[0]),
-                ("w2", w.w[1]),
-                ("int1", w.int[0]),
-                ("int2", w.int[1]),
-                ("energy1", w.energy[0]),
-                ("energy2", w.energy[1]),
-            ],
-            Self::Power(p) => vec![
-                ("f1", p.f[0]),
-                ("f2", p.f[1]),
-                ("e_in1", p.e_in[0]),
-                ("e_in2", p.e_in[1]),
-            ],
-        }
+    /// Its values in wire order (wave: w, int, energy; power: f, e_in), with their names;
+    /// no allocation (it runs for every sample received).
+    pub fn fields(&self) -> impl Iterator<Item = (&'static str, f64)> {
+        const WAVE: [&str; 6] = ["w1", "w2", "int1", "int2", "energy1", "energy2"];
+        const POWER: [&str; 6] = ["f1", "f2", "e_in1", "e_in2", "", ""];
+        let (names, values, n) = match self {
+            Self::None => (&WAVE, [0.0; 6], 0),
+            Self::Wave(w) => (
+                &WAVE,
+                [w.w[0], w.w[1], w.int[0], w.int[1], w.energy[0], w.energy[1]],
+                6,
+            ),
+            Self::Power(p) => (&POWER, [p.f[0], p.f[1], p.e_in[0], p.e_in[1], 0.0, 0.0], 4),
+        };
+        names.iter().copied().zip(values).take(n)
     }
 
     /// Whether every value is finite.
     pub fn is_finite(&self) -> bool {
-        self.fields().iter().all(|(_, v)| v.is_finite())
+        self.fields().all(|(_, v)| v.is_finite())
     }
 }
 
