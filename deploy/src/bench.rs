@@ -7,8 +7,9 @@
 //!   environment `target/bench-py`, made on first use).
 //! - `lockstep`: whole `teleop up --clock sim` processes with and without the lookahead
 //!   against whole `teleop sim` processes, and where each process's time went.
-//! - `sweep`: the README's 80-point sweep in-process and `--distributed`.
+//! - `sweep`: the README's 120-point sweep in-process and `--distributed`.
 //! - `router`: concurrent lockstep runs through one zenohd.
+//! - `controllers`: one side's control step for each of the six controllers against ACGT.
 //! - `realtime`, `security`, `flood`, `soak`: the three-process system in real time.
 //! - `speed`: sim, lockstep, sweep and router in one invocation.
 
@@ -42,8 +43,11 @@ pub enum What {
     /// router on loopback: total steps per second, and whether every run's logs equal
     /// `teleop sim`'s.
     Router,
-    /// `teleop sweep` of the README's 80-point grid in-process and `--distributed`.
+    /// `teleop sweep` of the README's 120-point grid in-process and `--distributed`.
     Sweep,
+    /// The CPU time of one side's control step (measure, control, log, integrate) for
+    /// each of the six controllers, against ACGT in the same invocation (`--runs`).
+    Controllers,
     /// What the live view costs a realtime run (`--realtime-s`, `--realtime-runs`): no
     /// view, a view without client, with a reading client, with a stalled client.
     View,
@@ -109,6 +113,70 @@ fn stats(mut v: Vec<Duration>) -> (f64, f64, f64) {
 
 fn scratch_dir(tag: &str) -> PathBuf {
     std::env::temp_dir().join(format!("teleop-bench-{tag}-{}", std::process::id()))
+}
+
+/// One side's step for each controller: both sides of paper-free (free arms) and of
+/// paper-contact (the hand and the wall), 10 000 steps each, exchanging their samples
+/// directly (the channel is not part of a side's step), interleaved over `runs` rounds.
+fn bench_controllers(runs: usize) -> Result<()> {
+    use teleop_common::control::ControllerKind;
+    use teleop_common::sim::{Role, Side};
+    let runs = runs.max(1);
+    let tasks = [
+        ("paper-free", crate::paper::FREE),
+        ("paper-contact", crate::paper::CONTACT),
+    ];
+    println!(
+        "one side's control step (measure, control, log row, RK4 integrate), 10 000 steps × 2 sides, {runs} rounds:"
+    );
+    for (name, text) in tasks {
+        let scns = ControllerKind::ALL
+            .iter()
+            .map(|k| {
+                let set = format!("controller.kind=\"{}\"", k.name());
+                teleop_common::scenario::Scenario::from_toml(text, &[set], name, None)
+                    .with_context(|| format!("{name} with {}", k.name()))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut times: Vec<Vec<Duration>> = vec![Vec::with_capacity(runs); scns.len()];
+        for _ in 0..runs {
+            for (i, scn) in scns.iter().enumerate() {
+                let (mut m, mut s) = (Side::new(scn, Role::Master), Side::new(scn, Role::Slave));
+                let steps = scn.steps().min(10_000);
+                let t0 = Instant::now();
+                for k in 0..steps {
+                    let (a, b) = (m.sample(), s.sample());
+                    s.receive(&a);
+                    m.receive(&b);
+                    m.step();
+                    s.step();
+                    if k % 1000 == 999 {
+                        m.log.clear();
+                        s.log.clear();
+                    }
+                }
+                times[i].push(t0.elapsed() / (2 * steps as u32));
+                std::hint::black_box((m.sample(), s.sample()));
+            }
+        }
+        let us = |d: Duration| d.as_secs_f64() * 1e6;
+        let med: Vec<(f64, f64)> = times
+            .into_iter()
+            .map(|mut v| {
+                v.sort();
+                (us(v[0]), us(v[v.len() / 2]))
+            })
+            .collect();
+        let base = med[0].1;
+        for (k, (min, m)) in ControllerKind::ALL.iter().zip(&med) {
+            println!(
+                "  {name} {:>4}: min {min:.3} µs, median {m:.3} µs per side step ({:.2}× ACGT's median)",
+                k.name(),
+                m / base
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Times `teleop sim` on the default scenario as a whole process, and the NumPy baseline.
@@ -294,6 +362,9 @@ pub fn run(a: BenchArgs) -> Result<()> {
     if matches!(a.what, What::Sweep | What::All | What::Speed) {
         bench_sweep()?;
     }
+    if matches!(a.what, What::Controllers | What::All) {
+        bench_controllers(a.runs)?;
+    }
     if a.what == What::Router
         || (a.what == What::Speed && (a.zenohd.is_some() || on_path("zenohd").is_some()))
     {
@@ -472,7 +543,7 @@ fn bench_router(a: &BenchArgs) -> Result<()> {
     result
 }
 
-/// `teleop bench --what sweep`: the README's 80-point sweep (4 controllers × 5 delays × 4
+/// `teleop bench --what sweep`: the README's 120-point sweep (6 controllers × 5 delays × 4
 /// loss rates of paper-free) in-process and `--distributed`, in one invocation.
 fn bench_sweep() -> Result<()> {
     let exe = std::env::current_exe().context("locating the teleop executable")?;
@@ -480,13 +551,13 @@ fn bench_sweep() -> Result<()> {
     let tmp = scratch_dir("sweep");
     let grid = [
         "--grid",
-        "controller.kind=acgt,ac,cac,pd",
+        "controller.kind=acgt,ac,cac,pd,wave,tdpa",
         "--grid",
         "channel.delay_ms=0,100,250,500,750",
         "--grid",
         "channel.loss_p=0,0.1,0.5,0.9",
     ];
-    println!("teleop sweep, the README's 80 points (paper-free 10 s each):");
+    println!("teleop sweep, the README's 120 points (paper-free 10 s each):");
     let mut walls = Vec::new();
     for (label, extra) in [
         ("in-process", None),
