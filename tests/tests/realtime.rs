@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use teleop_common::codec;
 use teleop_common::keys::RunId;
 use teleop_common::log::Log;
-use teleop_common::msg::StateSample;
+use teleop_common::msg::{Layout, StateSample};
 use teleop_common::sim::Role;
 use teleop_tests::{assert_no_panic, free_port, json, out_dir, realtime_slot, teleop, RunArgs};
 use zenoh::Wait;
@@ -156,6 +156,8 @@ async fn garbage_and_nan_are_counted_and_ignored() {
     let id = RunId::new(&run.run_id).expect("run id");
     const GARBAGE: u64 = 25;
     const NAN: u64 = 10;
+    // Valid wave and TDPA samples (kinds 8 and 9) in a run of ACGT: another layout.
+    const WRONG_LAYOUT: u64 = 10;
     for role in [Role::Master, Role::Slave] {
         let p = session
             .declare_publisher(id.inbox(role))
@@ -210,6 +212,19 @@ async fn garbage_and_nan_are_counted_and_ignored() {
             };
             p.put(codec::encode_state(&s)).wait().expect("put");
         }
+        for i in 0..WRONG_LAYOUT {
+            let port = if i % 2 == 0 {
+                Layout::Wave.zero()
+            } else {
+                Layout::Power.zero()
+            };
+            let s = StateSample {
+                seq: 2_000_000 + i,
+                port,
+                ..Default::default()
+            };
+            p.put(codec::encode_state(&s)).wait().expect("put");
+        }
     }
     for p in [&mut emulator, &mut master, &mut slave] {
         p.expect_success(LIMIT);
@@ -221,6 +236,7 @@ async fn garbage_and_nan_are_counted_and_ignored() {
         assert_eq!(r["steps"], 3000, "{side} did not run to the end");
         assert_eq!(r["rx"]["undecodable"], GARBAGE, "{side}: {}", r["rx"]);
         assert_eq!(r["rx"]["non_finite"], NAN, "{side}: {}", r["rx"]);
+        assert_eq!(r["rx"]["wrong_layout"], WRONG_LAYOUT, "{side}: {}", r["rx"]);
         assert!(
             r["rx"]["accepted"].as_u64() > Some(2000),
             "{side} stopped accepting: {}",
