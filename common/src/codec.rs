@@ -110,15 +110,6 @@ pub enum Kind {
 }
 
 impl Kind {
-    /// The kind of a single sample of `layout`.
-    pub fn of(layout: Layout) -> Self {
-        match layout {
-            Layout::State => Self::State,
-            Layout::Wave => Self::Wave,
-            Layout::Power => Self::Power,
-        }
-    }
-
     fn from_u16(v: u16) -> Option<Self> {
         match v {
             1 => Some(Self::State),
@@ -807,7 +798,7 @@ fn layout_at(kind: Kind, bytes: &[u8], base: usize) -> Result<Layout, CodecError
     })
 }
 
-fn decode_state<P: PortWire>(kind: Kind, bytes: &[u8]) -> Result<Message, CodecError> {
+fn decode_state<P: PortWire>(bytes: &[u8]) -> Result<Message, CodecError> {
     let w: WireState<P> = de(bytes)?;
     let s = StateSample {
         seq: w.header.seq,
@@ -816,7 +807,6 @@ fn decode_state<P: PortWire>(kind: Kind, bytes: &[u8]) -> Result<Message, CodecE
         dq: w.dq,
         port: w.port.into_port(),
     };
-    debug_assert_eq!(kind, Kind::of(P::LAYOUT));
     check_sample(&s)?;
     Ok(Message::State(s))
 }
@@ -899,15 +889,15 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
     match kind {
         Kind::State => {
             exact(kind, STATE_BYTES, n)?;
-            decode_state::<()>(kind, bytes)
+            decode_state::<()>(bytes)
         }
         Kind::Wave => {
             exact(kind, WAVE_BYTES, n)?;
-            decode_state::<Wave>(kind, bytes)
+            decode_state::<Wave>(bytes)
         }
         Kind::Power => {
             exact(kind, POWER_BYTES, n)?;
-            decode_state::<Power>(kind, bytes)
+            decode_state::<Power>(bytes)
         }
         Kind::Steps => {
             // The counts must agree with the length, before bincode allocates for them.

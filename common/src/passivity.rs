@@ -20,14 +20,15 @@
 //! (held samples of a 10 Hz link, losses) accumulates into position drift. The correction
 //! of Niemeyer & Slotine 2004 transmits *wave integrals*, U_m = √(2b) q_m − V_m with V the
 //! integral of v: the slave decodes its desired position directly, q_sd = (√(2b) U_s −
-//! p_s)/b with p_s = ∫F_s, which a held or lost sample only delays; absolute positions in
-//! U_m also close the initial offset. [`WaveDrift::Integrals`] switches it on.
+//! p_s)/b with p_s = ∫F_s, which a held or lost sample only delays; decoded from the
+//! master's start position (the scenario's), it also closes the initial offset.
+//! [`WaveDrift::Integrals`] switches it on.
 //!
-//! **The passivity observer** ([`PortEnergy`]; Hannaford & Ryu 2002) integrates the power
-//! a port exchanges with its arm. For any controller, the *port torque* is the part of the
-//! torque that the remote side sets (the coupling), and `generated_j` = ∫ τ_port·q̇ dt the
-//! energy the channel delivered to the arm through that port: a passive channel never
-//! delivers, over both ports, more than it was given.
+//! **The passivity observer** (Hannaford & Ryu 2002) integrates the power a port
+//! exchanges with its arm, ∫ τ_port·q̇ dt, the *port torque* being the part of the torque
+//! the remote side sets: a passive channel never delivers, over both ports, more than it
+//! was given. For runs it is computed from the logs, for every controller
+//! ([`crate::metrics`]); the tests here keep their own per port.
 
 pub use crate::msg::{Power, Wave};
 use nalgebra::SVector;
@@ -478,33 +479,6 @@ impl TdpaSlave {
     }
 }
 
-/// The passivity observer of one port: the energy the channel delivered to the arm
-/// through it, ∫ τ_port·q̇ dt, split into what it gave (power > 0) and took.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct PortEnergy {
-    /// ∫ τ_port·q̇ dt: energy delivered to the arm (net), J.
-    pub generated_j: f64,
-    /// Of it, the steps where the port delivered energy, J (≥ 0).
-    pub out_j: f64,
-    /// The steps where the port absorbed energy, J (≥ 0).
-    pub in_j: f64,
-}
-
-impl PortEnergy {
-    /// Adds one step of length `dt` with port torque `tau` and joint velocity `dq`.
-    pub fn add(&mut self, tau: &SVector<f64, 2>, dq: &SVector<f64, 2>, dt: f64) {
-        let e = tau.dot(dq) * dt;
-        if e.is_finite() {
-            self.generated_j += e;
-            if e > 0.0 {
-                self.out_j += e;
-            } else {
-                self.in_j -= e;
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -513,6 +487,33 @@ mod tests {
     use std::collections::VecDeque;
 
     const DT: f64 = 1e-3;
+
+    /// The passivity observer of one port: the energy the channel delivered to the arm
+    /// through it, ∫ τ_port·q̇ dt, split into what it gave (power > 0) and took.
+    #[derive(Debug, Clone, Copy, Default, PartialEq)]
+    struct PortEnergy {
+        /// ∫ τ_port·q̇ dt: energy delivered to the arm (net), J.
+        generated_j: f64,
+        /// Of it, the steps where the port delivered energy, J (≥ 0).
+        out_j: f64,
+        /// The steps where the port absorbed energy, J (≥ 0).
+        in_j: f64,
+    }
+
+    impl PortEnergy {
+        /// Adds one step of length `dt` with port torque `tau` and joint velocity `dq`.
+        fn add(&mut self, tau: &SVector<f64, 2>, dq: &SVector<f64, 2>, dt: f64) {
+            let e = tau.dot(dq) * dt;
+            if e.is_finite() {
+                self.generated_j += e;
+                if e > 0.0 {
+                    self.out_j += e;
+                } else {
+                    self.in_j -= e;
+                }
+            }
+        }
+    }
 
     /// A pure delay of `ticks` steps with a sample-and-hold at `hold` steps (1: every
     /// sample), the two directions of a wave link.

@@ -195,8 +195,6 @@ pub struct Side {
     layout: Layout,
     /// What this side's next sample carries besides its state (computed by the last step).
     port_out: Port,
-    /// Energy this side's passivity controller dissipated so far, J (TDPA; 0 otherwise).
-    e_pc: f64,
     world: Surroundings,
     remote: Option<StateSample>,
     /// Sequence number of the newest real sample accepted; kept when the remote sample is
@@ -286,7 +284,6 @@ impl Side {
             theta0,
             layout,
             port_out: layout.zero(),
-            e_pc: 0.0,
             world,
             remote,
             newest_seq: None,
@@ -330,7 +327,11 @@ impl Side {
 
     /// Energy this side's passivity controller dissipated so far, J (0 without one).
     pub fn pc_dissipated_j(&self) -> f64 {
-        self.e_pc
+        match &self.ctrl {
+            Ctrl::TdpaMaster(c) => c.port.dissipated.iter().sum(),
+            Ctrl::TdpaSlave(c) => c.port.dissipated.iter().sum(),
+            _ => 0.0,
+        }
     }
 
     /// Offers a sample delivered at this side's own step time ([`Side::time`]): what
@@ -429,17 +430,15 @@ impl Side {
             Ctrl::TdpaMaster(c) => {
                 let (tau, out) = c.step(&dq, power.as_ref());
                 self.port_out = Port::Power(out);
-                self.e_pc = c.port.dissipated.iter().sum();
                 (tau, self.theta0)
             }
             Ctrl::TdpaSlave(c) => {
-                let r = match (remote, power.as_ref()) {
+                let r = match (&remote, &power) {
                     (Some((qr, dqr)), Some(p)) => Some((qr, dqr, p)),
                     _ => None,
                 };
-                let (tau, out) = c.step(&q, &dq, r.as_ref().map(|(a, b, p)| (a, b, *p)));
+                let (tau, out) = c.step(&q, &dq, r);
                 self.port_out = Port::Power(out);
-                self.e_pc = c.port.dissipated.iter().sum();
                 (tau, self.theta0)
             }
         };
@@ -450,9 +449,30 @@ impl Side {
             None => (f64::NAN, [f64::NAN; 2], [f64::NAN; 2]),
         };
         self.log.push(&[
-            t, q[0], q[1], dq[0], dq[1], ddq[0], ddq[1], tau[0], tau[1], tau_ext[0], tau_ext[1],
-            tr, qr[0], qr[1], dqr[0], dqr[1], th[0], th[1], th[2], p.x, p.y, force.x, force.y,
-            self.e_pc,
+            t,
+            q[0],
+            q[1],
+            dq[0],
+            dq[1],
+            ddq[0],
+            ddq[1],
+            tau[0],
+            tau[1],
+            tau_ext[0],
+            tau_ext[1],
+            tr,
+            qr[0],
+            qr[1],
+            dqr[0],
+            dqr[1],
+            th[0],
+            th[1],
+            th[2],
+            p.x,
+            p.y,
+            force.x,
+            force.y,
+            self.pc_dissipated_j(),
         ]);
         let ext = |t: f64, q: &Vector2<f64>, dq: &Vector2<f64>| world.torque(model, t, q, dq);
         let next = integrate(model, &self.x, t, self.dt, self.substeps, &tau, &ext);
