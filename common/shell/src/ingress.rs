@@ -208,6 +208,11 @@ impl Inlet {
             Ok(_) => return inc(&self.rx.wrong_kind),
             Err(e) => return self.rx.count_rejection(&e),
         };
+        // What the sample is does not depend on when it came: another controller's layout
+        // is counted as such even before the run's epoch is known.
+        if s.port.layout() != self.layout {
+            return self.rx.count(Reception::WrongLayout);
+        }
         let Some(epoch) = self.epoch() else {
             return inc(&self.rx.before_start);
         };
@@ -410,6 +415,26 @@ mod tests {
             (rx.accepted, rx.superseded, rx.stale, rx.undecodable),
             (2, 1, 10_000, 1)
         );
+    }
+
+    #[test]
+    fn a_wrong_layout_is_counted_as_such_before_and_after_the_start() {
+        let inlet = Inlet::new(DT, Layout::State, Handover::Newest);
+        let wave = |seq| {
+            codec::encode_state(&StateSample {
+                seq,
+                t_s: seq as f64 * DT,
+                port: Layout::Wave.zero(),
+                ..Default::default()
+            })
+        };
+        inlet.offer(&wave(5), at(0.5));
+        inlet.set_epoch(EPOCH);
+        inlet.offer(&wave(6), at(0.5));
+        assert!(inlet.take().is_none());
+        let rx = inlet.rx.snapshot();
+        assert_eq!((rx.wrong_layout, rx.accepted), (2, 0));
+        assert_eq!(inlet.rx.before_start.load(Ordering::Relaxed), 0);
     }
 
     #[test]
