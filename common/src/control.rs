@@ -56,6 +56,12 @@ impl ControllerKind {
         }
     }
 
+    /// Whether it identifies θ from a regressor (`controller.regressor` matters): ACGT and
+    /// CAC.
+    pub fn identifies(self) -> bool {
+        matches!(self, Self::Acgt | Self::Cac)
+    }
+
     /// Its scenario name (`controller.kind`).
     pub fn name(self) -> &'static str {
         match self {
@@ -406,7 +412,7 @@ impl<const N: usize, const P: usize> Bilateral<N, P> {
             tau -= inp.dq * k;
         }
 
-        let pair = if matches!(c.kind, ControllerKind::Acgt | ControllerKind::Cac) {
+        let pair = if c.kind.identifies() {
             self.ident.observe(model, inp, self.tau_prev)
         } else {
             None

@@ -500,8 +500,8 @@ pub struct Summary {
     pub scenario: String,
     /// Controller kind.
     pub controller: crate::control::ControllerKind,
-    /// Regressor variant.
-    pub regressor: crate::control::RegressorKind,
+    /// Regressor variant; `None` (null) for a controller that identifies nothing.
+    pub regressor: Option<crate::control::RegressorKind>,
     /// Seed.
     pub seed: u64,
     /// Control steps run.
@@ -581,7 +581,11 @@ impl Summary {
         Self {
             scenario: scn.name.clone(),
             controller: scn.controller.kind,
-            regressor: scn.controller.regressor,
+            regressor: scn
+                .controller
+                .kind
+                .identifies()
+                .then_some(scn.controller.regressor),
             seed: scn.seed,
             steps: f.steps,
             theta,

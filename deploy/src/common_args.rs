@@ -51,11 +51,11 @@ pub fn describe(s: &teleop_common::sim::Summary) -> String {
             f(m.settle_0_2deg_s),
         );
     } else {
+        let regressor = s.regressor.map(|r| format!("/{r:?}")).unwrap_or_default();
         line += &format!(
-            "{} [{:?}/{:?}] settle(2°)={} s settle(0.2°)={} s | param err @2s master={} slave={} | end master={} slave={}",
+            "{} [{:?}{regressor}] settle(2°)={} s settle(0.2°)={} s | param err @2s master={} slave={} | end master={} slave={}",
             s.scenario,
             s.controller,
-            s.regressor,
             f(m.settle_2deg_s),
             f(m.settle_0_2deg_s),
             p(m.param_error_master_at_2s),

@@ -258,6 +258,67 @@ fn export_of_the_paper_free_run_is_read_back_by_independent_readers() {
 }
 
 #[test]
+fn the_torque_topics_carry_what_the_passivity_controller_dissipated() {
+    // TDPA against the wall under 0.5 s: the sides' passivity controllers dissipate.
+    let dir = out_dir("view-tdpa");
+    let run = dir.join("run");
+    teleop(
+        &[
+            "sim".into(),
+            "--scenario".into(),
+            workspace()
+                .join("deploy/scenarios/paper-contact-delay.toml")
+                .display()
+                .to_string(),
+            "--set".into(),
+            "controller.kind=tdpa".into(),
+            "--set".into(),
+            "duration_s=3".into(),
+            "--out".into(),
+            run.display().to_string(),
+        ],
+        &dir,
+        "sim",
+        LIMIT,
+    );
+    let file = dir.join("tdpa.mcap");
+    teleop(
+        &[
+            "export".into(),
+            run.display().to_string(),
+            "--mcap".into(),
+            file.display().to_string(),
+        ],
+        &dir,
+        "export",
+        LIMIT,
+    );
+    let r = read_mcap(&file);
+    let mut dissipated = 0.0;
+    for side in ["master", "slave"] {
+        let rows = csv_rows(&run.join(format!("{side}.csv")));
+        let bodies = &r.bodies[&format!("/{side}/torque")];
+        assert_eq!(bodies.len(), rows.len(), "{side}");
+        for (k, (b, row)) in bodies.iter().zip(&rows).enumerate() {
+            let m: serde_json::Value = serde_json::from_slice(b).expect("JSON");
+            // Column 23 is `e_pc`.
+            assert_eq!(m["e_pc"].as_f64(), Some(row[23]), "{side}, row {k}");
+        }
+        dissipated += rows.last().expect("rows")[23];
+    }
+    // 0.25 J in these 3 s (22 J in the scenario's 10).
+    assert!(dissipated > 0.1, "{dissipated} J");
+    let summary = json(&run.join("summary.json"));
+    let reported = summary["metrics"]["pc_dissipated_j"]
+        .as_f64()
+        .expect("metric");
+    assert!(
+        (reported - dissipated).abs() < 1e-9 * dissipated,
+        "{reported} J in summary.json, {dissipated} J in the logs"
+    );
+}
+
+#[test]
 fn a_lockstep_recording_holds_what_the_export_of_its_run_holds() {
     let dir = out_dir("view-record-lockstep");
     let run = dir.join("run");

@@ -61,7 +61,7 @@ mod col {
     pub const THETA: usize = 16;
     pub const X: usize = 19;
     pub const FX: usize = 21;
-    /// `e_pc`, the last column (not published: it is in the recording's log).
+    /// `e_pc`, the last column.
     pub const E_PC: usize = 23;
 }
 const _: () = {
@@ -96,8 +96,8 @@ fn schema(name: &str) -> Value {
             json!({"t": num, "tr": {"type": ["number", "null"]}, "age_ms": {"type": ["number", "null"]}, "q": pair, "dq": pair, "safe": {"type": "boolean"}}),
         ),
         "teleop.Torque" => (
-            "Control torque and external (hand or wall) torque, N·m",
-            json!({"t": num, "tau": pair, "tau_ext": pair}),
+            "Control torque and external (hand or wall) torque, N·m; e_pc: the energy this side's passivity controller has dissipated so far, J (0 but for TDPA)",
+            json!({"t": num, "tau": pair, "tau_ext": pair, "e_pc": {"type": ["number", "null"]}}),
         ),
         "teleop.Estimate" => (
             "Parameter estimate θ̂ against the true θ; error = max|θ̂−θ| / min θ",
@@ -314,7 +314,7 @@ impl Feed {
             c,
             &s.torque,
             at,
-            &json!({"t": t, "tau": pair(r, col::TAU), "tau_ext": pair(r, col::TAU_EXT)}),
+            &json!({"t": t, "tau": pair(r, col::TAU), "tau_ext": pair(r, col::TAU_EXT), "e_pc": f(r[col::E_PC])}),
         );
         let th = &r[col::THETA..col::THETA + 3];
         let min = s.theta.iter().copied().fold(f64::INFINITY, f64::min);
