@@ -10,9 +10,11 @@ use crate::up::{free_port, launch, UpArgs};
 use anyhow::{Context as _, Result};
 use futures_util::{SinkExt, StreamExt};
 use std::collections::BTreeMap;
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use teleop_shell::rundir::VIEW_URL;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 use tokio_tungstenite::tungstenite::Message as WsMessage;
 
@@ -40,15 +42,22 @@ struct Seen {
     connected: bool,
 }
 
-/// A Foxglove WebSocket client as the app is one: subscribes to every advertised channel.
+/// A Foxglove WebSocket client as the app is one: subscribes to every advertised channel,
+/// at the URL (with the view's token) that `teleop up` writes to `url_file`.
 /// `read`: keep reading (counting per topic); otherwise stop reading once subscribed,
 /// until `done`.
-async fn client(port: u16, read: bool, done: Arc<AtomicBool>) -> Result<Seen> {
+async fn client(url_file: PathBuf, read: bool, done: Arc<AtomicBool>) -> Result<Seen> {
     let mut seen = Seen::default();
-    let url = format!("ws://127.0.0.1:{port}");
     let t0 = Instant::now();
     let ws = loop {
-        let mut req = url.as_str().into_client_request()?;
+        let Ok(url) = std::fs::read_to_string(&url_file) else {
+            if t0.elapsed() < Duration::from_secs(30) && !done.load(Ordering::Relaxed) {
+                tokio::time::sleep(Duration::from_millis(5)).await;
+                continue;
+            }
+            return Ok(seen);
+        };
+        let mut req = url.trim().into_client_request()?;
         req.headers_mut().insert(
             "Sec-WebSocket-Protocol",
             "foxglove.sdk.v1".parse().context("header")?,
@@ -153,9 +162,12 @@ pub fn bench_view(a: &BenchArgs) -> Result<()> {
                 ..UpArgs::default()
             };
             let done = Arc::new(AtomicBool::new(false));
+            // The previous run's URL names a view that is gone.
+            let url_file = args.out.join(VIEW_URL);
+            let _ = std::fs::remove_file(&url_file);
             let reader = match v {
                 Variant::Reader | Variant::Stalled => {
-                    Some(rt.spawn(client(port, *v == Variant::Reader, done.clone())))
+                    Some(rt.spawn(client(url_file, *v == Variant::Reader, done.clone())))
                 }
                 _ => None,
             };

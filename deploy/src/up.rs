@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use teleop_common::keys::RunId;
 use teleop_shell::args::ClockArg;
 use teleop_shell::report::{LinkStats, RunSummary, SideReport};
-use teleop_shell::rundir::Staging;
+use teleop_shell::rundir::{Staging, VIEW_URL};
 use teleop_shell::security::{
     config_file, private_dir, write_kit, Auth, CertFiles, Credentials, Identity, Kit, Topology,
 };
@@ -63,10 +63,14 @@ pub struct UpArgs {
     /// per tick). The logs are the same either way.
     #[arg(long, value_name = "TICKS")]
     pub lookahead_ticks: Option<u64>,
-    /// Also start the live view (`teleop view`, as the operator identity, so Foxglove's
-    /// Parameters panel changes the channel) and print the URL to open in Foxglove.
+    /// Also start the live view (`teleop view`, read-only, as the observer identity) and
+    /// print the URL to open in Foxglove (it holds the view's token, also in OUT/view.url).
     #[arg(long)]
     pub view: bool,
+    /// Let the live view's clients change the channel from Foxglove's Parameters panel
+    /// (the view then holds the operator identity).
+    #[arg(long, requires = "view")]
+    pub view_control: bool,
     /// Port of the live view (0: one the OS picks).
     #[arg(long, default_value_t = 8765, value_name = "P")]
     pub view_port: u16,
@@ -90,6 +94,7 @@ impl Default for UpArgs {
             port: None,
             lookahead_ticks: None,
             view: false,
+            view_control: false,
             view_port: 8765,
             record: None,
         }
@@ -284,6 +289,14 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     // The processes write into a staging directory; its files replace the previous
     // run's only once the run is combined (`rundir`).
     let staging = Staging::new(out).with_context(|| format!("staging in {}", out.display()))?;
+    // A previous run's view URL names a view that is gone.
+    let view_url = out.join(VIEW_URL);
+    match std::fs::remove_file(&view_url) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(e).with_context(|| format!("removing {}", view_url.display()))
+        }
+        _ => {}
+    }
     let clock = match a.clock {
         ClockArg::Sim => "sim",
         ClockArg::Realtime => "realtime",
@@ -402,10 +415,18 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
                 &endpoint,
                 &logs,
                 staging.dir(),
+                &view_url,
             ) {
                 Ok((child, url)) => {
                     if !a.quiet || a.view {
-                        println!("up: live view on {url}: open it in Foxglove (Open connection → Foxglove WebSocket), layout deploy/foxglove/teleop-layout.json");
+                        println!(
+                            "up: live view on {url} ({}): open it in Foxglove (Open connection → Foxglove WebSocket), layout deploy/foxglove/teleop-layout.json",
+                            if a.view_control {
+                                "its clients may change the channel"
+                            } else {
+                                "read-only; --view-control to change the channel from it"
+                            }
+                        );
                     }
                     view = Some(child);
                 }
@@ -522,6 +543,7 @@ fn start_view(
     endpoint: &str,
     logs: &Path,
     out: &Path,
+    url_file: &Path,
 ) -> Result<(Child, String)> {
     let log = logs.join("view.log");
     let file =
@@ -538,16 +560,24 @@ fn start_view(
     cmd.args(["--exit-with-parent", &std::process::id().to_string()]);
     // It waits for the run as long as the sides do, plus the time they may take to start.
     cmd.args(["--start-timeout-s", &(a.start_timeout_s + 10.0).to_string()]);
-    match kit {
-        Some(d) => {
+    match (kit, a.view_control) {
+        (Some(d), false) => {
             cmd.arg("--zenoh-config")
+                .arg(d.join(config_file(Identity::Observer)));
+        }
+        (Some(d), true) => {
+            cmd.arg("--operator-config")
                 .arg(d.join(config_file(Identity::Operator)));
         }
-        None => {
+        (None, control) => {
             cmd.args(["--connect", endpoint, "--insecure"]);
+            if control {
+                cmd.arg("--control");
+            }
         }
     }
     cmd.arg("--port").arg(a.view_port.to_string());
+    cmd.arg("--url-file").arg(url_file);
     cmd.arg("--out").arg(out);
     if let Some(r) = &a.record {
         cmd.arg("--record").arg(r);
@@ -569,6 +599,9 @@ fn start_view(
                     {
                         let _ = tx.send(url.to_string());
                         sent = true;
+                        // The URL holds the view's token: not into the log.
+                        let _ = writeln!(file, "{}", line.replace(url, &redacted(url)));
+                        continue;
                     }
                 }
                 let _ = writeln!(file, "{line}");
@@ -594,6 +627,15 @@ fn start_view(
                 log.display()
             );
         }
+    }
+}
+
+/// A view URL without its token: `ws://127.0.0.1:P/<token>`.
+fn redacted(url: &str) -> String {
+    let end = url.find("://").map_or(0, |i| i + 3);
+    match url[end..].find('/') {
+        Some(i) => format!("{}/<token>", &url[..end + i]),
+        None => url.to_string(),
     }
 }
 

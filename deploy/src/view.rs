@@ -1,20 +1,25 @@
 //! `teleop view`: a fourth, optional process that joins a run as a Zenoh observer and
-//! serves it live over the Foxglove WebSocket protocol (`ws://127.0.0.1:PORT`), with the
-//! topics of [`crate::fox`]; `--record FILE.mcap` keeps what it shows.
+//! serves it live over the Foxglove WebSocket protocol (`ws://127.0.0.1:PORT/TOKEN`), with
+//! the topics of [`crate::fox`]; `--record FILE.mcap` keeps what it shows.
 //!
 //! It is a subscriber like any other: the sides publish their log rows for it from their
 //! log writer threads, only while it subscribes, on publishers that drop rather than block;
-//! the Foxglove server drops the oldest messages of a client that does not keep up. The
-//! channel's settings are Foxglove parameters: set from the Parameters panel, they go to
-//! the emulator's `channel/set` queryable (the live-change path of `teleop impair`), which
-//! only the `operator` identity may query.
+//! the Foxglove server drops the oldest messages of a client that does not keep up.
+//!
+//! Access: a client must connect to the path `/TOKEN`, a fresh 128-bit token per view
+//! printed on the console (and written 0600 to `--url-file`); any other request is answered
+//! `401` before the protocol starts (README "Security"). By default the view is read-only:
+//! it lists no parameters and refuses every change. With `--operator-config` (or
+//! `--insecure --control`) the channel's settings are Foxglove parameters: set from the
+//! Parameters panel, they go to the emulator's `channel/set` queryable (the live-change
+//! path of `teleop impair`), which only the `operator` identity may query.
 
 use crate::common_args::ScenarioArgs;
 use crate::export::{live_writer, write_run_metadata};
 use crate::fox::{Counts, Feed};
 use anyhow::{bail, Context as _, Result};
 use foxglove::websocket::{
-    AnyClient, GetParametersResponder, Parameter, ParameterHandler, ParameterValue,
+    AnyClient, GetParametersResponder, Parameter, ParameterHandler, ParameterValue, ServerListener,
     SetParametersResponder, Status,
 };
 use foxglove::{Context, McapAttachment, WebSocketServer, WebSocketServerHandle};
@@ -35,10 +40,20 @@ use zenoh::Wait;
 /// [--scenario FILE --set ...] [--record FILE.mcap] [--out DIR]`
 #[derive(clap::Args, Debug, Clone)]
 pub struct ViewArgs {
-    /// The run, and the identity (`operator` for Foxglove's Parameters panel to change the
-    /// channel).
+    /// The run, and the identity the view watches it as (`observer`).
     #[command(flatten)]
     pub client: crate::impair::RunClient,
+    /// Give the view's clients control of the channel (Foxglove's Parameters panel): the
+    /// `operator` identity's configuration, used instead of `--zenoh-config`. Without it
+    /// (or `--control` on an `--insecure` run) the view is read-only.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["zenoh_config", "connect"])]
+    pub operator_config: Option<PathBuf>,
+    /// Control of the channel on an unauthenticated run (`--connect EP --insecure`).
+    #[arg(long, requires = "insecure")]
+    pub control: bool,
+    /// Write the URL to open (with the view's token) into this file, mode 0600.
+    #[arg(long, value_name = "FILE")]
+    pub url_file: Option<PathBuf>,
     /// The run's scenario (link lengths, wall, true parameters): the same `--scenario` and
     /// `--set` as the run's processes; checked against the run's fingerprint.
     #[command(flatten)]
@@ -94,10 +109,16 @@ pub struct ViewReport {
     pub messages: Counts,
     /// Most Foxglove clients connected at once.
     pub max_clients: usize,
-    /// Parameter changes sent to the emulator, and refused.
+    /// Connections refused at the handshake (no token, or a wrong one).
+    pub connections_refused: u64,
+    /// Whether the view's clients could change the channel (`--operator-config`).
+    pub control: bool,
+    /// Parameter changes clients asked for.
     pub parameter_sets: u64,
-    /// Refused parameter changes.
+    /// Refused parameter changes (by the emulator, or by a read-only view).
     pub parameter_refusals: u64,
+    /// Of those, refused because the view is read-only.
+    pub parameter_refusals_read_only: u64,
     /// From the first to the last message, s.
     pub span_s: f64,
     /// The recording, if any.
@@ -119,9 +140,16 @@ pub fn run(a: ViewArgs) -> Result<()> {
 }
 
 async fn serve(a: ViewArgs) -> Result<()> {
-    let (run, config) = a.client.resolve(
-        "--zenoh-config RUN_DIR/zenoh/observer.json5 (operator.json5 to change the channel)",
-    )?;
+    let control = a.operator_config.is_some() || a.control;
+    let (run, config) = match &a.operator_config {
+        Some(f) => (
+            RunId::new(&a.client.run_id).with_context(|| format!("--run-id {:?}", a.client.run_id))?,
+            crate::impair::client_config(Some(f), None, "--operator-config")?,
+        ),
+        None => a.client.resolve(
+            "--zenoh-config RUN_DIR/zenoh/observer.json5 (--operator-config RUN_DIR/zenoh/operator.json5 to change the channel)",
+        )?,
+    };
     let scn = a.scn.load()?;
     let fingerprint = codec::fingerprint(&scn.to_toml());
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
@@ -146,21 +174,57 @@ async fn serve(a: ViewArgs) -> Result<()> {
         session: session.clone(),
         run: run.clone(),
         server: server_cell.clone(),
+        control,
         sets: Arc::default(),
         refusals: Arc::default(),
+        read_only_refusals: Arc::default(),
     });
-    let server = WebSocketServer::new()
-        .name(format!("teleop {}", run))
-        .bind("127.0.0.1", a.port)
-        .context(&ctx)
-        .parameter_handler(params.clone())
-        .start()
-        .await
-        .with_context(|| format!("serving on 127.0.0.1:{}", a.port))?;
+    let token = Token::generate()?;
+    let refused = Arc::new(AtomicU64::new(0));
+    let server = {
+        let (token, refused) = (token.clone(), refused.clone());
+        WebSocketServer::new()
+            .name(format!("teleop {}", run))
+            .bind("127.0.0.1", a.port)
+            .context(&ctx)
+            .request_filter(move |path| {
+                let ok = token.admits(path);
+                if !ok {
+                    refused.fetch_add(1, Ordering::Relaxed);
+                }
+                ok
+            })
+            .parameter_handler(params.clone())
+            .listener(params.clone())
+            .start()
+            .await
+            .with_context(|| format!("serving on 127.0.0.1:{}", a.port))?
+    };
     let port = server.port();
     let _ = server_cell.set(server);
-    // The one line `teleop up` waits for (and a user reads).
-    println!("view: ws://127.0.0.1:{port} (run {run}; open it in Foxglove: Open connection → Foxglove WebSocket)");
+    let url = token.url(port);
+    if let Some(f) = &a.url_file {
+        // Whole or not at all: a client polls for the file.
+        let tmp = f.with_extension("partial");
+        teleop_shell::security::write_private(&tmp, &format!("{url}\n"))
+            .and_then(|()| {
+                std::fs::rename(&tmp, f).map_err(|source| teleop_shell::ShellError::Io {
+                    path: f.clone(),
+                    source,
+                })
+            })
+            .with_context(|| format!("writing {}", f.display()))?;
+    }
+    // The one line `teleop up` waits for (and a user reads). The token is a secret: this
+    // line goes to the console only (`teleop up` keeps it out of logs/view.log).
+    println!(
+        "view: {url} (run {run}; {}; open it in Foxglove: Open connection → Foxglove WebSocket)",
+        if control {
+            "its clients may change the channel"
+        } else {
+            "read-only"
+        }
+    );
     use std::io::Write;
     let _ = std::io::stdout().flush();
 
@@ -285,8 +349,11 @@ async fn serve(a: ViewArgs) -> Result<()> {
     .await
     .context("the feed thread panicked")??;
     report.inbox_dropped = dropped.load(Ordering::Relaxed);
+    report.connections_refused = refused.load(Ordering::Relaxed);
+    report.control = control;
     report.parameter_sets = params.sets.load(Ordering::Relaxed);
     report.parameter_refusals = params.refusals.load(Ordering::Relaxed);
+    report.parameter_refusals_read_only = params.read_only_refusals.load(Ordering::Relaxed);
     if let Some(m) = record {
         if let Some(p) = &a.record {
             report.record = Some(p.display().to_string());
@@ -491,8 +558,41 @@ struct Params {
     session: zenoh::Session,
     run: RunId,
     server: Arc<OnceLock<WebSocketServerHandle>>,
+    /// Whether clients may change the channel; without it nothing is asked of the emulator.
+    control: bool,
     sets: Arc<AtomicU64>,
     refusals: Arc<AtomicU64>,
+    read_only_refusals: Arc<AtomicU64>,
+}
+
+/// What a read-only view tells its clients (a status at connect, and at every request).
+const READ_ONLY: &str = "read-only view: the channel's settings are not listed and cannot be changed (start it with teleop up --view-control, or teleop view --operator-config OUT/zenoh/operator.json5)";
+
+/// The secret a client must hold to connect: 128 random bits, as the URL path `/<hex>`.
+#[derive(Clone)]
+struct Token(Arc<str>);
+
+impl std::fmt::Debug for Token {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Token(..)")
+    }
+}
+
+impl Token {
+    fn generate() -> Result<Self> {
+        let hex = teleop_shell::security::random_hex(16).context("making the view's token")?;
+        Ok(Self(format!("/{hex}").into()))
+    }
+
+    /// Whether an upgrade request's path is `/<token>`, compared in constant time.
+    fn admits(&self, path: &str) -> bool {
+        let (a, b) = (path.as_bytes(), self.0.as_bytes());
+        a.len() == b.len() && a.iter().zip(b).fold(0u8, |d, (x, y)| d | (x ^ y)) == 0
+    }
+
+    fn url(&self, port: u16) -> String {
+        format!("ws://127.0.0.1:{port}{}", self.0)
+    }
 }
 
 impl std::fmt::Debug for Params {
@@ -604,6 +704,10 @@ fn filter(all: Vec<Parameter>, names: &[String]) -> Vec<Parameter> {
 
 impl Params {
     fn get_now(&self, names: Vec<String>, responder: GetParametersResponder) {
+        if !self.control {
+            self.status(Status::warning(READ_ONLY));
+            return responder.respond(Vec::new());
+        }
         match self.current() {
             Ok(all) => responder.respond(filter(all, &names)),
             Err(e) => {
@@ -617,6 +721,16 @@ impl Params {
         let names: Vec<String> = parameters.iter().map(|p| p.name.clone()).collect();
         let lines: Vec<String> = parameters.iter().filter_map(line_of).collect();
         self.sets.fetch_add(1, Ordering::Relaxed);
+        if !self.control {
+            self.refusals.fetch_add(1, Ordering::Relaxed);
+            self.read_only_refusals.fetch_add(1, Ordering::Relaxed);
+            tracing::warn!(
+                parameters = parameters.len(),
+                "a client asked a read-only view to change the channel"
+            );
+            self.status(Status::error(READ_ONLY));
+            return responder.respond(Vec::new());
+        }
         match self.query(self.run.channel_set(), Some(lines.join("\n"))) {
             Ok(reply) => {
                 tracing::info!(%reply, "channel changed from Foxglove");
@@ -637,6 +751,14 @@ impl Params {
                 responder.respond(filter(all, &names));
             }
             Err(_) => responder.respond(Vec::new()),
+        }
+    }
+}
+
+impl ServerListener for Params {
+    fn on_client_connect(&self) {
+        if !self.control {
+            self.status(Status::info(READ_ONLY));
         }
     }
 }
@@ -673,6 +795,25 @@ impl ParameterHandler for Params {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_the_token_path_is_admitted() {
+        let t = Token::generate().expect("token");
+        let path = t.0.to_string();
+        assert_eq!(path.len(), 33, "{path}");
+        assert!(t.admits(&path));
+        assert!(!t.admits("/"));
+        assert!(!t.admits(""));
+        assert!(!t.admits(&format!("{path}/")));
+        assert!(!t.admits(&format!("{path}?x=1")));
+        assert!(!t.admits(&path[..32]));
+        let mut other = path.clone().into_bytes();
+        other[32] = if other[32] == b'0' { b'1' } else { b'0' };
+        assert!(!t.admits(std::str::from_utf8(&other).expect("utf-8")));
+        assert_ne!(Token::generate().expect("token").0, t.0);
+        assert_eq!(t.url(8765), format!("ws://127.0.0.1:8765{path}"));
+        assert_eq!(format!("{t:?}"), "Token(..)");
+    }
 
     #[test]
     fn settings_flatten_to_dotted_names_and_back_to_lines() {

@@ -4,13 +4,17 @@
 // after the run) or SECONDS pass, and, with SET (`name=value`), reads the parameters once
 // the first /sync message came, sets that one, and reads the answer.
 //
-//   node foxglove-client.cjs NODE_MODULES ws://127.0.0.1:PORT SECONDS [name=value]
+//   node foxglove-client.cjs NODE_MODULES URL_FILE SECONDS [name=value]
+//
+// URL_FILE holds the view's URL, token included (`teleop up --view` writes OUT/view.url):
+// the token is a secret, so it is not on this command line.
 //
 // Prints one JSON object on stdout: {"counts": {topic: n}, "first_ms": {topic: t},
 // "last_ms": {topic: t}, "schemas": {topic: "encoding/schemaName"}, "before": [...],
 // "after": [...], "statuses": [...], "closed": bool}
 const path = require("path");
-const [modules, url, seconds, set] = process.argv.slice(2);
+const [modules, urlFile, seconds, set] = process.argv.slice(2);
+const url = require("fs").readFileSync(urlFile, "utf8").trim();
 const { FoxgloveClient } = require(path.join(modules, "@foxglove/ws-protocol"));
 const WebSocket = require(path.join(modules, "ws"));
 

@@ -481,7 +481,8 @@ pub fn python() -> PathBuf {
 }
 
 /// The Python packages the foreign-client tests use, pinned.
-pub const PYTHON_PACKAGES: &[&str] = &["eclipse-zenoh==1.10.2", "mcap==1.6.0"];
+pub const PYTHON_PACKAGES: &[&str] =
+    &["eclipse-zenoh==1.10.2", "mcap==1.6.0", "websockets==15.0.1"];
 
 /// The Node packages of the Foxglove client test, pinned: the protocol's own client
 /// library and the WebSocket it runs over.

@@ -5,9 +5,10 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use teleop_tests::{
-    free_port, json, node_modules, out_dir, python, realtime_slot, teleop, workspace, Proc,
+    free_port, json, node_modules, out_dir, python, realtime_slot, teleop, wait_for_file,
+    workspace, Proc,
 };
 
 const LIMIT: Duration = Duration::from_secs(120);
@@ -385,6 +386,7 @@ fn the_foxglove_client_library_sees_every_topic_and_sets_the_delay() {
         &[
             "up".into(),
             "--view".into(),
+            "--view-control".into(),
             "--view-port".into(),
             port.to_string(),
             "--record".into(),
@@ -396,15 +398,9 @@ fn the_foxglove_client_library_sees_every_topic_and_sets_the_delay() {
         ],
         &dir,
     );
-    let t0 = Instant::now();
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(30),
-            "the view never listened: {}",
-            up.stderr_text()
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    // The view writes its URL, token included, once it serves.
+    let url_file = run.join("view.url");
+    wait_for_file(&url_file, Duration::from_secs(30));
     let script = workspace().join("tests/clients/foxglove-client.cjs");
     let mut client = Proc::spawn(
         "foxglove-client",
@@ -412,7 +408,7 @@ fn the_foxglove_client_library_sees_every_topic_and_sets_the_delay() {
         &[
             script.display().to_string(),
             nm.display().to_string(),
-            format!("ws://127.0.0.1:{port}"),
+            url_file.display().to_string(),
             "60".into(),
             "channel.to_slave.delay_ms=700".into(),
         ],
@@ -466,6 +462,8 @@ fn the_foxglove_client_library_sees_every_topic_and_sets_the_delay() {
     assert_eq!(v["rows"], serde_json::json!([steps, steps]), "{v}");
     assert_eq!(v["rows_missed"], serde_json::json!([0, 0]), "{v}");
     assert_eq!(v["parameter_sets"], 1);
+    assert_eq!(v["parameter_refusals"], 0);
+    assert_eq!(v["control"], true);
     assert!(v["max_clients"].as_u64() >= Some(1));
     let r = read_mcap(&live);
     for t in PER_STEP {
@@ -487,4 +485,139 @@ fn the_foxglove_client_library_sees_every_topic_and_sets_the_delay() {
     assert!(py["attachments"]
         .as_array()
         .is_some_and(|a| a.iter().any(|n| n == "view.json")));
+}
+
+#[test]
+fn the_view_refuses_a_client_without_its_token_and_a_read_only_view_changes_nothing() {
+    let _slot = realtime_slot();
+    let nm = node_modules();
+    let node = node();
+    let py = python();
+    let dir = out_dir("view-access");
+    let run = dir.join("run");
+    let port = free_port();
+    let steps = 4000u64;
+    // The default: a read-only view (observer identity), reachable with its token only.
+    let mut up = Proc::spawn(
+        "up",
+        "teleop",
+        &[
+            "up".into(),
+            "--view".into(),
+            "--view-port".into(),
+            port.to_string(),
+            "--set".into(),
+            "duration_s=4".into(),
+            "--out".into(),
+            run.display().to_string(),
+        ],
+        &dir,
+    );
+    let url_file = run.join("view.url");
+    wait_for_file(&url_file, Duration::from_secs(30));
+    let url = std::fs::read_to_string(&url_file).expect("view.url");
+    let url = url.trim();
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&url_file)
+            .expect("view.url")
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o777, 0o600, "view.url mode {mode:o}");
+    }
+    let token = url
+        .strip_prefix(&format!("ws://127.0.0.1:{port}/"))
+        .unwrap_or_else(|| panic!("{url}"));
+    assert!(
+        token.len() == 32 && token.bytes().all(|b| b.is_ascii_hexdigit()),
+        "{url}"
+    );
+    // A client holding nothing, and one guessing a token of the right form: each tries to
+    // set the delay toward the slave to 5 ms.
+    let anonymous = format!("ws://127.0.0.1:{port}");
+    let guess = format!("ws://127.0.0.1:{port}/{}", "0".repeat(32));
+    let script = workspace().join("tests/clients/anonymous-view.py");
+    let mut intruder = Proc::spawn(
+        "anonymous-view",
+        py.to_str().expect("utf-8"),
+        &[script.display().to_string(), anonymous, guess],
+        &dir,
+    );
+    intruder.expect_success(Duration::from_secs(60));
+    let tried: serde_json::Value = serde_json::from_str(&intruder.stdout_text())
+        .unwrap_or_else(|e| panic!("{e}: {}", intruder.stdout_text()));
+    println!("without the token: {tried}");
+    for t in tried.as_array().expect("attempts") {
+        assert_eq!(t["refused"], true, "{t}");
+        assert_eq!(t["status"], 401, "{t}");
+    }
+    // The token's holder reads everything, is told the view is read-only, and the change
+    // it asks for is refused.
+    let client_script = workspace().join("tests/clients/foxglove-client.cjs");
+    let mut client = Proc::spawn(
+        "foxglove-client",
+        node.to_str().expect("utf-8"),
+        &[
+            client_script.display().to_string(),
+            nm.display().to_string(),
+            url_file.display().to_string(),
+            "60".into(),
+            "channel.to_slave.delay_ms=5".into(),
+        ],
+        &dir,
+    );
+    up.expect_success(LIMIT);
+    client.expect_success(Duration::from_secs(70));
+    let c: serde_json::Value = serde_json::from_str(&client.stdout_text())
+        .unwrap_or_else(|e| panic!("{e}: {}", client.stdout_text()));
+    // Every topic but `/events`: nothing changed the channel, and this run has no safe
+    // behaviour to report.
+    for t in TOPICS.iter().filter(|t| **t != "/events") {
+        assert!(
+            c["counts"][t].as_u64().unwrap_or(0) > 0,
+            "{t}: {}",
+            c["counts"]
+        );
+    }
+    assert_eq!(c["counts"]["/events"], serde_json::Value::Null, "{c}");
+    assert_eq!(c["before"], serde_json::json!([]), "{c}");
+    assert_eq!(c["after"], serde_json::json!([]), "{c}");
+    let statuses = c["statuses"].as_array().expect("statuses");
+    assert!(
+        statuses
+            .iter()
+            .any(|s| s.as_str().is_some_and(|s| s.starts_with("read-only view"))),
+        "{statuses:?}"
+    );
+    // Nothing changed the channel; the view counted the refusals.
+    // (`channel.json` and `summary.json` leave out an empty list of changes.)
+    let ch = json(&run.join("channel.json"));
+    assert_eq!(ch["changes"], serde_json::Value::Null, "{ch}");
+    assert_eq!(ch["rx_from_master"]["accepted"], steps, "{ch}");
+    let s = json(&run.join("summary.json"));
+    assert_eq!(s["channel_changes"], serde_json::Value::Null, "{s}");
+    let v = json(&run.join("view.json"));
+    println!("view.json: {v}");
+    assert_eq!(v["control"], false, "{v}");
+    assert_eq!(v["connections_refused"], 2, "{v}");
+    assert_eq!(v["parameter_sets"], 1, "{v}");
+    assert_eq!(v["parameter_refusals"], 1, "{v}");
+    assert_eq!(v["parameter_refusals_read_only"], 1, "{v}");
+    assert_eq!(v["rows"], serde_json::json!([steps, steps]), "{v}");
+    // The token stays out of the logs and the run's reports.
+    for e in std::fs::read_dir(run.join("logs")).expect("logs") {
+        let p = e.expect("entry").path();
+        let text = std::fs::read_to_string(&p).unwrap_or_default();
+        assert!(!text.contains(token), "{} holds the token", p.display());
+    }
+    for f in [
+        "summary.json",
+        "view.json",
+        "channel.json",
+        "master.json",
+        "slave.json",
+    ] {
+        let text = std::fs::read_to_string(run.join(f)).expect(f);
+        assert!(!text.contains(token), "{f} holds the token");
+    }
 }

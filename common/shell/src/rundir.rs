@@ -37,6 +37,9 @@ pub const SUMMARY_JSON: &str = "summary.json";
 pub const SCENARIO_TOML: &str = "scenario.toml";
 /// What the live view (`teleop view`, `teleop up --view`) received and showed.
 pub const VIEW_JSON: &str = "view.json";
+/// The live view's URL with its token (mode 0600, written by `teleop up --view` while the
+/// view serves; a secret, so not one of [`RUN_FILES`]).
+pub const VIEW_URL: &str = "view.url";
 /// Every file a run writes.
 pub const RUN_FILES: [&str; 8] = [
     MASTER_CSV,

@@ -221,7 +221,8 @@ impl std::fmt::Debug for Credentials {
     }
 }
 
-fn random_hex(bytes: usize) -> Result<String, ShellError> {
+/// `bytes` random bytes from the OS, as lowercase hex.
+pub fn random_hex(bytes: usize) -> Result<String, ShellError> {
     use std::io::Read;
     let path = Path::new("/dev/urandom");
     let mut buf = vec![0u8; bytes];
