@@ -38,12 +38,14 @@ use std::time::{Duration, Instant};
 use teleop_common::admit::{self, Implausible};
 use teleop_common::channel::schedule;
 use teleop_common::channel::Delivery as Delivered;
+use teleop_common::channel::Network;
 use teleop_common::codec::Bound;
 use teleop_common::codec::{self, ClockKind, Message, RunInfo, Stop, StopReason};
-use teleop_common::keys::Participant;
 use teleop_common::lookahead::{self, Lookahead, Offered};
 use teleop_common::msg::StateSample;
-use teleop_common::sim::{self, Network, RxStats};
+use teleop_common::sim::RxStats;
+use teleop_common::stats::Hist;
+use teleop_common::who::{Participant, Role};
 use teleop_shell::args::EmulatorConfig;
 use teleop_shell::clock::{WallClock, SPIN_MARGIN};
 use teleop_shell::ingress::{Handover, Inlet};
@@ -54,7 +56,6 @@ use teleop_shell::report::{
 use teleop_shell::session::{self, announce, put, Delivery, Event, Events};
 use teleop_shell::shutdown::Shutdown;
 use teleop_shell::side::{check_run_info, count_rejection, LOCKSTEP_RESEND};
-use teleop_shell::stats::Hist;
 use teleop_shell::{Progress, ShellError};
 use zenoh::pubsub::Publisher;
 use zenoh::query::{Query, QueryTarget};
@@ -115,10 +116,7 @@ pub async fn run(
             Handover::Fifo(INLET_CAPACITY),
         )),
     ];
-    for (role, inlet) in [sim::Role::Master, sim::Role::Slave]
-        .into_iter()
-        .zip(&inlets)
-    {
+    for (role, inlet) in [Role::Master, Role::Slave].into_iter().zip(&inlets) {
         match run.clock {
             ClockKind::Realtime => {
                 events
@@ -133,10 +131,8 @@ pub async fn run(
         }
     }
     events.presence(&session, &run.run_id).await?;
-    let to_master =
-        session::publisher(&session, run.run_id.inbox(sim::Role::Master), delivery).await?;
-    let to_slave =
-        session::publisher(&session, run.run_id.inbox(sim::Role::Slave), delivery).await?;
+    let to_master = session::publisher(&session, run.run_id.inbox(Role::Master), delivery).await?;
+    let to_slave = session::publisher(&session, run.run_id.inbox(Role::Slave), delivery).await?;
     // Whether each side's subscription is known, kept by Zenoh's matching callbacks so the
     // release loop reads an atomic, not the routing tables (to slave, to master).
     let subscribed = [
@@ -258,15 +254,6 @@ pub async fn run(
     }
     result?;
     Ok(report)
-}
-
-/// Index of a side in per-side arrays.
-fn idx(p: Participant) -> Option<usize> {
-    match p {
-        Participant::Master => Some(0),
-        Participant::Slave => Some(1),
-        Participant::Emulator => None,
-    }
 }
 
 struct Emulator {
@@ -559,7 +546,7 @@ impl Emulator {
     fn lockstep(&mut self) -> Result<(), ShellError> {
         let scn = self.cfg.run.scenario.clone();
         let steps = scn.steps();
-        let mut progress = Progress::new("emulator", steps, scn.dt_s);
+        let mut progress = Progress::new(Participant::Emulator.as_str(), steps, scn.dt_s);
         let mut last = Instant::now();
         let mut resent_at = Instant::now();
         // Per side: the messages sent and not yet taken (order, bytes), to send again
@@ -624,7 +611,9 @@ impl Emulator {
             };
             match ev {
                 Event::Data { from, bytes, .. } => {
-                    let Some(i) = idx(from) else { continue };
+                    let Some(i) = from.role().map(Role::index) else {
+                        continue;
+                    };
                     self.lockstep_time.messages_in += 1;
                     let decoded = codec::decode(&bytes);
                     let t2 = LockstepTime::lap(&mut self.lockstep_time.decode_s, t1);
@@ -748,7 +737,7 @@ impl Emulator {
         let end_ns = scn.steps().saturating_mul(scn.dt_ns());
         let epoch = self.epoch_unix_ns;
         let mut out = Vec::new();
-        let mut progress = Progress::new("emulator", scn.steps(), scn.dt_s);
+        let mut progress = Progress::new(Participant::Emulator.as_str(), scn.steps(), scn.dt_s);
         let dt_ns = scn.dt_ns().max(1);
         for inlet in &self.inlets {
             inlet.set_epoch(epoch);
@@ -836,10 +825,11 @@ impl Emulator {
                 // a change at tick K concerns the samples stamped K·dt on, as in `teleop
                 // sim`, however late they arrive.
                 let origin = ((a.sample.t_s * 1e9).max(0.0) as u64).min(at);
-                self.la.net.apply_due_to(origin, i == 0);
+                let d = Role::of_index(i).outgoing();
+                self.la.net.apply_due_to(origin, d);
                 self.la
                     .net
-                    .direction_mut(i == 0)
+                    .direction_mut(d)
                     .push_from(at, origin, a.sample.seq, a.sample);
             }
         }
@@ -874,7 +864,7 @@ impl Emulator {
     fn serve_queries(&mut self, tick: u64) {
         while let Some(q) = self.queries.pop() {
             let key = q.key_expr().clone();
-            if key.as_str().ends_with("/channel/config") {
+            if key.as_str() == self.cfg.run.run_id.channel_config() {
                 let body = format!(
                     "# the channel in force at tick {tick} of run {}\n{}",
                     self.cfg.run.run_id,
@@ -890,15 +880,10 @@ impl Emulator {
                 .map(|p| String::from_utf8_lossy(&p.to_bytes()).into_owned())
                 .unwrap_or_default();
             let dt_s = self.cfg.run.scenario.dt_s;
-            let result = schedule::parse_live(&text, tick, "live")
-                .map_err(|e| schedule::SetError {
-                    key: e.key,
-                    message: e.message,
-                })
-                .and_then(|changes| {
-                    let applied: Vec<_> = changes.iter().map(|c| c.applied(dt_s)).collect();
-                    self.la.net.queue_live(changes).map(|()| applied)
-                });
+            let result = schedule::parse_live(&text, tick, "live").and_then(|changes| {
+                let applied: Vec<_> = changes.iter().map(|c| c.applied(dt_s)).collect();
+                self.la.net.queue_live(changes).map(|()| applied)
+            });
             match result {
                 Ok(applied) => {
                     tracing::info!(tick, changes = ?applied, "live change");

@@ -4,7 +4,7 @@
 use anyhow::Context;
 use clap::Parser;
 use std::process::ExitCode;
-use teleop_common::keys::Participant;
+use teleop_common::who::Participant;
 use teleop_shell::args::EmulatorArgs;
 use teleop_shell::shutdown::Shutdown;
 

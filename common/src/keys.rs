@@ -19,51 +19,10 @@
 //! Nothing here touches Zenoh: these are strings, checked so that a run id cannot
 //! inject wildcards or extra chunks.
 
-use crate::sim::Role;
+use crate::who::{Participant, Role};
 
 /// First chunk of every key.
 pub const PREFIX: &str = "teleop";
-
-/// A participant of a run, as named in keys.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Participant {
-    /// The master side.
-    Master,
-    /// The slave side.
-    Slave,
-    /// The channel emulator.
-    Emulator,
-}
-
-impl Participant {
-    /// The key chunk.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Master => "master",
-            Self::Slave => "slave",
-            Self::Emulator => "emulator",
-        }
-    }
-
-    /// Parses a key chunk.
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "master" => Some(Self::Master),
-            "slave" => Some(Self::Slave),
-            "emulator" => Some(Self::Emulator),
-            _ => None,
-        }
-    }
-}
-
-impl From<Role> for Participant {
-    fn from(r: Role) -> Self {
-        match r {
-            Role::Master => Self::Master,
-            Role::Slave => Self::Slave,
-        }
-    }
-}
 
 /// Why a string is not a run id.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

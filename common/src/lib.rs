@@ -20,6 +20,7 @@
 //! - [`stats`]: bounded-memory histograms (delays, loop timing).
 //! - [`codec`]: the versioned wire format; [`keys`]: every Zenoh key expression.
 //! - [`admit`]: what a receiver accepts (content rules that hold without authentication).
+//! - [`who`]: who is who: the sides, the participants, the channel's directions.
 
 pub mod admit;
 pub mod channel;
@@ -39,4 +40,5 @@ pub mod safe;
 pub mod scenario;
 pub mod sim;
 pub mod stats;
+pub mod who;
 pub mod world;

@@ -7,8 +7,6 @@
 //! only, 0 for the other controllers).
 //! Floats are written in shortest round-trip form, so equal runs give equal bytes.
 
-use std::io::Write;
-
 /// Column names, in order.
 pub const COLUMNS: [&str; 24] = [
     "t", "q1", "q2", "dq1", "dq2", "ddq1", "ddq2", "tau1", "tau2", "tau_ext1", "tau_ext2", "tr",
@@ -127,11 +125,6 @@ impl Log {
     pub fn values_from(&self, from: usize) -> &[f64] {
         let w = self.header.len();
         &self.data[(from * w).min(self.data.len())..]
-    }
-
-    /// Writes the CSV to `w`.
-    pub fn write_csv<W: Write>(&self, mut w: W) -> std::io::Result<()> {
-        w.write_all(&self.to_csv())
     }
 
     /// Parses CSV text written by [`Log::to_csv`] (or any numeric CSV with a header).

@@ -22,10 +22,12 @@
 //! sample already pushed nor a tick already issued.
 
 use crate::channel::Delivery;
+use crate::channel::Network;
 use crate::codec::{Steps, MAX_MESSAGE_BYTES};
 use crate::msg::{Layout, StateSample};
 use crate::scenario::Scenario;
-use crate::sim::{Network, SimError};
+use crate::sim::SimError;
+use crate::who::Role;
 
 /// The order to run one tick: the incoming channel's new bound if it changed, the
 /// deliveries due (in delivery order), then the step.
@@ -147,10 +149,10 @@ impl Lookahead {
         if s.seq > next || next >= self.steps {
             return Offered::Ahead;
         }
-        let to_slave = i == 0;
+        let d = Role::of_index(i).outgoing();
         let at = s.seq.saturating_mul(self.dt_ns);
-        self.net.apply_due_to(at, to_slave);
-        self.net.direction_mut(to_slave).push(at, s.seq, *s);
+        self.net.apply_due_to(at, d);
+        self.net.direction_mut(d).push(at, s.seq, *s);
         self.pushed[i] += 1;
         Offered::Pushed
     }
@@ -170,7 +172,9 @@ impl Lookahead {
         } else {
             (p - 1).saturating_mul(self.dt_ns) + 1
         };
-        let earliest = self.net.earliest_delivery_ns(r == 1, push);
+        let earliest = self
+            .net
+            .earliest_delivery_ns(Role::of_index(r).incoming(), push);
         let mut h = earliest.div_ceil(self.dt_ns);
         if let Some(limit) = self.limit {
             h = h.min(p.saturating_add(limit));
@@ -184,16 +188,16 @@ impl Lookahead {
     pub fn issue(&mut self, r: usize, max: u64, out: &mut Vec<TickOrder>) -> u64 {
         let h = self.horizon(r).min(self.issued[r].saturating_add(max));
         let from = 1 - r;
-        let to_slave = r == 1;
+        let d = Role::of_index(r).incoming();
         let p = self.pushed[from];
         let input = p.checked_sub(1).map(|k| k.saturating_mul(self.dt_ns));
         let n = h.saturating_sub(self.issued[r]);
         for k in self.issued[r]..h {
             let now = k.saturating_mul(self.dt_ns);
-            let bound_s = self.net.bound_update(to_slave, now).map(|b| b.0);
+            let bound_s = self.net.bound_update(d, now).map(|b| b.0);
             self.scratch.clear();
             self.net
-                .direction_mut(to_slave)
+                .direction_mut(d)
                 .poll_ahead(input, now, &mut self.scratch);
             out.push(TickOrder {
                 k,
@@ -222,7 +226,7 @@ impl Lookahead {
         for i in 0..2 {
             if self.pushed[i] == self.steps {
                 self.net
-                    .direction_mut(i == 0)
+                    .direction_mut(Role::of_index(i).outgoing())
                     .poll_ahead(Some(at), at, &mut self.scratch);
             }
         }
@@ -367,7 +371,8 @@ mod tests {
 
     use super::*;
     use crate::rng::Rng;
-    use crate::sim::{self, Role, Side};
+    use crate::sim::{self, Side};
+    use crate::who::Role;
     use proptest::prelude::*;
 
     /// Runs `scn` as the emulator and two sides would, in one process: at each turn a

@@ -53,28 +53,6 @@ pub fn sync_error_deg(master: &Log, slave: &Log) -> Result<Vec<f64>, LogError> {
         .collect())
 }
 
-/// Earliest `t[i]` such that `err[j] ≤ tol` for every `j ≥ i`; None when the last sample
-/// is above `tol` (or not finite).
-pub fn settle_time(t: &[f64], err: &[f64], tol: f64) -> Option<f64> {
-    let n = t.len().min(err.len());
-    let mut first_ok = None;
-    for i in (0..n).rev() {
-        if err[i] <= tol {
-            first_ok = Some(i);
-        } else {
-            break;
-        }
-    }
-    first_ok.map(|i| t[i])
-}
-
-/// Value of `v` at the last sample with `t ≤ at` (over the samples both series have).
-pub fn value_at(t: &[f64], v: &[f64], at: f64) -> Option<f64> {
-    let n = t.len().min(v.len());
-    let i = t[..n].partition_point(|x| *x <= at + 1e-12);
-    (i > 0).then(|| v[i - 1])
-}
-
 /// Parameter error series of one side's log against the true θ.
 pub fn param_error(log: &Log, theta: [f64; 3]) -> Result<Vec<f64>, LogError> {
     let cols: Result<Vec<Vec<f64>>, LogError> = ["theta1", "theta2", "theta3"]
@@ -557,16 +535,5 @@ mod tests {
         );
         assert!(m.port_energy_slave_j.is_some_and(|e| e.abs() < 1e-12));
         assert_eq!(m.channel_energy_j, Some(e + 0.0));
-    }
-
-    #[test]
-    fn settle_is_the_last_entry_into_the_band() {
-        let t = [0.0, 1.0, 2.0, 3.0, 4.0];
-        assert_eq!(settle_time(&t, &[5.0, 1.0, 3.0, 1.0, 0.5], 2.0), Some(3.0));
-        assert_eq!(settle_time(&t, &[1.0, 1.0, 1.0, 1.0, 1.0], 2.0), Some(0.0));
-        assert_eq!(settle_time(&t, &[1.0, 1.0, 1.0, 1.0, 3.0], 2.0), None);
-        assert_eq!(settle_time(&t, &[1.0, 1.0, 1.0, 1.0, f64::NAN], 2.0), None);
-        assert_eq!(value_at(&t, &[0.0, 1.0, 2.0, 3.0, 4.0], 1.8), Some(1.0));
-        assert_eq!(value_at(&t, &[0.0, 1.0, 2.0, 3.0, 4.0], -1.0), None);
     }
 }

@@ -120,7 +120,8 @@ fn scratch_dir(tag: &str) -> PathBuf {
 /// directly (the channel is not part of a side's step), interleaved over `runs` rounds.
 fn bench_controllers(runs: usize) -> Result<()> {
     use teleop_common::control::ControllerKind;
-    use teleop_common::sim::{Role, Side};
+    use teleop_common::sim::Side;
+    use teleop_common::who::Role;
     let runs = runs.max(1);
     let tasks = [
         ("paper-free", crate::paper::FREE),
@@ -454,14 +455,14 @@ fn bench_router(a: &BenchArgs) -> Result<()> {
                 let _ = std::fs::remove_dir_all(&out);
                 let run_id = format!("bench-{}-{tag}-{n}-{i}", std::process::id());
                 let direct = format!("tcp/127.0.0.1:{}", crate::up::free_port()?);
-                for (name, program) in crate::up::PROGRAMS {
+                for (who, program) in crate::up::PROGRAMS {
                     let mut c = Command::new(dir.join(program));
                     c.arg("--insecure");
                     if via_router {
                         c.arg("--zenoh-config")
                             .arg(&client)
                             .args(["--connect", &endpoint]);
-                    } else if name == "emulator" {
+                    } else if who == teleop_common::who::Participant::Emulator {
                         // The default deployment: the emulator listens, the sides connect.
                         c.args(["--listen", &direct]);
                     } else {
@@ -850,7 +851,7 @@ fn bench_soak(a: &BenchArgs) -> Result<()> {
         if let Some(l) = &r.loop_stats {
             println!(
                 "  loop {:<6} steps {} of {}, log rows lost {} | lateness p50 {:.0} / p99 {:.0} / max {:.0} µs, last step {:.0} µs late | missed deadlines {} in {} stalls | step p99.9 {:.1} / max {:.1} µs, of which the hand-over to the publisher p99.9 {:.1} / max {:.1} µs; the put on its own thread p99.9 {:.1} / max {:.1} µs",
-                r.role_name(),
+                r.role.as_str(),
                 r.steps,
                 r.steps_planned,
                 r.log_rows_lost,
@@ -1160,12 +1161,10 @@ fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
         let out = tmp.join(format!("hand-{r}"));
         let t0 = Instant::now();
         let mut children = Vec::new();
-        for (name, program) in crate::up::PROGRAMS {
-            let who =
-                teleop_shell::security::Identity::parse(name).context("an identity per process")?;
+        for (who, program) in crate::up::PROGRAMS {
             let mut c = Command::new(dir.join(program));
             c.arg("--zenoh-config")
-                .arg(kit.join(teleop_shell::security::config_file(who)))
+                .arg(kit.join(teleop_shell::security::config_file(who.into())))
                 .args(["--run-id", &run_id, "--clock", "sim", "--out"])
                 .arg(&out)
                 .args(["--exit-with-parent", &std::process::id().to_string()]);

@@ -16,7 +16,8 @@ use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 use teleop_common::keys::RunId;
 use teleop_shell::security::{
-    private_dir, write_kit, write_private, Auth, CertFiles, Credentials, Kit, Topology, IDENTITIES,
+    private_dir, write_kit, write_private, Auth, CertFiles, Credentials, Identity, Kit, Topology,
+    IDENTITIES,
 };
 
 /// Options both commands share.
@@ -141,7 +142,7 @@ pub fn make_certs(dir: &Path, hosts: &[String]) -> Result<()> {
         .map(|i| i.as_str())
         .chain(std::iter::once(ROUTER_CERT));
     for name in names {
-        let listener = name == "emulator" || name == ROUTER_CERT;
+        let listener = name == Identity::Emulator.as_str() || name == ROUTER_CERT;
         let sans: Vec<String> = if listener {
             ["localhost", "127.0.0.1", "::1"]
                 .iter()

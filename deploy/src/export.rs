@@ -13,7 +13,7 @@ use std::sync::Arc;
 use std::time::Instant;
 use teleop_common::log::{RowReader, COLUMNS};
 use teleop_common::scenario::Scenario;
-use teleop_common::sim::Role;
+use teleop_common::who::Role;
 use teleop_shell::report::{ChannelStatus, EmulatorReport};
 
 /// `teleop export RUN_DIR --mcap FILE.mcap [--snapshot FILE.png [--at T]]`

@@ -10,13 +10,14 @@
 
 use crate::plot::{Figure, Formats, Panel};
 use crate::pool::{cores, par_map};
-use crate::report::{self, RunData, Side};
+use crate::report::{self, RunData};
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use teleop_common::metrics::Metrics;
 use teleop_common::scenario::Scenario;
+use teleop_common::who::Role;
 
 /// `teleop paper [--out DIR] [--jobs N] [--runs DIR] [--no-svg]`
 #[derive(clap::Args, Debug, Clone)]
@@ -274,10 +275,10 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
                 ),
                 cols: 2,
                 panels: vec![
-                    report::estimates_panel(fd, Side::Master, "(a) ACGT — master"),
-                    report::estimates_panel(fd, Side::Slave, "(a) ACGT — slave"),
-                    report::estimates_panel(fd_ac, Side::Master, "(b) AC — master"),
-                    report::estimates_panel(fd_ac, Side::Slave, "(b) AC — slave"),
+                    report::estimates_panel(fd, Role::Master, "(a) ACGT — master"),
+                    report::estimates_panel(fd, Role::Slave, "(a) ACGT — slave"),
+                    report::estimates_panel(fd_ac, Role::Master, "(b) AC — master"),
+                    report::estimates_panel(fd_ac, Role::Slave, "(b) AC — slave"),
                 ],
                 size: (1400, 1140),
             },
@@ -315,7 +316,7 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
             "fig09_torques_contact",
             single(report::torques_panel(
                 c,
-                Side::Slave,
+                Role::Slave,
                 "Fig. 9 — slave control torques, wall contact, ACGT, no delay",
             )),
         ),
@@ -323,7 +324,7 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
             "fig10_estimates_contact",
             single(report::estimates_panel(
                 c,
-                Side::Slave,
+                Role::Slave,
                 "Fig. 10 — slave estimates, wall contact, ACGT, no delay",
             )),
         ),
@@ -331,7 +332,7 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
             "fig11_estimates_contact_ac",
             single(report::estimates_panel(
                 c_ac,
-                Side::Slave,
+                Role::Slave,
                 "Fig. 11 — slave estimates, wall contact, AC, no delay",
             )),
         ),
@@ -339,8 +340,8 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
             "fig12_poses_contact",
             pair(
                 "Fig. 12 — poses during the wall-contact task, ACGT, no delay",
-                report::poses_panel(c, Side::Master, "master"),
-                report::poses_panel(c, Side::Slave, "slave"),
+                report::poses_panel(c, Role::Master, "master"),
+                report::poses_panel(c, Role::Slave, "slave"),
             ),
         ),
         (

@@ -20,6 +20,7 @@ use teleop_common::log::Log;
 use teleop_common::metrics::{Metrics, MetricsSpec};
 use teleop_common::model::{RobotModel, TwoLink, TwoLinkParams};
 use teleop_common::scenario::Scenario;
+use teleop_common::who::Role;
 use teleop_common::world::Wall;
 
 /// `teleop report RUN_DIR [--out DIR]`
@@ -71,15 +72,15 @@ pub fn figures(d: &RunData) -> Vec<(&'static str, Figure)> {
         (
             "estimates",
             both(
-                estimates_panel(d, Side::Master, "Parameter estimates — master"),
-                estimates_panel(d, Side::Slave, "Parameter estimates — slave"),
+                estimates_panel(d, Role::Master, "Parameter estimates — master"),
+                estimates_panel(d, Role::Slave, "Parameter estimates — slave"),
             ),
         ),
         (
             "torques",
             both(
-                torques_panel(d, Side::Master, "Control torques — master"),
-                torques_panel(d, Side::Slave, "Control torques — slave"),
+                torques_panel(d, Role::Master, "Control torques — master"),
+                torques_panel(d, Role::Slave, "Control torques — slave"),
             ),
         ),
         (
@@ -89,8 +90,8 @@ pub fn figures(d: &RunData) -> Vec<(&'static str, Figure)> {
         (
             "poses",
             both(
-                poses_panel(d, Side::Master, "Master poses"),
-                poses_panel(d, Side::Slave, "Slave poses"),
+                poses_panel(d, Role::Master, "Master poses"),
+                poses_panel(d, Role::Slave, "Slave poses"),
             ),
         ),
     ]
@@ -120,24 +121,6 @@ pub fn summary_line(d: &RunData) -> String {
         line.push_str(&passivity);
     }
     line
-}
-
-/// Which arm.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Side {
-    /// The operator's arm.
-    Master,
-    /// The remote arm.
-    Slave,
-}
-
-impl Side {
-    fn name(self) -> &'static str {
-        match self {
-            Self::Master => "master",
-            Self::Slave => "slave",
-        }
-    }
 }
 
 /// The columns of one side's log that the figures use, in SI units.
@@ -370,10 +353,10 @@ impl RunData {
         })
     }
 
-    fn arm(&self, side: Side) -> &ArmLog {
+    fn arm(&self, side: Role) -> &ArmLog {
         match side {
-            Side::Master => &self.master,
-            Side::Slave => &self.slave,
+            Role::Master => &self.master,
+            Role::Slave => &self.slave,
         }
     }
 
@@ -405,11 +388,11 @@ pub(crate) const TIME: &str = "time t [s]";
 /// Both arms' joint variables: master solid, slave dashed, joint 1 blue, joint 2 orange.
 fn both_arms(d: &RunData, pick: impl Fn(&ArmLog) -> &[Vec<f64>; 2], unit: &str) -> Vec<Line> {
     let mut lines = Vec::new();
-    for (side, dash) in [(Side::Master, Dash::Solid), (Side::Slave, Dash::Dashed)] {
+    for (side, dash) in [(Role::Master, Dash::Solid), (Role::Slave, Dash::Dashed)] {
         let arm = d.arm(side);
         for (j, color) in [BLUE, ORANGE].into_iter().enumerate() {
             lines.push(Line::new(
-                format!("{} q{}{unit}", side.name(), j + 1),
+                format!("{} q{}{unit}", side.as_str(), j + 1),
                 color,
                 dash,
                 series(&arm.t, &pick(arm)[j], f64::to_degrees),
@@ -490,7 +473,7 @@ pub fn sync_error_panel(d: &RunData, title: &str) -> Panel {
 }
 
 /// One side's θ̂ against the true values, dashed in the same colour (Figs 4, 10, 11).
-pub fn estimates_panel(d: &RunData, side: Side, title: &str) -> Panel {
+pub fn estimates_panel(d: &RunData, side: Role, title: &str) -> Panel {
     let arm = d.arm(side);
     let (t0, t1) = d.span();
     let mut lines = Vec::new();
@@ -523,7 +506,7 @@ pub fn estimates_panel(d: &RunData, side: Side, title: &str) -> Panel {
 }
 
 /// One side's control torques τ (Fig. 9).
-pub fn torques_panel(d: &RunData, side: Side, title: &str) -> Panel {
+pub fn torques_panel(d: &RunData, side: Role, title: &str) -> Panel {
     let arm = d.arm(side);
     let lines = [BLUE, ORANGE]
         .into_iter()
@@ -626,7 +609,7 @@ fn pose_instants(d: &RunData, shots: usize) -> Vec<usize> {
 
 /// One arm at several instants with the wall and the end-effector path (Fig. 12; base at
 /// the origin, link lengths from the scenario). Earlier snapshots are paler.
-pub fn poses_panel(d: &RunData, side: Side, title: &str) -> Panel {
+pub fn poses_panel(d: &RunData, side: Role, title: &str) -> Panel {
     let arm = d.arm(side);
     let (l1, le) = d.links;
     let fk = |i: usize| {
@@ -637,7 +620,7 @@ pub fn poses_panel(d: &RunData, side: Side, title: &str) -> Panel {
             (elbow.0 + le * (a + b).cos(), elbow.1 + le * (a + b).sin()),
         )
     };
-    let color = if side == Side::Master { BLUE } else { RED };
+    let color = if side == Role::Master { BLUE } else { RED };
     let shots = pose_instants(d, 6);
     let mut arms = Vec::new();
     for (k, &i) in shots.iter().enumerate() {
@@ -665,11 +648,11 @@ pub fn poses_panel(d: &RunData, side: Side, title: &str) -> Panel {
     .width(1)];
     let wall_pts = vec![(w.x_min_m, w.y_m), (w.x_max_m, w.y_m)];
     let wall = match (side, w.enabled) {
-        (Side::Slave, true) => {
+        (Role::Slave, true) => {
             Line::new(format!("wall y = {} m", w.y_m), DARK, Dash::Solid, wall_pts).width(5)
         }
-        (Side::Slave, false) => Line::new("wall (disabled)", GREY, Dash::Dashed, wall_pts),
-        (Side::Master, _) => Line::new("slave's wall", GREY, Dash::Dashed, wall_pts),
+        (Role::Slave, false) => Line::new("wall (disabled)", GREY, Dash::Dashed, wall_pts),
+        (Role::Master, _) => Line::new("slave's wall", GREY, Dash::Dashed, wall_pts),
     };
     lines.push(wall);
     Panel::Poses(PosePanel {

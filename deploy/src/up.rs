@@ -14,6 +14,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use teleop_common::keys::RunId;
+use teleop_common::who::Participant;
 use teleop_shell::args::ClockArg;
 use teleop_shell::report::{LinkStats, RunSummary, SideReport};
 use teleop_shell::rundir::{Staging, VIEW_URL};
@@ -123,10 +124,10 @@ impl UpArgs {
 }
 
 /// The three programs, in start order.
-pub(crate) const PROGRAMS: [(&str, &str); 3] = [
-    ("emulator", "teleop-channel-emulator"),
-    ("master", "teleop-master"),
-    ("slave", "teleop-slave"),
+pub(crate) const PROGRAMS: [(Participant, &str); 3] = [
+    (Participant::Emulator, "teleop-channel-emulator"),
+    (Participant::Master, "teleop-master"),
+    (Participant::Slave, "teleop-slave"),
 ];
 
 /// Runs the three processes, prints the summary.
@@ -351,22 +352,23 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     let started = Instant::now();
     let mut procs: Vec<Proc> = Vec::new();
     let mut view: Option<Child> = None;
-    for (name, program) in PROGRAMS {
+    for (who, program) in PROGRAMS {
+        let name = who.as_str();
         let log = logs.join(format!("{name}.log"));
         let file =
             std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
         let mut cmd = Command::new(dir.join(program));
         cmd.args(&common);
-        if name == "emulator" {
+        if who == Participant::Emulator {
             cmd.args(&emulator_only);
         }
         match &kit_dir {
             // The endpoint is in the configuration.
             Some(d) => {
-                let who = Identity::parse(name).context("an identity per process")?;
-                cmd.arg("--zenoh-config").arg(d.join(config_file(who)));
+                cmd.arg("--zenoh-config")
+                    .arg(d.join(config_file(Identity::from(who))));
             }
-            None if name == "emulator" => {
+            None if who == Participant::Emulator => {
                 cmd.args(["--listen", &endpoint]);
             }
             None => {
@@ -406,7 +408,7 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             log,
         });
         phase(&format!("{name} started"));
-        if name == "emulator" && (a.view || a.record.is_some()) {
+        if who == Participant::Emulator && (a.view || a.record.is_some()) {
             // Before the sides, so its subscriptions are there from their first row.
             match start_view(
                 a,
@@ -717,7 +719,7 @@ fn loop_line(r: &SideReport) -> Option<String> {
     let safe = r.safe.map_or(0, |s| s.entries);
     Some(format!(
         "loop {:<6}: period error p50 {:.0} / p99 {:.0} / max {:.0} µs, missed deadlines {} (in {} stalls), step p99 {:.0} µs{}, safe-mode entries {safe}",
-        role_name(r),
+        r.role.as_str(),
         l.period_error_us.p50,
         l.period_error_us.p99,
         l.period_error_us.max,
@@ -726,13 +728,6 @@ fn loop_line(r: &SideReport) -> Option<String> {
         l.step_us.p99,
         if l.realtime_priority { " (SCHED_FIFO)" } else { " (normal priority)" },
     ))
-}
-
-fn role_name(r: &SideReport) -> &'static str {
-    match r.role {
-        teleop_common::sim::Role::Master => "master",
-        teleop_common::sim::Role::Slave => "slave",
-    }
 }
 
 /// What a change did, in words: `delay_ms=1500, outage 2 s (source schedule[0])`.
@@ -854,7 +849,7 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
     }
     for r in [&s.master, &s.slave] {
         if let Some(c) = &r.clock_offset {
-            println!("clock {:<6}: {}", role_name(r), clock_text(c));
+            println!("clock {:<6}: {}", r.role.as_str(), clock_text(c));
         }
     }
     for (name, r) in [
@@ -875,18 +870,18 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
     }
     for r in [&s.master, &s.slave] {
         if let Some(safe) = &r.safe {
-            println!("safe {:<6}: {}", role_name(r), safe_text(safe));
+            println!("safe {:<6}: {}", r.role.as_str(), safe_text(safe));
         }
     }
     for r in [&s.master, &s.slave] {
         if let Some(l) = loop_line(r) {
             println!("{l}");
         }
-        println!("rx   {:<6}: {}", role_name(r), rx_line(&r.rx, &r.link));
+        println!("rx   {:<6}: {}", r.role.as_str(), rx_line(&r.rx, &r.link));
         if r.link.send_superseded + r.link.put_errors > 0 {
             println!(
                 "send {:<6}: {} samples dropped before the publisher sent them, {} puts failed",
-                role_name(r),
+                r.role.as_str(),
                 r.link.send_superseded,
                 r.link.put_errors
             );
@@ -894,7 +889,7 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
         if r.log_rows_lost > 0 {
             println!(
                 "log  {:<6}: {} ROWS LOST (the disk did not keep up)",
-                role_name(r),
+                r.role.as_str(),
                 r.log_rows_lost
             );
         }

@@ -30,8 +30,8 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
 use teleop_common::codec::{self, Message, RunInfo};
-use teleop_common::keys::{Participant, RunId};
-use teleop_common::sim::Role;
+use teleop_common::keys::RunId;
+use teleop_common::who::{Participant, Role};
 use teleop_shell::report::ChannelStatus;
 use teleop_shell::shutdown::Shutdown;
 use zenoh::Wait;
@@ -526,7 +526,7 @@ fn apply(
 ) {
     match m {
         Input::Rows(role, rows) => {
-            let i = crate::fox::index(role);
+            let i = role.index();
             report.row_messages[i] += 1;
             if rows.first < next_row[i] {
                 return; // A copy, or older than what was shown.

@@ -3,7 +3,7 @@
 //! `teleop_common::sim::Side` for [`Role::Master`]; the life cycle and the loops are
 //! [`teleop_shell::side`], shared with the other side.
 
-use teleop_common::sim::Role;
+use teleop_common::who::Role;
 use teleop_shell::args::SideConfig;
 use teleop_shell::report::SideReport;
 use teleop_shell::shutdown::Shutdown;

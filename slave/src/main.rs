@@ -3,7 +3,7 @@
 
 use clap::Parser;
 use std::process::ExitCode;
-use teleop_common::sim::Role;
+use teleop_common::who::Role;
 use teleop_shell::args::SideArgs;
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]

@@ -1,6 +1,6 @@
 //! Faults in real time, one smoke test each with generous bounds (the rules themselves,
 //! safe behaviour and deadline accounting, have deterministic tests in
-//! `teleop_shell::rules`): a frozen emulator, a side killed outright, and `teleop up`
+//! `teleop_shell::deadlines`): a frozen emulator, a side killed outright, and `teleop up`
 //! killed outright.
 
 use std::time::{Duration, Instant};

@@ -8,7 +8,7 @@ use teleop_common::codec;
 use teleop_common::keys::RunId;
 use teleop_common::log::Log;
 use teleop_common::msg::{Layout, StateSample};
-use teleop_common::sim::Role;
+use teleop_common::who::Role;
 use teleop_tests::{assert_no_panic, free_port, json, out_dir, realtime_slot, teleop, RunArgs};
 use zenoh::Wait;
 

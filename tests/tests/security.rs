@@ -9,7 +9,7 @@ use teleop_common::codec::{self, Message, RunInfo, Stop, StopReason};
 use teleop_common::keys::RunId;
 use teleop_common::log::Log;
 use teleop_common::msg::StateSample;
-use teleop_common::sim::Role;
+use teleop_common::who::Role;
 use teleop_tests::{
     assert_no_panic, json, out_dir, python, realtime_slot, wait_for_file, workspace, Proc, RunArgs,
 };

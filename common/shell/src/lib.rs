@@ -1,6 +1,6 @@
 //! teleop-shell: the async/Zenoh plumbing shared by `teleop-master`, `teleop-slave` and
 //! `teleop-channel-emulator`, so the processes stay thin and master and slave are the
-//! same code with a different [`Role`](teleop_common::sim::Role).
+//! same code with a different [`Role`](teleop_common::who::Role).
 //!
 //! - [`args`]: the shared command line and the typed configuration it becomes;
 //! - [`session`]: Zenoh configuration (router-less defaults), subscriptions into one
@@ -8,27 +8,31 @@
 //! - [`side`]: a side's life cycle and its lockstep and realtime loops;
 //! - [`clock`]: wall-clock epoch and precise (sleep, then spin) waits; [`clocksync`]: a
 //!   side's clock offset to the emulator, measured NTP-style;
-//! - [`stats`]: bounded histograms; [`report`]: the per-process reports and `summary.json`;
+//! - [`deadlines`]: the realtime loop's deadline accounting, a state machine over given
+//!   times; [`ingress`]: what a side's or the emulator's Zenoh callback admits;
+//! - [`report`]: the per-process reports and `summary.json`; [`rundir`]: the run
+//!   directory's files;
+//! - [`transport`]: transport settings every configuration of ours carries;
 //! - [`shutdown`]: SIGINT/SIGTERM as a flag the loops poll;
 //! - [`security`]: identities, credentials, the access-control list and the check that a
 //!   process's Zenoh configuration is secure.
 //!
 //! The numerics are not here: every step is `teleop_common::sim::Side::step`, the channel
-//! is `teleop_common::sim::Network`, the bytes are `teleop_common::codec`.
+//! is `teleop_common::channel::Network`, the bytes are `teleop_common::codec`.
 
 pub mod args;
 pub mod clock;
 pub mod clocksync;
+pub mod deadlines;
 pub mod ingress;
 pub mod process;
 pub mod report;
-pub mod rules;
 pub mod rundir;
 pub mod security;
 pub mod session;
 pub mod shutdown;
 pub mod side;
-pub mod stats;
+pub mod transport;
 
 use std::io::Write;
 use std::path::PathBuf;

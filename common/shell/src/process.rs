@@ -8,8 +8,7 @@ use crate::shutdown::Shutdown;
 use anyhow::Context;
 use std::future::Future;
 use std::process::ExitCode;
-use teleop_common::keys::Participant;
-use teleop_common::sim::Role;
+use teleop_common::who::{Participant, Role};
 use zenoh::Session;
 
 /// Runs `run` (the side library's entry point) as `role`'s process and turns its result

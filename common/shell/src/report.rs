@@ -7,7 +7,6 @@
 //!   emulator's channel statistics, and the distributed extras (loop statistics, receive
 //!   counters, safe-mode counts, end-to-end delays).
 
-use crate::stats::Quantiles;
 use crate::ShellError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -16,7 +15,9 @@ use teleop_common::codec::ClockKind;
 use teleop_common::log::RowReader;
 use teleop_common::metrics::{Columns, Metrics, MetricsAcc};
 use teleop_common::scenario::Scenario;
-use teleop_common::sim::{Role, RunFacts, RxStats, Side, Summary};
+use teleop_common::sim::{RunFacts, RxStats, Side, Summary};
+use teleop_common::stats::Quantiles;
+use teleop_common::who::{Participant, Role};
 
 /// The channel as the emulator sees it during a run: JSON on `teleop/<run>/channel/stats`,
 /// every [`STATUS_EVERY`] in real time and once at the end (both clocks), only while an
@@ -172,16 +173,6 @@ pub struct SideReport {
     /// The scenario's fingerprint (16 hex digits), the same in every process of a run.
     #[serde(default)]
     pub fingerprint: String,
-}
-
-impl SideReport {
-    /// `master` or `slave`.
-    pub fn role_name(&self) -> &'static str {
-        match self.role {
-            Role::Master => "master",
-            Role::Slave => "slave",
-        }
-    }
 }
 
 /// Per-direction timing of the emulator's releases.
@@ -364,19 +355,16 @@ pub use crate::rundir::{csv_name, json_name, CHANNEL_JSON as EMULATOR_JSON};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Departure {
     /// `master`, `slave` or `emulator`.
-    pub who: String,
+    pub who: Participant,
     /// When, s since the run's epoch (negative: before it).
     pub at_s: f64,
 }
 
 /// Turns the departures a process saw into report entries.
-pub fn departures(
-    seen: &[(teleop_common::keys::Participant, u64)],
-    epoch_unix_ns: u64,
-) -> Vec<Departure> {
+pub fn departures(seen: &[(Participant, u64)], epoch_unix_ns: u64) -> Vec<Departure> {
     seen.iter()
         .map(|(who, at)| Departure {
-            who: who.as_str().into(),
+            who: *who,
             at_s: (*at as f64 - epoch_unix_ns as f64) / 1e9,
         })
         .collect()
@@ -465,7 +453,7 @@ fn validity(
     let mut why: Vec<String> = Vec::new();
     let mut rows = master.steps.min(slave.steps).min(planned);
     for r in [master, slave] {
-        let name = r.role_name();
+        let name = r.role.as_str();
         if let Some(e) = &r.ended_early {
             why.push(format!("the {name} {e}"));
         } else if r.interrupted {
@@ -486,11 +474,12 @@ fn validity(
         for d in r
             .lost
             .iter()
-            .filter(|d| d.who == "emulator" && emulator.interrupted)
+            .filter(|d| d.who == Participant::Emulator && emulator.interrupted)
         {
             why.push(format!(
                 "the {name} saw the {} leave at t = {:.3} s",
-                d.who, d.at_s
+                d.who.as_str(),
+                d.at_s
             ));
         }
     }
@@ -498,15 +487,16 @@ fn validity(
         why.push("the emulator was interrupted".into());
     }
     // A side that ran every step leaves at the end: that is no loss.
-    let finished = |who: &str| {
-        [master, slave]
-            .iter()
-            .any(|r| r.role_name() == who && r.steps >= planned && r.ended_early.is_none())
+    let finished = |who: Participant| {
+        [master, slave].iter().any(|r| {
+            Participant::from(r.role) == who && r.steps >= planned && r.ended_early.is_none()
+        })
     };
-    for d in emulator.lost.iter().filter(|d| !finished(&d.who)) {
+    for d in emulator.lost.iter().filter(|d| !finished(d.who)) {
         why.push(format!(
             "the emulator saw the {} leave at t = {:.3} s",
-            d.who, d.at_s
+            d.who.as_str(),
+            d.at_s
         ));
     }
     why.dedup();

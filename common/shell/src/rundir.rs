@@ -19,7 +19,8 @@ use std::sync::Arc;
 use std::time::Duration;
 use teleop_common::log::{format_rows, Log, COLUMNS};
 use teleop_common::scenario::Scenario;
-use teleop_common::sim::{self, Role, RunOutput, SimError};
+use teleop_common::sim::{self, RunOutput, SimError};
+use teleop_common::who::Role;
 
 /// The master's log.
 pub const MASTER_CSV: &str = "master.csv";
@@ -191,7 +192,7 @@ fn write_summary(st: &Staging, scn: &Scenario, summary: &sim::Summary) -> Result
 pub fn run_and_write(scn: &Scenario, dir: &Path) -> Result<RunOutput, SimError> {
     scn.validate()?;
     // Builds (and so checks) the channel, delay trace included, before any file exists.
-    sim::Network::new(scn)?;
+    teleop_common::channel::Network::new(scn)?;
     let st = Staging::new(dir).map_err(io_err(dir))?;
     let width = COLUMNS.len();
     let (m_path, s_path) = (st.path(MASTER_CSV), st.path(SLAVE_CSV));

@@ -15,6 +15,7 @@ use crate::ShellError;
 use serde_json::{json, Value};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use teleop_common::who::Participant;
 
 /// One identity of a run (a Zenoh user name or a certificate common name).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -41,12 +42,12 @@ pub const IDENTITIES: [Identity; 5] = [
 ];
 
 impl Identity {
-    /// The user name / common name.
+    /// The user name / common name: a participant's name, `observer` or `operator`.
     pub fn as_str(self) -> &'static str {
         match self {
-            Self::Master => "master",
-            Self::Slave => "slave",
-            Self::Emulator => "emulator",
+            Self::Master => Participant::Master.as_str(),
+            Self::Slave => Participant::Slave.as_str(),
+            Self::Emulator => Participant::Emulator.as_str(),
             Self::Observer => "observer",
             Self::Operator => "operator",
         }
@@ -55,6 +56,16 @@ impl Identity {
     /// Parses a name.
     pub fn parse(s: &str) -> Option<Self> {
         IDENTITIES.into_iter().find(|i| i.as_str() == s)
+    }
+}
+
+impl From<Participant> for Identity {
+    fn from(p: Participant) -> Self {
+        match p {
+            Participant::Master => Self::Master,
+            Participant::Slave => Self::Slave,
+            Participant::Emulator => Self::Emulator,
+        }
     }
 }
 
@@ -339,7 +350,7 @@ pub fn config_of(kit: &Kit, who: Identity, dictionary: &Path) -> Value {
     // The stock transport, which stock clients and zenohd speak too; only the depth of
     // our real-time transmission queue differs, a local setting (see `session`).
     let mut transport = json!({
-        "link": { "tx": { "queue": { "size": { "real_time": crate::session::TX_QUEUE_REAL_TIME } } } },
+        "link": { "tx": { "queue": { "size": { "real_time": crate::transport::TX_QUEUE_REAL_TIME } } } },
     });
     match &kit.auth {
         Auth::UsrPwd(c) => {
@@ -774,7 +785,7 @@ mod tests {
             // The stock transport, with the deeper real-time queue, TLS or not.
             assert_eq!(
                 v["transport"]["link"]["tx"]["queue"]["size"]["real_time"],
-                crate::session::TX_QUEUE_REAL_TIME
+                crate::transport::TX_QUEUE_REAL_TIME
             );
             assert!(v["transport"]["unicast"].is_null(), "{v}");
             let c = zenoh_config(&v);

@@ -14,7 +14,8 @@ use std::collections::HashSet;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
-use teleop_common::keys::{Participant, RunId};
+use teleop_common::keys::RunId;
+use teleop_common::who::Participant;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
@@ -81,19 +82,11 @@ pub fn zenoh_config(z: &ZenohArgs, who: Participant) -> Result<zenoh::Config, Sh
     Ok(c)
 }
 
-/// Batches the transmission queue of our `RealTime` priority holds (the stock default is
-/// 2, the most Zenoh allows is 16). An express put takes one batch; with 2, a tx task that
-/// is not scheduled for a millisecond (a preempted virtual CPU) made the 1 kHz publishers
-/// drop samples (`CongestionControl::Drop` waits at most `wait_before_drop`, 1 ms): 19 and
-/// 10 of 6000 in a 6 s run, measured. With 16, none in 10 runs. Local to each process:
-/// nothing on the wire changes.
-pub const TX_QUEUE_REAL_TIME: usize = 16;
-
 fn set_tx_queue(c: &mut zenoh::Config) -> Result<(), ShellError> {
     set(
         c,
         "transport/link/tx/queue/size/real_time",
-        &TX_QUEUE_REAL_TIME.to_string(),
+        &crate::transport::TX_QUEUE_REAL_TIME.to_string(),
     )
 }
 

@@ -23,13 +23,12 @@
 
 use crate::args::SideConfig;
 use crate::clock::WallClock;
+use crate::deadlines::Deadlines;
 use crate::ingress::{Control, Handover, Inlet};
 use crate::report::{write_json, LinkStats, LockstepTime, LoopStats, SideReport};
-use crate::rules::Deadlines;
 use crate::rundir::{csv_name, json_name, CsvWriter, RowTap};
 use crate::session::{self, announce, put, Delivery, Event, Events};
 use crate::shutdown::Shutdown;
-use crate::stats::Hist;
 use crate::{Progress, ShellError};
 use crossbeam_queue::ArrayQueue;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -37,10 +36,11 @@ use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use teleop_common::codec::{self, ClockKind, CodecError, Message, RunInfo, StopReason};
-use teleop_common::keys::Participant;
 use teleop_common::lookahead::{Intake, Taken};
 use teleop_common::msg::StateSample;
-use teleop_common::sim::{Reception, Role, RxStats, Side};
+use teleop_common::sim::{Reception, RxStats, Side};
+use teleop_common::stats::Hist;
+use teleop_common::who::{Participant, Role};
 use zenoh::pubsub::Publisher;
 use zenoh::{Session, Wait};
 

@@ -9,13 +9,16 @@
 //! - [`config`]: the settings of one direction and their validation;
 //! - [`trace`]: delay traces read from CSV;
 //! - [`pipeline`]: the impairment itself (rate limiter, loss, delay, order, delivery);
-//! - [`schedule`]: changes during a run (`[[channel.schedule]]`, live changes) and outages.
+//! - [`schedule`]: changes during a run (`[[channel.schedule]]`, live changes) and outages;
+//! - [`network`]: both directions of a run with their changes and bounds ([`Network`]).
 
 pub mod config;
+pub mod network;
 pub mod pipeline;
 pub mod schedule;
 pub mod trace;
 
 pub use config::*;
+pub use network::{Network, NetworkError};
 pub use pipeline::{ChannelStats, DelayStats, Delivery, Impairment, Segment};
 pub use trace::DelayTrace;

@@ -15,11 +15,12 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::config::{ChannelConfig, ChannelError};
+use crate::who::Direction;
 
-/// Which direction a change applies to.
+/// Which direction a change applies to (its `direction` key).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Direction {
+pub enum Target {
     /// Master → slave.
     ToSlave,
     /// Slave → master.
@@ -29,22 +30,22 @@ pub enum Direction {
     Both,
 }
 
-impl Direction {
-    /// Whether the change applies to master → slave (`true`) or slave → master (`false`).
-    pub fn covers(self, to_slave: bool) -> bool {
+impl Target {
+    /// Whether the change applies to direction `d`.
+    pub fn covers(self, d: Direction) -> bool {
         match self {
-            Direction::Both => true,
-            Direction::ToSlave => to_slave,
-            Direction::ToMaster => !to_slave,
+            Target::Both => true,
+            Target::ToSlave => d == Direction::ToSlave,
+            Target::ToMaster => d == Direction::ToMaster,
         }
     }
 
     /// The key's name: `to_slave`, `to_master` or `both`.
     pub fn as_str(self) -> &'static str {
         match self {
-            Direction::ToSlave => "to_slave",
-            Direction::ToMaster => "to_master",
-            Direction::Both => "both",
+            Target::ToSlave => Direction::ToSlave.as_str(),
+            Target::ToMaster => Direction::ToMaster.as_str(),
+            Target::Both => "both",
         }
     }
 }
@@ -57,7 +58,7 @@ pub struct ScheduleEntry {
     pub at_s: f64,
     /// `to_slave`, `to_master` or `both` (the default).
     #[serde(default)]
-    pub direction: Direction,
+    pub direction: Target,
     /// Keys of the direction's table and their new values, e.g. `{ delay_ms = 1500.0 }`,
     /// `{ "loss.p" = 0.1 }` or `{ loss = { kind = "bernoulli", p = 0.1 } }` (a table sets
     /// each key in it; keys it does not name keep their values).
@@ -79,7 +80,7 @@ pub struct Change {
     /// The tick it applies at.
     pub tick: u64,
     /// Which direction(s).
-    pub direction: Direction,
+    pub direction: Target,
     /// Dotted keys relative to the direction's table, and their values.
     pub set: Vec<(String, toml::Value)>,
     /// Link down for this long from the tick, s.
@@ -96,7 +97,7 @@ pub struct Applied {
     /// `tick · dt_s`.
     pub t_s: f64,
     /// Which direction(s).
-    pub direction: Direction,
+    pub direction: Target,
     /// The keys set and their values (dotted keys).
     pub set: BTreeMap<String, toml::Value>,
     /// Link down for this long from `t_s`, s.
@@ -267,11 +268,11 @@ pub fn parse_live(text: &str, tick: u64, source: &str) -> Result<Vec<Change>, Se
                     .into(),
         })?;
         let (direction, k) = if let Some(k) = rest.strip_prefix("to_slave.") {
-            (Direction::ToSlave, k)
+            (Target::ToSlave, k)
         } else if let Some(k) = rest.strip_prefix("to_master.") {
-            (Direction::ToMaster, k)
+            (Target::ToMaster, k)
         } else {
-            (Direction::Both, rest)
+            (Target::Both, rest)
         };
         let v = parse_value(value);
         let change = match by_dir.iter_mut().find(|c| c.direction == direction) {
@@ -380,8 +381,9 @@ pub fn build(
         if c.set.is_empty() {
             continue;
         }
-        for (d, to_slave) in [(0, true), (1, false)] {
-            if c.direction.covers(to_slave) {
+        for d in Direction::BOTH {
+            if c.direction.covers(d) {
+                let d = d.index();
                 cfg[d] = apply(&cfg[d], &c.set).map_err(|e| {
                     (
                         format!("channel.schedule[{i}].set.{}", e.key),
@@ -424,7 +426,7 @@ mod tests {
         let base = ChannelConfig::default();
         let c = build(&e, &base, &base, 0.001, 10.0).unwrap();
         assert_eq!(c.len(), 2);
-        assert_eq!((c[0].tick, c[0].direction), (3000, Direction::Both));
+        assert_eq!((c[0].tick, c[0].direction), (3000, Target::Both));
         assert_eq!(c[0].source, "schedule[1]");
         let keys: Vec<&str> = c[0].set.iter().map(|(k, _)| k.as_str()).collect();
         assert_eq!(keys, ["delay_ms", "jitter.kind", "jitter.ms", "loss.p"]);
@@ -495,13 +497,13 @@ mod tests {
         )
         .unwrap();
         assert_eq!(c.len(), 3);
-        assert_eq!(c[0].direction, Direction::ToSlave);
+        assert_eq!(c[0].direction, Target::ToSlave);
         assert_eq!(
             c[0].set,
             vec![("delay_ms".into(), toml::Value::Integer(1500))]
         );
         assert_eq!(c[0].outage_s, Some(2.0));
-        assert_eq!(c[1].direction, Direction::Both);
+        assert_eq!(c[1].direction, Target::Both);
         assert_eq!(c[2].set[0].1, toml::Value::String("reorder".into()));
         assert!(c.iter().all(|c| c.tick == 42));
         let e = parse_live("channel.to_slave.delay_ms", 0, "live").unwrap_err();

@@ -30,10 +30,9 @@ use serde_json::{json, Value};
 use std::collections::VecDeque;
 use std::sync::Arc;
 use teleop_common::channel::schedule::Applied;
-use teleop_common::keys::Participant;
 use teleop_common::log::COLUMNS;
 use teleop_common::scenario::Scenario;
-use teleop_common::sim::Role;
+use teleop_common::who::Role;
 use teleop_common::world::Wall;
 use teleop_shell::report::ChannelStatus;
 
@@ -68,18 +67,6 @@ const _: () = {
     assert!(COLUMNS.len() == 24);
     assert!(col::FX + 2 == col::E_PC && col::E_PC + 1 == COLUMNS.len());
 };
-
-fn side_name(r: Role) -> &'static str {
-    Participant::from(r).as_str()
-}
-
-/// A side's place in per-side arrays (master, slave).
-pub fn index(r: Role) -> usize {
-    match r {
-        Role::Master => 0,
-        Role::Slave => 1,
-    }
-}
 
 /// The JSON schema of each custom topic.
 fn schema(name: &str) -> Value {
@@ -199,7 +186,7 @@ impl Feed {
     /// `epoch + t`).
     pub fn new(ctx: &Arc<Context>, scn: &Scenario, epoch_unix_ns: u64) -> Result<Self> {
         let side = |role: Role| -> Result<SideTopics> {
-            let n = side_name(role);
+            let n = role.as_str();
             let th = teleop_common::sim::Side::new(scn, role).theta();
             Ok(SideTopics {
                 role,
@@ -289,7 +276,7 @@ impl Feed {
         if r.len() != COLUMNS.len() || !r[col::T].is_finite() {
             return;
         }
-        let i = index(role);
+        let i = role.index();
         let t = r[col::T];
         let at = self.time(t);
         let k = (t / self.dt_s).round() as u64;
@@ -357,7 +344,7 @@ impl Feed {
                     log::Level::Info,
                     format!(
                         "{} left the safe behaviour at t = {t:.3} s (a fresh sample {:.1} ms old)",
-                        side_name(role),
+                        role.as_str(),
                         (t - tr) * 1e3
                     ),
                 ));
@@ -368,7 +355,7 @@ impl Feed {
                 log::Level::Warning,
                 format!(
                     "{} entered the safe behaviour at t = {t:.3} s (no fresh sample since t = {:.3} s)",
-                    side_name(role),
+                    role.as_str(),
                     s.last_tr
                 ),
             ));
@@ -394,7 +381,7 @@ impl Feed {
             s.waiting.pop_front();
         }
         if let Some((level, msg)) = event {
-            self.event(t, level, side_name(role), msg);
+            self.event(t, level, role.as_str(), msg);
         }
         self.pair();
     }
@@ -446,7 +433,7 @@ impl Feed {
         let mut entities = Vec::new();
         for (i, q) in [qm, qs].into_iter().enumerate() {
             let color = if i == 0 { MASTER } else { SLAVE };
-            let name = side_name(self.sides[i].role);
+            let name = self.sides[i].role.as_str();
             let pts = arm_points(self.links, q);
             if pts.iter().all(|p| p.x.is_finite() && p.y.is_finite()) {
                 entities.push(SceneEntity {

@@ -4,7 +4,7 @@
 //! safe behaviour is in the core, `teleop_common::safe`, for every clock.)
 
 use crate::report::LoopStats;
-use crate::stats::Hist;
+use teleop_common::stats::Hist;
 
 /// How many missed-deadline times a report keeps.
 pub const MISSED_KEPT: usize = 32;
