@@ -216,18 +216,7 @@ pub fn export(
         }
     }
     write_run_metadata(&mcap, &scn, &toml, dir)?;
-    for (name, media) in ATTACHED {
-        if let Some(data) = read_opt(&dir.join(name))? {
-            mcap.attach(&McapAttachment {
-                log_time: epoch,
-                create_time: epoch,
-                name: name.into(),
-                media_type: media.into(),
-                data: data.into(),
-            })
-            .with_context(|| format!("attaching {name}"))?;
-        }
-    }
+    attach_run_files(&mcap, Some(dir), epoch, &[])?;
     let scene = feed.kept_scene().cloned();
     let counts = feed.counts().clone();
     drop(feed);
@@ -247,6 +236,37 @@ pub fn export(
         bytes,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// Attaches the run's files ([`ATTACHED`], in that order) found in `dir`; where one is
+/// not there, its stand-in from `fallback` (a live recording's own `view.json`, the
+/// scenario it was given), if any.
+pub fn attach_run_files<W: std::io::Write + std::io::Seek + Send + 'static>(
+    mcap: &foxglove::McapWriterHandle<W>,
+    dir: Option<&Path>,
+    epoch: u64,
+    fallback: &[(&str, Vec<u8>)],
+) -> Result<()> {
+    for (name, media) in ATTACHED {
+        let data = match dir.map(|d| read_opt(&d.join(name))).transpose()?.flatten() {
+            Some(d) => Some(d),
+            None => fallback
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, d)| d.clone()),
+        };
+        if let Some(data) = data {
+            mcap.attach(&McapAttachment {
+                log_time: epoch,
+                create_time: epoch,
+                name: name.into(),
+                media_type: media.into(),
+                data: data.into(),
+            })
+            .with_context(|| format!("attaching {name}"))?;
+        }
+    }
+    Ok(())
 }
 
 /// The `teleop` metadata record: what ran, and where from.

@@ -19,12 +19,15 @@ use teleop_common::metrics::Metrics;
 use teleop_common::scenario::Scenario;
 use teleop_common::who::Role;
 
-/// `teleop paper [--out DIR] [--jobs N] [--runs DIR] [--no-svg]`
+/// `teleop paper [--out DIR] [--jobs N] [--runs DIR] [--no-svg] [--outage-out DIR]
+/// [--baselines-out DIR]`
 #[derive(clap::Args, Debug, Clone)]
 pub struct PaperArgs {
-    /// Where the figures and table.md go.
-    #[arg(long, default_value = "docs/paper")]
-    pub out: PathBuf,
+    /// Where everything goes: the paper's figures and table.md in DIR, the outage study in
+    /// DIR/outage, the baselines in DIR/baselines (default: docs/paper, docs/outage and
+    /// docs/baselines, the committed docs).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
     /// Runs at once (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -34,14 +37,29 @@ pub struct PaperArgs {
     /// Write PNG only (the committed docs keep PNGs; SVGs are for papers and slides).
     #[arg(long)]
     pub no_svg: bool,
-    /// Where the outage study goes (ACGT, AC, CAC, P+d through a delay step and an
+    /// Where the outage study goes instead (ACGT, AC, CAC, P+d through a delay step and an
     /// outage: figures and table.md).
-    #[arg(long, default_value = "docs/outage")]
-    pub outage_out: PathBuf,
-    /// Where the baseline comparison goes (the six controllers and TDPA without its
-    /// passivity controllers on both tasks at 0 and 0.5 s: figures and table.md).
-    #[arg(long, default_value = "docs/baselines")]
-    pub baselines_out: PathBuf,
+    #[arg(long, value_name = "DIR")]
+    pub outage_out: Option<PathBuf>,
+    /// Where the baseline comparison goes instead (the six controllers and TDPA without
+    /// its passivity controllers on both tasks at 0 and 0.5 s: figures and table.md).
+    #[arg(long, value_name = "DIR")]
+    pub baselines_out: Option<PathBuf>,
+}
+
+impl PaperArgs {
+    /// Where the paper's figures and table go.
+    fn paper_dir(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| "docs/paper".into())
+    }
+
+    /// Where study `name` goes: its own option, else `--out`/`name`, else `docs/name`.
+    fn study_dir(&self, own: &Option<PathBuf>, name: &str) -> PathBuf {
+        own.clone().unwrap_or_else(|| match &self.out {
+            Some(d) => d.join(name),
+            None => Path::new("docs").join(name),
+        })
+    }
 }
 
 pub(crate) const FREE: &str = include_str!("../scenarios/paper-free.toml");
@@ -182,7 +200,8 @@ pub fn run(a: PaperArgs) -> Result<()> {
             .with_context(|| format!("run {}-{k} missing", g.id()))
     };
     let figs = paper_figures(&get)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let out = a.paper_dir();
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let formats = Formats {
         png: true,
         svg: !a.no_svg,
@@ -191,7 +210,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
     let saved: Vec<Result<Vec<PathBuf>>> = par_map(
         &figs,
         jobs,
-        |(stem, fig)| fig.save(&a.out.join(stem), formats),
+        |(stem, fig)| fig.save(&out.join(stem), formats),
         || {},
     );
     let mut files = 0;
@@ -201,7 +220,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
     let fig_s = t_fig.elapsed().as_secs_f64();
 
     let table = table_md(&done, &get)?;
-    let table_path = a.out.join("table.md");
+    let table_path = out.join("table.md");
     std::fs::write(&table_path, &table)
         .with_context(|| format!("writing {}", table_path.display()))?;
     for d in &done {
@@ -214,18 +233,20 @@ pub fn run(a: PaperArgs) -> Result<()> {
         table_path.display()
     );
     let t_out = Instant::now();
-    crate::outage::study(&a.outage_out, jobs, formats)?;
+    let outage_out = a.study_dir(&a.outage_out, "outage");
+    crate::outage::study(&outage_out, jobs, formats)?;
     println!(
         "outage study: 8 runs and 3 figures in {:.2} s → {}",
         t_out.elapsed().as_secs_f64(),
-        a.outage_out.join("table.md").display()
+        outage_out.join("table.md").display()
     );
     let t_base = Instant::now();
-    crate::baselines::study(&a.baselines_out, jobs, formats)?;
+    let baselines_out = a.study_dir(&a.baselines_out, "baselines");
+    crate::baselines::study(&baselines_out, jobs, formats)?;
     println!(
         "baselines: 28 runs and 4 figures in {:.2} s → {}",
         t_base.elapsed().as_secs_f64(),
-        a.baselines_out.join("table.md").display()
+        baselines_out.join("table.md").display()
     );
     println!("wall time {:.2} s", started.elapsed().as_secs_f64());
     Ok(())

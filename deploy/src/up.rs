@@ -45,7 +45,7 @@ pub struct UpArgs {
     #[arg(long, short)]
     pub quiet: bool,
     /// Realtime: each process keeps the CPUs from idling with a SCHED_IDLE spinning
-    /// thread (idle virtual CPUs wake slowly; see README "Distributed").
+    /// thread (idle virtual CPUs wake slowly; see docs/distributed.md, "Clocks").
     #[arg(long)]
     pub keep_cpus_awake: bool,
     /// No authentication and no access control (every process started with --insecure),
@@ -474,6 +474,9 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     }
     let wall = started.elapsed();
     phase("every process ended");
+    // What the processes wrote, combined even after a failure when enough is there;
+    // before the view ends, so a recording attaches the summary.
+    let combined = teleop_shell::report::combine(staging.dir(), &scn);
     // The view ends by itself after the emulator's final status.
     let view_failed = view.map(|c| end_view(c, &logs)).and_then(|r| r.err());
     let bad: Vec<String> = procs
@@ -484,8 +487,6 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             format!("{} ({st}; see {})", p.name, p.log.display())
         })
         .collect();
-    // What the processes wrote, combined even after a failure when enough is there.
-    let combined = teleop_shell::report::combine(staging.dir(), &scn);
     if !bad.is_empty() {
         let tail = procs
             .iter()
@@ -583,6 +584,7 @@ fn start_view(
     cmd.arg("--out").arg(out);
     if let Some(r) = &a.record {
         cmd.arg("--record").arg(r);
+        cmd.args(["--await-summary-s", "10"]);
     }
     cmd.stdin(Stdio::null())
         .stdout(Stdio::piped())

@@ -8,21 +8,21 @@
 //!
 //! Access: a client must connect to the path `/TOKEN`, a fresh 128-bit token per view
 //! printed on the console (and written 0600 to `--url-file`); any other request is answered
-//! `401` before the protocol starts (README "Security"). By default the view is read-only:
+//! `401` before the protocol starts (docs/security.md). By default the view is read-only:
 //! it lists no parameters and refuses every change. With `--operator-config` (or
 //! `--insecure --control`) the channel's settings are Foxglove parameters: set from the
 //! Parameters panel, they go to the emulator's `channel/set` queryable (the live-change
 //! path of `teleop impair`), which only the `operator` identity may query.
 
 use crate::common_args::ScenarioArgs;
-use crate::export::{live_writer, write_run_metadata};
+use crate::export::{attach_run_files, live_writer, write_run_metadata};
 use crate::fox::{Counts, Feed};
 use anyhow::{bail, Context as _, Result};
 use foxglove::websocket::{
     AnyClient, GetParametersResponder, Parameter, ParameterHandler, ParameterValue, ServerListener,
     SetParametersResponder, Status,
 };
-use foxglove::{Context, McapAttachment, WebSocketServer, WebSocketServerHandle};
+use foxglove::{Context, WebSocketServer, WebSocketServerHandle};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -64,9 +64,15 @@ pub struct ViewArgs {
     /// Also record what is shown into this MCAP file.
     #[arg(long)]
     pub record: Option<PathBuf>,
-    /// Write `view.json` (messages per topic, rows received and missed) into this directory.
+    /// Write `view.json` (messages per topic, rows received and missed) into this directory;
+    /// a recording attaches the run's files it finds there (`summary.json`, `channel.json`,
+    /// `master.json`, `slave.json`, `scenario.toml`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// With `--record` and `--out`: after the run, wait up to this long for the run's
+    /// `summary.json` in `--out` before closing the recording (`teleop up` writes it).
+    #[arg(long, default_value_t = 0.0, value_name = "S")]
+    pub await_summary_s: f64,
     /// Seconds to wait for the run to start.
     #[arg(long, default_value_t = 60.0)]
     pub start_timeout_s: f64,
@@ -364,21 +370,31 @@ async fn serve(a: ViewArgs) -> Result<()> {
             &scn.to_toml(),
             std::path::Path::new(&format!("live run {run}")),
         )?;
-        let body = serde_json::to_vec_pretty(&report)?;
-        m.attach(&McapAttachment {
-            log_time: report.epoch_unix_ns,
-            create_time: report.epoch_unix_ns,
-            name: "view.json".into(),
-            media_type: "application/json".into(),
-            data: body.into(),
-        })?;
-        m.attach(&McapAttachment {
-            log_time: report.epoch_unix_ns,
-            create_time: report.epoch_unix_ns,
-            name: "scenario.toml".into(),
-            media_type: "application/toml".into(),
-            data: scn.to_toml().into_bytes().into(),
-        })?;
+        // The run's files, from the run directory: the sides' and the emulator's reports
+        // are there once they have left; `teleop up` writes summary.json after them.
+        if let Some(dir) = &a.out {
+            let wait = Duration::try_from_secs_f64(a.await_summary_s).unwrap_or_default();
+            let until = Instant::now() + wait;
+            let summary = dir.join(teleop_shell::rundir::SUMMARY_JSON);
+            while !summary.is_file() && Instant::now() < until && !shutdown.is_requested() {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+        attach_run_files(
+            &m,
+            a.out.as_deref(),
+            report.epoch_unix_ns,
+            &[
+                (
+                    teleop_shell::rundir::SCENARIO_TOML,
+                    scn.to_toml().into_bytes(),
+                ),
+                (
+                    teleop_shell::rundir::VIEW_JSON,
+                    serde_json::to_vec_pretty(&report)?,
+                ),
+            ],
+        )?;
         m.close().context("finishing the recording")?;
     }
     if let Some(dir) = &a.out {

@@ -482,9 +482,18 @@ fn the_foxglove_client_library_sees_every_topic_and_sets_the_delay() {
     for (t, n) in &r.counts {
         assert_eq!(py["counts"][t].as_u64(), Some(*n), "python, {t}");
     }
-    assert!(py["attachments"]
-        .as_array()
-        .is_some_and(|a| a.iter().any(|n| n == "view.json")));
+    // A live recording carries the run's files, as an export does.
+    let attached = py["attachments"].as_array().expect("attachments");
+    for f in [
+        "scenario.toml",
+        "summary.json",
+        "channel.json",
+        "master.json",
+        "slave.json",
+        "view.json",
+    ] {
+        assert!(attached.iter().any(|n| n == f), "{f}: {attached:?}");
+    }
 }
 
 #[test]
