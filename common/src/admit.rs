@@ -1,6 +1,6 @@
 //! What a receiver admits: content rules that hold with or without authentication.
 //!
-//! Authentication and the access-control list (see the README, "Security") decide *who*
+//! Authentication and the access-control list (see docs/security.md) decide *who*
 //! may put on a key. These rules decide whether *what* arrived can be part of this run, so
 //! that a buggy peer, a stray message from another run, or anything a foreign client sends
 //! to a run started with `--insecure` cannot steer an arm or end the run:

@@ -2,8 +2,8 @@
 //!
 //! Messages are bincode 1.3.3 with fixed-width integers, little endian, trailing bytes
 //! rejected and a size limit ([`MAX_MESSAGE_BYTES`]), so the layout is plain and fixed: a
-//! client in any language reads it with a handful of little-endian loads (the README has
-//! the byte-by-byte table). Every message starts with the same 20-byte [`Header`]:
+//! client in any language reads it with a handful of little-endian loads (docs/wire-format.md
+//! has the byte-by-byte table). Every message starts with the same 20-byte [`Header`]:
 //!
 //! | offset | type | field |
 //! |---|---|---|
@@ -31,8 +31,8 @@ use serde::{Deserialize, Serialize};
 pub const VERSION: u16 = 5;
 
 /// Largest message accepted or produced, bytes: bounds what a hostile length prefix can
-/// make the decoder allocate, and keeps every message inside one Zenoh batch (64 KiB), which
-/// its low-latency transport requires.
+/// make the decoder allocate, and keeps every message inside one Zenoh batch (64 KiB), so
+/// none is fragmented.
 pub const MAX_MESSAGE_BYTES: usize = 60 * 1024;
 
 /// Bytes of the common header.

@@ -1,6 +1,6 @@
 //! Run logs: one row per control step, SI units, CSV with a header row.
 //!
-//! Columns (README, "Logs and metrics"): `t,q1,q2,dq1,dq2,ddq1,ddq2,tau1,tau2,tau_ext1,tau_ext2,tr,qr1,qr2,
+//! Columns (docs/scenarios.md, "Logs and metrics"): `t,q1,q2,dq1,dq2,ddq1,ddq2,tau1,tau2,tau_ext1,tau_ext2,tr,qr1,qr2,
 //! dqr1,dqr2,theta1,theta2,theta3`, then `x,y,fx,fy`: the end effector (m) and the
 //! external force on it (N): the wall's on the slave, the hand's on the master; then
 //! `e_pc`: the energy this side's passivity controller has dissipated so far (J; TDPA

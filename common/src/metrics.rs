@@ -1,4 +1,4 @@
-//! Metrics computed from the logs (README, "Logs and metrics").
+//! Metrics computed from the logs (docs/scenarios.md, "Logs and metrics").
 //!
 //! - sync error(t) = max_j |q_m,j(t) − q_s,j(t)|, degrees;
 //! - settle(tol) = the earliest time after which the sync error stays ≤ tol (None: never);

@@ -58,7 +58,7 @@ pub struct WaveConfig {
     pub kd: f64,
 }
 
-/// The shipped gains, chosen by the rule of the ACGT gains (README, "Controller gains"):
+/// The shipped gains, chosen by the rule of the ACGT gains (docs/controllers.md, "Controller gains"):
 /// a grid search on `paper-free` (0.5 s each way) over b ∈ {1 … 500}·[1, 0.4],
 /// kp ∈ {10 … 400}, kd ∈ {5 … 400}. No point meets ACGT's criteria (settle(2°) ≤ 1.5 s,
 /// settle(0.2°) ≤ 2.5 s), so the one that settles to 0.2° first: b = [200, 80], kp = 100,
@@ -307,7 +307,7 @@ pub struct TdpaConfig {
     pub passivity_control: bool,
 }
 
-/// The shipped gains, chosen by the rule of the ACGT gains (README, "Controller gains"):
+/// The shipped gains, chosen by the rule of the ACGT gains (docs/controllers.md, "Controller gains"):
 /// a grid search on `paper-free` over kp ∈ {25 … 400}, kd ∈ {1 … 20}. No point settles
 /// (the passivity controllers hold back the energy of the initial offset, which no
 /// operator supplies), so the one with the smallest tracking RMS: kp = 100, kd = 20.

@@ -1,7 +1,7 @@
 //! `teleop paper`'s baseline comparison: the six controllers (ACGT, AC, CAC, P+d, wave
 //! variables, TDPA) and TDPA without its passivity controllers, on the paper's two tasks
 //! (free motion, wall contact) at 0 and 0.5 s each way, as figures and a table in
-//! `docs/baselines/`. Every run uses the shipped gains (README, "Controller gains").
+//! `docs/baselines/`. Every run uses the shipped gains (docs/controllers.md, "Controller gains").
 
 use crate::plot::{Dash, Figure, Formats, Legend, Line, LinePanel, Panel, YScale};
 use crate::pool::par_map;
@@ -232,7 +232,7 @@ fn table(runs: &[Run]) -> String {
         "# Six controllers on the paper's tasks\n\n\
          Written by `teleop paper` (in-process `teleop sim` of each case; the same runs by \
          hand: `teleop sim --scenario deploy/scenarios/<file> --set controller.kind=<kind>`). \
-         Every controller runs with its shipped gains, chosen by one rule (README, \
+         Every controller runs with its shipped gains, chosen by one rule (docs/controllers.md, \
          \"Controller gains\"). `wave` is wave variables with wave integrals; \
          `TDPA, controllers off` is the same position–force coupling with \
          `controller.tdpa.passivity_control=false`.\n\n\

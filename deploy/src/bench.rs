@@ -7,7 +7,7 @@
 //!   environment `target/bench-py`, made on first use).
 //! - `lockstep`: whole `teleop up --clock sim` processes with and without the lookahead
 //!   against whole `teleop sim` processes, and where each process's time went.
-//! - `sweep`: the README's 120-point sweep in-process and `--distributed`.
+//! - `sweep`: the 120-point sweep of docs/studies.md ("Sweeps") in-process and `--distributed`.
 //! - `router`: concurrent lockstep runs through one zenohd.
 //! - `controllers`: one side's control step for each of the six controllers against ACGT.
 //! - `realtime`, `security`, `flood`, `soak`: the three-process system in real time.
@@ -43,7 +43,7 @@ pub enum What {
     /// router on loopback: total steps per second, and whether every run's logs equal
     /// `teleop sim`'s.
     Router,
-    /// `teleop sweep` of the README's 120-point grid in-process and `--distributed`.
+    /// `teleop sweep` of the 120-point grid of docs/studies.md ("Sweeps") in-process and `--distributed`.
     Sweep,
     /// The CPU time of one side's control step (measure, control, log, integrate) for
     /// each of the six controllers, against ACGT in the same invocation (`--runs`).
@@ -544,7 +544,7 @@ fn bench_router(a: &BenchArgs) -> Result<()> {
     result
 }
 
-/// `teleop bench --what sweep`: the README's 120-point sweep (6 controllers × 5 delays × 4
+/// `teleop bench --what sweep`: the 120-point sweep of docs/studies.md ("Sweeps") (6 controllers × 5 delays × 4
 /// loss rates of paper-free) in-process and `--distributed`, in one invocation.
 fn bench_sweep() -> Result<()> {
     let exe = std::env::current_exe().context("locating the teleop executable")?;
@@ -558,7 +558,7 @@ fn bench_sweep() -> Result<()> {
         "--grid",
         "channel.loss_p=0,0.1,0.5,0.9",
     ];
-    println!("teleop sweep, the README's 120 points (paper-free 10 s each):");
+    println!("teleop sweep, the 120 points of docs/studies.md (paper-free 10 s each):");
     let mut walls = Vec::new();
     for (label, extra) in [
         ("in-process", None),
@@ -965,7 +965,7 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
                 ClockArg::Realtime,
                 vec![format!("duration_s={rt_s}")],
             );
-            // A failing mode is a figure too (see the README on TLS in real time).
+            // A failing mode is a figure too (see docs/security.md, "TLS and a patched zenoh-link-tls").
             let s = match crate::up::launch(&args) {
                 Ok((s, _)) => s,
                 Err(e) => {

@@ -1,6 +1,6 @@
 //! `teleop report RUN_DIR`: the paper's plots from one run's logs.
 //!
-//! A run directory (written by `teleop sim`, `teleop up` or `teleop paper --keep-runs`)
+//! A run directory (written by `teleop sim`, `teleop up` or `teleop paper --runs DIR`)
 //! holds `master.csv` and `slave.csv`, and usually `summary.json` and `scenario.toml`.
 //! The logs are required; the other two only refine labels (the true θ, the link lengths,
 //! the wall), and without them the paper's arm and wall are assumed.
@@ -180,7 +180,7 @@ pub struct RunData {
     pub links: (f64, f64),
     /// The slave's wall.
     pub wall: Wall,
-    /// Metrics of the logs (README, "Logs and metrics").
+    /// Metrics of the logs (docs/scenarios.md, "Logs and metrics").
     pub metrics: Metrics,
     /// First non-finite plant state, if any.
     pub diverged_at: Option<f64>,

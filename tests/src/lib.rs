@@ -534,18 +534,46 @@ pub fn node_modules() -> PathBuf {
     .clone()
 }
 
-/// The Python block after the HTML comment `<!-- MARKER:start -->` in the README: the
-/// snippets the tests run as they stand.
+/// The Python block after the HTML comment `<!-- MARKER:start -->` in the documentation:
+/// the snippets the tests run as they stand (`impair-snippet` in `docs/channel.md`,
+/// `observer-snippet` and `stock-snippet` in `docs/security.md`). The marker is looked for
+/// in `README.md` and in every `docs/*.md` page; it must occur exactly once over all of
+/// them, else this panics, naming the pages that hold it.
 pub fn readme_snippet(marker: &str) -> String {
-    let readme = std::fs::read_to_string(workspace().join("README.md")).expect("README");
-    let start = readme
-        .find(&format!("<!-- {marker}:start -->"))
-        .unwrap_or_else(|| panic!("no {marker} marker in the README"));
-    readme[start..]
-        .split("```python\n")
+    let tag = format!("<!-- {marker}:start -->");
+    let ws = workspace();
+    let mut pages = vec![ws.join("README.md")];
+    let mut docs: Vec<PathBuf> = std::fs::read_dir(ws.join("docs"))
+        .unwrap_or_else(|e| panic!("reading {}: {e}", ws.join("docs").display()))
+        .filter_map(|entry| entry.ok().map(|entry| entry.path()))
+        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "md"))
+        .collect();
+    docs.sort();
+    pages.extend(docs);
+    let mut found = Vec::new();
+    for page in &pages {
+        let text = std::fs::read_to_string(page)
+            .unwrap_or_else(|e| panic!("reading {}: {e}", page.display()));
+        for (at, _) in text.match_indices(&tag) {
+            found.push((page.clone(), text[at..].to_string()));
+        }
+    }
+    let (page, from) = match found.as_slice() {
+        [one] => one,
+        [] => panic!("no {tag} in README.md or docs/*.md"),
+        many => panic!(
+            "{tag} occurs {} times, expected once: {}",
+            many.len(),
+            many.iter()
+                .map(|(p, _)| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
+    from.split("```python\n")
         .nth(1)
         .and_then(|b| b.split("```").next())
-        .expect("a python block after the marker")
+        .unwrap_or_else(|| panic!("no python block after {tag} in {}", page.display()))
         .to_string()
 }
 

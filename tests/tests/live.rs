@@ -1,5 +1,5 @@
 //! Impairments that change during a run: a live change through `teleop impair` (and a stock
-//! Python client, the README's snippet) takes effect at the tick the emulator answered with,
+//! Python client, the snippet of docs/channel.md ("Live control")) takes effect at the tick the emulator answered with,
 //! is recorded, and the run's `scenario.toml` replays it in `teleop sim`; a scheduled delay
 //! step and an outage show in a realtime run as in `teleop sim`.
 

@@ -1,6 +1,6 @@
 //! A foreign client with Zenoh's default configuration sees every sample of a run that
 //! reaches the network (every one the emulator gets, counted in its `channel.json`): the
-//! README's stock-client snippet, run as it stands against an `--insecure` realtime run.
+//! stock-client snippet of docs/security.md ("Observing a run with a stock Zenoh client"), run as it stands against an `--insecure` realtime run.
 
 use std::time::{Duration, Instant};
 use teleop_tests::{

@@ -1,5 +1,5 @@
 //! Security on loopback: who can reach a run and what a message can do to it. Each test is
-//! an attack a reviewer would try, bounded in time and count (README "Security").
+//! an attack a reviewer would try, bounded in time and count (docs/security.md).
 
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -339,7 +339,7 @@ async fn an_observer_sees_the_run_and_steers_nothing() {
 /// With `--insecure` a stock client reaches the sides, and the content checks decide: a
 /// sample whose seq is 10000 ahead of its time, a consistent one 10 s in the future, and
 /// stops of another scenario or epoch change nothing and are counted. A *plausible* forgery
-/// (20 ms ahead) does get through, as the README's threat model says: that is why a run is
+/// (20 ms ahead) does get through, as the threat model of docs/security.md says: that is why a run is
 /// authenticated by default.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[allow(clippy::await_holding_lock)]
@@ -450,7 +450,7 @@ async fn insecure_runs_keep_the_content_checks() {
     );
 }
 
-/// The README's Python snippet, run as it is by the Python Zenoh client against `teleop up`
+/// The Python snippet of docs/security.md ("Observing a run from Python"), run as it is by the Python Zenoh client against `teleop up`
 /// with the observer configuration it wrote.
 #[test]
 fn the_readme_python_observer_runs() {

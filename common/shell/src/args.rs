@@ -35,7 +35,7 @@ pub struct ZenohArgs {
     /// Zenoh configuration file (json5), e.g. one written by `teleop creds`. It must
     /// authenticate every link (and, if it listens, enforce an ACL) unless --insecure.
     /// Without it, only with --insecure: peer mode, no multicast scouting, no gossip
-    /// autoconnect, low-latency transport, the emulator listening on tcp/127.0.0.1:7447 and
+    /// autoconnect, Zenoh's stock transport, the emulator listening on tcp/127.0.0.1:7447 and
     /// the sides connecting to it. --listen and --connect override the file's endpoints.
     #[arg(long, value_name = "FILE.json5")]
     pub zenoh_config: Option<PathBuf>,
@@ -99,7 +99,7 @@ pub struct SideArgs {
     #[arg(long, hide = true)]
     pub safe_timeout_ms: Option<f64>,
     /// Realtime: warn when this side's clock is further than this from the emulator's
-    /// (measured at start and every second; see README "Clocks").
+    /// (measured at start and every second; see docs/distributed.md, "Clocks").
     #[arg(long, default_value_t = 1.0, value_name = "MS")]
     pub max_clock_offset_ms: f64,
     /// Realtime: measure the clock offset before announcing this side, and refuse to start

@@ -9,7 +9,7 @@
 //! holds the dictionary) or with TLS certificates whose common name is the identity (the
 //! *TLS profile*). The listener (the emulator, or a `zenohd` router across hosts) enforces
 //! [`acl`]: default deny, each identity allowed exactly the messages its role needs, on its
-//! own run's keys. The README's "Security" section is the contract.
+//! own run's keys. docs/security.md is the contract.
 
 use crate::ShellError;
 use serde_json::{json, Value};

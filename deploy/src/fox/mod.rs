@@ -3,7 +3,7 @@
 //! (`teleop export` from the CSV logs, `teleop up --record` from the live rows), so a file
 //! and a live session show the same topics with the same schemas.
 //!
-//! Topics (README "Live view and recordings" lists the fields):
+//! Topics (docs/live-view.md, "Topics", lists the fields):
 //!
 //! | topic | schema | when |
 //! |---|---|---|

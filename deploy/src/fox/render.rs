@@ -1,6 +1,6 @@
 //! Draws a `/scene` message as the Foxglove 3D panel shows it from above (every entity
 //! lies in the z = 0 plane): what `teleop export --snapshot` writes, and the picture of the
-//! scene in the README.
+//! scene in docs/live-view.md ("Recordings").
 
 use crate::plot::{Arm, Dash, Line, Panel, PosePanel};
 use foxglove::messages::{Color, SceneUpdate};
