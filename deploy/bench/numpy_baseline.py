@@ -2,7 +2,7 @@
 """Straightforward NumPy re-implementation of `teleop sim` for free-motion ACGT scenarios.
 
 This is the speed baseline of `teleop bench`: the same run as the Rust simulator
-(common/src/{model,plant,control,sim,channel}.rs), written the way one would first write
+(common/core/src/{model,plant,control,sim,channel}.rs), written the way one would first write
 it in Python: NumPy arrays for vectors and matrices, np.linalg.solve for the 3x3 solve of
 the semi-implicit theta-hat update, and a plain Python loop over the control steps.
 Nothing is vectorised across time and nothing is compiled (no numba, no Cython).
@@ -15,7 +15,7 @@ Usage:
     python3 deploy/bench/numpy_baseline.py [--scenario FILE] [--regressor ideal|filtered]
                                            [--out DIR] [--no-write]
 
-Writes DIR/master.csv and DIR/slave.csv with the columns of common/src/log.rs and prints
+Writes DIR/master.csv and DIR/slave.csv with the columns of common/core/src/log.rs and prints
     loop_s=<simulation loop wall time, s>
     elapsed_s=<wall time since the script started, imports and CSV writing included, s>
 """

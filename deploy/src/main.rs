@@ -3,26 +3,18 @@
 //! `paper`, `sweep`), measure speed (`bench`), show a run live in Foxglove (`view`) and
 //! keep it as MCAP (`export`).
 //!
-//! Each subcommand lives in its own module with its own clap `Args`.
+//! [`commands`]: one module per subcommand, each with its own clap `Args`; [`studies`]:
+//! `paper` and `sweep`; [`output`]: figures, the Foxglove feed, MCAP and the console's
+//! summaries; [`benches`]: `bench`.
 
-mod baselines;
-mod bench;
-mod bench_view;
-mod collect;
-mod common_args;
-mod creds;
-mod export;
-mod fox;
-mod impair;
-mod outage;
-mod paper;
-mod plot;
-mod pool;
-mod report;
-mod sim_cmd;
-mod sweep;
-mod up;
-mod view;
+mod benches;
+mod commands;
+mod output;
+mod studies;
+
+use benches as bench;
+use commands::{collect, creds, export, impair, report, sim as sim_cmd, up, view};
+use studies::{paper, sweep};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};

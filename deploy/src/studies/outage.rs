@@ -2,9 +2,9 @@
 //! link outage (`deploy/scenarios/outage.toml`, free motion, and `outage-contact.toml`,
 //! wall contact), as figures and a table in `docs/outage/`.
 
-use crate::plot::{Dash, Figure, Formats, Legend, Line, LinePanel, Panel, YScale};
-use crate::pool::par_map;
-use crate::report::RunData;
+use crate::output::figures::RunData;
+use crate::output::plot::{Dash, Figure, Formats, Legend, Line, LinePanel, Panel, YScale};
+use crate::studies::jobs::par_map;
 use anyhow::{Context, Result};
 use plotters::style::RGBColor;
 use std::fmt::Write as _;
@@ -12,8 +12,7 @@ use std::path::Path;
 use teleop_common::scenario::Scenario;
 use teleop_common::sim::Summary;
 
-const FREE: &str = include_str!("../scenarios/outage.toml");
-const CONTACT: &str = include_str!("../scenarios/outage-contact.toml");
+use crate::studies::shipped::{OUTAGE as FREE, OUTAGE_CONTACT as CONTACT};
 
 /// The controllers compared, with their line colours.
 const KINDS: [(&str, RGBColor); 4] = [
@@ -82,7 +81,7 @@ pub fn study(out: &Path, jobs: usize, formats: Formats) -> Result<String> {
     );
     let runs: Vec<Run> = runs.into_iter().collect::<Result<_>>()?;
     let table = table(&runs);
-    crate::plot::save_study(out, &figures(&runs), &table, formats)?;
+    crate::output::plot::save_study(out, &figures(&runs), &table, formats)?;
     Ok(table)
 }
 
@@ -114,7 +113,12 @@ fn param_error(d: &RunData) -> Vec<f64> {
 
 fn line(label: &str, color: RGBColor, t: &[f64], v: &[f64]) -> Line {
     let pts: Vec<(f64, f64)> = t.iter().zip(v).map(|(&t, &v)| (t, v)).collect();
-    Line::new(label, color, Dash::Solid, crate::plot::decimate(&pts, 800))
+    Line::new(
+        label,
+        color,
+        Dash::Solid,
+        crate::output::plot::decimate(&pts, 800),
+    )
 }
 
 fn figures(runs: &[Run]) -> Vec<(String, Figure)> {
@@ -189,7 +193,7 @@ fn table(runs: &[Run]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "# Through a delay step and an outage: ACGT, AC, CAC, P+d\n\nWritten by `teleop paper` (`deploy/src/outage.rs`) from `teleop sim` runs of\n`deploy/scenarios/outage.toml` and `outage-contact.toml` with `--set controller.kind=K`;\nthe same gains for all (the defaults; contact: λ = 5), the same seeded channel.\nSync error after = max over t ≥ the first change; RMS over the same rows. The safe\nbehaviour (`safe.margin_ms`: 1000 free, 200 contact) drops the held sample once it is\nolder than the bound in force plus the margin.\n"
+        "# Through a delay step and an outage: ACGT, AC, CAC, P+d\n\nWritten by `teleop paper` (`deploy/src/studies/outage.rs`) from `teleop sim` runs of\n`deploy/scenarios/outage.toml` and `outage-contact.toml` with `--set controller.kind=K`;\nthe same gains for all (the defaults; contact: λ = 5), the same seeded channel.\nSync error after = max over t ≥ the first change; RMS over the same rows. The safe\nbehaviour (`safe.margin_ms`: 1000 free, 200 contact) drops the held sample once it is\nolder than the bound in force plus the margin.\n"
     );
     for (ti, (_, _, stem, words, from)) in TASKS.iter().enumerate() {
         let _ = writeln!(s, "## {stem}.toml — {words}\n");

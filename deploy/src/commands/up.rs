@@ -6,7 +6,8 @@
 //! short summary. Any process failing makes the whole command fail (the others are asked to
 //! stop, so every log is still flushed). Each process's own output is in `DIR/logs/`.
 
-use crate::common_args::{describe, ScenarioArgs};
+use crate::commands::args::ScenarioArgs;
+use crate::output::summary::describe;
 use anyhow::{bail, Context, Result};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -197,7 +198,7 @@ pub fn write_run_kit(dir: &Path, run_id: &str, endpoint: &str, tls: bool) -> Res
     let auth = if tls {
         private_dir(dir)?;
         let dir = std::fs::canonicalize(dir)?;
-        crate::creds::make_certs(&dir, &[])?;
+        crate::commands::creds::make_certs(&dir, &[])?;
         Auth::Tls(CertFiles { dir })
     } else {
         Auth::UsrPwd(Credentials::generate()?)

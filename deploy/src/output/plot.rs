@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 /// DejaVu Sans (deploy/assets/LICENSE-DejaVu.txt), registered under [`FAMILY`].
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 /// The family every text style uses: a generic name, so SVG viewers pick a sans font.
 pub const FAMILY: &str = "sans-serif";
 

@@ -1,26 +1,4 @@
-//! Arguments shared by every command that takes a scenario.
-
-use std::path::PathBuf;
-use teleop_common::scenario::{Scenario, ScenarioError};
-
-/// `--scenario FILE [--set KEY=VALUE]...`
-#[derive(clap::Args, Debug, Clone, Default)]
-pub struct ScenarioArgs {
-    /// Scenario TOML file (default: the embedded paper-free.toml).
-    #[arg(long)]
-    pub scenario: Option<PathBuf>,
-    /// Override a scenario key: --set controller.kind=ac (dotted key, value parsed as TOML;
-    /// a bare word is taken as a string).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub sets: Vec<String>,
-}
-
-impl ScenarioArgs {
-    /// Loads and validates the scenario with its overrides.
-    pub fn load(&self) -> Result<Scenario, ScenarioError> {
-        Scenario::load(self.scenario.as_deref(), &self.sets)
-    }
-}
+//! The console's one-line summaries of a run (`teleop sim`, `teleop up`, `teleop report`).
 
 /// One-line human summary of a run's metrics.
 pub fn describe(s: &teleop_common::sim::Summary) -> String {

@@ -4,9 +4,9 @@
 //! interleaved in one invocation: the sides' loop statistics and the end-to-end delay of
 //! each, and the reading client's messages per topic per second.
 
-use crate::bench::BenchArgs;
-use crate::common_args::ScenarioArgs;
-use crate::up::{free_port, launch, UpArgs};
+use crate::benches::args::BenchArgs;
+use crate::commands::args::ScenarioArgs;
+use crate::commands::up::{free_port, launch, UpArgs};
 use anyhow::{Context as _, Result};
 use futures_util::{SinkExt, StreamExt};
 use std::collections::BTreeMap;

@@ -12,13 +12,13 @@
 //! `channel.to_slave.*` and `channel.to_master.*`, and `channel.loss_p=P` sets Bernoulli
 //! loss with probability P in both directions. They work in `--set` too.
 
-use crate::common_args::ScenarioArgs;
-use crate::plot::{Cell, Figure, Formats, HeatPanel, Panel};
+use crate::commands::args::ScenarioArgs;
+use crate::output::plot::{Cell, Figure, Formats, HeatPanel, Panel};
 use anyhow::{bail, Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::pool::{cores, par_map};
+use crate::studies::jobs::{cores, par_map};
 
 mod grid;
 mod output;

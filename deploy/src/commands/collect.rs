@@ -1,14 +1,14 @@
 //! `teleop collect --out DIR SRC...`: one run directory from the per-process outputs of a
 //! run started by hand (one directory per host, copied back by whatever the user uses),
 //! with the `summary.json`, `scenario.toml` and console summary `teleop up` writes, by
-//! the same code ([`teleop_shell::report::combine`], [`crate::up::print_summary`]).
+//! the same code ([`teleop_shell::report::combine`], [`crate::commands::up::print_summary`]).
 //!
 //! Each of `master.csv`, `master.json`, `slave.csv`, `slave.json` and `channel.json` must
 //! be in exactly one SRC (or in several with the same bytes); `view.json` is taken along
 //! when there is one. The three reports must be of one run: the same run id, clock,
 //! scenario fingerprint (that of `--scenario`/`--set`, which must be the run's) and epoch.
 
-use crate::common_args::ScenarioArgs;
+use crate::commands::args::ScenarioArgs;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use teleop_shell::report::{fingerprint_hex, EmulatorReport, SideReport};
@@ -40,7 +40,7 @@ const PROCESS_FILES: [&str; 5] = [MASTER_CSV, MASTER_JSON, SLAVE_CSV, SLAVE_JSON
 pub fn run(a: CollectArgs) -> Result<()> {
     let summary = collect(&a)?;
     if !a.quiet {
-        crate::up::print_summary(&summary, &a.out);
+        crate::commands::up::print_summary(&summary, &a.out);
     }
     Ok(())
 }

@@ -2,7 +2,7 @@
 //! lies in the z = 0 plane): what `teleop export --snapshot` writes, and the picture of the
 //! scene in docs/live-view.md ("Recordings").
 
-use crate::plot::{Arm, Dash, Line, Panel, PosePanel};
+use crate::output::plot::{Arm, Dash, Line, Panel, PosePanel};
 use foxglove::messages::{Color, SceneUpdate};
 use plotters::style::RGBColor;
 
@@ -72,14 +72,14 @@ pub fn scene_panel(u: &SceneUpdate, title: &str) -> Panel {
 /// Writes `u` (the scene at `t_s`) as a PNG at `path`.
 pub fn save_scene(u: &SceneUpdate, t_s: f64, path: &std::path::Path) -> anyhow::Result<()> {
     let stem = path.with_extension("");
-    let fig = crate::plot::Figure::single(scene_panel(
+    let fig = crate::output::plot::Figure::single(scene_panel(
         u,
         &format!("/scene at t = {t_s:.3} s (from above): master blue, slave red"),
     ));
     let written = fig
         .save(
             &stem,
-            crate::plot::Formats {
+            crate::output::plot::Formats {
                 png: true,
                 svg: false,
             },

@@ -1,6 +1,6 @@
 //! `teleop view`: a fourth, optional process that joins a run as a Zenoh observer and
 //! serves it live over the Foxglove WebSocket protocol (`ws://127.0.0.1:PORT/TOKEN`), with
-//! the topics of [`crate::fox`]; `--record FILE.mcap` keeps what it shows.
+//! the topics of [`crate::output::feed`]; `--record FILE.mcap` keeps what it shows.
 //!
 //! It is a subscriber like any other: the sides publish their log rows for it from their
 //! log writer threads, only while it subscribes, on publishers that drop rather than block;
@@ -14,9 +14,9 @@
 //! Parameters panel, they go to the emulator's `channel/set` queryable (the live-change
 //! path of `teleop impair`), which only the `operator` identity may query.
 
-use crate::common_args::ScenarioArgs;
-use crate::export::{attach_run_files, live_writer, write_run_metadata};
-use crate::fox::{Counts, Feed};
+use crate::commands::args::ScenarioArgs;
+use crate::output::feed::{Counts, Feed};
+use crate::output::mcap::{attach_run_files, live_writer, write_run_metadata};
 use anyhow::{bail, Context as _, Result};
 use foxglove::websocket::{
     AnyClient, GetParametersResponder, Parameter, ParameterHandler, ParameterValue, ServerListener,
@@ -42,7 +42,7 @@ use zenoh::Wait;
 pub struct ViewArgs {
     /// The run, and the identity the view watches it as (`observer`).
     #[command(flatten)]
-    pub client: crate::impair::RunClient,
+    pub client: crate::commands::impair::RunClient,
     /// Give the view's clients control of the channel (Foxglove's Parameters panel): the
     /// `operator` identity's configuration, used instead of `--zenoh-config`. Without it
     /// (or `--control` on an `--insecure` run) the view is read-only.
@@ -150,7 +150,7 @@ async fn serve(a: ViewArgs) -> Result<()> {
     let (run, config) = match &a.operator_config {
         Some(f) => (
             RunId::new(&a.client.run_id).with_context(|| format!("--run-id {:?}", a.client.run_id))?,
-            crate::impair::client_config(Some(f), None, "--operator-config")?,
+            crate::commands::impair::client_config(Some(f), None, "--operator-config")?,
         ),
         None => a.client.resolve(
             "--zenoh-config RUN_DIR/zenoh/observer.json5 (--operator-config RUN_DIR/zenoh/operator.json5 to change the channel)",

@@ -3,9 +3,9 @@
 //! (free motion, wall contact) at 0 and 0.5 s each way, as figures and a table in
 //! `docs/baselines/`. Every run uses the shipped gains (docs/controllers.md, "Controller gains").
 
-use crate::plot::{Dash, Figure, Formats, Legend, Line, LinePanel, Panel, YScale};
-use crate::pool::par_map;
-use crate::report::{series, RunData, TIME};
+use crate::output::figures::{series, RunData, TIME};
+use crate::output::plot::{Dash, Figure, Formats, Legend, Line, LinePanel, Panel, YScale};
+use crate::studies::jobs::par_map;
 use anyhow::{Context, Result};
 use plotters::style::RGBColor;
 use std::fmt::Write as _;
@@ -68,28 +68,28 @@ const TASKS: [(&str, &str, &str, &str, &[&str]); 4] = [
     (
         "free-0",
         "free motion, no delay",
-        crate::paper::FREE,
+        crate::studies::shipped::FREE,
         "paper-free",
         &["channel.delay_ms=0"],
     ),
     (
         "free-500",
         "free motion, 0.5 s each way",
-        crate::paper::FREE,
+        crate::studies::shipped::FREE,
         "paper-free",
         &[],
     ),
     (
         "contact-0",
         "wall contact, no delay",
-        crate::paper::CONTACT,
+        crate::studies::shipped::CONTACT,
         "paper-contact",
         &[],
     ),
     (
         "contact-500",
         "wall contact, 0.5 s each way",
-        crate::paper::CONTACT_DELAY,
+        crate::studies::shipped::CONTACT_DELAY,
         "paper-contact-delay",
         &[],
     ),
@@ -146,7 +146,7 @@ pub fn study(out: &Path, jobs: usize, formats: Formats) -> Result<String> {
     );
     let runs: Vec<Run> = runs.into_iter().collect::<Result<_>>()?;
     let table = table(&runs);
-    crate::plot::save_study(out, &figures(&runs), &table, formats)?;
+    crate::output::plot::save_study(out, &figures(&runs), &table, formats)?;
     Ok(table)
 }
 

@@ -656,8 +656,9 @@ mod tests {
             feed.row(Role::Slave, out.slave.log.row(k));
         }
         let topics: Vec<&String> = feed.counts().keys().collect();
-        let layout: Value = serde_json::from_str(include_str!("../../foxglove/teleop-layout.json"))
-            .expect("layout");
+        let layout: Value =
+            serde_json::from_str(include_str!("../../../foxglove/teleop-layout.json"))
+                .expect("layout");
         let mut checked = 0;
         for (id, cfg) in layout["configById"].as_object().expect("panels") {
             for p in cfg["paths"].as_array().into_iter().flatten() {

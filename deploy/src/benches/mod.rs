@@ -13,96 +13,18 @@
 //! - `realtime`, `security`, `flood`, `soak`: the three-process system in real time.
 //! - `speed`: sim, lockstep, sweep and router in one invocation.
 
-use crate::common_args::ScenarioArgs;
-use crate::up::{launch, print_summary, UpArgs};
+pub mod args;
+pub mod view;
+
+pub use args::{BenchArgs, What};
+
+use crate::commands::args::ScenarioArgs;
+use crate::commands::up::{launch, print_summary, UpArgs};
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 use teleop_shell::args::ClockArg;
-
-/// What to measure.
-#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
-pub enum What {
-    /// Whole-process in-process run of a scenario.
-    Sim,
-    /// Three processes, lockstep clock.
-    Lockstep,
-    /// Three processes, realtime clock: loop period error and missed deadlines.
-    Realtime,
-    /// The cost of security: lockstep wall time and realtime end-to-end delay with
-    /// user/password + ACL and with mutual TLS, against `--insecure`, in one invocation.
-    Security,
-    /// A flooding client pushing stale `State`s (copies of delivered ones) at the slave's inbox (insecure runs) at
-    /// 1k, 10k and as fast as it can, against a clean run in the same invocation.
-    Flood,
-    /// One long realtime run (`--soak-s`): RSS of the three processes over time, file
-    /// sizes, lateness and the drift of t.
-    Soak,
-    /// Concurrent lockstep runs (`--router-runs`, distinct run ids) through one `zenohd`
-    /// router on loopback: total steps per second, and whether every run's logs equal
-    /// `teleop sim`'s.
-    Router,
-    /// `teleop sweep` of the 120-point grid of docs/studies.md ("Sweeps") in-process and `--distributed`.
-    Sweep,
-    /// The CPU time of one side's control step (measure, control, log, integrate) for
-    /// each of the six controllers, against ACGT in the same invocation (`--runs`).
-    Controllers,
-    /// What the live view costs a realtime run (`--realtime-s`, `--realtime-runs`): no
-    /// view, a view without client, with a reading client, with a stalled client.
-    View,
-    /// The speed figures in one invocation: `sim` (with the NumPy baseline), `lockstep`
-    /// (with and without the lookahead, against `teleop sim`), `sweep` and, when a zenohd
-    /// is found, `router`.
-    Speed,
-    /// All of the above but flood, soak and router.
-    All,
-}
-
-/// Arguments of `teleop bench`.
-#[derive(clap::Args, Debug, Clone)]
-pub struct BenchArgs {
-    /// What to measure.
-    #[arg(long, value_enum, default_value = "sim")]
-    pub what: What,
-    /// Repetitions of the whole-process run.
-    #[arg(long, default_value_t = 20)]
-    pub runs: usize,
-    /// Repetitions of the NumPy baseline (0 skips it).
-    #[arg(long, default_value_t = 3)]
-    pub baseline_runs: usize,
-    /// Repetitions of the lockstep three-process runs (and of their `teleop sim` baseline).
-    #[arg(long, default_value_t = 5)]
-    pub lockstep_runs: usize,
-    /// Scenario of the lockstep bench (default: the embedded paper-free).
-    #[arg(long)]
-    pub scenario: Option<PathBuf>,
-    /// Overrides of the lockstep bench's scenario (`--set channel.delay_ms=0`).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub sets: Vec<String>,
-    /// Realtime bench duration, s.
-    #[arg(long, default_value_t = 60.0)]
-    pub realtime_s: f64,
-    /// Realtime runs per mode of `--what security` (interleaved; medians reported).
-    #[arg(long, default_value_t = 3)]
-    pub realtime_runs: usize,
-    /// Realtime: keep the CPUs from idling (see `teleop up --keep-cpus-awake`).
-    #[arg(long)]
-    pub keep_cpus_awake: bool,
-    /// Duration of each flood run, s.
-    #[arg(long, default_value_t = 6.0)]
-    pub flood_s: f64,
-    /// Duration of the soak run, s.
-    #[arg(long, default_value_t = 600.0)]
-    pub soak_s: f64,
-    /// `--what router`: the zenohd binary (default: `zenohd` on PATH; `cargo install
-    /// zenohd --version 1.10.2 --locked`).
-    #[arg(long, value_name = "PATH")]
-    pub zenohd: Option<PathBuf>,
-    /// `--what router`: numbers of concurrent runs to measure.
-    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8")]
-    pub router_runs: Vec<usize>,
-}
 
 fn stats(mut v: Vec<Duration>) -> (f64, f64, f64) {
     v.sort();
@@ -124,8 +46,8 @@ fn bench_controllers(runs: usize) -> Result<()> {
     use teleop_common::who::Role;
     let runs = runs.max(1);
     let tasks = [
-        ("paper-free", crate::paper::FREE),
-        ("paper-contact", crate::paper::CONTACT),
+        ("paper-free", crate::studies::shipped::FREE),
+        ("paper-contact", crate::studies::shipped::CONTACT),
     ];
     println!(
         "one side's control step (measure, control, log row, RK4 integrate), 10 000 steps × 2 sides, {runs} rounds:"
@@ -355,7 +277,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         bench_flood(&a)?;
     }
     if a.what == What::View {
-        crate::bench_view::bench_view(&a)?;
+        crate::benches::view::bench_view(&a)?;
     }
     if a.what == What::Soak {
         bench_soak(&a)?;
@@ -421,7 +343,7 @@ fn bench_router(a: &BenchArgs) -> Result<()> {
     let ws = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let tmp = scratch_dir("router");
     std::fs::create_dir_all(&tmp)?;
-    let port = crate::up::free_port()?;
+    let port = crate::commands::up::free_port()?;
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let router_log = std::fs::File::create(tmp.join("zenohd.log"))?;
     let mut router = Command::new(&zenohd)
@@ -435,7 +357,7 @@ fn bench_router(a: &BenchArgs) -> Result<()> {
         .with_context(|| format!("starting {}", zenohd.display()))?;
     let result = (|| -> Result<()> {
         wait_for_listener(port, Duration::from_secs(10))?;
-        let dir = crate::up::find_programs()?;
+        let dir = crate::commands::up::find_programs()?;
         let client = ws.join("deploy/zenoh/client.json5");
         println!(
             "{} ({:.0} s simulated, {} steps) through one zenohd ({}) on {endpoint}, lockstep, --insecure:",
@@ -454,8 +376,8 @@ fn bench_router(a: &BenchArgs) -> Result<()> {
                 let out = tmp.join(format!("{tag}-{n}-{i}"));
                 let _ = std::fs::remove_dir_all(&out);
                 let run_id = format!("bench-{}-{tag}-{n}-{i}", std::process::id());
-                let direct = format!("tcp/127.0.0.1:{}", crate::up::free_port()?);
-                for (who, program) in crate::up::PROGRAMS {
+                let direct = format!("tcp/127.0.0.1:{}", crate::commands::up::free_port()?);
+                for (who, program) in crate::commands::up::PROGRAMS {
                     let mut c = Command::new(dir.join(program));
                     c.arg("--insecure");
                     if via_router {
@@ -687,7 +609,7 @@ fn bench_flood(a: &BenchArgs) -> Result<()> {
         "flood: paper-free realtime {dur:.0} s, insecure, a client pushing stale States at the slave's inbox; slave loop figures:"
     );
     for rate in [None, Some(1_000u64), Some(10_000), Some(0)] {
-        let port = crate::up::free_port()?;
+        let port = crate::commands::up::free_port()?;
         let run_id = format!("flood-{}-{port}", std::process::id());
         let args = UpArgs {
             insecure: true,
@@ -715,7 +637,7 @@ fn bench_flood(a: &BenchArgs) -> Result<()> {
                     (sent, t0.elapsed().as_secs_f64())
                 })
             });
-            let run = crate::up::launch(&args);
+            let run = crate::commands::up::launch(&args);
             stop.store(true, Ordering::Relaxed);
             let (sent, secs) = flooder
                 .map(|h| h.join().unwrap_or((0, 1.0)))
@@ -823,7 +745,7 @@ fn bench_soak(a: &BenchArgs) -> Result<()> {
             }
             rss
         });
-        let run = crate::up::launch(&args);
+        let run = crate::commands::up::launch(&args);
         stop.store(true, Ordering::Relaxed);
         (run, sampler.join().unwrap_or_default())
     });
@@ -917,7 +839,7 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
     for _ in 0..runs {
         for (i, (_, insecure, tls)) in MODES.iter().enumerate() {
             let args = up(*insecure, *tls, ClockArg::Sim, vec![]);
-            let (_, wall) = crate::up::launch(&args)?;
+            let (_, wall) = crate::commands::up::launch(&args)?;
             walls[i].push(wall.as_secs_f64());
             for (f, log) in [
                 (teleop_shell::rundir::MASTER_CSV, &sim.master.log),
@@ -966,7 +888,7 @@ fn bench_security(a: &BenchArgs) -> Result<()> {
                 vec![format!("duration_s={rt_s}")],
             );
             // A failing mode is a figure too (see docs/security.md, "TLS and a patched zenoh-link-tls").
-            let s = match crate::up::launch(&args) {
+            let s = match crate::commands::up::launch(&args) {
                 Ok((s, _)) => s,
                 Err(e) => {
                     failures[i].push(format!("{e:#}"));
@@ -1150,18 +1072,23 @@ fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
     }
     // The three processes alone, as a user starts them by hand: the run's credentials
     // written before the clock starts, no `teleop up` around them, no summary.
-    let dir = crate::up::find_programs()?;
+    let dir = crate::commands::up::find_programs()?;
     let mut walls = Vec::new();
     let mut identical = true;
     for r in 0..=runs {
-        let port = crate::up::free_port()?;
+        let port = crate::commands::up::free_port()?;
         let run_id = format!("bench-{}-{r}", std::process::id());
         let kit = tmp.join(format!("kit-{r}"));
-        let kit = crate::up::write_run_kit(&kit, &run_id, &format!("tcp/127.0.0.1:{port}"), false)?;
+        let kit = crate::commands::up::write_run_kit(
+            &kit,
+            &run_id,
+            &format!("tcp/127.0.0.1:{port}"),
+            false,
+        )?;
         let out = tmp.join(format!("hand-{r}"));
         let t0 = Instant::now();
         let mut children = Vec::new();
-        for (who, program) in crate::up::PROGRAMS {
+        for (who, program) in crate::commands::up::PROGRAMS {
             let mut c = Command::new(dir.join(program));
             c.arg("--zenoh-config")
                 .arg(kit.join(teleop_shell::security::config_file(who.into())))

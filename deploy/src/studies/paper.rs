@@ -8,9 +8,10 @@
 //! runs from any working directory; `teleop sim --scenario deploy/scenarios/...` runs
 //! the same files from disk.
 
-use crate::plot::{Figure, Formats, Panel};
-use crate::pool::{cores, par_map};
-use crate::report::{self, RunData};
+use crate::output::figures::{self, RunData};
+use crate::output::plot::{Figure, Formats, Panel};
+use crate::studies::jobs::{cores, par_map};
+use crate::studies::shipped::{CONTACT, CONTACT_DELAY, FREE};
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -61,10 +62,6 @@ impl PaperArgs {
         })
     }
 }
-
-pub(crate) const FREE: &str = include_str!("../scenarios/paper-free.toml");
-pub(crate) const CONTACT: &str = include_str!("../scenarios/paper-contact.toml");
-pub(crate) const CONTACT_DELAY: &str = include_str!("../scenarios/paper-contact-delay.toml");
 
 /// The paper's four simulation settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -224,7 +221,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
     std::fs::write(&table_path, &table)
         .with_context(|| format!("writing {}", table_path.display()))?;
     for d in &done {
-        println!("{:>22}: {}", d.case.id(), report::summary_line(&d.data));
+        println!("{:>22}: {}", d.case.id(), figures::summary_line(&d.data));
     }
     println!(
         "{} runs ({cpu_s:.2} s of simulation on {jobs} threads, {sim_s:.2} s wall), {} figures ({files} files, {fig_s:.2} s), table → {}",
@@ -234,7 +231,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
     );
     let t_out = Instant::now();
     let outage_out = a.study_dir(&a.outage_out, "outage");
-    crate::outage::study(&outage_out, jobs, formats)?;
+    crate::studies::outage::study(&outage_out, jobs, formats)?;
     println!(
         "outage study: 8 runs and 3 figures in {:.2} s → {}",
         t_out.elapsed().as_secs_f64(),
@@ -242,7 +239,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
     );
     let t_base = Instant::now();
     let baselines_out = a.study_dir(&a.baselines_out, "baselines");
-    crate::baselines::study(&baselines_out, jobs, formats)?;
+    crate::studies::baselines::study(&baselines_out, jobs, formats)?;
     println!(
         "baselines: 28 runs and 4 figures in {:.2} s → {}",
         t_base.elapsed().as_secs_f64(),
@@ -268,14 +265,14 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
     let mut v: Vec<(&str, Figure)> = vec![
         (
             "fig01_joint_angles",
-            single(report::angles_panel(
+            single(figures::angles_panel(
                 fd,
                 "Fig. 1 — joint angles, ACGT, 0.5 s delay",
             )),
         ),
         (
             "fig02_joint_velocities",
-            single(report::velocities_panel(
+            single(figures::velocities_panel(
                 fd,
                 "Fig. 2 — joint velocities, ACGT, 0.5 s delay",
             )),
@@ -284,8 +281,8 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
             "fig03_sync_error",
             pair(
                 "Fig. 3 — synchronization errors, free motion, 0.5 s delay",
-                report::sync_error_panel(fd, "(a) ACGT"),
-                report::sync_error_panel(fd_ac, "(b) AC"),
+                figures::sync_error_panel(fd, "(a) ACGT"),
+                figures::sync_error_panel(fd_ac, "(b) AC"),
             ),
         ),
         (
@@ -296,10 +293,10 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
                 ),
                 cols: 2,
                 panels: vec![
-                    report::estimates_panel(fd, Role::Master, "(a) ACGT — master"),
-                    report::estimates_panel(fd, Role::Slave, "(a) ACGT — slave"),
-                    report::estimates_panel(fd_ac, Role::Master, "(b) AC — master"),
-                    report::estimates_panel(fd_ac, Role::Slave, "(b) AC — slave"),
+                    figures::estimates_panel(fd, Role::Master, "(a) ACGT — master"),
+                    figures::estimates_panel(fd, Role::Slave, "(a) ACGT — slave"),
+                    figures::estimates_panel(fd_ac, Role::Master, "(b) AC — master"),
+                    figures::estimates_panel(fd_ac, Role::Slave, "(b) AC — slave"),
                 ],
                 size: (1400, 1140),
             },
@@ -308,34 +305,34 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
             "fig05_cac_sync_error",
             pair(
                 "Fig. 5 — synchronization errors of CAC, free motion",
-                report::sync_error_panel(cac0, "(a) without delay"),
-                report::sync_error_panel(cac5, "(b) 0.5 s delay"),
+                figures::sync_error_panel(cac0, "(a) without delay"),
+                figures::sync_error_panel(cac5, "(b) 0.5 s delay"),
             ),
         ),
         (
             "fig06_joint_angles_contact",
-            single(report::angles_panel(
+            single(figures::angles_panel(
                 c,
                 "Fig. 6 — joint angles, wall contact, ACGT, no delay",
             )),
         ),
         (
             "fig07_joint_velocities_contact",
-            single(report::velocities_panel(
+            single(figures::velocities_panel(
                 c,
                 "Fig. 7 — joint velocities, wall contact, ACGT, no delay",
             )),
         ),
         (
             "fig08_sync_error_contact",
-            single(report::sync_error_panel(
+            single(figures::sync_error_panel(
                 c,
                 "Fig. 8 — synchronization errors, wall contact, ACGT, no delay",
             )),
         ),
         (
             "fig09_torques_contact",
-            single(report::torques_panel(
+            single(figures::torques_panel(
                 c,
                 Role::Slave,
                 "Fig. 9 — slave control torques, wall contact, ACGT, no delay",
@@ -343,7 +340,7 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
         ),
         (
             "fig10_estimates_contact",
-            single(report::estimates_panel(
+            single(figures::estimates_panel(
                 c,
                 Role::Slave,
                 "Fig. 10 — slave estimates, wall contact, ACGT, no delay",
@@ -351,7 +348,7 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
         ),
         (
             "fig11_estimates_contact_ac",
-            single(report::estimates_panel(
+            single(figures::estimates_panel(
                 c_ac,
                 Role::Slave,
                 "Fig. 11 — slave estimates, wall contact, AC, no delay",
@@ -361,24 +358,24 @@ fn paper_figures<'a>(get: &Get<'a>) -> Result<Vec<(String, Figure)>> {
             "fig12_poses_contact",
             pair(
                 "Fig. 12 — poses during the wall-contact task, ACGT, no delay",
-                report::poses_panel(c, Role::Master, "master"),
-                report::poses_panel(c, Role::Slave, "slave"),
+                figures::poses_panel(c, Role::Master, "master"),
+                figures::poses_panel(c, Role::Slave, "slave"),
             ),
         ),
         (
             "fig13_contact_delay",
             pair(
                 "Fig. 13 — wall contact with 0.5 s delay, ACGT",
-                report::angles_panel(cd, "(a) joint angles"),
-                report::velocities_panel(cd, "(b) joint velocities"),
+                figures::angles_panel(cd, "(a) joint angles"),
+                figures::velocities_panel(cd, "(b) joint velocities"),
             ),
         ),
         (
             "fig14_contact_force",
             pair(
                 "Fig. 14 — contact force, ACGT",
-                report::force_panel(c, "(a) no delay"),
-                report::force_panel(cd, "(b) 0.5 s delay"),
+                figures::force_panel(c, "(a) no delay"),
+                figures::force_panel(cd, "(b) 0.5 s delay"),
             ),
         ),
     ];

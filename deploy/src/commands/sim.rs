@@ -1,6 +1,7 @@
 //! `teleop sim`: the whole system in one process.
 
-use crate::common_args::{describe, ScenarioArgs};
+use crate::commands::args::ScenarioArgs;
+use crate::output::summary::describe;
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 
@@ -31,12 +32,12 @@ pub fn run(a: SimArgs) -> Result<()> {
                 c.t_s,
                 c.tick,
                 c.direction.as_str(),
-                crate::up::change_text(c)
+                crate::commands::up::change_text(c)
             );
         }
         if !s.channel_changes.is_empty() || s.master_safe.entries + s.slave_safe.entries > 0 {
             for (name, safe) in [("master", &s.master_safe), ("slave", &s.slave_safe)] {
-                println!("safe {name:<6}: {}", crate::up::safe_text(safe));
+                println!("safe {name:<6}: {}", crate::commands::up::safe_text(safe));
             }
         }
         if let Some(why) = &s.why_incomplete {

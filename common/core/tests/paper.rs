@@ -12,8 +12,8 @@ use teleop_common::scenario::Scenario;
 use teleop_common::sim;
 
 fn scenario(name: &str, sets: &[&str]) -> Scenario {
-    let p =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../deploy/scenarios/{name}.toml"));
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("../../deploy/scenarios/{name}.toml"));
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     Scenario::load(Some(&p), &sets).unwrap_or_else(|e| panic!("{name}: {e}"))
 }

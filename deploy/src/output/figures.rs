@@ -1,4 +1,5 @@
-//! `teleop report RUN_DIR`: the paper's plots from one run's logs.
+//! The paper's plots of one run's logs: [`figures`] for `teleop report`, the panels for
+//! `teleop paper`.
 //!
 //! A run directory (written by `teleop sim`, `teleop up` or `teleop paper --runs DIR`)
 //! holds `master.csv` and `slave.csv`, and usually `summary.json` and `scenario.toml`.
@@ -9,43 +10,19 @@
 //! functions turn one aspect of a run into a [`Panel`], so `paper` can pair panels from
 //! different runs the way the paper's figures do.
 
-use crate::plot::{
-    decimate, Arm, Dash, Figure, Formats, Legend, Line, LinePanel, Panel, PosePanel, YScale, BLUE,
-    DARK, GREEN, GREY, ORANGE, RED,
+use crate::output::plot::{
+    decimate, Arm, Dash, Figure, Legend, Line, LinePanel, Panel, PosePanel, YScale, BLUE, DARK,
+    GREEN, GREY, ORANGE, RED,
 };
 use anyhow::{bail, Context, Result};
 use plotters::style::RGBColor;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use teleop_common::log::Log;
 use teleop_common::metrics::{Metrics, MetricsSpec};
 use teleop_common::model::{RobotModel, TwoLink, TwoLinkParams};
 use teleop_common::scenario::Scenario;
 use teleop_common::who::Role;
 use teleop_common::world::Wall;
-
-/// `teleop report RUN_DIR [--out DIR]`
-#[derive(clap::Args, Debug, Clone)]
-pub struct ReportArgs {
-    /// Run directory with master.csv and slave.csv (summary.json, scenario.toml optional).
-    pub run_dir: PathBuf,
-    /// Where the figures go (default: RUN_DIR/figures).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-}
-
-/// Reads the run, draws every figure as PNG and SVG, prints the files written.
-pub fn run(a: ReportArgs) -> Result<()> {
-    let data = RunData::load(&a.run_dir)?;
-    let out = a.out.clone().unwrap_or_else(|| a.run_dir.join("figures"));
-    let mut written = 0;
-    for (stem, fig) in figures(&data) {
-        let files = fig.save(&out.join(stem), Formats::BOTH)?;
-        written += files.len();
-    }
-    println!("{}", summary_line(&data));
-    println!("{written} files in {}", out.display());
-    Ok(())
-}
 
 /// Every figure of one run, paired with its file stem (each saved as .png and .svg).
 pub fn figures(d: &RunData) -> Vec<(&'static str, Figure)> {
@@ -115,7 +92,7 @@ pub fn summary_line(d: &RunData) -> String {
     if let Some(t) = d.diverged_at {
         line.push_str(&format!(", DIVERGED at {t:.3} s"));
     }
-    let passivity = crate::common_args::passivity_text(m);
+    let passivity = crate::output::summary::passivity_text(m);
     if !passivity.is_empty() {
         line.push_str("; ");
         line.push_str(&passivity);

@@ -12,8 +12,27 @@ use crate::world::{Operator, Wall};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The paper's free-motion run (Figs 1–4), the default of every command.
-pub const DEFAULT_SCENARIO: &str = include_str!("../../deploy/scenarios/paper-free.toml");
+/// The paper's free-motion run (Figs 1–4), the default of every command: both arms at
+/// rest, q_m(0) = [45° 60°], q_s(0) = [0° 0°], 0.5 s delay each way; everything else is
+/// the typed defaults (ACGT with the paper's gains). `deploy/scenarios/paper-free.toml`
+/// ships the same run with comments (a test holds them equal).
+pub const DEFAULT_SCENARIO: &str = r#"description = "Paper Figs 1-4: free motion, 0.5 s delay each way, ACGT"
+duration_s = 10.0
+dt_s = 0.001
+seed = 1
+
+[master]
+q0_deg = [45.0, 60.0]
+
+[slave]
+q0_deg = [0.0, 0.0]
+
+[channel.to_slave]
+delay_ms = 500.0
+
+[channel.to_master]
+delay_ms = 500.0
+"#;
 
 /// Everything wrong with a scenario, said so a user can fix it.
 #[derive(Debug, thiserror::Error)]
@@ -587,8 +606,18 @@ mod tests {
     }
 
     #[test]
+    fn the_default_is_the_shipped_paper_free_run() {
+        let p =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/scenarios/paper-free.toml");
+        let shipped = Scenario::load(Some(&p), &[]).expect("paper-free.toml");
+        let default = Scenario::load(None, &[]).expect("default");
+        assert_eq!(default.name, shipped.name);
+        assert_eq!(default.to_toml(), shipped.to_toml());
+    }
+
+    #[test]
     fn shipped_scenarios_load() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/scenarios");
         for f in [
             "paper-free",
             "paper-contact",
@@ -643,7 +672,7 @@ mod tests {
         .expect("defaults as TOML");
         let mut want = Vec::new();
         leaves("", &defaults, &mut want);
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/scenarios");
         let mut repeats = Vec::new();
         for entry in std::fs::read_dir(&dir).expect("scenarios") {
             let p = entry.expect("entry").path();
@@ -707,7 +736,7 @@ mod tests {
 
     #[test]
     fn a_set_may_index_a_schedule_entry() {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/outage.toml");
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/scenarios/outage.toml");
         let s =
             Scenario::load(Some(&p), &["channel.schedule[1].outage_s=4".into()]).expect("indexed");
         assert_eq!(s.channel.schedule[1].outage_s, Some(4.0));

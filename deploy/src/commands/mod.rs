@@ -1,0 +1,12 @@
+//! One module per subcommand that is not a study or a bench: each with its clap `Args`
+//! and its `run`.
+
+pub mod args;
+pub mod collect;
+pub mod creds;
+pub mod export;
+pub mod impair;
+pub mod report;
+pub mod sim;
+pub mod up;
+pub mod view;
