@@ -49,6 +49,7 @@ use teleop_common::who::{Participant, Role};
 use teleop_shell::args::EmulatorConfig;
 use teleop_shell::clock::{WallClock, SPIN_MARGIN};
 use teleop_shell::ingress::{Handover, Inlet};
+use teleop_shell::progress::Progress;
 use teleop_shell::report::{
     write_json, ChannelStatus, EmulatorReport, LinkStats, LockstepTime, ReleaseStats,
     EMULATOR_JSON, STATUS_EVERY,
@@ -56,7 +57,7 @@ use teleop_shell::report::{
 use teleop_shell::session::{self, announce, put, Delivery, Event, Events};
 use teleop_shell::shutdown::Shutdown;
 use teleop_shell::side::{check_run_info, count_rejection, LOCKSTEP_RESEND};
-use teleop_shell::{Progress, ShellError};
+use teleop_shell::ShellError;
 use zenoh::pubsub::Publisher;
 use zenoh::query::{Query, QueryTarget};
 use zenoh::{Session, Wait};

@@ -13,6 +13,7 @@
 //! - [`report`]: the per-process reports and `summary.json`; [`rundir`]: the run
 //!   directory's files;
 //! - [`transport`]: transport settings every configuration of ours carries;
+//! - [`progress`]: the `progress` line a process prints and `teleop up` reads;
 //! - [`shutdown`]: SIGINT/SIGTERM as a flag the loops poll;
 //! - [`security`]: identities, credentials, the access-control list and the check that a
 //!   process's Zenoh configuration is secure.
@@ -26,6 +27,7 @@ pub mod clocksync;
 pub mod deadlines;
 pub mod ingress;
 pub mod process;
+pub mod progress;
 pub mod report;
 pub mod rundir;
 pub mod security;
@@ -34,9 +36,7 @@ pub mod shutdown;
 pub mod side;
 pub mod transport;
 
-use std::io::Write;
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
 
 /// What can go wrong in a process.
 #[derive(Debug, thiserror::Error)]
@@ -107,77 +107,4 @@ pub fn init_tracing() {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .try_init();
-}
-
-/// How often a process reports progress: several times per second, so that `teleop up`'s
-/// once-a-second line never shows a stale value (reports at a hair over 1 s alias with it).
-pub const PROGRESS_EVERY: Duration = Duration::from_millis(250);
-
-/// One `progress` line on stdout every [`PROGRESS_EVERY`]: `progress <who> step=K/N t_s=T`.
-/// `teleop up` reads these to show how far a run is. The lines are printed by a thread of
-/// their own: a loop's [`Progress::tick`] is one atomic store, so a stalled reader of
-/// stdout (a full pipe) or the stdout lock can never hold up a realtime loop.
-#[derive(Debug)]
-pub struct Progress {
-    k: std::sync::Arc<std::sync::atomic::AtomicU64>,
-    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl Progress {
-    /// Starts the printer; the first line comes after [`PROGRESS_EVERY`].
-    pub fn new(who: &'static str, steps: u64, dt_s: f64) -> Self {
-        use std::sync::atomic::Ordering;
-        let k = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
-        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let (k2, stop2) = (k.clone(), stop.clone());
-        let print = move |k: u64| {
-            let mut out = std::io::stdout().lock();
-            let _ = writeln!(
-                out,
-                "progress {who} step={k}/{steps} t_s={:.3}",
-                k as f64 * dt_s
-            );
-            let _ = out.flush();
-        };
-        let thread = std::thread::Builder::new()
-            .name("progress".into())
-            .spawn(move || {
-                let mut next = Instant::now() + PROGRESS_EVERY;
-                let mut last = None;
-                loop {
-                    let done = stop2.load(Ordering::Acquire);
-                    let now = k2.load(Ordering::Relaxed);
-                    if done || now >= steps {
-                        // The last line, always.
-                        if last != Some(now) {
-                            print(now);
-                        }
-                        return;
-                    }
-                    if Instant::now() >= next {
-                        next += PROGRESS_EVERY;
-                        print(now);
-                        last = Some(now);
-                    }
-                    std::thread::sleep(Duration::from_millis(20));
-                }
-            })
-            .ok();
-        Self { k, stop, thread }
-    }
-
-    /// Records that `k` steps are done.
-    pub fn tick(&mut self, k: u64) {
-        self.k.store(k, std::sync::atomic::Ordering::Relaxed);
-    }
-}
-
-impl Drop for Progress {
-    fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Release);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
 }

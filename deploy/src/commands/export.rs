@@ -15,6 +15,7 @@ use teleop_common::log::{RowReader, COLUMNS};
 use teleop_common::scenario::Scenario;
 use teleop_common::who::Role;
 use teleop_shell::report::{ChannelStatus, EmulatorReport};
+use teleop_shell::rundir;
 
 /// `teleop export RUN_DIR --mcap FILE.mcap [--snapshot FILE.png [--at T]]`
 #[derive(clap::Args, Debug, Clone)]
@@ -69,7 +70,7 @@ pub fn run(a: ExportArgs) -> Result<()> {
 
 /// The run's epoch (UNIX ns) from the processes' reports; 0 for an in-process run.
 fn epoch_of(dir: &Path) -> u64 {
-    ["master.json", "channel.json"]
+    [rundir::MASTER_JSON, rundir::CHANNEL_JSON]
         .iter()
         .filter_map(|n| std::fs::read(dir.join(n)).ok())
         .filter_map(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
@@ -85,13 +86,13 @@ pub fn export(
     at: Option<f64>,
 ) -> Result<Exported> {
     let t0 = Instant::now();
-    if !dir.join("master.csv").is_file() || !dir.join("slave.csv").is_file() {
+    if !dir.join(rundir::MASTER_CSV).is_file() || !dir.join(rundir::SLAVE_CSV).is_file() {
         bail!(
             "{} is not a run directory: it needs master.csv and slave.csv",
             dir.display()
         );
     }
-    let scn_path = dir.join("scenario.toml");
+    let scn_path = dir.join(rundir::SCENARIO_TOML);
     let toml = std::fs::read_to_string(&scn_path).with_context(|| {
         format!(
             "reading {} (the export needs the scenario that ran: link lengths, wall, true θ)",
@@ -159,7 +160,7 @@ pub fn export(
         }
     }
     // The emulator's counters exist only at the end of a run; its changes at their time.
-    if let Some(b) = read_opt(&dir.join("channel.json"))? {
+    if let Some(b) = read_opt(&dir.join(rundir::CHANNEL_JSON))? {
         let r: EmulatorReport = serde_json::from_slice(&b).context("parsing channel.json")?;
         feed.status(&ChannelStatus {
             tick: r.ticks,
@@ -169,7 +170,7 @@ pub fn export(
             to_master: r.channel_to_master,
             changes: r.changes,
         });
-    } else if let Some(b) = read_opt(&dir.join("summary.json"))? {
+    } else if let Some(b) = read_opt(&dir.join(rundir::SUMMARY_JSON))? {
         // An in-process run: the channel statistics are in the summary.
         let v: serde_json::Value = serde_json::from_slice(&b).context("parsing summary.json")?;
         if let (Ok(to_slave), Ok(to_master)) = (

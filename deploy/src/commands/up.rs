@@ -673,14 +673,10 @@ fn end_view(mut c: Child, logs: &Path) -> Result<()> {
 }
 
 fn parse_progress(line: &str) -> Option<Seen> {
-    let rest = line.strip_prefix("progress ")?;
-    let step = rest
-        .split_whitespace()
-        .find_map(|w| w.strip_prefix("step="))?;
-    let (k, n) = step.split_once('/')?;
+    let p = teleop_shell::progress::ProgressLine::parse(line)?;
     Some(Seen {
-        step: k.parse().ok()?,
-        steps: n.parse().ok()?,
+        step: p.step,
+        steps: p.steps,
     })
 }
 

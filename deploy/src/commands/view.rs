@@ -400,10 +400,15 @@ async fn serve(a: ViewArgs) -> Result<()> {
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         teleop_shell::rundir::write_atomic(
-            &dir.join("view.json"),
+            &dir.join(teleop_shell::rundir::VIEW_JSON),
             &serde_json::to_vec_pretty(&report)?,
         )
-        .with_context(|| format!("writing {}", dir.join("view.json").display()))?;
+        .with_context(|| {
+            format!(
+                "writing {}",
+                dir.join(teleop_shell::rundir::VIEW_JSON).display()
+            )
+        })?;
     }
     drop(subs);
     if let Some(s) = server_cell.get() {

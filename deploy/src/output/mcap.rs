@@ -9,15 +9,16 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 use teleop_common::scenario::Scenario;
+use teleop_shell::rundir;
 
 /// Attachments, when present in the run directory, with their media type.
 const ATTACHED: [(&str, &str); 6] = [
-    ("scenario.toml", "application/toml"),
-    ("summary.json", "application/json"),
-    ("channel.json", "application/json"),
-    ("master.json", "application/json"),
-    ("slave.json", "application/json"),
-    ("view.json", "application/json"),
+    (rundir::SCENARIO_TOML, "application/toml"),
+    (rundir::SUMMARY_JSON, "application/json"),
+    (rundir::CHANNEL_JSON, "application/json"),
+    (rundir::MASTER_JSON, "application/json"),
+    (rundir::SLAVE_JSON, "application/json"),
+    (rundir::VIEW_JSON, "application/json"),
 ];
 
 /// The MCAP options of every file teleop writes: zstd chunks of 1 MiB, all indexes.
