@@ -8,13 +8,21 @@
 //!
 //! - [`config`]: the settings of one direction and their validation;
 //! - [`trace`]: delay traces read from CSV;
-//! - [`pipeline`]: the impairment itself (rate limiter, loss, delay, order, delivery);
+//! - [`pipeline`]: the impairment itself, driving the stages below in order ([`Impairment`]);
+//! - [`rate`]: the rate limiter, which decides whether and when a message departs;
+//! - [`loss`]: the loss models (Bernoulli, Gilbert–Elliott);
+//! - [`delay`]: delay and jitter, and the bounds on the delay;
+//! - [`queue`]: the messages on their way and the delivery queue (ordering);
 //! - [`schedule`]: changes during a run (`[[channel.schedule]]`, live changes) and outages;
 //! - [`network`]: both directions of a run with their changes and bounds ([`Network`]).
 
 pub mod config;
+pub mod delay;
+pub mod loss;
 pub mod network;
 pub mod pipeline;
+pub mod queue;
+pub mod rate;
 pub mod schedule;
 pub mod trace;
 

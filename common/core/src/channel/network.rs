@@ -122,24 +122,21 @@ impl Network {
             }
         }
         let trace_of = |cfg: &ChannelConfig| cfg.trace_path().and_then(|p| traces.get(p).cloned());
-        let to_slave = Impairment::new(
-            &scn.channel.to_slave,
-            trace_of(&scn.channel.to_slave),
-            seed_of(STREAM_TO_SLAVE),
-        )
-        .map_err(|source| NetworkError::Channel {
-            direction: "to_slave",
-            source,
-        })?;
-        let to_master = Impairment::new(
-            &scn.channel.to_master,
-            trace_of(&scn.channel.to_master),
-            seed_of(STREAM_TO_MASTER),
-        )
-        .map_err(|source| NetworkError::Channel {
-            direction: "to_master",
-            source,
-        })?;
+        let build = |d: Direction| {
+            let (cfg, stream) = match d {
+                Direction::ToSlave => (&scn.channel.to_slave, STREAM_TO_SLAVE),
+                Direction::ToMaster => (&scn.channel.to_master, STREAM_TO_MASTER),
+            };
+            Impairment::new(cfg, trace_of(cfg), seed_of(stream)).map_err(|source| {
+                NetworkError::Channel {
+                    direction: d.as_str(),
+                    source,
+                }
+            })
+        };
+        // to_slave first: its error is the one reported when both are bad.
+        let to_slave = build(Direction::ToSlave)?;
+        let to_master = build(Direction::ToMaster)?;
         let next_id = schedule.len() as u64;
         Ok(Self {
             to_slave,
@@ -293,7 +290,7 @@ impl Network {
     /// conservative lookahead of a lockstep run may issue everything before it. Live
     /// changes not queued yet are not known.
     pub fn earliest_delivery_ns(&self, d: Direction, push_ns: u64) -> u64 {
-        use super::pipeline::{delay_lower_bound_carrying_ns, uniform_reach_ms};
+        use super::delay::{delay_lower_bound_carrying_ns, uniform_reach_ms};
         let ch = self.direction(d);
         let mut best = ch.earliest_delivery_ns(push_ns);
         let mut cfg = ch.config().clone();
@@ -373,7 +370,7 @@ impl Network {
         if from.is_none() && trace.is_none() && self.bounds[i].is_some() {
             return None;
         }
-        let b = super::pipeline::bound_ns_of(cfg, trace, now_ns);
+        let b = super::delay::bound_ns_of(cfg, trace, now_ns);
         if self.bounds[i].map(|(b, _)| b) == Some(b) {
             return None;
         }

@@ -8,24 +8,30 @@
 //!
 //! Each pushed message goes through
 //!
-//! 1. the **rate limiter** ([`ChannelConfig::rate_hz`], [`RateMode`]), which decides
-//!    whether and when the message *departs*;
-//! 2. **loss** ([`LossConfig`]), drawn once per departing message;
-//! 3. **delay** (`delay_ms` plus [`JitterConfig`], or a [`DelayTrace`]), drawn once per
-//!    departing message, lost or not, so that changing the loss settings does not shift
-//!    the delays of the messages that get through;
-//! 4. **order** ([`Order`]), which decides whether later messages may overtake;
-//! 5. the delivery queue, emptied by [`Impairment::poll`].
+//! 1. the **rate limiter** ([`rate`](super::rate): [`ChannelConfig::rate_hz`],
+//!    [`RateMode`]), which decides whether and when the message *departs*;
+//! 2. **loss** ([`loss`](super::loss): [`LossConfig`]), drawn once per departing message;
+//! 3. **delay** ([`delay`](super::delay): `delay_ms` plus [`JitterConfig`], or a
+//!    [`DelayTrace`]), drawn once per departing message, lost or not, so that changing the
+//!    loss settings does not shift the delays of the messages that get through;
+//! 4. **order** ([`queue`](super::queue): [`Order`]), which decides whether later
+//!    messages may overtake;
+//! 5. the delivery queue ([`queue`](super::queue)), emptied by [`Impairment::poll`].
+//!
+//! This module holds the [`Impairment`] that drives the stages (in that order, with the
+//! random draws in a fixed order) and its counters ([`ChannelStats`]); the delivery
+//! bounds are in [`delay`](super::delay).
 //!
 //! Calls must come with non-decreasing `now_ns`; an earlier time is treated as the latest
 //! time already seen. Calls at the same `now_ns` take effect in call order.
 
-use std::cmp::Ordering;
-use std::collections::{BinaryHeap, VecDeque};
-
 use serde::{Deserialize, Serialize};
 
 use super::config::*;
+use super::delay::{bound_ns_of, delay_lower_bound_carrying_ns, DelayModel};
+use super::loss::LossModel;
+use super::queue::{Flight, Msg, Queue};
+use super::rate::{rate_limiter, RateLimiter};
 use super::trace::DelayTrace;
 use crate::rng::Rng;
 use crate::stats::Hist;
@@ -91,315 +97,12 @@ pub struct Segment {
 /// reports exactly). With no delivery every field is 0.
 pub type DelayStats = crate::stats::Quantiles;
 
-/// A message between push and departure.
-#[derive(Debug)]
-struct Msg<T> {
-    seq: u64,
-    sent_ns: u64,
-    /// Pushed while the link was down (an outage): dropped when it departs.
-    cut: bool,
-    /// The delay segment in force when it was pushed.
-    segment: usize,
-    payload: T,
-}
-
-/// A message on its way, ordered for the reorder heap (earliest first).
-#[derive(Debug)]
-struct Flight<T> {
-    deliver_ns: u64,
-    seq: u64,
-    /// Departure counter, so equal (deliver, seq) pairs still pop deterministically.
-    tie: u64,
-    sent_ns: u64,
-    /// Index of the delay segment the message was pushed in.
-    segment: usize,
-    payload: T,
-}
-
-impl<T> Flight<T> {
-    fn key(&self) -> (u64, u64, u64) {
-        (self.deliver_ns, self.seq, self.tie)
-    }
-}
-
-impl<T> PartialEq for Flight<T> {
-    fn eq(&self, other: &Self) -> bool {
-        self.key() == other.key()
-    }
-}
-
-impl<T> Eq for Flight<T> {}
-
-impl<T> PartialOrd for Flight<T> {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl<T> Ord for Flight<T> {
-    // Reversed so that `BinaryHeap` (a max-heap) pops the earliest delivery.
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.key().cmp(&self.key())
-    }
-}
-
-#[derive(Debug)]
-enum Queue<T> {
-    /// Non-decreasing `deliver_ns` by construction.
-    Fifo(VecDeque<Flight<T>>),
-    Reorder(BinaryHeap<Flight<T>>),
-}
-
-impl<T> Queue<T> {
-    fn len(&self) -> usize {
-        match self {
-            Queue::Fifo(q) => q.len(),
-            Queue::Reorder(h) => h.len(),
-        }
-    }
-
-    fn next_ns(&self) -> Option<u64> {
-        match self {
-            Queue::Fifo(q) => q.front().map(|f| f.deliver_ns),
-            Queue::Reorder(h) => h.peek().map(|f| f.deliver_ns),
-        }
-    }
-
-    fn pop_due(&mut self, now_ns: u64) -> Option<Flight<T>> {
-        if self.next_ns()? > now_ns {
-            return None;
-        }
-        match self {
-            Queue::Fifo(q) => q.pop_front(),
-            Queue::Reorder(h) => h.pop(),
-        }
-    }
-}
-
-#[derive(Debug)]
-enum RateLimiter<T> {
-    Unlimited,
-    Latest {
-        period_ns: u64,
-        /// The earliest slot boundary not processed yet.
-        next_slot_ns: u64,
-        /// The newest message not forwarded yet, with the boundary it departs at.
-        pending: Option<(u64, Msg<T>)>,
-    },
-    Drop {
-        period_ns: u64,
-        last_departure_ns: Option<u64>,
-    },
-}
-
 /// Which slot boundaries a call processes: a push at `t` processes those before `t` (so
 /// its own message can still make the slot at `t`), a poll at `t` those up to `t`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Through {
     Before,
     Including,
-}
-
-/// Quantile of the fresh jitter draw the delay bound allows for ([`Impairment::bound_ns`]).
-pub const BOUND_QUANTILE_TAIL: f64 = 1e-6;
-
-#[derive(Debug)]
-enum DelayModel {
-    Jitter {
-        base_ms: f64,
-        kind: JitterKind,
-        ms: f64,
-        correlation: f64,
-        innovation_gain: f64,
-        shape: f64,
-    },
-    Trace(DelayTrace),
-}
-
-impl DelayModel {
-    fn new(cfg: &ChannelConfig, trace: Option<DelayTrace>) -> Result<Self, ChannelError> {
-        Ok(match (trace, cfg.trace_path()) {
-            (Some(t), _) => DelayModel::Trace(t),
-            (None, Some(path)) => {
-                return Err(ChannelError::TraceNotLoaded {
-                    path: path.to_string(),
-                })
-            }
-            (None, None) => {
-                let c = cfg.jitter.correlation;
-                DelayModel::Jitter {
-                    base_ms: cfg.delay_ms,
-                    kind: cfg.jitter.kind,
-                    ms: cfg.jitter.ms,
-                    correlation: c,
-                    innovation_gain: (1.0 - c * c).sqrt(),
-                    shape: cfg.jitter.shape,
-                }
-            }
-        })
-    }
-}
-
-/// The largest delay, ns, a message departing at `at_ns` under `cfg` (with `trace` if it
-/// names one) gets, allowing for the jitter up to its `1 − BOUND_QUANTILE_TAIL` quantile
-/// (an AR(1) correlation keeps the spread of the zero-mean kinds; for `pareto` the
-/// quantile of one fresh draw is used).
-fn delay_upper_bound_ns(cfg: &ChannelConfig, trace: Option<&DelayTrace>, at_ns: u64) -> u64 {
-    if let Some(t) = trace {
-        return t.bound_ns(at_ns);
-    }
-    let (ms, shape) = (cfg.jitter.ms, cfg.jitter.shape);
-    let tail = BOUND_QUANTILE_TAIL;
-    let extra = match cfg.jitter.kind {
-        JitterKind::None => 0.0,
-        JitterKind::Uniform => ms,
-        // Φ⁻¹(1 − 1e-6) = 4.753.
-        JitterKind::Normal => 4.753 * ms,
-        // P(X > x) = ½·exp(−x√2/σ).
-        JitterKind::Laplace => ms / std::f64::consts::SQRT_2 * (0.5 / tail).ln(),
-        JitterKind::Pareto => ms * (tail.powf(-1.0 / shape) - 1.0),
-    };
-    ms_to_ns(cfg.delay_ms + extra)
-}
-
-/// The rate limit's period, ns (0: no limit).
-fn rate_period_ns(cfg: &ChannelConfig) -> u64 {
-    if cfg.rate_hz > 0.0 {
-        // rate_hz <= 1e9 (validated), so the period is at least 1 ns.
-        ((1e9 / cfg.rate_hz).round() as u64).max(1)
-    } else {
-        0
-    }
-}
-
-/// [`Impairment::bound_ns`] of a direction whose settings in force at `at_ns` are `cfg`
-/// (with `trace` if it names one): what a driver that runs ahead of the channel's own
-/// state computes the bound of a later tick with.
-pub fn bound_ns_of(cfg: &ChannelConfig, trace: Option<&DelayTrace>, at_ns: u64) -> u64 {
-    delay_upper_bound_ns(cfg, trace, at_ns).saturating_add(rate_period_ns(cfg))
-}
-
-/// The smallest delay, ns, `cfg` (with `trace` if it names one) can give a message
-/// departing at `from_ns` or later: a hard lower bound, never above what the model draws
-/// (tested against it). Constant delay: the delay; uniform jitter: the delay minus the
-/// largest the AR(1) jitter can reach, `ms·√((1+c)/(1−c))`, floored at 0; normal and
-/// Laplace: 0 (unbounded below); Pareto: the delay (it only adds); a trace: its smallest
-/// value from `from_ns` on.
-pub fn delay_lower_bound_ns(cfg: &ChannelConfig, trace: Option<&DelayTrace>, from_ns: u64) -> u64 {
-    delay_lower_bound_carrying_ns(cfg, trace, from_ns, 0.0)
-}
-
-/// The largest |jitter| the AR(1) uniform jitter of `cfg` reaches from a fresh start,
-/// `ms·√((1+c)/(1−c))`, ms (0 for the other kinds).
-pub fn uniform_reach_ms(cfg: &ChannelConfig) -> f64 {
-    let j = &cfg.jitter;
-    match j.kind {
-        JitterKind::Uniform => j.ms * ((1.0 + j.correlation) / (1.0 - j.correlation)).sqrt(),
-        _ => 0.0,
-    }
-}
-
-/// [`delay_lower_bound_ns`] when the AR(1) jitter goes on from a value as large as
-/// `carry_ms` in magnitude, left by earlier settings of the same kind (a change keeps the
-/// jitter's state): |jitter| then stays within max(`carry_ms`, the reach of `cfg`).
-pub fn delay_lower_bound_carrying_ns(
-    cfg: &ChannelConfig,
-    trace: Option<&DelayTrace>,
-    from_ns: u64,
-    carry_ms: f64,
-) -> u64 {
-    if let Some(t) = trace {
-        return t.lower_bound_ns(from_ns);
-    }
-    let base = cfg.delay_ms;
-    match cfg.jitter.kind {
-        JitterKind::None | JitterKind::Pareto => ms_to_ns(base),
-        JitterKind::Normal | JitterKind::Laplace => 0,
-        JitterKind::Uniform => {
-            let reach = uniform_reach_ms(cfg).max(carry_ms);
-            // One ns below, for the rounding of the AR(1) arithmetic.
-            ms_to_ns(base - reach).saturating_sub(1)
-        }
-    }
-}
-
-#[derive(Debug)]
-enum LossModel {
-    None,
-    Bernoulli {
-        p: f64,
-    },
-    GilbertElliott {
-        p: f64,
-        r: f64,
-        loss_good: f64,
-        loss_bad: f64,
-        bad: bool,
-    },
-}
-
-impl LossModel {
-    /// The model `cfg` asks for; a Gilbert–Elliott chain keeps its state `bad` when it
-    /// stays one.
-    fn new(l: &LossConfig, bad: bool) -> Self {
-        match l.kind {
-            LossKind::None => LossModel::None,
-            LossKind::Bernoulli => LossModel::Bernoulli { p: l.p },
-            LossKind::GilbertElliott => LossModel::GilbertElliott {
-                p: l.p,
-                r: l.r,
-                loss_good: 1.0 - l.k,
-                loss_bad: 1.0 - l.h,
-                bad,
-            },
-        }
-    }
-
-    fn is_bad(&self) -> bool {
-        matches!(self, LossModel::GilbertElliott { bad: true, .. })
-    }
-
-    fn is_lost(&mut self, rng: &mut Rng) -> bool {
-        match self {
-            LossModel::None => false,
-            LossModel::Bernoulli { p } => rng.bernoulli(*p),
-            LossModel::GilbertElliott {
-                p,
-                r,
-                loss_good,
-                loss_bad,
-                bad,
-            } => {
-                // Two draws per message whatever happens (see `Rng`), netem's order: the
-                // loss depends on the state the message finds, then the chain moves.
-                let lost = rng.bernoulli(if *bad { *loss_bad } else { *loss_good });
-                let flip = rng.bernoulli(if *bad { *r } else { *p });
-                if flip {
-                    *bad = !*bad;
-                }
-                lost
-            }
-        }
-    }
-}
-
-fn rate_limiter<T>(cfg: &ChannelConfig) -> RateLimiter<T> {
-    if cfg.rate_hz > 0.0 {
-        let period_ns = rate_period_ns(cfg);
-        match cfg.rate_mode {
-            RateMode::Latest => RateLimiter::Latest {
-                period_ns,
-                next_slot_ns: 0,
-                pending: None,
-            },
-            RateMode::Drop => RateLimiter::Drop {
-                period_ns,
-                last_departure_ns: None,
-            },
-        }
-    } else {
-        RateLimiter::Unlimited
-    }
 }
 
 /// One direction of the channel carrying payloads of type `T`. See the module docs.
@@ -449,10 +152,7 @@ impl<T> Impairment<T> {
     ) -> Result<Self, ChannelError> {
         cfg.validate()?;
         let delay = DelayModel::new(cfg, trace)?;
-        let queue = match cfg.order {
-            Order::Fifo => Queue::Fifo(VecDeque::new()),
-            Order::Reorder => Queue::Reorder(BinaryHeap::new()),
-        };
+        let queue = Queue::new(cfg.order);
         Ok(Self {
             cfg: cfg.clone(),
             rate: rate_limiter(cfg),
@@ -539,13 +239,7 @@ impl<T> Impairment<T> {
             }
         }
         if cfg.order != self.cfg.order {
-            let old = std::mem::replace(
-                &mut self.queue,
-                match cfg.order {
-                    Order::Fifo => Queue::Fifo(VecDeque::new()),
-                    Order::Reorder => Queue::Reorder(BinaryHeap::new()),
-                },
-            );
+            let old = std::mem::replace(&mut self.queue, Queue::new(cfg.order));
             let mut flights: Vec<Flight<T>> = match old {
                 Queue::Fifo(q) => q.into_iter().collect(),
                 Queue::Reorder(h) => h.into_vec(),
@@ -590,20 +284,14 @@ impl<T> Impairment<T> {
     /// Messages already on their way keep the delay they departed with: the receiver
     /// keeps an older, larger bound until they are in (see [`crate::safe`]).
     pub fn bound_ns(&self, at_ns: u64) -> u64 {
-        bound_ns_of(&self.cfg, self.trace(), at_ns)
-    }
-
-    fn trace(&self) -> Option<&DelayTrace> {
-        match &self.delay {
-            DelayModel::Trace(t) => Some(t),
-            DelayModel::Jitter { .. } => None,
-        }
+        bound_ns_of(&self.cfg, self.delay.trace(), at_ns)
     }
 
     /// The earliest a message pushed at `push_ns` (no earlier than the latest time seen)
     /// can be delivered under the settings in force: its earliest departure (the next slot
-    /// of a `latest` rate limit) plus [`delay_lower_bound_ns`] from then. Messages already
-    /// held or on their way are at [`Impairment::next_event_ns`] or later.
+    /// of a `latest` rate limit) plus
+    /// [`delay_lower_bound_ns`](super::delay::delay_lower_bound_ns) from then. Messages
+    /// already held or on their way are at [`Impairment::next_event_ns`] or later.
     pub fn earliest_delivery_ns(&self, push_ns: u64) -> u64 {
         let depart = match &self.rate {
             RateLimiter::Latest { period_ns, .. } => {
@@ -613,7 +301,7 @@ impl<T> Impairment<T> {
         };
         depart.saturating_add(delay_lower_bound_carrying_ns(
             &self.cfg,
-            self.trace(),
+            self.delay.trace(),
             depart,
             self.jitter_carry_ms(),
         ))
@@ -813,7 +501,12 @@ impl<T> Impairment<T> {
     fn depart(&mut self, at_ns: u64, msg: Msg<T>) {
         let index = self.departures;
         self.departures += 1;
-        let delay_ns = self.draw_delay_ns(index, at_ns);
+        let delay_ns = self.delay.draw_ns(
+            index,
+            at_ns,
+            &mut self.jitter_rng,
+            &mut self.jitter_previous,
+        );
         let lost = self.loss.is_lost(&mut self.loss_rng);
         if msg.cut {
             self.outage += 1;
@@ -840,36 +533,6 @@ impl<T> Impairment<T> {
                 q.push_back(flight(deliver_ns));
             }
             Queue::Reorder(h) => h.push(flight(deliver_ns)),
-        }
-    }
-
-    fn draw_delay_ns(&mut self, index: u64, at_ns: u64) -> u64 {
-        match &self.delay {
-            DelayModel::Trace(trace) => trace.delay_ns(index, at_ns),
-            DelayModel::Jitter {
-                base_ms,
-                kind,
-                ms,
-                correlation,
-                innovation_gain,
-                shape,
-            } => {
-                let rng = &mut self.jitter_rng;
-                let fresh = match kind {
-                    JitterKind::None => return ms_to_ns(*base_ms),
-                    JitterKind::Uniform => (2.0 * rng.uniform() - 1.0) * *ms,
-                    JitterKind::Normal => rng.normal() * *ms,
-                    JitterKind::Laplace => rng.laplace(*ms / std::f64::consts::SQRT_2),
-                    JitterKind::Pareto => rng.pareto(*ms, *shape),
-                };
-                let j = match self.jitter_previous {
-                    Some(prev) => *correlation * prev + *innovation_gain * fresh,
-                    None => fresh,
-                };
-                self.jitter_previous = Some(j);
-                // ms_to_ns maps negative totals to 0: a delay is never negative.
-                ms_to_ns(*base_ms + j)
-            }
         }
     }
 }
