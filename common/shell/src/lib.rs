@@ -14,6 +14,7 @@
 //!   directory's files;
 //! - [`transport`]: transport settings every configuration of ours carries;
 //! - [`progress`]: the `progress` line a process prints and `teleop up` reads;
+//! - [`protocol`]: what the sides and the emulator share of the run protocol;
 //! - [`shutdown`]: SIGINT/SIGTERM as a flag the loops poll;
 //! - [`security`]: identities, credentials, the access-control list and the check that a
 //!   process's Zenoh configuration is secure.
@@ -28,6 +29,7 @@ pub mod deadlines;
 pub mod ingress;
 pub mod process;
 pub mod progress;
+pub mod protocol;
 pub mod report;
 pub mod rundir;
 pub mod security;

@@ -50,7 +50,7 @@ pub struct LinkStats {
     pub unexpected_steps: u64,
     /// Messages lost because a receive queue was full.
     pub queue_overflow: u64,
-    /// Lockstep: messages sent again after [`crate::side::LOCKSTEP_RESEND`] without
+    /// Lockstep: messages sent again after [`crate::protocol::LOCKSTEP_RESEND`] without
     /// progress (a message lost or held on the way; the copies change nothing).
     pub resent: u64,
     /// Control messages ignored: not for this run (another scenario's or epoch's start

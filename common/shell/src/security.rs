@@ -104,7 +104,7 @@ const ALL_MESSAGES: &[&str] = &[
 /// authorization is on what each identity may *do*; no identity is promised secrecy of the
 /// run's samples (an observer may read all of them anyway). (Through a router with any
 /// ACL, even one that allows everything, a forwarded message is held now and then; that is
-/// why lockstep resends after a silence, `side::LOCKSTEP_RESEND`. Opening egress did not
+/// why lockstep resends after a silence, `protocol::LOCKSTEP_RESEND`. Opening egress did not
 /// change it.)
 fn rules_of(who: Identity, p: &str) -> Vec<Rule> {
     use Identity::*;

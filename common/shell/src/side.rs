@@ -26,6 +26,7 @@ use crate::clock::WallClock;
 use crate::deadlines::Deadlines;
 use crate::ingress::{Control, Handover, Inlet};
 use crate::progress::Progress;
+use crate::protocol::{count_rejection, LOCKSTEP_RESEND};
 use crate::report::{write_json, LinkStats, LockstepTime, LoopStats, SideReport};
 use crate::rundir::{csv_name, json_name, CsvWriter, RowTap};
 use crate::session::{self, announce, put, Delivery, Event, Events};
@@ -36,10 +37,10 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use teleop_common::codec::{self, ClockKind, CodecError, Message, RunInfo, StopReason};
+use teleop_common::codec::{self, ClockKind, Message, RunInfo, StopReason};
 use teleop_common::lookahead::{Intake, Taken};
 use teleop_common::msg::StateSample;
-use teleop_common::sim::{Reception, RxStats, Side};
+use teleop_common::sim::{Reception, Side};
 use teleop_common::stats::Hist;
 use teleop_common::who::{Participant, Role};
 use zenoh::pubsub::Publisher;
@@ -48,28 +49,11 @@ use zenoh::{Session, Wait};
 /// Lockstep: how long to poll for the next step order before blocking.
 pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(300);
 
-/// Lockstep: after this long without progress a process sends its last message again (a
-/// side its sample, the emulator its step order). Lockstep needs every message; a copy is
-/// recognised by its sequence number and changes nothing, so a message lost or held on the
-/// way (seen through a zenohd-style router with an access-control list) costs this long
-/// instead of the stall timeout.
-pub const LOCKSTEP_RESEND: Duration = Duration::from_millis(100);
-
 /// How often blocking waits look at the shutdown flag.
 const SLICE: Duration = Duration::from_millis(50);
 
 /// How often the wait for the start looks at the control judge.
 const START_POLL: Duration = Duration::from_micros(500);
-
-/// Counts a message the codec rejected.
-pub fn count_rejection(rx: &mut RxStats, e: &CodecError) {
-    if e.is_non_finite() {
-        rx.non_finite += 1;
-    } else {
-        rx.undecodable += 1;
-    }
-    tracing::debug!(error = %e, "dropped a message");
-}
 
 /// Runs `role`'s side of the run until it ends, then writes its log and report.
 pub async fn run_side(
@@ -937,21 +921,4 @@ impl E2e {
             })
             .collect()
     }
-}
-
-/// A start message must describe the run we were configured for.
-pub fn check_run_info(mine: &RunInfo, theirs: &RunInfo, me: &str) -> Result<(), ShellError> {
-    if theirs.clock != mine.clock {
-        return Err(ShellError::Mismatch(format!(
-            "the emulator runs clock {:?}, {me} was started with {:?}",
-            theirs.clock, mine.clock
-        )));
-    }
-    if theirs.fingerprint != mine.fingerprint {
-        return Err(ShellError::Mismatch(format!(
-            "the emulator's scenario differs from {me}'s (fingerprint {:016x} vs {:016x}): give all three processes the same --scenario and --set",
-            theirs.fingerprint, mine.fingerprint
-        )));
-    }
-    Ok(())
 }

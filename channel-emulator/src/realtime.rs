@@ -1,0 +1,178 @@
+//! Realtime: samples stamped on arrival ([`teleop_shell::ingress`]) go into the channel,
+//! and a release loop on this OS thread (sleep, then spin) publishes every delivery at its
+//! time; each side is sent the bound of its incoming direction when it changes and every
+//! [`BOUND_REPEAT`].
+
+use super::*;
+
+impl Emulator {
+    pub(crate) fn realtime(&mut self) -> Result<(), ShellError> {
+        let scn = &self.cfg.run.scenario;
+        let end_ns = scn.steps().saturating_mul(scn.dt_ns());
+        let epoch = self.epoch_unix_ns;
+        let mut out = Vec::new();
+        let mut progress = Progress::new(Participant::Emulator.as_str(), scn.steps(), scn.dt_s);
+        let dt_ns = scn.dt_ns().max(1);
+        for inlet in &self.inlets {
+            inlet.set_epoch(epoch);
+            inlet.wake(std::thread::current());
+        }
+        let _awake = self
+            .cfg
+            .run
+            .keep_cpus_awake
+            .then(teleop_shell::clock::KeepAwake::start)
+            .flatten();
+        let priority =
+            teleop_shell::clock::try_realtime_priority(teleop_shell::clock::LOOP_PRIORITY);
+        match &priority {
+            Ok(()) => tracing::info!("release loop on SCHED_FIFO"),
+            Err(e) => tracing::info!(reason = %e, "release loop at normal priority"),
+        }
+        self.realtime_priority = priority.is_ok();
+        let mut bounds_sent_at = Instant::now();
+        let mut status_at = Instant::now();
+        loop {
+            if self.shutdown.is_requested() {
+                // The sides integrate on (safe behaviour) and may get a new emulator.
+                self.interrupted = true;
+                break;
+            }
+            let now = self.clock.since_ns(epoch);
+            if now >= end_ns {
+                break;
+            }
+            // A live change applies at the next tick.
+            self.serve_queries(now / dt_ns + 1);
+            // Changes apply as the samples they concern arrive (`take_arrivals`).
+            self.take_arrivals(epoch);
+            // (A trace's steps are seen within one wake-up, at most `SLICE`.)
+            if self.send_bounds(now, bounds_sent_at.elapsed() >= BOUND_REPEAT) {
+                bounds_sent_at = Instant::now();
+            }
+            self.release(now, &mut out);
+            progress.tick(now / dt_ns);
+            if status_at.elapsed() >= STATUS_EVERY {
+                status_at = Instant::now();
+                self.publish_status(now / dt_ns, false);
+            }
+            let next = [
+                self.la.net.to_slave.next_event_ns(),
+                self.la.net.to_master.next_event_ns(),
+            ]
+            .into_iter()
+            .flatten()
+            .min();
+            let target = next.unwrap_or(now + 10_000_000).min(end_ns);
+            let wait = Duration::from_nanos(target.saturating_sub(self.clock.since_ns(epoch)));
+            if wait > SPIN_MARGIN {
+                // Sleep until an arrival unparks us (to push it, then re-plan) or it is time.
+                std::thread::park_timeout((wait - SPIN_MARGIN).min(SLICE));
+                continue;
+            }
+            // Spin to the delivery time, still taking arrivals as they come.
+            while self.clock.since_ns(epoch) < target {
+                if !self.take_arrivals(epoch) {
+                    std::hint::spin_loop();
+                }
+            }
+        }
+        // Changes due in a direction no sample came through after their tick (a side gone)
+        // still apply, so the record is whole.
+        self.la
+            .net
+            .apply_due(self.clock.since_ns(epoch).min(end_ns.saturating_sub(1)));
+        Ok(())
+    }
+
+    /// Pushes every sample the inlets admitted into the channel; `false` if there was none.
+    /// Only samples newer than every one before pass an inlet, so this is bounded by the
+    /// run's steps, not by the traffic.
+    pub(crate) fn take_arrivals(&mut self, epoch: u64) -> bool {
+        let mut any = false;
+        for i in 0..2 {
+            while let Some(a) = self.inlets[i].take() {
+                any = true;
+                let at = a.at_unix_ns.saturating_sub(epoch);
+                self.rx_from[i].accepted += 1;
+                // The changes due by the sample's own time apply to its direction first:
+                // a change at tick K concerns the samples stamped K·dt on, as in `teleop
+                // sim`, however late they arrive.
+                let origin = ((a.sample.t_s * 1e9).max(0.0) as u64).min(at);
+                let d = Role::of_index(i).outgoing();
+                self.la.net.apply_due_to(origin, d);
+                self.la
+                    .net
+                    .direction_mut(d)
+                    .push_from(at, origin, a.sample.seq, a.sample);
+            }
+        }
+        any
+    }
+
+    /// Realtime: sends each side the bound of its incoming channel when it changed, or
+    /// both when `repeat`; returns whether it sent anything.
+    pub(crate) fn send_bounds(&mut self, now: u64, repeat: bool) -> bool {
+        let updates = self.la.net.bound_updates(now);
+        let current = self.la.net.bounds();
+        let dt_ns = self.cfg.run.scenario.dt_ns().max(1);
+        let mut sent = false;
+        for (i, p) in [(0, &self.to_slave), (1, &self.to_master)] {
+            let b = if repeat { current[i] } else { updates[i] };
+            // A bound holds from the tick of the change that made it (a trace's step: now).
+            if let Some((bound_s, from_ns)) = b {
+                let k = from_ns / dt_ns;
+                let t_s = (k * dt_ns) as f64 / 1e9;
+                if let Err(e) = put(p, codec::encode_bound(&Bound { k, t_s, bound_s })) {
+                    tracing::debug!(error = %e, "cannot send a bound");
+                }
+                sent = true;
+            }
+        }
+        sent
+    }
+
+    /// Publishes everything due at `now` (ns since the epoch).
+    pub(crate) fn release(&mut self, now: u64, out: &mut Vec<Delivered<StateSample>>) {
+        for dir in 0..2 {
+            out.clear();
+            let (ch, p) = if dir == 0 {
+                (&mut self.la.net.to_slave, &self.to_slave)
+            } else {
+                (&mut self.la.net.to_master, &self.to_master)
+            };
+            ch.poll(now, out);
+            if out.is_empty() {
+                continue;
+            }
+            // Released into a link with no subscriber known behind it (a router gone, the
+            // side gone): counted apart, not taken for a delivery.
+            let matched = self.subscribed[dir].load(Ordering::Relaxed);
+            self.released[dir].0 += out.len() as u64;
+            if matched {
+                self.released[dir].1 += out.len() as u64;
+            }
+            for d in out.iter() {
+                let late = self
+                    .clock
+                    .since_ns(self.epoch_unix_ns)
+                    .saturating_sub(d.deliver_ns);
+                if let Err(e) = put(p, codec::encode_state(&d.payload)) {
+                    tracing::debug!(error = %e, "cannot forward");
+                }
+                self.lateness[dir].record_ns(late);
+            }
+        }
+    }
+
+    /// Release timing and counts of direction `dir` (0: to slave).
+    pub(crate) fn release_stats(&self, dir: usize) -> ReleaseStats {
+        let realtime = self.cfg.run.clock == ClockKind::Realtime;
+        ReleaseStats {
+            realtime_priority: self.realtime_priority,
+            lateness_us: self.lateness[dir].quantiles_us(),
+            released: realtime.then_some(self.released[dir].0),
+            matched: realtime.then_some(self.released[dir].1),
+        }
+    }
+}
