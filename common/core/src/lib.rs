@@ -10,7 +10,8 @@
 //! - [`plant`]: fixed-step RK4 integration with the torque held over the step.
 //! - [`world`]: the human operator model (master) and the wall with its force sensor (slave).
 //! - [`control`]: ACGT (eq. 10, 14–16, 41–42), AC (Nuño 2010), CAC, P+d;
-//!   [`passivity`]: wave variables and the passivity observer.
+//!   [`passivity`]: wave variables and the passivity observer; [`controller`]: the
+//!   `Controller` trait they all implement, and the one registration of them.
 //! - [`rng`]: the seeded random generator every random draw comes from.
 //! - [`channel`]: the network impairment model (delay, jitter, rate limit, loss, order).
 //! - [`scenario`]: typed TOML scenarios with `--set key=value` overrides.
@@ -26,6 +27,7 @@ pub mod admit;
 pub mod channel;
 pub mod codec;
 pub mod control;
+pub mod controller;
 pub mod keys;
 pub mod linalg;
 pub mod log;

@@ -13,12 +13,11 @@
 
 use crate::channel::schedule::Applied;
 use crate::channel::{ChannelStats, Delivery, Network, NetworkError};
-use crate::control::{Bilateral, ControllerKind};
+use crate::controller::{Controller, SideController, StepInput};
 use crate::log::Log;
 use crate::metrics::{Columns, Metrics, MetricsAcc};
 use crate::model::{RobotModel, TwoLink};
 use crate::msg::{Layout, Port, StateSample};
-use crate::passivity::{TdpaMaster, TdpaSlave, WaveMaster, WaveSlave};
 use crate::plant::{integrate, ArmState};
 use crate::safe::{SafeAction, SafeRule, SafeStats};
 use crate::scenario::{BeforeFirstSample, Scenario, ScenarioError};
@@ -139,20 +138,6 @@ pub enum SimError {
     },
 }
 
-/// A side's controller: one of the position–position family (ACGT, AC, CAC, P+d) or a
-/// passivity-based one ([`crate::passivity`]).
-// One per side, stepped every tick: the size difference costs nothing, a box would cost
-// an indirection per step.
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone)]
-enum Ctrl {
-    Bilateral(Bilateral<2, 3>),
-    WaveMaster(WaveMaster),
-    WaveSlave(WaveSlave),
-    TdpaMaster(TdpaMaster),
-    TdpaSlave(TdpaSlave),
-}
-
 /// One side: its plant, controller, surroundings and log.
 #[derive(Debug, Clone)]
 pub struct Side {
@@ -160,10 +145,10 @@ pub struct Side {
     pub role: Role,
     model: TwoLink,
     x: ArmState<2>,
-    ctrl: Ctrl,
+    ctrl: SideController,
     /// θ̂0: what the log shows as θ̂ for controllers without an estimate.
     theta0: Vector3<f64>,
-    /// The run's sample layout ([`ControllerKind::layout`]).
+    /// The run's sample layout ([`crate::control::ControllerKind::layout`]).
     layout: Layout,
     /// What this side's next sample carries besides its state (computed by the last step).
     port_out: Port,
@@ -209,24 +194,7 @@ impl Side {
         let th = scn.controller.theta0;
         let theta0 = Vector3::new(th[0], th[1], th[2]);
         let c = &scn.controller;
-        let ctrl = match (c.kind, role) {
-            (ControllerKind::Wave, Role::Master) => {
-                Ctrl::WaveMaster(WaveMaster::new(&c.wave, scn.dt_s))
-            }
-            (ControllerKind::Wave, Role::Slave) => {
-                // The master's start position is the scenario's: the slave decodes the
-                // master's absolute position from the wave integrals.
-                let o = deg2(scn.master.q0_deg);
-                Ctrl::WaveSlave(WaveSlave::new(&c.wave, scn.dt_s, Some([o[0], o[1]])))
-            }
-            (ControllerKind::Tdpa, Role::Master) => {
-                Ctrl::TdpaMaster(TdpaMaster::new(&c.tdpa, scn.dt_s))
-            }
-            (ControllerKind::Tdpa, Role::Slave) => {
-                Ctrl::TdpaSlave(TdpaSlave::new(&c.tdpa, scn.dt_s))
-            }
-            _ => Ctrl::Bilateral(Bilateral::new(c, theta0, scn.dt_s, role == Role::Slave)),
-        };
+        let ctrl = SideController::new(scn, role, theta0);
         let layout = c.kind.layout();
         let remote = match scn.before_first_sample {
             BeforeFirstSample::Hold => None,
@@ -299,11 +267,7 @@ impl Side {
 
     /// Energy this side's passivity controller dissipated so far, J (0 without one).
     pub fn pc_dissipated_j(&self) -> f64 {
-        match &self.ctrl {
-            Ctrl::TdpaMaster(c) => c.port.dissipated.iter().sum(),
-            Ctrl::TdpaSlave(c) => c.port.dissipated.iter().sum(),
-            _ => 0.0,
-        }
+        self.ctrl.dissipated_j()
     }
 
     /// Offers a sample delivered at this side's own step time ([`Side::time`]): what
@@ -362,58 +326,21 @@ impl Side {
         let model = &self.model;
         let world = &self.world;
         let (force, tau_ext) = world.force_torque(model, t, &q, &dq);
-        let remote = self
-            .remote
-            .map(|r| (Vector2::from(r.q), Vector2::from(r.dq)));
-        let port = self.remote.map(|r| r.port);
-        let wave = match port {
-            Some(Port::Wave(w)) => Some(w),
-            _ => None,
-        };
-        let power = match port {
-            Some(Port::Power(p)) => Some(p),
-            _ => None,
-        };
-        let (tau, th) = match &mut self.ctrl {
-            Ctrl::Bilateral(c) => {
-                let tau = c.step(
-                    model,
-                    &crate::control::Input {
-                        t,
-                        q,
-                        dq,
-                        tau_ext,
-                        ddq_prev: self.ddq_prev,
-                        remote,
-                    },
-                );
-                (tau, c.theta_hat())
-            }
-            Ctrl::WaveMaster(c) => {
-                let o = c.step(&q, &dq, wave.as_ref());
-                self.port_out = Port::Wave(o.out);
-                (o.tau, self.theta0)
-            }
-            Ctrl::WaveSlave(c) => {
-                let o = c.step(&q, &dq, wave.as_ref());
-                self.port_out = Port::Wave(o.out);
-                (o.tau, self.theta0)
-            }
-            Ctrl::TdpaMaster(c) => {
-                let (tau, out) = c.step(&dq, power.as_ref());
-                self.port_out = Port::Power(out);
-                (tau, self.theta0)
-            }
-            Ctrl::TdpaSlave(c) => {
-                let r = match (&remote, &power) {
-                    (Some((qr, dqr)), Some(p)) => Some((qr, dqr, p)),
-                    _ => None,
-                };
-                let (tau, out) = c.step(&q, &dq, r);
-                self.port_out = Port::Power(out);
-                (tau, self.theta0)
-            }
-        };
+        let out = self.ctrl.step(
+            model,
+            &StepInput {
+                t,
+                q,
+                dq,
+                tau_ext,
+                ddq_prev: self.ddq_prev,
+                remote: self.remote.as_ref(),
+            },
+        );
+        if let Some(p) = out.port {
+            self.port_out = p;
+        }
+        let (tau, th) = (out.tau, out.theta_hat.unwrap_or(self.theta0));
         let ddq = model.forward_dynamics(&q, &dq, &(tau + tau_ext));
         let p = model.end_effector(&q);
         let (tr, qr, dqr) = match &self.remote {
