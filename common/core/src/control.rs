@@ -164,6 +164,82 @@ pub struct ControllerConfig {
     pub tdpa: crate::passivity::TdpaConfig,
 }
 
+impl ControllerConfig {
+    /// Checks every gain: what [`crate::scenario::Scenario::validate`] asks of `[controller]`. The error names the scenario key at fault and why.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let c = self;
+        for (key, v) in [
+            ("controller.k", c.k),
+            ("controller.lambda", c.lambda),
+            ("controller.lambda_f", c.lambda_f),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((key, format!("expected a positive number, got {v}")));
+            }
+        }
+        if !(c.beta.is_finite() && c.beta >= 0.0) {
+            return Err((
+                "controller.beta",
+                format!("expected a non-negative number, got {}", c.beta),
+            ));
+        }
+        for (key, arr) in [
+            ("controller.theta0", c.theta0),
+            ("controller.ac_gamma", c.ac_gamma),
+            ("controller.cac_gamma", c.cac_gamma),
+            ("controller.acgt.gamma_a", c.acgt.gamma_a),
+            ("controller.acgt.gamma_b", c.acgt.gamma_b),
+            ("controller.acgt.gamma_f", c.acgt.gamma_f),
+        ] {
+            if arr.iter().any(|v| !v.is_finite() || *v < 0.0) {
+                return Err((
+                    key,
+                    format!("expected finite non-negative numbers, got {arr:?}"),
+                ));
+            }
+        }
+        if c.acgt.gamma_b.iter().any(|v| *v <= 0.0) {
+            return Err((
+                "controller.acgt.gamma_b",
+                "expected positive numbers (Γ(t) > 0)".into(),
+            ));
+        }
+        let a = &c.acgt;
+        for (key, v) in [
+            ("controller.acgt.mu", a.mu),
+            ("controller.acgt.eta", a.eta),
+            ("controller.acgt.delta", a.delta),
+            // ρ = 0 would put the slave "in contact" whenever |τe| ≥ 0, i.e. always.
+            ("controller.acgt.rho_nm", a.rho_nm),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((key, format!("expected a positive number, got {v}")));
+            }
+        }
+        if c.wave.b.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err((
+                "controller.wave.b",
+                format!("expected positive wave impedances, got {:?}", c.wave.b),
+            ));
+        }
+        for (key, v) in [
+            ("controller.acgt.xi2", a.xi2),
+            ("controller.acgt.alpha", a.alpha),
+            ("controller.acgt.v_min_rad_s", a.v_min_rad_s),
+            ("controller.cac_kappa", c.cac_kappa),
+            ("controller.wave.kp", c.wave.kp),
+            ("controller.wave.kd", c.wave.kd),
+            ("controller.tdpa.kp", c.tdpa.kp),
+            ("controller.tdpa.kd", c.tdpa.kd),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((key, format!("expected a non-negative number, got {v}")));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The single source of the controller defaults: the paper's free-motion settings. ACGT with
 /// the filtered regressor (Remark 3: no acceleration needed, what the processes run),
 /// θ̂0 = [4.1 1.9 1.7] as in the paper, and gains chosen by a grid search over

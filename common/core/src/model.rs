@@ -82,6 +82,34 @@ pub struct TwoLinkParams {
     pub friction_nms_per_rad: [f64; 2],
 }
 
+impl TwoLinkParams {
+    /// Checks the arm: what [`crate::scenario::Scenario::validate`] asks of `[robot]`. The error names the scenario key at fault and why.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let r = self;
+        if [
+            r.l1_m, r.le_m, r.m1_kg, r.me_kg, r.lc1_m, r.lce_m, r.i1_kg_m2, r.ie_kg_m2,
+        ]
+        .iter()
+        .any(|v| !(v.is_finite() && *v > 0.0))
+        {
+            return Err((
+                "robot",
+                "expected positive lengths, masses and inertias".into(),
+            ));
+        }
+        if r.friction_nms_per_rad
+            .iter()
+            .any(|v| !(v.is_finite() && *v >= 0.0))
+        {
+            return Err((
+                "robot.friction_nms_per_rad",
+                "expected non-negative numbers".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl Default for TwoLinkParams {
     fn default() -> Self {
         Self {

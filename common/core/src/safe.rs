@@ -33,6 +33,22 @@ pub struct SafeConfig {
     pub margin_ms: f64,
 }
 
+impl SafeConfig {
+    /// Checks the margin: what [`crate::scenario::Scenario::validate`] asks of `[safe]`. The error names the scenario key at fault and why.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        if !(self.margin_ms.is_finite() && self.margin_ms >= 0.0) {
+            return Err((
+                "safe.margin_ms",
+                format!(
+                    "expected a finite number of ms >= 0, got {}",
+                    self.margin_ms
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl Default for SafeConfig {
     fn default() -> Self {
         Self {

@@ -288,74 +288,8 @@ impl Scenario {
                 format!("expected 1..=1000, got {}", self.substeps),
             );
         }
-        let c = &self.controller;
-        for (key, v) in [
-            ("controller.k", c.k),
-            ("controller.lambda", c.lambda),
-            ("controller.lambda_f", c.lambda_f),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(key, format!("expected a positive number, got {v}"));
-            }
-        }
-        if !(c.beta.is_finite() && c.beta >= 0.0) {
-            return bad(
-                "controller.beta",
-                format!("expected a non-negative number, got {}", c.beta),
-            );
-        }
-        for (key, arr) in [
-            ("controller.theta0", c.theta0),
-            ("controller.ac_gamma", c.ac_gamma),
-            ("controller.cac_gamma", c.cac_gamma),
-            ("controller.acgt.gamma_a", c.acgt.gamma_a),
-            ("controller.acgt.gamma_b", c.acgt.gamma_b),
-            ("controller.acgt.gamma_f", c.acgt.gamma_f),
-        ] {
-            if arr.iter().any(|v| !v.is_finite() || *v < 0.0) {
-                return bad(
-                    key,
-                    format!("expected finite non-negative numbers, got {arr:?}"),
-                );
-            }
-        }
-        if c.acgt.gamma_b.iter().any(|v| *v <= 0.0) {
-            return bad(
-                "controller.acgt.gamma_b",
-                "expected positive numbers (Γ(t) > 0)".into(),
-            );
-        }
-        let a = &c.acgt;
-        for (key, v) in [
-            ("controller.acgt.mu", a.mu),
-            ("controller.acgt.eta", a.eta),
-            ("controller.acgt.delta", a.delta),
-            // ρ = 0 would put the slave "in contact" whenever |τe| ≥ 0, i.e. always.
-            ("controller.acgt.rho_nm", a.rho_nm),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(key, format!("expected a positive number, got {v}"));
-            }
-        }
-        if c.wave.b.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
-            return bad(
-                "controller.wave.b",
-                format!("expected positive wave impedances, got {:?}", c.wave.b),
-            );
-        }
-        for (key, v) in [
-            ("controller.acgt.xi2", a.xi2),
-            ("controller.acgt.alpha", a.alpha),
-            ("controller.acgt.v_min_rad_s", a.v_min_rad_s),
-            ("controller.cac_kappa", c.cac_kappa),
-            ("controller.wave.kp", c.wave.kp),
-            ("controller.wave.kd", c.wave.kd),
-            ("controller.tdpa.kp", c.tdpa.kp),
-            ("controller.tdpa.kd", c.tdpa.kd),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return bad(key, format!("expected a non-negative number, got {v}"));
-            }
+        if let Err((key, message)) = self.controller.validate() {
+            return bad(key, message);
         }
         for (dir, ch) in [
             ("to_slave", &self.channel.to_slave),
@@ -378,14 +312,8 @@ impl Scenario {
         ) {
             return bad(&key, message);
         }
-        if !(self.safe.margin_ms.is_finite() && self.safe.margin_ms >= 0.0) {
-            return bad(
-                "safe.margin_ms",
-                format!(
-                    "expected a finite number of ms >= 0, got {}",
-                    self.safe.margin_ms
-                ),
-            );
+        if let Err((key, message)) = self.safe.validate() {
+            return bad(key, message);
         }
         for (key, arr) in [
             ("master.q0_deg", self.master.q0_deg),
@@ -397,37 +325,11 @@ impl Scenario {
                 return bad(key, format!("expected finite numbers, got {arr:?}"));
             }
         }
-        let path = &self.master.operator.path;
-        if path
-            .iter()
-            .any(|w| !(w.t_s.is_finite() && w.x_m.is_finite() && w.y_m.is_finite()))
-            || path.windows(2).any(|w| w[1].t_s <= w[0].t_s)
-        {
-            return bad(
-                "master.operator.path",
-                "expected finite waypoints with increasing t_s".into(),
-            );
+        if let Err((key, message)) = self.master.operator.validate() {
+            return bad(key, message);
         }
-        let r = &self.robot;
-        if [
-            r.l1_m, r.le_m, r.m1_kg, r.me_kg, r.lc1_m, r.lce_m, r.i1_kg_m2, r.ie_kg_m2,
-        ]
-        .iter()
-        .any(|v| !(v.is_finite() && *v > 0.0))
-        {
-            return bad(
-                "robot",
-                "expected positive lengths, masses and inertias".into(),
-            );
-        }
-        if r.friction_nms_per_rad
-            .iter()
-            .any(|v| !(v.is_finite() && *v >= 0.0))
-        {
-            return bad(
-                "robot.friction_nms_per_rad",
-                "expected non-negative numbers".into(),
-            );
+        if let Err((key, message)) = self.robot.validate() {
+            return bad(key, message);
         }
         Ok(())
     }

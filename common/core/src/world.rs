@@ -105,6 +105,22 @@ impl Default for Operator {
 }
 
 impl Operator {
+    /// Checks the hand's path: what [`crate::scenario::Scenario::validate`] asks of `[master.operator]`. The error names the scenario key at fault and why.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let path = &self.path;
+        if path
+            .iter()
+            .any(|w| !(w.t_s.is_finite() && w.x_m.is_finite() && w.y_m.is_finite()))
+            || path.windows(2).any(|w| w[1].t_s <= w[0].t_s)
+        {
+            return Err((
+                "master.operator.path",
+                "expected finite waypoints with increasing t_s".into(),
+            ));
+        }
+        Ok(())
+    }
+
     /// Intended position and velocity at time `t`.
     pub fn intention(&self, t: f64) -> (Vector2<f64>, Vector2<f64>) {
         let p = &self.path;
