@@ -51,7 +51,7 @@ use teleop_common::codec::Bound;
 use teleop_common::codec::{self, ClockKind, Message, RunInfo, Stop, StopReason};
 use teleop_common::lookahead::{self, Lookahead, Offered};
 use teleop_common::msg::StateSample;
-use teleop_common::sim::RxStats;
+use teleop_common::side::RxStats;
 use teleop_common::stats::Hist;
 use teleop_common::who::{Participant, Role};
 use teleop_shell::args::EmulatorConfig;

@@ -1,6 +1,6 @@
 //! teleop-master: the master side as a process. The master's plant, controller and
 //! human-operator model are those of
-//! `teleop_common::sim::Side` for [`Role::Master`]; the life cycle and the loops are
+//! `teleop_common::side::Side` for [`Role::Master`]; the life cycle and the loops are
 //! [`teleop_shell::side`], shared with the other side.
 
 use teleop_common::who::Role;

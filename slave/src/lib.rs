@@ -1,6 +1,6 @@
 //! teleop-slave: the slave side as a process. The slave's plant, controller and
 //! environment (the wall and its force sensor) are those of
-//! `teleop_common::sim::Side` for [`Role::Slave`]; the life cycle and the loops are
+//! `teleop_common::side::Side` for [`Role::Slave`]; the life cycle and the loops are
 //! [`teleop_shell::side`], shared with the other side.
 
 use teleop_common::who::Role;

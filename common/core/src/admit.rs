@@ -12,7 +12,7 @@
 //!   and lockstep, the arrival time since the epoch in real time
 //!   ([`Implausible::FromTheFuture`]);
 //! - only a sample that passes both may become the remote sample and advance the
-//!   newest-sample mark ([`crate::sim::Side::receive_at`]), so a forged high sequence number
+//!   newest-sample mark ([`crate::side::Side::receive_at`]), so a forged high sequence number
 //!   cannot lock the real stream out;
 //! - a `Stop` must name this run: the scenario fingerprint and, once the run has started,
 //!   its epoch ([`stop_is_for`]); a `RunInfo` must carry our fingerprint and clock to start

@@ -3,7 +3,7 @@
 //! Nothing here reads a clock, spawns a task or touches the network: time is always an
 //! argument. The async processes (`teleop-master`, `teleop-slave`,
 //! `teleop-channel-emulator`) and the in-process simulator (`teleop sim`) are thin shells
-//! around the same per-tick functions in [`sim`].
+//! around the same per-tick function, [`side::Side::step`].
 //!
 //! - [`model`]: the robot-model trait and the paper's two-link arm (Table I, eq. 51 with the
 //!   Christoffel-form Coriolis matrix), regressor `Y(q, q̇, v, a)`.
@@ -16,7 +16,8 @@
 //! - [`channel`]: the network impairment model (delay, jitter, rate limit, loss, order).
 //! - [`scenario`]: typed TOML scenarios with `--set key=value` overrides.
 //! - [`log`]: CSV recording; [`metrics`]: settle times and parameter errors.
-//! - [`sim`]: the per-tick step of one side and the in-process run of both.
+//! - [`side`]: the per-tick step of one side; [`summary`]: a run's summary and the rule
+//!   for its valid part; [`sim`]: the in-process run of both sides.
 //! - [`lookahead`]: the emulator's lockstep state, running the sides ahead by the bound.
 //! - [`stats`]: bounded-memory histograms (delays, loop timing).
 //! - [`codec`]: the versioned wire format; [`keys`]: every Zenoh key expression.
@@ -40,7 +41,9 @@ pub mod plant;
 pub mod rng;
 pub mod safe;
 pub mod scenario;
+pub mod side;
 pub mod sim;
 pub mod stats;
+pub mod summary;
 pub mod who;
 pub mod world;

@@ -35,7 +35,7 @@ use crate::who::Role;
 pub struct TickOrder {
     /// Tick index.
     pub k: u64,
-    /// [`crate::sim::Side::incoming_bound`] before the deliveries, s.
+    /// [`crate::side::Side::incoming_bound`] before the deliveries, s.
     pub bound_s: Option<f64>,
     /// Remote samples due at this tick, in delivery order.
     pub deliveries: Vec<StateSample>,
@@ -371,7 +371,8 @@ mod tests {
 
     use super::*;
     use crate::rng::Rng;
-    use crate::sim::{self, Side};
+    use crate::side::Side;
+    use crate::sim::{self};
     use crate::who::Role;
     use proptest::prelude::*;
 

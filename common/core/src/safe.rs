@@ -1,6 +1,6 @@
 //! The safe behaviour: what a side does when the newest remote sample has grown too old
 //! (a link outage, a dead or stalled emulator). The same rule runs in `teleop sim`, in
-//! lockstep and in real time, inside [`crate::sim::Side`].
+//! lockstep and in real time, inside [`crate::side::Side`].
 //!
 //! The age limit comes from the delay actually in force on the incoming direction: the
 //! channel tells the side its bound (the largest age a fresh sample can have, see

@@ -27,7 +27,7 @@ use std::sync::{Arc, OnceLock};
 use teleop_common::admit::{self, RunIdentity, StartVerdict};
 use teleop_common::codec::{self, Bound, ClockKind, Message, RunInfo, StopReason};
 use teleop_common::msg::{Layout, StateSample};
-use teleop_common::sim::{Reception, RxStats};
+use teleop_common::side::{Reception, RxStats};
 
 /// A sample the callback admitted, with its arrival time.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -19,7 +19,7 @@
 //! - [`security`]: identities, credentials, the access-control list and the check that a
 //!   process's Zenoh configuration is secure.
 //!
-//! The numerics are not here: every step is `teleop_common::sim::Side::step`, the channel
+//! The numerics are not here: every step is `teleop_common::side::Side::step`, the channel
 //! is `teleop_common::channel::Network`, the bytes are `teleop_common::codec`.
 
 pub mod args;

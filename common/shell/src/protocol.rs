@@ -5,7 +5,7 @@
 use crate::ShellError;
 use std::time::Duration;
 use teleop_common::codec::{CodecError, RunInfo};
-use teleop_common::sim::RxStats;
+use teleop_common::side::RxStats;
 
 /// Lockstep: after this long without progress a process sends its last message again (a
 /// side its sample, the emulator its step order). Lockstep needs every message; a copy is

@@ -15,8 +15,9 @@ use teleop_common::codec::ClockKind;
 use teleop_common::log::RowReader;
 use teleop_common::metrics::{Columns, Metrics, MetricsAcc};
 use teleop_common::scenario::Scenario;
-use teleop_common::sim::{RunFacts, RxStats, Side, Summary};
+use teleop_common::side::{RxStats, Side};
 use teleop_common::stats::Quantiles;
+use teleop_common::summary::{RunFacts, Summary};
 use teleop_common::who::{Participant, Role};
 
 /// The channel as the emulator sees it during a run: JSON on `teleop/<run>/channel/stats`,
@@ -468,8 +469,9 @@ fn validity(
             ));
         }
         if let Some(since) = r.safe.as_ref().and_then(|s| s.in_safe_at_end_since_s) {
-            why.push(teleop_common::sim::ended_in_safe(r.role, since));
-            rows = rows.min((since / scn.dt_s).floor().max(0.0) as u64);
+            let (reason, valid) = teleop_common::summary::safe_end(r.role, since, scn.dt_s);
+            why.push(reason);
+            rows = rows.min(valid);
         }
         for d in r
             .lost

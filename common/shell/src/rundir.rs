@@ -173,7 +173,11 @@ impl Drop for Staging {
     }
 }
 
-fn write_summary(st: &Staging, scn: &Scenario, summary: &sim::Summary) -> Result<(), SimError> {
+fn write_summary(
+    st: &Staging,
+    scn: &Scenario,
+    summary: &teleop_common::summary::Summary,
+) -> Result<(), SimError> {
     let p = st.path(SUMMARY_JSON);
     let json = serde_json::to_vec_pretty(summary).map_err(|e| SimError::Io {
         path: p.clone(),

@@ -40,7 +40,7 @@ use std::time::{Duration, Instant};
 use teleop_common::codec::{self, ClockKind, Message, RunInfo, StopReason};
 use teleop_common::lookahead::{Intake, Taken};
 use teleop_common::msg::StateSample;
-use teleop_common::sim::{Reception, Side};
+use teleop_common::side::{Reception, Side};
 use teleop_common::stats::Hist;
 use teleop_common::who::{Participant, Role};
 use zenoh::pubsub::Publisher;

@@ -42,7 +42,7 @@ fn scratch_dir(tag: &str) -> PathBuf {
 /// directly (the channel is not part of a side's step), interleaved over `runs` rounds.
 fn bench_controllers(runs: usize) -> Result<()> {
     use teleop_common::control::ControllerKind;
-    use teleop_common::sim::Side;
+    use teleop_common::side::Side;
     use teleop_common::who::Role;
     let runs = runs.max(1);
     let tasks = [

@@ -785,7 +785,7 @@ pub fn safe_text(s: &teleop_common::safe::SafeStats) -> String {
 }
 
 /// Every receive counter of one receiver, in one line.
-fn rx_line(rx: &teleop_common::sim::RxStats, l: &LinkStats) -> String {
+fn rx_line(rx: &teleop_common::side::RxStats, l: &LinkStats) -> String {
     format!(
         "accepted {}, superseded {}, stale {}, non-finite {}, undecodable {}, inconsistent {}, from the future {}, wrong layout {}, wrong kind {}, before start {}, control ignored {}, queue overflow {}, unexpected steps {}, resent {}",
         rx.accepted,

@@ -1,7 +1,7 @@
 //! The console's one-line summaries of a run (`teleop sim`, `teleop up`, `teleop report`).
 
 /// One-line human summary of a run's metrics.
-pub fn describe(s: &teleop_common::sim::Summary) -> String {
+pub fn describe(s: &teleop_common::summary::Summary) -> String {
     let m = &s.metrics;
     let f = |v: Option<f64>| v.map_or("never".to_string(), |x| format!("{x:.3}"));
     let p = |v: Option<f64>| match v {

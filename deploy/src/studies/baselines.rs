@@ -12,7 +12,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 use teleop_common::metrics::MetricsSpec;
 use teleop_common::scenario::Scenario;
-use teleop_common::sim::Summary;
+use teleop_common::summary::Summary;
 
 /// The controllers compared: (id, label, overrides, line colour).
 const KINDS: [(&str, &str, &[&str], RGBColor); 7] = [

@@ -10,7 +10,7 @@ use plotters::style::RGBColor;
 use std::fmt::Write as _;
 use std::path::Path;
 use teleop_common::scenario::Scenario;
-use teleop_common::sim::Summary;
+use teleop_common::summary::Summary;
 
 use crate::studies::shipped::{OUTAGE as FREE, OUTAGE_CONTACT as CONTACT};
 

@@ -334,7 +334,7 @@ impl Network {
     /// The bounds ([`Impairment::bound_ns`], s) for the slave (of master → slave) and the
     /// master (of slave → master) at `now_ns`, each only if it differs from the last one
     /// returned, with the time (ns) it holds from: the tick of the change that made it, or
-    /// `now_ns` (a trace's step). What the driver hands the sides ([`crate::sim::Side::incoming_bound`]).
+    /// `now_ns` (a trace's step). What the driver hands the sides ([`crate::side::Side::incoming_bound`]).
     pub fn bound_updates(&mut self, now_ns: u64) -> [Option<(f64, u64)>; 2] {
         Direction::BOTH.map(|d| self.bound_update(d, now_ns))
     }

@@ -187,7 +187,7 @@ impl Feed {
     pub fn new(ctx: &Arc<Context>, scn: &Scenario, epoch_unix_ns: u64) -> Result<Self> {
         let side = |role: Role| -> Result<SideTopics> {
             let n = role.as_str();
-            let th = teleop_common::sim::Side::new(scn, role).theta();
+            let th = teleop_common::side::Side::new(scn, role).theta();
             Ok(SideTopics {
                 role,
                 joints: json_channel(ctx, &format!("/{n}/joints"), "teleop.Joints")?,

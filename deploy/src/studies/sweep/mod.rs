@@ -29,7 +29,7 @@ use output::{heat_maps, results_csv, results_md};
 use runner::{run_distributed, run_in_process};
 use std::time::Instant;
 use teleop_common::scenario::Scenario;
-use teleop_common::sim::Summary;
+use teleop_common::summary::Summary;
 
 /// `teleop sweep --scenario FILE --grid KEY=V1,V2,... [--grid ...] [--jobs N] [--out DIR]
 /// [--shard K/N]`, or `teleop sweep merge --out DIR SHARD_DIR...`
