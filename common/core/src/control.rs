@@ -73,6 +73,11 @@ impl ControllerKind {
             Self::Tdpa => "tdpa",
         }
     }
+
+    /// The `--set` override that selects it: `controller.kind="acgt"`.
+    pub fn set(self) -> String {
+        format!("controller.kind=\"{}\"", self.name())
+    }
 }
 
 /// How the identification part of ACGT and CAC obtains its regressor.

@@ -56,7 +56,7 @@ fn bench_controllers(runs: usize) -> Result<()> {
         let scns = ControllerKind::ALL
             .iter()
             .map(|k| {
-                let set = format!("controller.kind=\"{}\"", k.name());
+                let set = k.set();
                 teleop_common::scenario::Scenario::from_toml(text, &[set], name, None)
                     .with_context(|| format!("{name} with {}", k.name()))
             })

@@ -10,55 +10,48 @@ use anyhow::{Context, Result};
 use plotters::style::RGBColor;
 use std::fmt::Write as _;
 use std::path::Path;
+use teleop_common::control::ControllerKind;
 use teleop_common::metrics::MetricsSpec;
 use teleop_common::scenario::Scenario;
 use teleop_common::summary::Summary;
 
-/// The controllers compared: (id, label, overrides, line colour).
-const KINDS: [(&str, &str, &[&str], RGBColor); 7] = [
+/// The controllers compared: (id, label, controller, further overrides, line colour).
+const KINDS: [(&str, &str, ControllerKind, &[&str], RGBColor); 7] = [
     (
         "acgt",
         "ACGT",
-        &["controller.kind=\"acgt\""],
+        ControllerKind::Acgt,
+        &[],
         RGBColor(31, 119, 180),
     ),
-    (
-        "ac",
-        "AC",
-        &["controller.kind=\"ac\""],
-        RGBColor(255, 127, 14),
-    ),
+    ("ac", "AC", ControllerKind::Ac, &[], RGBColor(255, 127, 14)),
     (
         "cac",
         "CAC",
-        &["controller.kind=\"cac\""],
+        ControllerKind::Cac,
+        &[],
         RGBColor(44, 160, 44),
     ),
-    (
-        "pd",
-        "P+d",
-        &["controller.kind=\"pd\""],
-        RGBColor(214, 39, 40),
-    ),
+    ("pd", "P+d", ControllerKind::Pd, &[], RGBColor(214, 39, 40)),
     (
         "wave",
         "wave (integrals)",
-        &["controller.kind=\"wave\""],
+        ControllerKind::Wave,
+        &[],
         RGBColor(148, 103, 189),
     ),
     (
         "tdpa",
         "TDPA",
-        &["controller.kind=\"tdpa\""],
+        ControllerKind::Tdpa,
+        &[],
         RGBColor(140, 86, 75),
     ),
     (
         "tdpa-bare",
         "TDPA, controllers off",
-        &[
-            "controller.kind=\"tdpa\"",
-            "controller.tdpa.passivity_control=false",
-        ],
+        ControllerKind::Tdpa,
+        &["controller.tdpa.passivity_control=false"],
         RGBColor(140, 140, 140),
     ),
 ];
@@ -108,11 +101,9 @@ struct Run {
 fn scenario(task: usize, kind: usize) -> Result<Scenario> {
     let (_, _, text, stem, extra) = TASKS[task];
     let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
-    let sets: Vec<String> = KINDS[kind]
-        .2
-        .iter()
-        .chain(extra.iter())
-        .map(|s| s.to_string())
+    let (_, _, controller, further, _) = KINDS[kind];
+    let sets: Vec<String> = std::iter::once(controller.set())
+        .chain(further.iter().chain(extra.iter()).map(|s| s.to_string()))
         .collect();
     Scenario::from_toml(text, &sets, stem, Some(base))
         .with_context(|| format!("embedded scenario {stem}.toml with {sets:?}"))
@@ -175,7 +166,7 @@ fn figures(runs: &[Run]) -> Vec<(String, Figure)> {
                 .iter()
                 .filter(|r| r.task == ti)
                 .map(|r| {
-                    let (_, label, _, color) = KINDS[r.kind];
+                    let (_, label, _, _, color) = KINDS[r.kind];
                     let e = error(&r.data, lag(r));
                     let n = e.len();
                     let dash = if r.kind == KINDS.len() - 1 {

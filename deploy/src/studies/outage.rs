@@ -9,17 +9,18 @@ use anyhow::{Context, Result};
 use plotters::style::RGBColor;
 use std::fmt::Write as _;
 use std::path::Path;
+use teleop_common::control::ControllerKind;
 use teleop_common::scenario::Scenario;
 use teleop_common::summary::Summary;
 
 use crate::studies::shipped::{OUTAGE as FREE, OUTAGE_CONTACT as CONTACT};
 
 /// The controllers compared, with their line colours.
-const KINDS: [(&str, RGBColor); 4] = [
-    ("acgt", RGBColor(31, 119, 180)),
-    ("ac", RGBColor(255, 127, 14)),
-    ("cac", RGBColor(44, 160, 44)),
-    ("pd", RGBColor(214, 39, 40)),
+const KINDS: [(ControllerKind, RGBColor); 4] = [
+    (ControllerKind::Acgt, RGBColor(31, 119, 180)),
+    (ControllerKind::Ac, RGBColor(255, 127, 14)),
+    (ControllerKind::Cac, RGBColor(44, 160, 44)),
+    (ControllerKind::Pd, RGBColor(214, 39, 40)),
 ];
 
 /// The two tasks: (id, scenario text, file stem, words, first change at).
@@ -53,13 +54,8 @@ pub fn study(out: &Path, jobs: usize, formats: Formats) -> Result<String> {
     let mut cases = Vec::new();
     for (ti, (_, text, stem, _, _)) in TASKS.iter().enumerate() {
         for (ki, (kind, _)) in KINDS.iter().enumerate() {
-            let scn = Scenario::from_toml(
-                text,
-                &[format!("controller.kind={kind}")],
-                stem,
-                Some(base.clone()),
-            )
-            .with_context(|| format!("embedded scenario {stem}.toml"))?;
+            let scn = Scenario::from_toml(text, &[kind.set()], stem, Some(base.clone()))
+                .with_context(|| format!("embedded scenario {stem}.toml"))?;
             cases.push((ti, ki, scn));
         }
     }
@@ -68,8 +64,8 @@ pub fn study(out: &Path, jobs: usize, formats: Formats) -> Result<String> {
         jobs,
         |(ti, ki, scn)| {
             let o = teleop_common::sim::run(scn)
-                .with_context(|| format!("running {} {}", TASKS[*ti].0, KINDS[*ki].0))?;
-            let name = format!("{} ({})", TASKS[*ti].0, KINDS[*ki].0.to_uppercase());
+                .with_context(|| format!("running {} {}", TASKS[*ti].0, KINDS[*ki].0.name()))?;
+            let name = format!("{} ({})", TASKS[*ti].0, KINDS[*ki].0.name().to_uppercase());
             Ok(Run {
                 task: *ti,
                 kind: *ki,
@@ -133,7 +129,7 @@ fn figures(runs: &[Run]) -> Vec<(String, Figure)> {
                     .map(|r| {
                         let v = f(&r.data);
                         line(
-                            KINDS[r.kind].0,
+                            KINDS[r.kind].0.name(),
                             KINDS[r.kind].1,
                             &r.data.slave.t[..v.len()],
                             &v,
@@ -219,7 +215,7 @@ fn table(runs: &[Run]) -> String {
             let _ = writeln!(
                 s,
                 "| {} | {} | {max:.3} | {rms:.3} | {} | {} | {} | {:.1} | {:.2} | {}/{} | {}/{} |",
-                KINDS[r.kind].0.to_uppercase(),
+                KINDS[r.kind].0.name().to_uppercase(),
                 opt(m.settle_0_2deg_s, |x| format!("{x:.3}")),
                 opt(m.sync_error_end_deg, |x| format!("{x:.4}")),
                 pct(m.param_error_slave_end),

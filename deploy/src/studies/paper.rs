@@ -16,6 +16,7 @@ use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use teleop_common::control::ControllerKind;
 use teleop_common::metrics::Metrics;
 use teleop_common::scenario::Scenario;
 use teleop_common::who::Role;
@@ -120,23 +121,27 @@ impl Group {
     }
 }
 
-const KINDS: [&str; 3] = ["acgt", "ac", "cac"];
+const KINDS: [ControllerKind; 3] = [
+    ControllerKind::Acgt,
+    ControllerKind::Ac,
+    ControllerKind::Cac,
+];
 
 /// One simulation of the set.
 #[derive(Debug, Clone)]
 struct Case {
     group: Group,
-    kind: &'static str,
+    kind: ControllerKind,
 }
 
 impl Case {
     fn id(&self) -> String {
-        format!("{}-{}", self.group.id(), self.kind)
+        format!("{}-{}", self.group.id(), self.kind.name())
     }
 
     fn scenario(&self) -> Result<Scenario> {
         let (text, name, extra) = self.group.source();
-        let mut sets = vec![format!("controller.kind={}", self.kind)];
+        let mut sets = vec![self.kind.set()];
         sets.extend(extra.iter().map(|s| s.to_string()));
         // Relative paths (delay traces) resolve against the source tree's scenarios/.
         let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
@@ -176,7 +181,11 @@ pub fn run(a: PaperArgs) -> Result<()> {
                 teleop_shell::rundir::write_run(&d, scn, &out)
                     .with_context(|| format!("writing {}", d.display()))?;
             }
-            let name = format!("{} ({})", case.group.describe(), case.kind.to_uppercase());
+            let name = format!(
+                "{} ({})",
+                case.group.describe(),
+                case.kind.name().to_uppercase()
+            );
             let data = RunData::from_output(name, scn, &out)?;
             Ok(Done {
                 case: (*case).clone(),
@@ -192,7 +201,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
 
     let get = |g: Group, k: &str| {
         done.iter()
-            .find(|d| d.case.group == g && d.case.kind == k)
+            .find(|d| d.case.group == g && d.case.kind.name() == k)
             .map(|d| &d.data)
             .with_context(|| format!("run {}-{k} missing", g.id()))
     };
@@ -456,7 +465,7 @@ fn table_md<'a>(done: &[Done], get: &Get<'a>) -> Result<String> {
         let mut id = format!(
             "{} — {}",
             d.case.group.describe(),
-            d.case.kind.to_uppercase()
+            d.case.kind.name().to_uppercase()
         );
         if let Some(t) = d.data.diverged_at {
             let _ = write!(id, " (diverged at {t:.2} s)");
@@ -473,7 +482,7 @@ fn table_md<'a>(done: &[Done], get: &Get<'a>) -> Result<String> {
             pct(m.param_error_master_end),
             pct(m.param_error_slave_end),
             m.peak_contact_force_n,
-            paper_says(d.case.group, d.case.kind)
+            paper_says(d.case.group, d.case.kind.name())
         );
     }
 
@@ -672,8 +681,7 @@ mod tests {
                 let s = Case { group, kind }
                     .scenario()
                     .expect("embedded scenario loads");
-                let got = serde_json::to_value(s.controller.kind).expect("kind");
-                assert_eq!(got.as_str(), Some(kind));
+                assert_eq!(s.controller.kind, kind);
                 let delays = (s.channel.to_slave.delay_ms, s.channel.to_master.delay_ms);
                 match group {
                     Group::FreeNoDelay | Group::Contact => assert_eq!(delays, (0.0, 0.0)),
