@@ -55,17 +55,20 @@ pub trait Controller {
     }
 }
 
+#[inline]
 fn remote_state(input: &StepInput<'_>) -> Option<(Vector2<f64>, Vector2<f64>)> {
     input
         .remote
         .map(|r| (Vector2::from(r.q), Vector2::from(r.dq)))
 }
 
+#[inline]
 fn remote_port(input: &StepInput<'_>) -> Port {
     input.remote.map_or(Port::None, |r| r.port)
 }
 
 impl Controller for Bilateral<2, 3> {
+    #[inline]
     fn step(&mut self, model: &TwoLink, input: &StepInput<'_>) -> StepOutput {
         let tau = Bilateral::step(
             self,
@@ -88,6 +91,7 @@ impl Controller for Bilateral<2, 3> {
 }
 
 impl Controller for WaveMaster {
+    #[inline]
     fn step(&mut self, _model: &TwoLink, input: &StepInput<'_>) -> StepOutput {
         let wave = match remote_port(input) {
             Port::Wave(w) => Some(w),
@@ -103,6 +107,7 @@ impl Controller for WaveMaster {
 }
 
 impl Controller for WaveSlave {
+    #[inline]
     fn step(&mut self, _model: &TwoLink, input: &StepInput<'_>) -> StepOutput {
         let wave = match remote_port(input) {
             Port::Wave(w) => Some(w),
@@ -118,6 +123,7 @@ impl Controller for WaveSlave {
 }
 
 impl Controller for TdpaMaster {
+    #[inline]
     fn step(&mut self, _model: &TwoLink, input: &StepInput<'_>) -> StepOutput {
         let power = match remote_port(input) {
             Port::Power(p) => Some(p),
@@ -137,6 +143,7 @@ impl Controller for TdpaMaster {
 }
 
 impl Controller for TdpaSlave {
+    #[inline]
     fn step(&mut self, _model: &TwoLink, input: &StepInput<'_>) -> StepOutput {
         let power = match remote_port(input) {
             Port::Power(p) => Some(p),
@@ -211,6 +218,7 @@ impl SideController {
 }
 
 impl Controller for SideController {
+    #[inline]
     fn step(&mut self, model: &TwoLink, input: &StepInput<'_>) -> StepOutput {
         // Each arm calls its own type's `step`, statically.
         match self {
