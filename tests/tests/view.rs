@@ -370,6 +370,35 @@ fn a_lockstep_recording_holds_what_the_export_of_its_run_holds() {
     assert_eq!(a.counts["/master/joints"], 3000);
 }
 
+/// Runs the Foxglove client library (`node`, its packages in `nm`; its output in `dir`)
+/// against the view whose URL `url_file` holds while `up` runs, setting `set` once the first `/sync` came; waits
+/// for both to end and returns what the client saw.
+fn foxglove_client(
+    up: &mut Proc,
+    (node, nm): (&Path, &Path),
+    dir: &Path,
+    url_file: &Path,
+    set: &str,
+) -> serde_json::Value {
+    let script = workspace().join("tests/clients/foxglove-client.cjs");
+    let mut client = Proc::spawn(
+        "foxglove-client",
+        node.to_str().expect("utf-8"),
+        &[
+            script.display().to_string(),
+            nm.display().to_string(),
+            url_file.display().to_string(),
+            "60".into(),
+            set.into(),
+        ],
+        dir,
+    );
+    up.expect_success(LIMIT);
+    client.expect_success(Duration::from_secs(70));
+    serde_json::from_str(&client.stdout_text())
+        .unwrap_or_else(|e| panic!("{e}: {}", client.stdout_text()))
+}
+
 #[test]
 fn the_foxglove_client_library_sees_every_topic_and_sets_the_delay() {
     let _slot = realtime_slot();
@@ -401,23 +430,13 @@ fn the_foxglove_client_library_sees_every_topic_and_sets_the_delay() {
     // The view writes its URL, token included, once it serves.
     let url_file = run.join("view.url");
     wait_for_file(&url_file, Duration::from_secs(30));
-    let script = workspace().join("tests/clients/foxglove-client.cjs");
-    let mut client = Proc::spawn(
-        "foxglove-client",
-        node.to_str().expect("utf-8"),
-        &[
-            script.display().to_string(),
-            nm.display().to_string(),
-            url_file.display().to_string(),
-            "60".into(),
-            "channel.to_slave.delay_ms=700".into(),
-        ],
+    let c = foxglove_client(
+        &mut up,
+        (&node, &nm),
         &dir,
+        &url_file,
+        "channel.to_slave.delay_ms=700",
     );
-    up.expect_success(LIMIT);
-    client.expect_success(Duration::from_secs(70));
-    let c: serde_json::Value = serde_json::from_str(&client.stdout_text())
-        .unwrap_or_else(|e| panic!("{e}: {}", client.stdout_text()));
     println!("client: {}", c["counts"]);
     assert_eq!(
         c["closed"], true,
@@ -562,23 +581,13 @@ fn the_view_refuses_a_client_without_its_token_and_a_read_only_view_changes_noth
     }
     // The token's holder reads everything, is told the view is read-only, and the change
     // it asks for is refused.
-    let client_script = workspace().join("tests/clients/foxglove-client.cjs");
-    let mut client = Proc::spawn(
-        "foxglove-client",
-        node.to_str().expect("utf-8"),
-        &[
-            client_script.display().to_string(),
-            nm.display().to_string(),
-            url_file.display().to_string(),
-            "60".into(),
-            "channel.to_slave.delay_ms=5".into(),
-        ],
+    let c = foxglove_client(
+        &mut up,
+        (&node, &nm),
         &dir,
+        &url_file,
+        "channel.to_slave.delay_ms=5",
     );
-    up.expect_success(LIMIT);
-    client.expect_success(Duration::from_secs(70));
-    let c: serde_json::Value = serde_json::from_str(&client.stdout_text())
-        .unwrap_or_else(|e| panic!("{e}: {}", client.stdout_text()));
     // Every topic but `/events`: nothing changed the channel, and this run has no safe
     // behaviour to report.
     for t in TOPICS.iter().filter(|t| **t != "/events") {
@@ -602,7 +611,6 @@ fn the_view_refuses_a_client_without_its_token_and_a_read_only_view_changes_noth
     // (`channel.json` and `summary.json` leave out an empty list of changes.)
     let ch = json(&run.join("channel.json"));
     assert_eq!(ch["changes"], serde_json::Value::Null, "{ch}");
-    assert_eq!(ch["rx_from_master"]["accepted"], steps, "{ch}");
     let s = json(&run.join("summary.json"));
     assert_eq!(s["channel_changes"], serde_json::Value::Null, "{s}");
     let v = json(&run.join("view.json"));

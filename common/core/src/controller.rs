@@ -10,8 +10,8 @@
 
 use crate::control::{Bilateral, ControllerKind, Input};
 use crate::model::TwoLink;
-use crate::msg::{Port, StateSample};
-use crate::passivity::{TdpaMaster, TdpaSlave, WaveMaster, WaveSlave};
+use crate::msg::{Port, Power, StateSample, Wave};
+use crate::passivity::{TdpaMaster, TdpaSlave, WaveMaster, WaveOutput, WaveSlave};
 use crate::scenario::Scenario;
 use crate::who::Role;
 use nalgebra::{Vector2, Vector3};
@@ -62,9 +62,42 @@ fn remote_state(input: &StepInput<'_>) -> Option<(Vector2<f64>, Vector2<f64>)> {
         .map(|r| (Vector2::from(r.q), Vector2::from(r.dq)))
 }
 
+/// The wave the remote sample carries, if it carries one.
 #[inline]
-fn remote_port(input: &StepInput<'_>) -> Port {
-    input.remote.map_or(Port::None, |r| r.port)
+fn incoming_wave(input: &StepInput<'_>) -> Option<Wave> {
+    match input.remote.map(|r| r.port) {
+        Some(Port::Wave(w)) => Some(w),
+        _ => None,
+    }
+}
+
+/// The force and energy the remote sample carries, if it carries them.
+#[inline]
+fn incoming_power(input: &StepInput<'_>) -> Option<Power> {
+    match input.remote.map(|r| r.port) {
+        Some(Port::Power(p)) => Some(p),
+        _ => None,
+    }
+}
+
+/// A wave controller's output: its torque and the wave to send.
+#[inline]
+fn wave_output(o: WaveOutput) -> StepOutput {
+    StepOutput {
+        tau: o.tau,
+        theta_hat: None,
+        port: Some(Port::Wave(o.out)),
+    }
+}
+
+/// A TDPA end's output: its torque and the force and energy to send.
+#[inline]
+fn power_output((tau, out): (Vector2<f64>, Power)) -> StepOutput {
+    StepOutput {
+        tau,
+        theta_hat: None,
+        port: Some(Port::Power(out)),
+    }
 }
 
 impl Controller for Bilateral<2, 3> {
@@ -93,48 +126,24 @@ impl Controller for Bilateral<2, 3> {
 impl Controller for WaveMaster {
     #[inline]
     fn step(&mut self, _model: &TwoLink, input: &StepInput<'_>) -> StepOutput {
-        let wave = match remote_port(input) {
-            Port::Wave(w) => Some(w),
-            _ => None,
-        };
-        let o = WaveMaster::step(self, &input.q, &input.dq, wave.as_ref());
-        StepOutput {
-            tau: o.tau,
-            theta_hat: None,
-            port: Some(Port::Wave(o.out)),
-        }
+        let wave = incoming_wave(input);
+        wave_output(WaveMaster::step(self, &input.q, &input.dq, wave.as_ref()))
     }
 }
 
 impl Controller for WaveSlave {
     #[inline]
     fn step(&mut self, _model: &TwoLink, input: &StepInput<'_>) -> StepOutput {
-        let wave = match remote_port(input) {
-            Port::Wave(w) => Some(w),
-            _ => None,
-        };
-        let o = WaveSlave::step(self, &input.q, &input.dq, wave.as_ref());
-        StepOutput {
-            tau: o.tau,
-            theta_hat: None,
-            port: Some(Port::Wave(o.out)),
-        }
+        let wave = incoming_wave(input);
+        wave_output(WaveSlave::step(self, &input.q, &input.dq, wave.as_ref()))
     }
 }
 
 impl Controller for TdpaMaster {
     #[inline]
     fn step(&mut self, _model: &TwoLink, input: &StepInput<'_>) -> StepOutput {
-        let power = match remote_port(input) {
-            Port::Power(p) => Some(p),
-            _ => None,
-        };
-        let (tau, out) = TdpaMaster::step(self, &input.dq, power.as_ref());
-        StepOutput {
-            tau,
-            theta_hat: None,
-            port: Some(Port::Power(out)),
-        }
+        let power = incoming_power(input);
+        power_output(TdpaMaster::step(self, &input.dq, power.as_ref()))
     }
 
     fn dissipated_j(&self) -> f64 {
@@ -145,21 +154,13 @@ impl Controller for TdpaMaster {
 impl Controller for TdpaSlave {
     #[inline]
     fn step(&mut self, _model: &TwoLink, input: &StepInput<'_>) -> StepOutput {
-        let power = match remote_port(input) {
-            Port::Power(p) => Some(p),
-            _ => None,
-        };
+        let power = incoming_power(input);
         let remote = remote_state(input);
         let r = match (&remote, &power) {
             (Some((qr, dqr)), Some(p)) => Some((qr, dqr, p)),
             _ => None,
         };
-        let (tau, out) = TdpaSlave::step(self, &input.q, &input.dq, r);
-        StepOutput {
-            tau,
-            theta_hat: None,
-            port: Some(Port::Power(out)),
-        }
+        power_output(TdpaSlave::step(self, &input.q, &input.dq, r))
     }
 
     fn dissipated_j(&self) -> f64 {
