@@ -139,7 +139,7 @@ pub async fn run(
             }
         }
     }
-    events.presence(&session, &run.run_id).await?;
+    events.presence(&session, &run.run_id, clock).await?;
     let to_master = session::publisher(&session, run.run_id.inbox(Role::Master), delivery).await?;
     let to_slave = session::publisher(&session, run.run_id.inbox(Role::Slave), delivery).await?;
     // Whether each side's subscription is known, kept by Zenoh's matching callbacks so the

@@ -20,6 +20,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
+use teleop_shell::progress::ProgressLine;
 
 /// Serialises the realtime runs of one test binary: several 1 kHz runs at once on a
 /// two-core machine would measure the machine, not the code.
@@ -209,6 +210,183 @@ impl Proc {
     pub fn stdout_text(&self) -> String {
         read(&self.stdout)
     }
+
+    /// Whether it is still running (its exit, once seen, is kept for [`Proc::wait`]).
+    pub fn running(&mut self) -> bool {
+        if self.status.is_none() {
+            self.status = self.child.try_wait().ok().flatten();
+        }
+        self.status.is_none()
+    }
+
+    /// Waits until `seen(stdout, stderr)` holds (at most `limit`); panics with both texts
+    /// past that, or as soon as the process ends without it.
+    pub fn wait_for(
+        &mut self,
+        what: &str,
+        limit: Duration,
+        mut seen: impl FnMut(&str, &str) -> bool,
+    ) {
+        let name = self.name.clone();
+        wait_until(
+            limit,
+            || format!("{name}: {what}"),
+            || {
+                let (out, err) = (self.stdout_text(), self.stderr_text());
+                if seen(&out, &err) {
+                    return true;
+                }
+                assert!(
+                    self.running(),
+                    "{name} ended before {what}: {:?}\nstdout:\n{out}\nstderr:\n{err}",
+                    self.status
+                );
+                false
+            },
+        );
+    }
+
+    /// Waits until a line of its stderr (its log) contains `needle`.
+    pub fn wait_for_log(&mut self, needle: &str, limit: Duration) {
+        self.wait_for(&format!("a log line with {needle:?}"), limit, |_, err| {
+            err.contains(needle)
+        });
+    }
+
+    /// Waits until a line of its stdout contains `needle`.
+    pub fn wait_for_stdout(&mut self, needle: &str, limit: Duration) {
+        self.wait_for(&format!("{needle:?} on stdout"), limit, |out, _| {
+            out.contains(needle)
+        });
+    }
+
+    /// The newest progress line `who` printed on its stdout (a side prints its own; `teleop
+    /// up` passes its processes' on).
+    pub fn progress(&self, who: &str) -> Option<ProgressLine> {
+        self.stdout_text()
+            .lines()
+            .rev()
+            .filter_map(ProgressLine::parse)
+            .find(|l| l.who == who)
+    }
+
+    /// Waits until `who` reports run time `t_s` or later (its progress lines come every
+    /// 250 ms); returns the run time reported.
+    pub fn wait_for_run_time(&mut self, who: &str, t_s: f64, limit: Duration) -> f64 {
+        let mut at = f64::NAN;
+        self.wait_for(&format!("{who} at t = {t_s} s"), limit, |out, _| {
+            let newest = out
+                .lines()
+                .rev()
+                .filter_map(ProgressLine::parse)
+                .find(|l| l.who == who);
+            at = newest.map_or(f64::NAN, |l| l.t_s);
+            at >= t_s
+        });
+        at
+    }
+}
+
+/// How often [`wait_until`] looks again: what the tests wait for is in another process (a
+/// line of its output, a file it writes, a port it listens on), which notifies nobody.
+pub const POLL: Duration = Duration::from_millis(10);
+
+/// Waits until `ready()` holds, looking every [`POLL`]; panics with `what()` past `limit`.
+/// The one bounded wait of the tests: they wait for events through it, never for a time.
+pub fn wait_until<W: std::fmt::Display>(
+    limit: Duration,
+    what: impl FnOnce() -> W,
+    ready: impl FnMut() -> bool,
+) {
+    if !within(limit, ready) {
+        panic!("waited {limit:?} in vain for {}", what());
+    }
+}
+
+/// Waits until some remote subscriber matches `publisher` (at most `limit`): a put sent
+/// before the subscriber's declaration arrives is lost. Zenoh's matching listener says when.
+pub async fn matched(publisher: &zenoh::pubsub::Publisher<'_>, what: &str, limit: Duration) {
+    let listener = publisher
+        .matching_listener()
+        .await
+        .expect("a matching listener");
+    if publisher
+        .matching_status()
+        .await
+        .is_ok_and(|m| m.matching())
+    {
+        return;
+    }
+    let seen = tokio::time::timeout(limit, async {
+        while let Ok(m) = listener.recv_async().await {
+            if m.matching() {
+                return true;
+            }
+        }
+        false
+    })
+    .await;
+    assert!(
+        matches!(seen, Ok(true)),
+        "{what} matched no subscriber within {limit:?}"
+    );
+}
+
+/// [`matched`], for a test without a runtime.
+pub fn matched_blocking(publisher: &zenoh::pubsub::Publisher<'_>, what: &str, limit: Duration) {
+    use zenoh::Wait;
+    let listener = publisher
+        .matching_listener()
+        .wait()
+        .expect("a matching listener");
+    if publisher
+        .matching_status()
+        .wait()
+        .is_ok_and(|m| m.matching())
+    {
+        return;
+    }
+    let end = Instant::now() + limit;
+    loop {
+        let left = end.saturating_duration_since(Instant::now());
+        match listener.recv_timeout(left) {
+            Ok(Some(m)) if m.matching() => return,
+            Ok(Some(_)) => {}
+            _ => panic!("{what} matched no subscriber within {limit:?}"),
+        }
+    }
+}
+
+/// Tries `attempt` until it gives a value (at most `limit`, again every [`POLL`]); panics with
+/// `what` and the last error past that. For a peer that is not there yet: a router that
+/// does not listen yet, a run that has not started yet.
+pub async fn eventually<T, E: std::fmt::Display>(
+    limit: Duration,
+    what: &str,
+    mut attempt: impl AsyncFnMut() -> Result<T, E>,
+) -> T {
+    let end = Instant::now() + limit;
+    let mut poll = tokio::time::interval(POLL);
+    loop {
+        poll.tick().await;
+        match attempt().await {
+            Ok(v) => return v,
+            Err(e) if Instant::now() > end => panic!("waited {limit:?} in vain for {what}: {e}"),
+            Err(_) => {}
+        }
+    }
+}
+
+/// Whether `ready()` comes to hold within `limit`, looking every [`POLL`].
+pub fn within(limit: Duration, mut ready: impl FnMut() -> bool) -> bool {
+    let end = Instant::now() + limit;
+    while !ready() {
+        if Instant::now() > end {
+            return false;
+        }
+        std::thread::sleep(POLL);
+    }
+    true
 }
 
 fn read(p: &Path) -> String {
@@ -579,11 +757,11 @@ pub fn readme_snippet(marker: &str) -> String {
 
 /// Waits until `path` exists (at most `limit`).
 pub fn wait_for_file(path: &Path, limit: Duration) {
-    let end = Instant::now() + limit;
-    while !path.is_file() {
-        assert!(Instant::now() < end, "{} never appeared", path.display());
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until(
+        limit,
+        || format!("{} to appear", path.display()),
+        || path.is_file(),
+    );
 }
 
 /// The stock Zenoh router the router tests run: `zenohd` [`ZENOHD_VERSION`] from the crate

@@ -5,7 +5,7 @@
 
 use std::time::{Duration, Instant};
 use teleop_tests::{
-    assert_no_panic, children_of, is_running, json, out_dir, realtime_slot, Proc, RunArgs,
+    assert_no_panic, children_of, is_running, json, out_dir, realtime_slot, within, Proc, RunArgs,
 };
 
 const LIMIT: Duration = Duration::from_secs(60);
@@ -18,10 +18,12 @@ fn a_frozen_emulator_is_ridden_out_in_the_safe_behaviour() {
     let mut emulator = run.emulator("emulator");
     let mut master = run.side("master", &[]);
     let mut slave = run.side("slave", &[]);
-    // Settled (≈ 2.1 s after the epoch), then frozen for 2 s.
-    std::thread::sleep(Duration::from_millis(3500));
+    // Settled (≈ 2.1 s after the epoch), then frozen for 2 s of the master's run time (the
+    // sides go on stepping without it).
+    master.wait_for_run_time("master", 3.5, LIMIT);
     emulator.signal("STOP");
-    std::thread::sleep(Duration::from_millis(2000));
+    let frozen = master.progress("master").map_or(3.5, |l| l.t_s);
+    master.wait_for_run_time("master", frozen + 2.0, LIMIT);
     emulator.signal("CONT");
     for p in [&mut emulator, &mut master, &mut slave] {
         p.expect_success(LIMIT);
@@ -43,7 +45,7 @@ fn a_killed_side_is_named_by_the_survivors_which_end_on_time() {
     let mut emulator = run.emulator("emulator");
     let mut master = run.side("master", &[]);
     let mut slave = run.side("slave", &[]);
-    std::thread::sleep(Duration::from_millis(3000));
+    slave.wait_for_run_time("slave", 3.0, LIMIT);
     slave.kill();
     let killed = Instant::now();
     for p in [&mut emulator, &mut master] {
@@ -87,23 +89,15 @@ fn the_children_of_a_killed_teleop_up_exit_within_a_second() {
         .chain([out.display().to_string()])
         .collect();
     let mut up = Proc::spawn("up", "teleop", &args, &dir);
-    // Wait for its three processes.
-    let start = Instant::now();
-    let mut kids = Vec::new();
-    while start.elapsed() < Duration::from_secs(30) {
-        kids = children_of(up.id());
-        if kids.len() >= 3 {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    // Wait for the run to be under way: `up` shows its three processes' progress.
+    up.wait_for_stdout("| slave t=", Duration::from_secs(60));
+    let kids = children_of(up.id());
     assert_eq!(kids.len(), 3, "teleop up did not start three processes");
-    std::thread::sleep(Duration::from_millis(1500));
     up.kill();
     let killed = Instant::now();
-    while kids.iter().any(|p| is_running(*p)) && killed.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    within(Duration::from_secs(10), || {
+        !kids.iter().any(|p| is_running(*p))
+    });
     let took = killed.elapsed().as_secs_f64();
     let left: Vec<u32> = kids.iter().copied().filter(|p| is_running(*p)).collect();
     for p in &left {

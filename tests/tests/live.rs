@@ -4,7 +4,7 @@
 //! step and an outage show in a realtime run as in `teleop sim`.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use teleop_tests::{
     assert_no_panic, free_port, json, out_dir, python, readme_snippet, realtime_slot, scenario,
     teleop, Proc,
@@ -40,16 +40,17 @@ fn progress_t(up: &Proc, who: &str) -> f64 {
 
 /// Waits until `up` reports `who` at run time `t_s` or later.
 fn wait_until(up: &Proc, who: &str, t_s: f64) {
-    let t0 = Instant::now();
-    while progress_t(up, who) < t_s {
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "the run never reached t = {t_s}: {}\n{}",
-            up.stdout_text(),
-            up.stderr_text()
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    teleop_tests::wait_until(
+        Duration::from_secs(60),
+        || {
+            format!(
+                "the run to reach t = {t_s}: {}\n{}",
+                up.stdout_text(),
+                up.stderr_text()
+            )
+        },
+        || progress_t(up, who) >= t_s,
+    );
 }
 
 /// `teleop impair` with `args`; (exit success, stdout, stderr).

@@ -284,9 +284,9 @@ fn processes_may_start_in_any_order() {
     std::fs::create_dir_all(&run.out).expect("out dir");
     // Slave first, then master, the emulator last: the sides connect and wait.
     let mut slave = run.side("slave", &[]);
-    std::thread::sleep(Duration::from_millis(400));
+    slave.wait_for_log("waiting for the emulator", LIMIT);
     let mut master = run.side("master", &[]);
-    std::thread::sleep(Duration::from_millis(400));
+    master.wait_for_log("waiting for the emulator", LIMIT);
     let mut emulator = run.emulator("emulator");
     for p in [&mut emulator, &mut master, &mut slave] {
         p.expect_success(LIMIT);

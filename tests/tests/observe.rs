@@ -2,11 +2,12 @@
 //! reaches the network (every one the emulator gets, counted in its `channel.json`): the
 //! stock-client snippet of docs/security.md ("Observing a run with a stock Zenoh client"), run as it stands against an `--insecure` realtime run.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use teleop_tests::{
-    assert_no_panic, json, out_dir, python, readme_snippet, realtime_slot, wait_for_file, Proc,
-    RunArgs,
+    assert_no_panic, json, matched_blocking, out_dir, python, readme_snippet, realtime_slot,
+    wait_until, Proc, RunArgs,
 };
+use zenoh::Wait;
 
 const LIMIT: Duration = Duration::from_secs(60);
 
@@ -23,15 +24,12 @@ fn stock_clients_see_every_sample() {
         let mut emulator = run.emulator("emulator");
         // The client connects to the emulator's listener: wait for it.
         let port = run.endpoint.rsplit(':').next().expect("port").to_string();
-        let t0 = Instant::now();
-        while std::net::TcpStream::connect(format!("127.0.0.1:{port}")).is_err() {
-            assert!(
-                t0.elapsed() < Duration::from_secs(20),
-                "the emulator never listened"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let client = Proc::spawn(
+        wait_until(
+            Duration::from_secs(20),
+            || "the emulator to listen",
+            || std::net::TcpStream::connect(format!("127.0.0.1:{port}")).is_ok(),
+        );
+        let mut client = Proc::spawn(
             "stock-client",
             py.to_str().expect("utf-8 path"),
             &[
@@ -42,24 +40,16 @@ fn stock_clients_see_every_sample() {
             ],
             &dir,
         );
-        wait_for_file(&client.stdout, Duration::from_secs(20));
-        let t0 = Instant::now();
-        while !client.stdout_text().contains("subscribed") {
-            assert!(
-                t0.elapsed() < Duration::from_secs(20),
-                "{}",
-                client.stderr_text()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        // Let the subscription reach the emulator before any sample exists.
-        std::thread::sleep(Duration::from_millis(500));
+        client.wait_for_stdout("subscribed", Duration::from_secs(20));
+        // The subscription has reached the emulator, which passes it on to the peers that
+        // join it (as the sides will): a peer's publisher on a key only the client's
+        // `state/*` covers matches it.
+        subscription_reached(&run.endpoint, &format!("teleop/{}/state/probe", run.run_id));
         let mut master = run.side("master", &[]);
         let mut slave = run.side("slave", &[]);
         for p in [&mut emulator, &mut master, &mut slave] {
             p.expect_success(LIMIT);
         }
-        let mut client = client;
         client.expect_success(LIMIT);
         assert_no_panic(&[&emulator, &master, &slave]);
         let out = client.stdout_text();
@@ -106,4 +96,31 @@ fn stock_clients_see_every_sample() {
             }
         }
     }
+}
+
+/// Waits until a peer joining the emulator at `endpoint` sees a subscriber for `key` (at most
+/// 20 s), then leaves.
+fn subscription_reached(endpoint: &str, key: &str) {
+    let mut c = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"peer\"".to_string()),
+        ("scouting/multicast/enabled", "false".into()),
+        ("scouting/gossip/autoconnect", "[]".into()),
+        ("listen/endpoints", "[]".into()),
+        ("connect/endpoints", format!("[\"{endpoint}\"]")),
+    ] {
+        c.insert_json5(k, &v).expect("config");
+    }
+    let session = zenoh::open(c).wait().expect("a probe session");
+    let probe = session
+        .declare_publisher(key.to_string())
+        .wait()
+        .expect("publisher");
+    matched_blocking(
+        &probe,
+        "the stock client's subscription",
+        Duration::from_secs(20),
+    );
+    drop(probe);
+    session.close().wait().expect("close");
 }

@@ -9,7 +9,9 @@ use teleop_common::keys::RunId;
 use teleop_common::log::Log;
 use teleop_common::msg::{Layout, StateSample};
 use teleop_common::who::Role;
-use teleop_tests::{assert_no_panic, free_port, json, out_dir, realtime_slot, teleop, RunArgs};
+use teleop_tests::{
+    assert_no_panic, free_port, json, matched, out_dir, realtime_slot, teleop, RunArgs,
+};
 use zenoh::Wait;
 
 const LIMIT: Duration = Duration::from_secs(60);
@@ -57,11 +59,13 @@ fn the_emulator_can_die_and_come_back() {
     let mut emulator = run.emulator("emulator-1");
     let mut master = run.side("master", &[]);
     let mut slave = run.side("slave", &[]);
-    // Let the arms settle (≈ 2.1 s after the epoch), then kill the emulator outright.
-    std::thread::sleep(Duration::from_millis(3500));
+    // Let the arms settle (≈ 2.1 s after the epoch), then kill the emulator outright, and
+    // start another once the sides have gone on alone for 2 s of run time.
+    master.wait_for_run_time("master", 3.5, LIMIT);
     emulator.kill();
     let killed = Instant::now();
-    std::thread::sleep(Duration::from_millis(2000));
+    let dead_at = master.progress("master").map_or(3.5, |l| l.t_s);
+    master.wait_for_run_time("master", dead_at + 2.0, LIMIT);
     let mut emulator2 = run.emulator("emulator-2");
     let restarted = killed.elapsed().as_secs_f64();
     for p in [&mut emulator2, &mut master, &mut slave] {
@@ -95,7 +99,10 @@ fn sigterm_flushes_the_logs() {
     let mut emulator = run.emulator("emulator");
     let mut master = run.side("master", &[]);
     let mut slave = run.side("slave", &[]);
-    std::thread::sleep(Duration::from_millis(2500));
+    // Mid-run (the logs hold rows), then SIGTERM.
+    for (p, who) in [(&mut master, "master"), (&mut slave, "slave")] {
+        p.wait_for_run_time(who, 2.5, LIMIT);
+    }
     for p in [&master, &slave, &emulator] {
         p.terminate();
     }
@@ -163,19 +170,7 @@ async fn garbage_and_nan_are_counted_and_ignored() {
             .declare_publisher(id.inbox(role))
             .await
             .expect("publisher");
-        let deadline = Instant::now() + Duration::from_secs(20);
-        while !p
-            .matching_status()
-            .await
-            .map(|m| m.matching())
-            .unwrap_or(false)
-        {
-            assert!(
-                Instant::now() < deadline,
-                "the {role:?} inbox never matched"
-            );
-            tokio::time::sleep(Duration::from_millis(10)).await;
-        }
+        matched(&p, &format!("the {role:?} inbox"), Duration::from_secs(20)).await;
         for i in 0..GARBAGE {
             // Never a valid message: starts with an impossible version, or is cut short.
             let bytes: Vec<u8> = match i % 3 {

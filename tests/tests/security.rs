@@ -11,7 +11,8 @@ use teleop_common::log::Log;
 use teleop_common::msg::StateSample;
 use teleop_common::who::Role;
 use teleop_tests::{
-    assert_no_panic, json, out_dir, python, realtime_slot, wait_for_file, workspace, Proc, RunArgs,
+    assert_no_panic, eventually, json, out_dir, python, realtime_slot, wait_for_file, workspace,
+    Proc, RunArgs,
 };
 use zenoh::Wait;
 
@@ -125,9 +126,7 @@ async fn forger(
 
 /// The run's description as the slave answers it, once started (epoch set).
 async fn started_run_info(session: &zenoh::Session, run: &RunId) -> RunInfo {
-    let end = Instant::now() + Duration::from_secs(30);
-    loop {
-        assert!(Instant::now() < end, "the run never started");
+    eventually(Duration::from_secs(30), "the run to start", async || {
         let replies = session
             .get(run.run_info(Role::Slave))
             .timeout(Duration::from_secs(1))
@@ -137,13 +136,14 @@ async fn started_run_info(session: &zenoh::Session, run: &RunId) -> RunInfo {
             if let Ok(s) = r.result() {
                 if let Ok(Message::RunInfo(i)) = codec::decode(&s.payload().to_bytes()) {
                     if i.epoch_unix_ns != 0 {
-                        return i;
+                        return Ok(i);
                     }
                 }
             }
         }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+        Err("no started run answered")
+    })
+    .await
 }
 
 #[test]
@@ -216,17 +216,13 @@ async fn without_credentials_nothing_reaches_a_side() {
         .as_ref()
         .expect("a secure run")
         .join("observer.json5");
-    let end = Instant::now() + Duration::from_secs(20);
-    loop {
-        match zenoh::open(zenoh::Config::from_file(&creds).expect("observer.json5")).await {
-            Ok(s) => {
-                s.close().await.expect("close");
-                break;
-            }
-            Err(e) if Instant::now() > end => panic!("the observer never got in: {e}"),
-            Err(_) => tokio::time::sleep(Duration::from_millis(100)).await,
-        }
-    }
+    let observer = eventually(
+        Duration::from_secs(20),
+        "the observer to get in",
+        async || zenoh::open(zenoh::Config::from_file(&creds).expect("observer.json5")).await,
+    )
+    .await;
+    observer.close().await.expect("close");
     for (what, c) in [("no credentials", stock), ("a wrong password", guessed)] {
         let r = zenoh::open(c).await;
         assert!(r.is_err(), "a client with {what} connected");
@@ -238,14 +234,16 @@ async fn without_credentials_nothing_reaches_a_side() {
     let (inbox, control) = forger(&peer, &id).await;
     let t0 = Instant::now();
     let mut k = 0u64;
+    // A forgery every 5 ms for 2 s (a send rate, not a wait).
+    let mut pace = tokio::time::interval(Duration::from_millis(5));
     while t0.elapsed() < Duration::from_secs(2) {
+        pace.tick().await;
         k += 5;
         inbox
             .put(forged_state(k + 10_000, k as f64 * DT))
             .wait()
             .expect("put");
         control.put(forged_stop(0, 0)).wait().expect("put");
-        tokio::time::sleep(Duration::from_millis(5)).await;
     }
     for p in [&mut emulator, &mut master, &mut slave] {
         p.expect_success(LIMIT);
@@ -275,14 +273,12 @@ async fn an_observer_sees_the_run_and_steers_nothing() {
     let mut up = spawn_up(&dir, &out, &run_id);
     let cfg_path = out.join("zenoh/observer.json5");
     // The file is written before the emulator starts: it may not listen yet.
-    let end = Instant::now() + Duration::from_secs(20);
-    let session = loop {
-        match zenoh::open(zenoh::Config::from_file(&cfg_path).expect("observer.json5")).await {
-            Ok(s) => break s,
-            Err(e) if Instant::now() > end => panic!("the observer never got in: {e}"),
-            Err(_) => tokio::time::sleep(Duration::from_millis(20)).await,
-        }
-    };
+    let session = eventually(
+        Duration::from_secs(20),
+        "the observer to get in",
+        async || zenoh::open(zenoh::Config::from_file(&cfg_path).expect("observer.json5")).await,
+    )
+    .await;
     let id = RunId::new(&run_id).expect("run id");
     let counts: Arc<Mutex<[u64; 2]>> = Arc::default();
     let c = counts.clone();
@@ -301,7 +297,9 @@ async fn an_observer_sees_the_run_and_steers_nothing() {
     let (inbox, control) = forger(&session, &id).await;
     let t0 = Instant::now();
     let mut puts = 0u64;
+    let mut pace = tokio::time::interval(Duration::from_millis(5));
     while t0.elapsed() < Duration::from_secs(3) {
+        pace.tick().await;
         let k = newest.load(Ordering::Relaxed) + 20;
         inbox
             .put(forged_state(k, k as f64 * DT))
@@ -312,7 +310,6 @@ async fn an_observer_sees_the_run_and_steers_nothing() {
             .wait()
             .expect("put");
         puts += 2;
-        tokio::time::sleep(Duration::from_millis(5)).await;
     }
     up.expect_success(LIMIT);
     session.close().await.expect("close");
@@ -352,21 +349,21 @@ async fn insecure_runs_keep_the_content_checks() {
     let mut slave = run.side("slave", &[]);
     let id = RunId::new(&run.run_id).expect("run id");
     // The emulator may not listen yet: retry for a while.
-    let end = Instant::now() + Duration::from_secs(20);
-    let session = loop {
-        match zenoh::open(bare_config("client", &run.endpoint)).await {
-            Ok(s) => break s,
-            Err(e) if Instant::now() > end => panic!("an insecure run lets anyone in: {e}"),
-            Err(_) => tokio::time::sleep(Duration::from_millis(100)).await,
-        }
-    };
+    let session = eventually(
+        Duration::from_secs(20),
+        "a client to get into the insecure run",
+        async || zenoh::open(bare_config("client", &run.endpoint)).await,
+    )
+    .await;
     let (newest, _follow) = follow_master(&session, &id).await;
     let info = started_run_info(&session, &id).await;
     let (inbox, control) = forger(&session, &id).await;
     let end = Instant::now() + Duration::from_secs(20);
     let mut rounds = 0u64;
-    // Implausible forgeries until t = 2.5 s.
+    // Implausible forgeries every 5 ms until t = 2.5 s.
+    let mut pace = tokio::time::interval(Duration::from_millis(5));
     loop {
+        pace.tick().await;
         let k = newest.load(Ordering::Relaxed);
         if k >= 2500 {
             break;
@@ -388,21 +385,30 @@ async fn insecure_runs_keep_the_content_checks() {
             control.put(stop).wait().expect("put");
         }
         rounds += 1;
-        tokio::time::sleep(Duration::from_millis(5)).await;
     }
-    // A plausible forgery from t = 3 s on, for 100 ms.
-    while newest.load(Ordering::Relaxed) < 3000 {
-        assert!(Instant::now() < end, "the run stalled");
-        tokio::time::sleep(Duration::from_millis(2)).await;
-    }
+    // A plausible forgery every 2 ms from t = 3 s on, for 100 ms.
+    eventually(
+        Duration::from_secs(20),
+        "the run to reach t = 3 s",
+        async || {
+            let k = newest.load(Ordering::Relaxed);
+            if k >= 3000 {
+                Ok(())
+            } else {
+                Err(format!("at step {k}"))
+            }
+        },
+    )
+    .await;
     let t0 = Instant::now();
+    let mut pace = tokio::time::interval(Duration::from_millis(2));
     while t0.elapsed() < Duration::from_millis(100) {
+        pace.tick().await;
         let k = newest.load(Ordering::Relaxed) + 20;
         inbox
             .put(forged_state(k, k as f64 * DT))
             .wait()
             .expect("put");
-        tokio::time::sleep(Duration::from_millis(2)).await;
     }
     for p in [&mut emulator, &mut master, &mut slave] {
         p.expect_success(LIMIT);

@@ -77,7 +77,9 @@ fn a_signal_ends_a_process_still_trying_to_reach_its_router() {
             &process_args(program, port, 60.0, &dir),
             &dir,
         );
-        std::thread::sleep(Duration::from_millis(700));
+        // Its signal handlers are in place and it is opening its session: the line comes
+        // from the session's configuration, made after the handlers.
+        p.wait_for_log("--insecure: no authentication", Duration::from_secs(20));
         assert!(
             is_running(p.id()),
             "{program} ended by itself: {}",

@@ -257,12 +257,12 @@ fn realtime_through_zenohd_rides_out_a_router_restart() {
     let mut router = d.router("zenohd");
     let mut procs = d.start(&[]);
     // Kill the router 2 s into the run (after the start lead and the 0.5 s delay), start it
-    // again 1 s later on the same port.
-    wait_until_running(&procs[1]);
-    std::thread::sleep(Duration::from_secs(2));
+    // again 1 s of the master's run time later on the same port.
+    procs[1].wait_for_run_time("master", 2.0, LIMIT);
     router.kill();
     let killed = Instant::now();
-    std::thread::sleep(Duration::from_secs(1));
+    let at = procs[1].progress("master").map_or(2.0, |l| l.t_s);
+    procs[1].wait_for_run_time("master", at + 1.0, LIMIT);
     let mut again = d.router("zenohd-again");
     eprintln!(
         "router restarted {:.0} ms after the SIGKILL",
@@ -302,15 +302,6 @@ fn realtime_through_zenohd_rides_out_a_router_restart() {
     again.kill();
 }
 
-/// Waits until the master `p` has started its run (its progress shows on stdout).
-fn wait_until_running(p: &Proc) {
-    let end = Instant::now() + Duration::from_secs(60);
-    while !p.stdout_text().contains("progress master step=") {
-        assert!(Instant::now() < end, "the master never started");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
 #[test]
 fn lockstep_through_a_failing_router_names_the_router_and_ends_promptly() {
     // Long enough that the router dies mid-run (lockstep runs 10 s of simulated time in
@@ -319,8 +310,8 @@ fn lockstep_through_a_failing_router_names_the_router_and_ends_promptly() {
     let mut router = d.router("zenohd");
     let stall = args(&["--stall-timeout-s", "60"]);
     let mut procs = d.start(&stall);
-    wait_until_running(&procs[1]);
-    std::thread::sleep(Duration::from_millis(500));
+    // Mid-run: 0.5 s of simulated time done.
+    procs[1].wait_for_run_time("master", 0.5, LIMIT);
     router.kill();
     let killed = Instant::now();
     let mut ended = Vec::new();
@@ -364,16 +355,8 @@ fn loopback_router(dir: &Path, name: &str, config: Option<&Path>) -> (Proc, Stri
 }
 
 /// Returns the zenohd `p` once its log says it listens.
-fn listening(p: Proc) -> Proc {
-    let end = Instant::now() + Duration::from_secs(20);
-    while !p.stdout_text().contains("Zenoh can be reached at") {
-        assert!(
-            Instant::now() < end,
-            "zenohd did not listen:\n{}",
-            p.stderr_text()
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+fn listening(mut p: Proc) -> Proc {
+    p.wait_for_stdout("Zenoh can be reached at", Duration::from_secs(20));
     p
 }
 

@@ -156,6 +156,10 @@ pub struct SideConfig {
     pub max_clock_offset_ms: f64,
     /// See [`SideArgs::require_clock_sync`].
     pub require_clock_sync: bool,
+    /// How far this side's clock reads ahead of the host's, ns (negative: behind): 0 but
+    /// for the test hook [`SideArgs::inject_clock_offset_ms`]; see
+    /// [`crate::clock::WallClock::shifted`].
+    pub clock_offset_ns: i64,
 }
 
 /// The emulator's configuration.
@@ -220,6 +224,10 @@ impl SideArgs {
             run: self.common.to_config()?,
             max_clock_offset_ms: self.max_clock_offset_ms,
             require_clock_sync: self.require_clock_sync,
+            clock_offset_ns: self
+                .inject_clock_offset_ms
+                .filter(|m| m.is_finite())
+                .map_or(0, |ms| (ms * 1e6) as i64),
         })
     }
 }

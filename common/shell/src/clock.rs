@@ -11,20 +11,7 @@
 //! spins to it. The spin is kept short because the machine may have two cores for three
 //! processes.
 
-use std::sync::atomic::{AtomicI64, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
-
-/// Test hook: nanoseconds added to every [`WallClock`] this process makes afterwards, so a
-/// process behaves as on a host whose clock is that far ahead (negative: behind). Set by the
-/// sides' hidden `--inject-clock-offset-ms`, to test the clock-offset estimate
-/// ([`crate::clocksync`]) without skewed hosts; 0 otherwise.
-static INJECTED_OFFSET_NS: AtomicI64 = AtomicI64::new(0);
-
-/// Makes this process's clock read `ns` ahead of the host's from now on (see
-/// [`INJECTED_OFFSET_NS`]). For tests only.
-pub fn inject_offset_ns(ns: i64) {
-    INJECTED_OFFSET_NS.store(ns, Ordering::Relaxed);
-}
 
 /// How long before a deadline a wait stops sleeping and starts spinning.
 pub const SPIN_MARGIN: Duration = Duration::from_micros(150);
@@ -45,13 +32,20 @@ impl Default for WallClock {
 impl WallClock {
     /// Maps now.
     pub fn new() -> Self {
+        Self::shifted(0)
+    }
+
+    /// Maps now, reading `offset_ns` ahead of the host's clock (negative: behind): a
+    /// process with it behaves as on a host whose clock is that far off. The sides' hidden
+    /// `--inject-clock-offset-ms` gives theirs one, to test the clock-offset estimate
+    /// ([`crate::clocksync`]) without skewed hosts.
+    pub fn shifted(offset_ns: i64) -> Self {
         let unix = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .unwrap_or_default();
         let host = u64::try_from(unix.as_nanos()).unwrap_or(u64::MAX);
-        let offset = INJECTED_OFFSET_NS.load(Ordering::Relaxed);
         Self {
-            base_unix_ns: host.saturating_add_signed(offset),
+            base_unix_ns: host.saturating_add_signed(offset_ns),
             base: Instant::now(),
         }
     }
@@ -208,6 +202,31 @@ pub fn spin_sleep_until(deadline: Instant, margin: Duration) -> Instant {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_shifted_clock_reads_its_offset_ahead_and_others_are_not_touched() {
+        let offset = 250_000_000i64;
+        let (host, ahead, behind) = (
+            WallClock::new(),
+            WallClock::shifted(offset),
+            WallClock::shifted(-offset),
+        );
+        let now = Instant::now();
+        let d = |c: &WallClock| c.unix_ns_of(now) as i128 - host.unix_ns_of(now) as i128;
+        // The three mappings were taken microseconds apart.
+        assert!(
+            (d(&ahead) - i128::from(offset)).abs() < 5_000_000,
+            "{}",
+            d(&ahead)
+        );
+        assert!(
+            (d(&behind) + i128::from(offset)).abs() < 5_000_000,
+            "{}",
+            d(&behind)
+        );
+        // A clock made afterwards is the host's again: no process-wide state.
+        assert!(d(&WallClock::new()).abs() < 5_000_000);
+    }
 
     #[test]
     fn mapping_round_trips() {

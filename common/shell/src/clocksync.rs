@@ -191,8 +191,14 @@ pub struct Monitor {
 
 impl Monitor {
     /// Starts measuring against the emulator's queryable `key` (on the current runtime).
-    /// `who` names the side in the warnings.
-    pub fn start(session: Session, key: String, tolerance_ms: f64, who: &'static str) -> Self {
+    /// `who` names the side in the warnings; `clock` is the side's.
+    pub fn start(
+        session: Session,
+        key: String,
+        tolerance_ms: f64,
+        who: &'static str,
+        clock: WallClock,
+    ) -> Self {
         let state = Arc::new(Mutex::new(ClockOffset {
             tolerance_ms,
             ..ClockOffset::default()
@@ -200,7 +206,6 @@ impl Monitor {
         let (tx, first) = tokio::sync::watch::channel(None);
         let shared = state.clone();
         let task = tokio::spawn(async move {
-            let clock = WallClock::new();
             let t0 = std::time::Instant::now();
             let mut warned = false;
             let mut answered = false;

@@ -35,9 +35,9 @@ where
 {
     let name = Participant::from(role).as_str();
     let cfg = args.to_config().context("configuration")?;
-    if let Some(ms) = args.inject_clock_offset_ms.filter(|m| m.is_finite()) {
+    if cfg.clock_offset_ns != 0 {
+        let ms = cfg.clock_offset_ns as f64 / 1e6;
         tracing::warn!(ms, "test hook: this process's clock is shifted");
-        crate::clock::inject_offset_ns((ms * 1e6) as i64);
     }
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
     exit_with_parent(args.common.exit_with_parent, &shutdown)?;

@@ -347,12 +347,16 @@ impl Events {
         Ok(())
     }
 
-    /// Follows the run's liveliness tokens (history included).
-    pub async fn presence(&mut self, session: &Session, run: &RunId) -> Result<(), ShellError> {
+    /// Follows the run's liveliness tokens (history included), stamping them with `clock`.
+    pub async fn presence(
+        &mut self,
+        session: &Session,
+        run: &RunId,
+        clock: crate::clock::WallClock,
+    ) -> Result<(), ShellError> {
         let (tx, overflow) = self.sender();
         let present = self.present.clone();
         let departures = self.departures.clone();
-        let clock = crate::clock::WallClock::new();
         let run2 = run.clone();
         let sub = session
             .liveliness()

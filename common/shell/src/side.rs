@@ -64,7 +64,7 @@ pub async fn run_side(
 ) -> Result<SideReport, ShellError> {
     let run = &cfg.run;
     let me = Participant::from(role);
-    let clock = WallClock::new();
+    let clock = WallClock::shifted(cfg.clock_offset_ns);
     std::fs::create_dir_all(&run.out).map_err(|source| ShellError::Io {
         path: run.out.clone(),
         source,
@@ -116,7 +116,7 @@ pub async fn run_side(
     events
         .control(&session, &run.run_id, control.clone())
         .await?;
-    events.presence(&session, &run.run_id).await?;
+    events.presence(&session, &run.run_id, clock).await?;
     let publisher = Arc::new(session::publisher(&session, run.run_id.state(role), delivery).await?);
     let (q_info, reply_key) = (info.clone(), run.run_id.run_info(role));
     let _queryable = session
@@ -140,6 +140,7 @@ pub async fn run_side(
             run.run_id.clock(),
             cfg.max_clock_offset_ms,
             me.as_str(),
+            clock,
         )
     });
     if let (true, Some(m)) = (cfg.require_clock_sync, clock_monitor.as_mut()) {
