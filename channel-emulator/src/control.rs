@@ -23,10 +23,11 @@ pub(crate) fn apply_set(
     tick: u64,
     dt_s: f64,
 ) -> Result<(Vec<Applied>, String), String> {
-    let result = schedule::parse_live(text, tick, "live").and_then(|changes| {
-        let applied: Vec<_> = changes.iter().map(|c| c.applied(dt_s)).collect();
-        net.queue_live(changes).map(|()| applied)
-    });
+    let result =
+        schedule::parse_live(text, tick, &schedule::ChangeSource::live()).and_then(|changes| {
+            let applied: Vec<_> = changes.iter().map(|c| c.applied(dt_s)).collect();
+            net.queue_live(changes).map(|()| applied)
+        });
     match result {
         Ok(applied) => {
             let body = serde_json::json!({

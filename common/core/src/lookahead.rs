@@ -413,7 +413,12 @@ mod tests {
             if let Some((at, text)) = live {
                 if turns == at {
                     let tick = la.live_tick();
-                    let changes = crate::channel::schedule::parse_live(text, tick, "live").unwrap();
+                    let changes = crate::channel::schedule::parse_live(
+                        text,
+                        tick,
+                        &crate::channel::schedule::ChangeSource::live(),
+                    )
+                    .unwrap();
                     la.net.queue_live(changes).unwrap();
                     live_tick = Some(tick);
                 }

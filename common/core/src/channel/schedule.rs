@@ -74,6 +74,73 @@ pub struct ScheduleEntry {
     pub source: Option<String>,
 }
 
+/// Where a change came from. Read and written as the text it always was (in
+/// `channel.json`, `summary.json` and a recorded scenario's `source`): `schedule[i]`,
+/// `live` (what the emulator names a change made during a run), or an entry's own `source`.
+/// Text that starts with `live` is a live change wherever it comes from: a recorded run's
+/// scenario replays its live changes as schedule entries that keep their source, and they
+/// stay live changes.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(from = "String", into = "String")]
+pub enum ChangeSource {
+    /// The i-th `[[channel.schedule]]` entry (from 0), which names no source of its own.
+    Schedule(usize),
+    /// A live change: `live`, or a text that starts with it (`live: operator`).
+    Live(String),
+    /// An entry's own `source` text, anything else.
+    Named(String),
+}
+
+impl ChangeSource {
+    /// What the emulator names a change made during a run.
+    pub fn live() -> Self {
+        Self::Live("live".into())
+    }
+
+    /// Whether this is a live change (not from the scenario's schedule).
+    pub fn is_live(&self) -> bool {
+        matches!(self, Self::Live(_))
+    }
+}
+
+impl From<String> for ChangeSource {
+    fn from(text: String) -> Self {
+        if text.starts_with("live") {
+            return Self::Live(text);
+        }
+        let i = text
+            .strip_prefix("schedule[")
+            .and_then(|r| r.strip_suffix(']'))
+            .and_then(|i| i.parse::<usize>().ok())
+            .filter(|i| format!("schedule[{i}]") == text);
+        match i {
+            Some(i) => Self::Schedule(i),
+            None => Self::Named(text),
+        }
+    }
+}
+
+impl From<&str> for ChangeSource {
+    fn from(text: &str) -> Self {
+        Self::from(text.to_string())
+    }
+}
+
+impl From<ChangeSource> for String {
+    fn from(s: ChangeSource) -> Self {
+        s.to_string()
+    }
+}
+
+impl std::fmt::Display for ChangeSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Schedule(i) => write!(f, "schedule[{i}]"),
+            Self::Live(t) | Self::Named(t) => f.write_str(t),
+        }
+    }
+}
+
 /// A change ready to apply: when, where, what.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Change {
@@ -85,8 +152,8 @@ pub struct Change {
     pub set: Vec<(String, toml::Value)>,
     /// Link down for this long from the tick, s.
     pub outage_s: Option<f64>,
-    /// `schedule[i]` or `live: ...`.
-    pub source: String,
+    /// Where it came from.
+    pub source: ChangeSource,
 }
 
 /// A change as it was applied, recorded in `channel.json` and `summary.json`.
@@ -103,14 +170,14 @@ pub struct Applied {
     /// Link down for this long from `t_s`, s.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub outage_s: Option<f64>,
-    /// `schedule[i]` for an entry of the scenario, `live: ...` for a live change.
-    pub source: String,
+    /// `schedule[i]` for an entry of the scenario, `live` for a live change.
+    pub source: ChangeSource,
 }
 
 impl Applied {
     /// Whether this was a live change (not from the scenario's schedule).
     pub fn is_live(&self) -> bool {
-        self.source.starts_with("live")
+        self.source.is_live()
     }
 
     /// The `[[channel.schedule]]` entry that replays this change at the same tick.
@@ -120,7 +187,7 @@ impl Applied {
             direction: self.direction,
             set: self.set.clone(),
             outage_s: self.outage_s,
-            source: Some(self.source.clone()),
+            source: Some(self.source.to_string()),
         }
     }
 }
@@ -247,7 +314,7 @@ pub fn apply(
 /// is `channel.to_slave.K`, `channel.to_master.K` or `channel.K` (both directions), `K`
 /// any dotted key of the direction's table or `outage_s`; the value is TOML (a bare word
 /// is taken as a string). Returns one change per direction named, at `tick`.
-pub fn parse_live(text: &str, tick: u64, source: &str) -> Result<Vec<Change>, SetError> {
+pub fn parse_live(text: &str, tick: u64, source: &ChangeSource) -> Result<Vec<Change>, SetError> {
     let mut by_dir: Vec<Change> = Vec::new();
     for raw in text.lines() {
         let line = raw.trim();
@@ -283,7 +350,7 @@ pub fn parse_live(text: &str, tick: u64, source: &str) -> Result<Vec<Change>, Se
                     direction,
                     set: Vec::new(),
                     outage_s: None,
-                    source: source.to_string(),
+                    source: source.clone(),
                 });
                 by_dir.last_mut().ok_or_else(|| SetError {
                     key: key.to_string(),
@@ -369,7 +436,10 @@ pub fn build(
                 direction: e.direction,
                 set: flatten(&e.set),
                 outage_s: e.outage_s,
-                source: e.source.clone().unwrap_or_else(|| format!("schedule[{i}]")),
+                source: e
+                    .source
+                    .clone()
+                    .map_or(ChangeSource::Schedule(i), ChangeSource::from),
             },
         ));
     }
@@ -427,7 +497,7 @@ mod tests {
         let c = build(&e, &base, &base, 0.001, 10.0).unwrap();
         assert_eq!(c.len(), 2);
         assert_eq!((c[0].tick, c[0].direction), (3000, Target::Both));
-        assert_eq!(c[0].source, "schedule[1]");
+        assert_eq!(c[0].source, ChangeSource::Schedule(1));
         let keys: Vec<&str> = c[0].set.iter().map(|(k, _)| k.as_str()).collect();
         assert_eq!(keys, ["delay_ms", "jitter.kind", "jitter.ms", "loss.p"]);
         assert_eq!((c[1].tick, c[1].outage_s), (6000, Some(2.0)));
@@ -493,7 +563,7 @@ mod tests {
         let c = parse_live(
             "channel.to_slave.delay_ms=1500\n# note\n\nchannel.loss.p = 0.2\nchannel.to_slave.outage_s=2\nchannel.to_master.order=reorder",
             42,
-            "live",
+            &ChangeSource::live(),
         )
         .unwrap();
         assert_eq!(c.len(), 3);
@@ -506,9 +576,9 @@ mod tests {
         assert_eq!(c[1].direction, Target::Both);
         assert_eq!(c[2].set[0].1, toml::Value::String("reorder".into()));
         assert!(c.iter().all(|c| c.tick == 42));
-        let e = parse_live("channel.to_slave.delay_ms", 0, "live").unwrap_err();
+        let e = parse_live("channel.to_slave.delay_ms", 0, &ChangeSource::live()).unwrap_err();
         assert_eq!(e.message, "expected KEY=VALUE");
-        let e = parse_live("to_slave.delay_ms=3", 0, "live").unwrap_err();
+        let e = parse_live("to_slave.delay_ms=3", 0, &ChangeSource::live()).unwrap_err();
         assert_eq!(e.key, "to_slave.delay_ms");
         // An integer where a float is expected is accepted, as in a scenario file.
         let cfg = apply(&ChannelConfig::default(), &c[0].set).unwrap();
@@ -517,7 +587,8 @@ mod tests {
 
     #[test]
     fn an_applied_change_replays_as_an_entry() {
-        let c = &parse_live("channel.to_slave.delay_ms=1500", 2500, "live: operator").unwrap()[0];
+        let source = ChangeSource::from("live: operator");
+        let c = &parse_live("channel.to_slave.delay_ms=1500", 2500, &source).unwrap()[0];
         let a = c.applied(0.001);
         assert_eq!(a.t_s, 2.5);
         let e = a.to_entry(0.001);
@@ -531,6 +602,36 @@ mod tests {
         .unwrap();
         assert_eq!(back[0].tick, 2500);
         assert_eq!(back[0].set, c.set);
-        assert_eq!(back[0].source, "live: operator");
+        assert_eq!(back[0].source, source);
+        assert!(
+            back[0].applied(0.001).is_live(),
+            "a replayed live change stays live"
+        );
+    }
+
+    #[test]
+    fn a_change_source_reads_and_writes_the_text_it_was() {
+        for (text, live) in [
+            ("schedule[0]", false),
+            ("schedule[12]", false),
+            ("schedule[01]", false),
+            ("schedule[x]", false),
+            ("my step", false),
+            ("", false),
+            ("live", true),
+            ("live: operator", true),
+        ] {
+            let s = ChangeSource::from(text);
+            assert_eq!(s.to_string(), text);
+            assert_eq!(s.is_live(), live, "{text}");
+            let json = serde_json::to_string(&s).unwrap();
+            assert_eq!(json, serde_json::to_string(text).unwrap());
+            assert_eq!(serde_json::from_str::<ChangeSource>(&json).unwrap(), s);
+        }
+        assert_eq!(ChangeSource::from("schedule[3]"), ChangeSource::Schedule(3));
+        assert_eq!(
+            ChangeSource::from("schedule[01]"),
+            ChangeSource::Named("schedule[01]".into())
+        );
     }
 }
