@@ -2,7 +2,7 @@
 """Straightforward NumPy re-implementation of `teleop sim` for free-motion ACGT scenarios.
 
 This is the speed baseline of `teleop bench`: the same run as the Rust simulator
-(common/core/src/{model,plant,control,sim,channel}.rs), written the way one would first write
+(common/core/src/{model,plant,control,side}.rs, channel/pipeline.rs), written the way one would first write
 it in Python: NumPy arrays for vectors and matrices, np.linalg.solve for the 3x3 solve of
 the semi-implicit theta-hat update, and a plain Python loop over the control steps.
 Nothing is vectorised across time and nothing is compiled (no numba, no Cython).
@@ -261,7 +261,7 @@ class Acgt:
 
 
 class ConstantDelayChannel:
-    """One direction: constant delay, fifo, nothing lost (channel.rs, jitter = none)."""
+    """One direction: constant delay, fifo, nothing lost (channel/pipeline.rs, jitter = none)."""
 
     def __init__(self, delay_ns):
         self.delay_ns = delay_ns
@@ -281,7 +281,7 @@ class ConstantDelayChannel:
 
 
 class Side:
-    """One arm, its controller, its remote sample and its log (sim.rs Side)."""
+    """One arm, its controller, its remote sample and its log (side.rs Side)."""
 
     def __init__(self, scn, model, role, q0_deg, dq0_deg_s, remote_prior, steps):
         c = scn["controller"]

@@ -1,4 +1,4 @@
-//! The table of measured figures next to the paper's claims (`docs/paper/README.md`): each
+//! The table of measured figures next to the paper's claims (`docs/paper/table.md`): each
 //! claim, what was measured, and a verdict.
 
 use super::*;
