@@ -154,7 +154,7 @@ class Foh:
 
 
 class Identifier:
-    """(Y, y) pairs with y = Y theta, and eq. (14)'s filtered P and R (control.rs)."""
+    """(Y, y) pairs with y = Y theta, and eq. (14)'s filtered P and R (control/identifier.rs)."""
 
     def __init__(self, kind, lambda_f, mu, eta, dt):
         self.kind = kind
@@ -200,7 +200,7 @@ class Identifier:
 
 
 class Acgt:
-    """Bilateral::step for kind = "acgt" (control.rs)."""
+    """Bilateral::step for kind = "acgt" (control/mod.rs)."""
 
     def __init__(self, c, a, theta0, dt, contact_projection):
         self.lam, self.k, self.beta = c["lambda"], c["k"], c["beta"]
