@@ -1,0 +1,166 @@
+//! Lockstep: the side loop driven by the emulator's step orders, answered with its samples.
+
+use super::step_loop::SideLoop;
+use super::{LOCKSTEP_SPIN, SLICE};
+use crate::progress::Progress;
+use crate::protocol::{count_rejection, LOCKSTEP_RESEND};
+use crate::report::LockstepTime;
+use crate::session::{self, put, Event};
+use crate::ShellError;
+use std::sync::mpsc::RecvTimeoutError;
+use std::time::Instant;
+use teleop_common::codec::{self, Message};
+use teleop_common::lookahead::{Intake, Taken};
+use teleop_common::msg::StateSample;
+use teleop_common::who::Participant;
+
+impl SideLoop {
+    /// Lockstep: sends `samples` (consecutive) as [`codec::States`] messages, saying how
+    /// many step-order messages this side has taken.
+    fn publish_samples(
+        &self,
+        samples: &[StateSample],
+        orders: u64,
+        time: &mut LockstepTime,
+    ) -> Result<(), ShellError> {
+        let layout = self.side.layout();
+        for chunk in samples.chunks(codec::max_samples(layout)) {
+            let t0 = Instant::now();
+            let m = codec::States {
+                first: chunk[0].seq,
+                t_s: chunk[0].t_s,
+                layout,
+                orders,
+                samples: chunk.to_vec(),
+            };
+            let b = codec::encode_states(&m).map_err(|e| ShellError::Internal(e.to_string()))?;
+            let t1 = LockstepTime::lap(&mut time.encode_s, t0);
+            put(&self.publisher, b)?;
+            LockstepTime::lap(&mut time.put_s, t1);
+            time.messages_out += 1;
+        }
+        Ok(())
+    }
+
+    pub(super) fn lockstep(&mut self) -> Result<(), ShellError> {
+        let steps = self.cfg.run.scenario.steps();
+        let mut progress = Progress::new(self.name(), steps, self.cfg.run.scenario.dt_s);
+        let mut intake = Intake::default();
+        let mut time = LockstepTime::default();
+        // Samples the emulator has not said it has (sent again after a silence); each batch
+        // of ticks run adds its samples, sent at once.
+        let mut unacked: Vec<StateSample> = vec![self.side.sample()];
+        self.publish_samples(&unacked, 0, &mut time)?;
+        let mut last = Instant::now();
+        let mut resent_at = Instant::now();
+        let pending = std::mem::take(&mut self.pending);
+        let mut pending = pending.into_iter();
+        let result = loop {
+            if self.side.step_index() >= steps {
+                break Ok(());
+            }
+            if self.shutdown.is_requested() {
+                self.interrupted = true;
+                break Ok(());
+            }
+            if let Some(r) = self.control.stop() {
+                break self.stopped(r);
+            }
+            let t0 = Instant::now();
+            let next = pending
+                .next()
+                .map(Ok)
+                .unwrap_or_else(|| session::recv_spinning(&self.events.rx, LOCKSTEP_SPIN, SLICE));
+            let t1 = LockstepTime::lap(&mut time.wait_s, t0);
+            let ev = match next {
+                Ok(e) => e,
+                Err(RecvTimeoutError::Timeout) => {
+                    if last.elapsed() > self.cfg.run.stall_timeout {
+                        break Err(ShellError::Timeout(format!(
+                            "no step order for {:?} at step {}: the emulator is gone or stalled",
+                            self.cfg.run.stall_timeout,
+                            self.side.step_index()
+                        )));
+                    }
+                    if last.elapsed() > LOCKSTEP_RESEND && resent_at.elapsed() > LOCKSTEP_RESEND {
+                        if let Err(e) = self.publish_samples(&unacked, intake.orders(), &mut time) {
+                            break Err(e);
+                        }
+                        self.link.resent += 1;
+                        resent_at = Instant::now();
+                    }
+                    continue;
+                }
+                Err(RecvTimeoutError::Disconnected) => {
+                    break Err(ShellError::Internal("event queue closed".into()))
+                }
+            };
+            let decoded = match ev {
+                Event::Data { bytes, .. } => {
+                    time.messages_in += 1;
+                    codec::decode(&bytes)
+                }
+                Event::Presence(Participant::Emulator, false) => {
+                    // Nothing can drive the run any more: end now, not at the stall timeout.
+                    break Err(ShellError::Lost(format!(
+                        "{} at step {}",
+                        session::departure_cause(&self.session, "the emulator", self.had_router),
+                        self.side.step_index()
+                    )));
+                }
+                Event::Presence(..) => continue,
+            };
+            let t2 = LockstepTime::lap(&mut time.decode_s, t1);
+            let m = match decoded {
+                Ok(Message::Steps(m)) => m,
+                Ok(_) => {
+                    self.link.wrong_kind += 1;
+                    continue;
+                }
+                Err(e) => {
+                    count_rejection(&mut self.side.rx, &e);
+                    continue;
+                }
+            };
+            let received = m.received;
+            let taken = intake.take(m, self.side.step_index());
+            let t3 = LockstepTime::lap(&mut time.decode_s, t2);
+            let ticks = match taken {
+                Taken::Run(ticks) => ticks,
+                Taken::Copy | Taken::Gap | Taken::WrongTick => {
+                    self.link.unexpected_steps += 1;
+                    continue;
+                }
+            };
+            unacked.retain(|s| s.seq >= received);
+            let fresh = unacked.len();
+            for o in &ticks {
+                if let Some(b) = o.bound_s {
+                    self.side.incoming_bound(self.side.time(), b);
+                }
+                for d in &o.deliveries {
+                    self.side.receive(d);
+                }
+                self.side.step();
+                self.log_row(true);
+                unacked.push(self.side.sample());
+            }
+            LockstepTime::lap(&mut time.work_s, t3);
+            if ticks.is_empty() {
+                continue;
+            }
+            tracing::trace!(k = ticks[0].k, ticks = ticks.len(), "steps");
+            if let Err(e) = self.publish_samples(&unacked[fresh..], intake.orders(), &mut time) {
+                break Err(e);
+            }
+            last = Instant::now();
+            progress.tick(self.side.step_index());
+            // A restarted emulator asks: a lockstep run under way cannot resume.
+            if let Ok(mut i) = self.info.lock() {
+                i.seq = self.side.step_index();
+            }
+        };
+        self.lockstep_time = Some(time);
+        result
+    }
+}
