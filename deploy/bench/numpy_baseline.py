@@ -2,7 +2,7 @@
 """Straightforward NumPy re-implementation of `teleop sim` for free-motion ACGT scenarios.
 
 This is the speed baseline of `teleop bench`: the same run as the Rust simulator
-(common/core/src/{model,plant,control,side}.rs, channel/pipeline.rs), written the way one would first write
+(common/core/src/{model,plant,side}.rs, control/, channel/pipeline.rs), written the way one would first write
 it in Python: NumPy arrays for vectors and matrices, np.linalg.solve for the 3x3 solve of
 the semi-implicit theta-hat update, and a plain Python loop over the control steps.
 Nothing is vectorised across time and nothing is compiled (no numba, no Cython).
