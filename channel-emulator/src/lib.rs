@@ -29,12 +29,14 @@
 //! It writes `channel.json` ([`EmulatorReport`]) when it ends.
 //!
 //! Files: this one sets the run up and holds [`Emulator`]'s state, its start, stop and
-//! report; `lockstep.rs` and `realtime.rs` are the two clocks' loops (with the release and
-//! the bounds); `control.rs` answers the live-control queries.
+//! report; `lockstep.rs` and `realtime.rs` are the two clocks' loops; `release.rs` is what
+//! goes out in real time (each delivery at its time, the bounds, their counts);
+//! `control.rs` answers the live-control queries.
 
 mod control;
 mod lockstep;
 mod realtime;
+mod release;
 
 use anyhow::Context;
 use crossbeam_queue::ArrayQueue;
