@@ -23,6 +23,8 @@
 //! - [`codec`]: the versioned wire format; [`keys`]: every Zenoh key expression.
 //! - [`admit`]: what a receiver accepts (content rules that hold without authentication).
 //! - [`who`]: who is who: the sides, the participants, the channel's directions.
+//! - [`robot`]: rigid-body dynamics of a serial chain loaded from URDF (Newton–Euler,
+//!   composite rigid bodies, Christoffel `C`, regressors and base parameters).
 
 pub mod admit;
 pub mod channel;
@@ -39,6 +41,7 @@ pub mod msg;
 pub mod passivity;
 pub mod plant;
 pub mod rng;
+pub mod robot;
 pub mod safe;
 pub mod scenario;
 pub mod side;

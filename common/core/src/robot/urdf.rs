@@ -1,0 +1,479 @@
+//! Loading a [`Chain`] from URDF (parsed by `urdf-rs`).
+//!
+//! What is read, and how:
+//!
+//! - The path from `base` to `tip` (each link has at most one parent joint). Its
+//!   `revolute`, `continuous` and `prismatic` joints are the chain's joints, in order;
+//!   `floating` and `planar` (and `spherical`) joints on it are refused.
+//! - Fixed joints on the path are folded into the next moving joint's origin (before the
+//!   first moving joint) or merged into the body they hang from (after it), with the tip's
+//!   frame kept as [`Chain::tip_link`]'s placement in the last body.
+//! - Everything rigidly attached to a moving body is merged into it: its own link, the
+//!   links after it on the path up to the next moving joint (the tip and what hangs below
+//!   the tip included), and side branches. A side branch through a *moving* joint (a
+//!   gripper's fingers) is locked at that joint's position 0 and merged too
+//!   ([`Chain::locked_joints`]), whatever the joint's type; mimic relations are not applied.
+//! - Merging sums the ten parameters about the body frame (mass, first moment, and the
+//!   rotational inertia moved by the parallel-axis theorem after rotating the URDF tensor by
+//!   the `<inertial><origin rpy>`).
+//! - `<dynamics damping>` is the joint's known viscous friction; Coulomb `friction` is not
+//!   read. `<limit>` is read, not enforced. Geometry (meshes included) is ignored.
+//!
+//! Checks (each a [`UrdfError`] naming the element): the text parses; link and joint names
+//! are unique; joints name existing links; no link has two parents; base and tip exist and
+//! the tip descends from the base through at least one moving joint; axes are non-zero;
+//! every number used is finite (limits may be infinite); damping is non-negative; every
+//! merged link has a non-negative mass and a positive semi-definite inertia about its
+//! centre of mass; and the subtree each moving joint carries (at `q = 0`) has a positive
+//! mass and a positive-definite rotational inertia about its centre of mass. The last is
+//! conservative (a point mass on a prismatic last joint is refused) but guarantees that
+//! no joint moves a massless or inertia-free load.
+
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::chain::{Chain, Joint, JointKind, JointLimits, STANDARD_GRAVITY};
+use super::regressor::BaseParameters;
+use super::spatial::{Inertial, Transform};
+
+/// Why a URDF could not be loaded as a chain.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum UrdfError {
+    /// The file could not be read.
+    #[error("reading {path}: {message}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The system's message.
+        message: String,
+    },
+    /// The text is not URDF `urdf-rs` can parse.
+    #[error("URDF does not parse: {0}")]
+    Parse(String),
+    /// Two `<link>` elements share a name.
+    #[error("two links are named {0:?}")]
+    DuplicateLink(String),
+    /// Two `<joint>` elements share a name.
+    #[error("two joints are named {0:?}")]
+    DuplicateJoint(String),
+    /// A joint names a link that does not exist.
+    #[error("joint {joint:?} names link {link:?}, which does not exist")]
+    UnknownLink {
+        /// The joint.
+        joint: String,
+        /// The missing link.
+        link: String,
+    },
+    /// A link is the child of two joints.
+    #[error("link {link:?} has two parents (joints {first:?} and {second:?})")]
+    TwoParents {
+        /// The link.
+        link: String,
+        /// One parent joint.
+        first: String,
+        /// The other.
+        second: String,
+    },
+    /// The tip link is not in the URDF.
+    #[error("tip link {0:?} is not in the URDF")]
+    TipNotFound(String),
+    /// The base link is not in the URDF.
+    #[error("base link {0:?} is not in the URDF")]
+    BaseNotFound(String),
+    /// The tip does not descend from the base.
+    #[error("no chain from base link {base:?} to tip link {tip:?}")]
+    NoChain {
+        /// The base link.
+        base: String,
+        /// The tip link.
+        tip: String,
+    },
+    /// The path from base to tip has no moving joint.
+    #[error("the chain from {base:?} to {tip:?} has no moving joint")]
+    NoMovingJoint {
+        /// The base link.
+        base: String,
+        /// The tip link.
+        tip: String,
+    },
+    /// A joint on the chain is of a type the chain does not model.
+    #[error("joint {joint:?} is of type {kind}, unsupported on a serial chain")]
+    UnsupportedJoint {
+        /// The joint.
+        joint: String,
+        /// Its URDF type.
+        kind: String,
+    },
+    /// A moving joint's axis is zero.
+    #[error("joint {joint:?} has a zero axis")]
+    ZeroAxis {
+        /// The joint.
+        joint: String,
+    },
+    /// A number that is used is NaN or infinite.
+    #[error("{element} has a non-finite number")]
+    NonFinite {
+        /// The element, e.g. `joint "j1" <origin>`.
+        element: String,
+    },
+    /// A joint's damping is negative.
+    #[error("joint {joint:?} has negative damping {value}")]
+    NegativeDamping {
+        /// The joint.
+        joint: String,
+        /// The damping read.
+        value: f64,
+    },
+    /// A link's inertia is not physical.
+    #[error("link {link:?}: {reason}")]
+    NonPhysicalInertia {
+        /// The link.
+        link: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// What a moving joint carries has no mass or no inertia.
+    #[error("joint {joint:?} carries {reason}")]
+    DegenerateInertia {
+        /// The joint.
+        joint: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl Chain {
+    /// Loads the chain from `base` (or, with `None`, the root above the tip) to `tip` from
+    /// URDF text, under [`STANDARD_GRAVITY`] (see [`Chain::with_gravity`]).
+    pub fn from_urdf_str(text: &str, base: Option<&str>, tip: &str) -> Result<Chain, UrdfError> {
+        let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse(e.to_string()))?;
+        build(&robot, base, tip)
+    }
+
+    /// [`Chain::from_urdf_str`] on a file's contents (no xacro).
+    pub fn from_urdf_file(
+        path: impl AsRef<Path>,
+        base: Option<&str>,
+        tip: &str,
+    ) -> Result<Chain, UrdfError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| UrdfError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_urdf_str(&text, base, tip)
+    }
+}
+
+fn finite(values: &[f64], element: impl FnOnce() -> String) -> Result<(), UrdfError> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(UrdfError::NonFinite { element: element() })
+    }
+}
+
+fn joint_origin(j: &urdf_rs::Joint) -> Result<Transform, UrdfError> {
+    let (xyz, rpy) = (j.origin.xyz.0, j.origin.rpy.0);
+    finite(&[xyz, rpy].concat(), || {
+        format!("joint {:?} <origin>", j.name)
+    })?;
+    Ok(Transform::from_xyz_rpy(xyz, rpy))
+}
+
+/// A link's inertial parameters about its own frame, checked.
+fn link_inertial(l: &urdf_rs::Link) -> Result<Inertial, UrdfError> {
+    let i = &l.inertial;
+    let t = &i.inertia;
+    let values = [
+        i.origin.xyz.0.as_slice(),
+        i.origin.rpy.0.as_slice(),
+        &[i.mass.value, t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz],
+    ]
+    .concat();
+    finite(&values, || format!("link {:?} <inertial>", l.name))?;
+    let bad = |reason: String| UrdfError::NonPhysicalInertia {
+        link: l.name.clone(),
+        reason,
+    };
+    let m = i.mass.value;
+    if m < 0.0 {
+        return Err(bad(format!("negative mass {m}")));
+    }
+    let tensor = Matrix3::new(
+        t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
+    );
+    let eig = tensor.symmetric_eigenvalues();
+    let scale = eig.iter().fold(0.0_f64, |a, e| a.max(e.abs()));
+    if eig.min() < -1e-12 * scale.max(f64::MIN_POSITIVE) {
+        return Err(bad(format!(
+            "inertia tensor is not positive semi-definite (eigenvalue {:e})",
+            eig.min()
+        )));
+    }
+    let frame = Transform::from_xyz_rpy(i.origin.xyz.0, i.origin.rpy.0);
+    // The tensor is about the centre of mass in the inertial frame's axes.
+    let r = frame.rotation;
+    Ok(Inertial::from_com(
+        m,
+        frame.translation,
+        r * tensor * r.transpose(),
+    ))
+}
+
+struct Tree<'a> {
+    robot: &'a urdf_rs::Robot,
+    links: HashMap<&'a str, usize>,
+    parent: HashMap<&'a str, usize>,
+    children: HashMap<&'a str, Vec<usize>>,
+}
+
+impl<'a> Tree<'a> {
+    fn new(robot: &'a urdf_rs::Robot) -> Result<Self, UrdfError> {
+        let mut links = HashMap::new();
+        for (k, l) in robot.links.iter().enumerate() {
+            if links.insert(l.name.as_str(), k).is_some() {
+                return Err(UrdfError::DuplicateLink(l.name.clone()));
+            }
+        }
+        let mut names = HashSet::new();
+        let mut parent: HashMap<&str, usize> = HashMap::new();
+        let mut children: HashMap<&str, Vec<usize>> = HashMap::new();
+        for (k, j) in robot.joints.iter().enumerate() {
+            if !names.insert(j.name.as_str()) {
+                return Err(UrdfError::DuplicateJoint(j.name.clone()));
+            }
+            for link in [&j.parent.link, &j.child.link] {
+                if !links.contains_key(link.as_str()) {
+                    return Err(UrdfError::UnknownLink {
+                        joint: j.name.clone(),
+                        link: link.clone(),
+                    });
+                }
+            }
+            if let Some(&other) = parent.get(j.child.link.as_str()) {
+                return Err(UrdfError::TwoParents {
+                    link: j.child.link.clone(),
+                    first: robot.joints[other].name.clone(),
+                    second: j.name.clone(),
+                });
+            }
+            parent.insert(j.child.link.as_str(), k);
+            children.entry(j.parent.link.as_str()).or_default().push(k);
+        }
+        Ok(Self {
+            robot,
+            links,
+            parent,
+            children,
+        })
+    }
+
+    fn link(&self, name: &str) -> &'a urdf_rs::Link {
+        &self.robot.links[self.links[name]]
+    }
+
+    /// The joints from `base` (or the root) down to `tip`, and the base's name.
+    fn path(&self, base: Option<&str>, tip: &str) -> Result<(Vec<usize>, &'a str), UrdfError> {
+        let no_chain = || UrdfError::NoChain {
+            base: base.unwrap_or("(root)").to_string(),
+            tip: tip.to_string(),
+        };
+        let mut path = Vec::new();
+        let mut cur: &'a str = self.robot.links[self.links[tip]].name.as_str();
+        let mut seen = HashSet::new();
+        loop {
+            if Some(cur) == base {
+                break;
+            }
+            if !seen.insert(cur) {
+                return Err(no_chain());
+            }
+            match self.parent.get(cur) {
+                Some(&j) => {
+                    path.push(j);
+                    cur = self.robot.joints[j].parent.link.as_str();
+                }
+                None if base.is_none() => break,
+                None => return Err(no_chain()),
+            }
+        }
+        path.reverse();
+        Ok((path, cur))
+    }
+
+    /// Adds `link` and everything below it (except through `skip`) to `body`, with `at`
+    /// placing `link` in the body frame; off-path moving joints are locked at 0.
+    fn merge(
+        &self,
+        body: &mut Inertial,
+        link: &'a str,
+        at: Transform,
+        skip: Option<usize>,
+        locked: &mut Vec<String>,
+    ) -> Result<(), UrdfError> {
+        let mut stack = vec![(link, at, skip)];
+        while let Some((name, x, skip)) = stack.pop() {
+            *body = body.add(&link_inertial(self.link(name))?.transformed(&x));
+            for &c in self.children.get(name).map(Vec::as_slice).unwrap_or(&[]) {
+                if Some(c) == skip {
+                    continue;
+                }
+                let j = &self.robot.joints[c];
+                if j.joint_type != urdf_rs::JointType::Fixed {
+                    locked.push(j.name.clone());
+                }
+                stack.push((j.child.link.as_str(), x.compose(&joint_origin(j)?), None));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn moving_joint(j: &urdf_rs::Joint, origin: Transform) -> Result<Option<Joint>, UrdfError> {
+    use urdf_rs::JointType as T;
+    let kind = match j.joint_type {
+        T::Fixed => return Ok(None),
+        T::Revolute => JointKind::Revolute,
+        T::Continuous => JointKind::Continuous,
+        T::Prismatic => JointKind::Prismatic,
+        ref other => {
+            return Err(UrdfError::UnsupportedJoint {
+                joint: j.name.clone(),
+                kind: format!("{other:?}").to_lowercase(),
+            })
+        }
+    };
+    let axis = Vector3::from(j.axis.xyz.0);
+    finite(axis.as_slice(), || format!("joint {:?} <axis>", j.name))?;
+    let norm = axis.norm();
+    if norm.is_nan() || norm <= 1e-12 {
+        return Err(UrdfError::ZeroAxis {
+            joint: j.name.clone(),
+        });
+    }
+    let lim = &j.limit;
+    if [lim.lower, lim.upper, lim.effort, lim.velocity]
+        .iter()
+        .any(|v| v.is_nan())
+    {
+        return Err(UrdfError::NonFinite {
+            element: format!("joint {:?} <limit>", j.name),
+        });
+    }
+    let (lower, upper) = match kind {
+        JointKind::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
+        _ => (lim.lower, lim.upper),
+    };
+    let limits = JointLimits {
+        lower,
+        upper,
+        effort: lim.effort,
+        velocity: lim.velocity,
+    };
+    let damping = j.dynamics.as_ref().map_or(0.0, |d| d.damping);
+    finite(&[damping], || format!("joint {:?} <dynamics>", j.name))?;
+    if damping < 0.0 {
+        return Err(UrdfError::NegativeDamping {
+            joint: j.name.clone(),
+            value: damping,
+        });
+    }
+    Ok(Some(Joint {
+        name: j.name.clone(),
+        link: j.child.link.clone(),
+        kind,
+        axis: axis / norm,
+        origin,
+        inertial: Inertial::zero(),
+        damping,
+        limits,
+    }))
+}
+
+fn build(robot: &urdf_rs::Robot, base: Option<&str>, tip: &str) -> Result<Chain, UrdfError> {
+    let tree = Tree::new(robot)?;
+    if !tree.links.contains_key(tip) {
+        return Err(UrdfError::TipNotFound(tip.to_string()));
+    }
+    if let Some(b) = base {
+        if !tree.links.contains_key(b) {
+            return Err(UrdfError::BaseNotFound(b.to_string()));
+        }
+    }
+    let (path, base_name) = tree.path(base, tip)?;
+    let mut joints: Vec<Joint> = Vec::new();
+    let mut locked = Vec::new();
+    // The current link's placement in the last body frame (or the base frame).
+    let mut pending = Transform::identity();
+    for (k, &ji) in path.iter().enumerate() {
+        let j = &robot.joints[ji];
+        let origin = pending.compose(&joint_origin(j)?);
+        match moving_joint(j, origin)? {
+            Some(mj) => {
+                joints.push(mj);
+                pending = Transform::identity();
+            }
+            None => pending = origin,
+        }
+        // The child link (and what hangs from it off the path) belongs to the last body.
+        if let Some(body) = joints.last_mut() {
+            let next = path.get(k + 1).copied();
+            tree.merge(
+                &mut body.inertial,
+                &j.child.link,
+                pending,
+                next,
+                &mut locked,
+            )?;
+        }
+    }
+    if joints.is_empty() {
+        return Err(UrdfError::NoMovingJoint {
+            base: base_name.to_string(),
+            tip: tip.to_string(),
+        });
+    }
+    check_subtrees(&joints)?;
+    let mut chain = Chain {
+        joints,
+        base_link: base_name.to_string(),
+        tip_link: tip.to_string(),
+        tip: pending,
+        gravity: Vector3::from(STANDARD_GRAVITY),
+        locked,
+        base_params: BaseParameters::empty(),
+    };
+    chain.base_params = BaseParameters::compute(&chain);
+    Ok(chain)
+}
+
+/// Each moving joint's subtree (at `q = 0`) has mass and a positive-definite inertia.
+fn check_subtrees(joints: &[Joint]) -> Result<(), UrdfError> {
+    let mut carried = Inertial::zero();
+    for (i, j) in joints.iter().enumerate().rev() {
+        if let Some(next) = joints.get(i + 1) {
+            carried = carried.transformed(&next.placement(0.0));
+        }
+        carried = carried.add(&j.inertial);
+        let bad = |reason: String| UrdfError::DegenerateInertia {
+            joint: j.name.clone(),
+            reason,
+        };
+        if carried.mass.is_nan() || carried.mass <= 0.0 {
+            return Err(bad(format!("no mass (link {:?} and beyond)", j.link)));
+        }
+        let ic = carried.inertia_about_com().unwrap_or_else(Matrix3::zeros);
+        let eig = ic.symmetric_eigenvalues();
+        if !eig.iter().all(|e| e.is_finite()) || eig.min() <= 1e-12 * eig.max() {
+            return Err(bad(format!(
+                "an inertia about its centre of mass that is not positive definite (link {:?} \
+                 and beyond; eigenvalues {:e}, {:e}, {:e})",
+                j.link, eig[0], eig[1], eig[2]
+            )));
+        }
+    }
+    Ok(())
+}
