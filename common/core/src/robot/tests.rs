@@ -583,6 +583,16 @@ fn malformed_urdf_gives_errors_that_name_the_element() {
         let shown = e.to_string();
         assert!(shown.contains(needle), "{shown:?} lacks {needle:?}");
     }
+    // Deep nesting is refused before the (recursive) XML parser sees it.
+    for depth in [100usize, 100_000] {
+        let text = format!(
+            "<robot name=\"r\">{}{}</robot>",
+            "<link name=\"a\">".repeat(depth),
+            "</link>".repeat(depth)
+        );
+        let e = load_err(&text, None, "a");
+        assert!(e.to_string().contains("nested deeper than 64"), "{e}");
+    }
     // A missing file.
     let e = Chain::from_urdf_file("/nonexistent/x.urdf", None, "l").expect_err("no file");
     assert!(e.to_string().contains("/nonexistent/x.urdf"), "{e}");

@@ -148,6 +148,11 @@ impl Chain {
     /// Loads the chain from `base` (or, with `None`, the root above the tip) to `tip` from
     /// URDF text, under [`STANDARD_GRAVITY`] (see [`Chain::with_gravity`]).
     pub fn from_urdf_str(text: &str, base: Option<&str>, tip: &str) -> Result<Chain, UrdfError> {
+        if nesting_depth(text) > MAX_DEPTH {
+            return Err(UrdfError::Parse(format!(
+                "elements nested deeper than {MAX_DEPTH}"
+            )));
+        }
         let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse(e.to_string()))?;
         build(&robot, base, tip)
     }
@@ -165,6 +170,57 @@ impl Chain {
         })?;
         Self::from_urdf_str(&text, base, tip)
     }
+}
+
+/// The deepest element nesting accepted: URDF needs 5, and the XML parser under `urdf-rs`
+/// recurses per level (10,000 levels overflow a test thread's stack).
+const MAX_DEPTH: usize = 64;
+
+/// An upper bound of the element nesting depth of XML text (comments, CDATA, declarations
+/// and quoted attribute values skipped), without parsing it.
+fn nesting_depth(text: &str) -> usize {
+    let b = text.as_bytes();
+    let skip_to = |from: usize, end: &str| {
+        text[from..]
+            .find(end)
+            .map_or(b.len(), |k| from + k + end.len())
+    };
+    let (mut i, mut depth, mut max) = (0, 0usize, 0);
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        // `<` is ASCII, so `i` is a character boundary.
+        let rest = &text[i..];
+        if rest.starts_with("<!--") {
+            i = skip_to(i, "-->");
+        } else if rest.starts_with("<![CDATA[") {
+            i = skip_to(i, "]]>");
+        } else if rest.starts_with("<?") || rest.starts_with("<!") {
+            i = skip_to(i, ">");
+        } else {
+            let mut j = i + 1;
+            let mut quote = None;
+            while j < b.len() {
+                match (quote, b[j]) {
+                    (Some(q), c) if c == q => quote = None,
+                    (None, c @ (b'"' | b'\'')) => quote = Some(c),
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                j += 1;
+            }
+            if rest.starts_with("</") {
+                depth = depth.saturating_sub(1);
+            } else if b.get(j.wrapping_sub(1)) != Some(&b'/') {
+                depth += 1;
+                max = max.max(depth);
+            }
+            i = j + 1;
+        }
+    }
+    max
 }
 
 fn finite(values: &[f64], element: impl FnOnce() -> String) -> Result<(), UrdfError> {
