@@ -43,9 +43,15 @@ pub fn python() -> PathBuf {
     .clone()
 }
 
-/// The Python packages the foreign-client tests use, pinned.
-pub const PYTHON_PACKAGES: &[&str] =
-    &["eclipse-zenoh==1.10.2", "mcap==1.6.0", "websockets==15.0.1"];
+/// The Python packages the foreign-client tests use, pinned, and Pinocchio (`pin`, with the
+/// `numpy` it runs on) for the dynamics check of `tests/tests/dynamics.rs`.
+pub const PYTHON_PACKAGES: &[&str] = &[
+    "eclipse-zenoh==1.10.2",
+    "mcap==1.6.0",
+    "websockets==15.0.1",
+    "pin==4.1.0",
+    "numpy==2.2.6",
+];
 
 /// The Node packages of the Foxglove client test, pinned: the protocol's own client
 /// library and the WebSocket it runs over.

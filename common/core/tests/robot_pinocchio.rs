@@ -4,9 +4,10 @@
 //! are also written to FILE (JSON) for `deploy/robots/check_pinocchio.py`, which recomputes
 //! them with Pinocchio (see `deploy/robots/README.md`).
 
-use nalgebra::{DMatrix, DVector};
-use serde_json::{json, Value};
+use nalgebra::DVector;
+use serde_json::json;
 use teleop_common::rng::Rng;
+use teleop_common::robot::check::{case_json, random_state, state_json};
 use teleop_common::robot::{Chain, JointKind};
 
 const STATES: usize = 1000;
@@ -38,16 +39,6 @@ fn cases() -> Vec<Case> {
 
 fn load(c: &Case) -> Chain {
     Chain::from_urdf_file(&c.urdf, Some(c.base), c.tip).expect("loads")
-}
-
-fn mat(m: &DMatrix<f64>) -> Value {
-    json!((0..m.nrows())
-        .map(|r| m.row(r).iter().copied().collect::<Vec<_>>())
-        .collect::<Vec<_>>())
-}
-
-fn vecj(v: &DVector<f64>) -> Value {
-    json!(v.as_slice())
 }
 
 fn relv(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
@@ -98,66 +89,36 @@ fn random_states_checked_and_dumped_for_pinocchio() {
     let mut out = Vec::new();
     for case in cases() {
         let chain = load(&case);
-        let n = chain.dof();
-        let th = chain.theta();
-        let thb = chain.theta_base();
+        let (th, thb) = (chain.theta(), chain.theta_base());
         let mut rng = Rng::new(0x9140_c410);
         let mut states = Vec::new();
         for _ in 0..STATES {
-            let mut u = |s: f64| DVector::from_fn(n, |_, _| s * (2.0 * rng.uniform() - 1.0));
-            let (mut q, dq, ddq, v, a, tau_in) = (u(1.0), u(2.0), u(5.0), u(2.0), u(5.0), u(20.0));
-            for (qi, j) in q.iter_mut().zip(chain.joints()) {
-                let (lo, hi) = (j.limits.lower, j.limits.upper);
-                *qi = if lo.is_finite() && hi.is_finite() && hi > lo {
-                    lo + (hi - lo) * 0.5 * (*qi + 1.0)
-                } else {
-                    std::f64::consts::PI * *qi
-                };
-            }
-            let tau = chain.inverse_dynamics(&q, &dq, &ddq);
+            let s = random_state(&chain, &mut rng);
+            let (q, dq, ddq) = (&s.q, &s.dq, &s.ddq);
+            let tau = chain.inverse_dynamics(q, dq, ddq);
             let (m, c, g) = (
-                chain.mass_matrix(&q),
-                chain.coriolis(&q, &dq),
-                chain.gravity_torque(&q),
+                chain.mass_matrix(q),
+                chain.coriolis(q, dq),
+                chain.gravity_torque(q),
             );
-            let y = chain.regressor(&q, &dq, &dq, &ddq);
-            let ysl = chain.regressor(&q, &dq, &v, &a) * &th;
-            let fd = chain.forward_dynamics(&q, &dq, &tau_in).expect("M > 0");
+            let y = chain.regressor(q, dq, dq, ddq);
+            let fd = chain.forward_dynamics(q, dq, &s.tau_in).expect("M > 0");
             // The chain's own checks.
             assert!(relv(&(&y * &th), &tau) < 1e-12);
-            assert!(relv(&(&m * &ddq + &c * &dq + &g), &tau) < 1e-12);
-            assert!(relv(&(chain.base_regressor(&q, &dq, &dq, &ddq) * &thb), &tau) < 1e-9);
-            let back = chain.inverse_dynamics(&q, &dq, &fd) + chain.damping().component_mul(&dq);
-            assert!(relv(&back, &tau_in) < 1e-9);
+            assert!(relv(&(&m * ddq + &c * dq + &g), &tau) < 1e-12);
+            assert!(relv(&(chain.base_regressor(q, dq, dq, ddq) * &thb), &tau) < 1e-9);
+            let back = chain.inverse_dynamics(q, dq, &fd) + chain.damping().component_mul(dq);
+            assert!(relv(&back, &s.tau_in) < 1e-9);
             if dump.is_some() {
-                let pose = chain.tip_pose(&q);
-                states.push(json!({
-                    "q": vecj(&q), "dq": vecj(&dq), "ddq": vecj(&ddq), "v": vecj(&v),
-                    "a": vecj(&a), "tau_in": vecj(&tau_in),
-                    "tau": vecj(&tau), "m": mat(&m), "c": mat(&c), "g": vecj(&g),
-                    "cdq": vecj(&chain.bias(&q, &dq)),
-                    "y": mat(&y), "y_theta": vecj(&(&y * &th)), "ysl_theta": vecj(&ysl),
-                    "yp_theta": vecj(&(chain.momentum_regressor(&q, &v) * &th)),
-                    "yc_theta": vecj(&(chain.coriolis_t_regressor(&q, &dq, &v) * &th)),
-                    "yg_theta": vecj(&(chain.gravity_regressor(&q) * &th)),
-                    "yb_thetab": vecj(&(chain.base_regressor(&q, &dq, &dq, &ddq) * &thb)),
-                    "fd": vecj(&fd),
-                    "tip_pos": pose.translation.as_slice(),
-                    "tip_rot": (0..3).map(|r| pose.rotation.row(r).iter().copied().collect::<Vec<_>>()).collect::<Vec<_>>(),
-                    "jac": mat(&chain.tip_jacobian(&q)),
-                }));
+                states.push(state_json(&chain, &s).expect("M > 0"));
             }
         }
         if dump.is_some() {
-            out.push(json!({
-                "name": case.name,
-                "urdf": std::fs::canonicalize(&case.urdf).expect("path").display().to_string(),
-                "base": case.base, "tip": case.tip,
-                "joints": chain.joint_names(), "locked": chain.locked_joints(),
-                "gravity": chain.gravity().as_slice(), "damping": vecj(&chain.damping()),
-                "theta": vecj(&th), "base_rank": chain.base_parameters().rank(),
-                "states": states,
-            }));
+            let urdf = std::fs::canonicalize(&case.urdf).expect("path");
+            let urdf = urdf.display().to_string();
+            out.push(case_json(
+                case.name, &urdf, case.base, case.tip, &chain, states,
+            ));
         }
     }
     if let Some(path) = dump {

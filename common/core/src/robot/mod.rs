@@ -27,9 +27,11 @@
 //!
 //! The planar two-link arm of [`crate::model`] is `deploy/robots/two-link/two_link.urdf`;
 //! the Franka Panda of `deploy/robots/panda/` is checked against Pinocchio by
-//! `deploy/robots/check_pinocchio.py` (see `deploy/robots/README.md`).
+//! `deploy/robots/check_pinocchio.py` on the data of [`check`] (see
+//! `deploy/robots/README.md`; the test command runs it: `tests/tests/dynamics.rs`).
 
 pub mod chain;
+pub mod check;
 pub mod dynamics;
 pub mod regressor;
 pub mod spatial;
