@@ -116,12 +116,15 @@ impl Reception {
 /// Rows per streamed chunk of [`crate::sim::run_with`] (and a side's log's room).
 pub const CHUNK_ROWS: u64 = 500;
 
-/// One side: its plant, controller, surroundings and log.
+/// One side: its plant, controller, surroundings and log. The plant is `M`, the paper's
+/// [`TwoLink`] unless [`Side::with_plant`] says otherwise; the controllers always get the
+/// two-link model (its θ and regressor).
 #[derive(Debug, Clone)]
-pub struct Side {
+pub struct Side<M = TwoLink> {
     /// Master or slave.
     pub role: Role,
     model: TwoLink,
+    plant: M,
     x: ArmState<2>,
     ctrl: SideController,
     /// θ̂0: what the log shows as θ̂ for controllers without an estimate.
@@ -156,6 +159,13 @@ fn deg2(v: [f64; 2]) -> Vector2<f64> {
 impl Side {
     /// Builds `role`'s side of `scn`.
     pub fn new(scn: &Scenario, role: Role) -> Self {
+        Side::with_plant(scn, role, TwoLink::new(scn.robot.clone()))
+    }
+}
+
+impl<M: RobotModel<2, 3>> Side<M> {
+    /// Builds `role`'s side of `scn` with `plant` as its arm's dynamics.
+    pub fn with_plant(scn: &Scenario, role: Role, plant: M) -> Self {
         let model = TwoLink::new(scn.robot.clone());
         let (q0, dq0, world) = match role {
             Role::Master => (
@@ -198,6 +208,7 @@ impl Side {
                 dq: deg2(dq0),
             },
             model,
+            plant,
             ctrl,
             theta0,
             layout,
@@ -301,11 +312,11 @@ impl Side {
             self.remote = None;
         }
         let (q, dq) = (self.x.q, self.x.dq);
-        let model = &self.model;
+        let model = &self.plant;
         let world = &self.world;
         let (force, tau_ext) = world.force_torque(model, t, &q, &dq);
         let out = self.ctrl.step(
-            model,
+            &self.model,
             &StepInput {
                 t,
                 q,

@@ -13,6 +13,7 @@
 
 use crate::channel::{Delivery, Network, NetworkError};
 use crate::metrics::{Columns, MetricsAcc};
+use crate::model::{RobotModel, TwoLink};
 use crate::msg::StateSample;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::side::{Side, CHUNK_ROWS};
@@ -38,13 +39,14 @@ pub enum SimError {
     },
 }
 
-/// A finished in-process run.
+/// A finished in-process run (the sides' plant `M`: the paper's two-link arm unless
+/// [`run_with_plants`] says otherwise).
 #[derive(Debug)]
-pub struct RunOutput {
+pub struct RunOutput<M = TwoLink> {
     /// Master side (with its log).
-    pub master: Side,
+    pub master: Side<M>,
     /// Slave side (with its log).
-    pub slave: Side,
+    pub slave: Side<M>,
     /// Summary for `summary.json`.
     pub summary: Summary,
 }
@@ -78,13 +80,31 @@ pub fn run(scn: &Scenario) -> Result<RunOutput, SimError> {
 /// the last call) every [`CHUNK_ROWS`] steps and at the end. With `keep_logs` false the
 /// logs are emptied after each chunk, so memory does not grow with the run's length. An
 /// error from `chunk` ends the run with it.
-pub fn run_with<F>(scn: &Scenario, keep_logs: bool, mut chunk: F) -> Result<RunOutput, SimError>
+pub fn run_with<F>(scn: &Scenario, keep_logs: bool, chunk: F) -> Result<RunOutput, SimError>
 where
     F: FnMut(&[f64], &[f64]) -> Result<(), SimError>,
 {
+    let arm = || TwoLink::new(scn.robot.clone());
+    run_with_plants(scn, [arm(), arm()], keep_logs, chunk)
+}
+
+/// [`run_with`] with `plants` (master, slave) as the arms' dynamics: the controllers still
+/// get the scenario's two-link model. How the general dynamics of [`crate::robot`] are
+/// checked on whole runs ([`crate::robot::planar`]).
+pub fn run_with_plants<M, F>(
+    scn: &Scenario,
+    plants: [M; 2],
+    keep_logs: bool,
+    mut chunk: F,
+) -> Result<RunOutput<M>, SimError>
+where
+    M: RobotModel<2, 3>,
+    F: FnMut(&[f64], &[f64]) -> Result<(), SimError>,
+{
     let mut net = Network::new(scn)?;
-    let mut master = Side::new(scn, Role::Master);
-    let mut slave = Side::new(scn, Role::Slave);
+    let [pm, ps] = plants;
+    let mut master = Side::with_plant(scn, Role::Master, pm);
+    let mut slave = Side::with_plant(scn, Role::Slave, ps);
     let mut acc = MetricsAcc::new(
         slave.theta(),
         Columns::standard(),
@@ -94,7 +114,7 @@ where
     let dt_ns = scn.dt_ns();
     let (mut to_s, mut to_m) = (Vec::new(), Vec::new());
     let mut sent = 0usize;
-    let mut flush = |master: &mut Side, slave: &mut Side, sent: &mut usize| {
+    let mut flush = |master: &mut Side<M>, slave: &mut Side<M>, sent: &mut usize| {
         chunk(master.log.values_from(*sent), slave.log.values_from(*sent))?;
         if keep_logs {
             *sent = master.log.rows();

@@ -33,6 +33,7 @@
 pub mod chain;
 pub mod check;
 pub mod dynamics;
+pub mod planar;
 pub mod regressor;
 pub mod spatial;
 pub mod urdf;
