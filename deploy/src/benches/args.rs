@@ -29,6 +29,10 @@ pub enum What {
     /// The CPU time of one side's control step (measure, control, log, integrate) for
     /// each of the six controllers, against ACGT in the same invocation (`--runs`).
     Controllers,
+    /// The serial-chain dynamics from URDF: a side's step with the two-link arm as a general
+    /// chain against its hand-written dynamics (`--runs`), and each call's CPU time for the
+    /// 7-joint Franka Panda.
+    Dynamics,
     /// What the live view costs a realtime run (`--realtime-s`, `--realtime-runs`): no
     /// view, a view without client, with a reading client, with a stalled client.
     View,

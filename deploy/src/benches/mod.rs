@@ -10,6 +10,7 @@
 //! - `sweep`: the 120-point sweep of docs/studies.md ("Sweeps") in-process and `--distributed`.
 //! - `router`: concurrent lockstep runs through one zenohd.
 //! - `controllers`: one side's control step for each of the six controllers against ACGT.
+//! - `dynamics`: the serial-chain dynamics from URDF (the two-link arm as a chain, the Panda).
 //! - `realtime`, `security`, `flood`, `soak`: the three-process system in real time.
 //! - `speed`: sim, lockstep, sweep and router in one invocation.
 
@@ -26,6 +27,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 use teleop_shell::args::ClockArg;
 mod controllers;
+mod dynamics;
 mod flood;
 mod lockstep;
 mod realtime;
@@ -35,6 +37,7 @@ mod sim;
 mod soak;
 mod sweep;
 use controllers::bench_controllers;
+use dynamics::bench_dynamics;
 use flood::bench_flood;
 use lockstep::bench_lockstep;
 use realtime::bench_realtime;
@@ -87,6 +90,9 @@ pub fn run(a: BenchArgs) -> Result<()> {
     }
     if matches!(a.what, What::Controllers | What::All) {
         bench_controllers(a.runs)?;
+    }
+    if matches!(a.what, What::Dynamics | What::All) {
+        bench_dynamics(a.runs)?;
     }
     if a.what == What::Router
         || (a.what == What::Speed && (a.zenohd.is_some() || on_path("zenohd").is_some()))
