@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
+use teleop_common::log::Log;
 use teleop_tests::{json, out_dir, scenario, teleop, RunArgs};
 
 const LIMIT: Duration = Duration::from_secs(60);
@@ -266,6 +267,26 @@ fn the_passivity_based_controllers_are_the_same_in_lockstep_and_sim() {
                 .expect("pc_dissipated_j");
             // Only TDPA has passivity controllers; against the wall at 0.5 s they work.
             assert!(if tag == "tdpa" { d > 0.0 } else { d == 0.0 }, "{tag}: {d}");
+        }
+    }
+}
+
+#[test]
+fn no_controller_is_the_same_in_lockstep_and_sim_and_applies_no_torque() {
+    // `controller.kind = "none"`: each plant on its own, against the wall at 0.5 s.
+    let (sim, up) = up_equals_sim_at(
+        &scenario("paper-contact-delay"),
+        "none",
+        &["duration_s=2", "controller.kind=\"none\""],
+    );
+    for dir in [&sim, &up] {
+        for side in ["master", "slave"] {
+            let log = Log::read(&dir.join(format!("{side}.csv"))).expect("log");
+            for c in ["tau1", "tau2"] {
+                let v = log.column(c).expect("a torque column");
+                assert_eq!(v.len(), 2000);
+                assert!(v.iter().all(|t| *t == 0.0), "{side} {c}");
+            }
         }
     }
 }

@@ -168,6 +168,22 @@ impl Controller for TdpaSlave {
     }
 }
 
+/// `controller.kind = "none"`: zero torque, nothing estimated, nothing sent besides the
+/// state.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoController;
+
+impl Controller for NoController {
+    #[inline]
+    fn step(&mut self, _model: &TwoLink, _input: &StepInput<'_>) -> StepOutput {
+        StepOutput {
+            tau: Vector2::zeros(),
+            theta_hat: None,
+            port: None,
+        }
+    }
+}
+
 /// The controller of one side of a run: the registration of every controller type.
 // One per side, stepped every tick: the size difference costs nothing, a box would cost
 // an indirection per step.
@@ -184,6 +200,8 @@ pub enum SideController {
     TdpaMaster(TdpaMaster),
     /// TDPA, the slave's end.
     TdpaSlave(TdpaSlave),
+    /// None: zero torque.
+    None(NoController),
 }
 
 impl SideController {
@@ -207,6 +225,7 @@ impl SideController {
             (ControllerKind::Tdpa, Role::Slave) => {
                 Self::TdpaSlave(TdpaSlave::new(&c.tdpa, scn.dt_s))
             }
+            (ControllerKind::None, _) => Self::None(NoController),
             (
                 ControllerKind::Acgt
                 | ControllerKind::Ac
@@ -228,6 +247,7 @@ impl Controller for SideController {
             Self::WaveSlave(c) => Controller::step(c, model, input),
             Self::TdpaMaster(c) => Controller::step(c, model, input),
             Self::TdpaSlave(c) => Controller::step(c, model, input),
+            Self::None(c) => Controller::step(c, model, input),
         }
     }
 
@@ -238,6 +258,7 @@ impl Controller for SideController {
             Self::WaveSlave(c) => c.dissipated_j(),
             Self::TdpaMaster(c) => c.dissipated_j(),
             Self::TdpaSlave(c) => c.dissipated_j(),
+            Self::None(c) => c.dissipated_j(),
         }
     }
 }

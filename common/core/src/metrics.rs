@@ -163,7 +163,8 @@ impl MetricsSpec {
             local_damping: match scn.controller.kind {
                 crate::control::ControllerKind::Cac
                 | crate::control::ControllerKind::Wave
-                | crate::control::ControllerKind::Tdpa => 0.0,
+                | crate::control::ControllerKind::Tdpa
+                | crate::control::ControllerKind::None => 0.0,
                 _ => scn.controller.k,
             },
         }

@@ -22,10 +22,16 @@ pub enum ControllerKind {
     /// The time-domain passivity approach on a position–force coupling
     /// ([`crate::passivity`], `[controller.tdpa]`).
     Tdpa,
+    /// No controller: zero control torque on both sides, each plant on its own (the
+    /// operator's hand and the wall still act on it), so its dynamics can be checked against
+    /// another implementation by letting it move freely. Not one of the compared
+    /// controllers ([`ControllerKind::ALL`]).
+    None,
 }
 
 impl ControllerKind {
-    /// Every controller, in the order the comparisons list them.
+    /// Every controller, in the order the comparisons list them ([`ControllerKind::None`] is
+    /// not one).
     pub const ALL: [Self; 6] = [
         Self::Acgt,
         Self::Ac,
@@ -59,6 +65,7 @@ impl ControllerKind {
             Self::Pd => "pd",
             Self::Wave => "wave",
             Self::Tdpa => "tdpa",
+            Self::None => "none",
         }
     }
 

@@ -114,7 +114,10 @@ impl<const N: usize, const P: usize> Bilateral<N, P> {
         match c.kind {
             // The passivity-based controllers run elsewhere (`crate::passivity`): here they
             // would be P+d.
-            ControllerKind::Pd | ControllerKind::Wave | ControllerKind::Tdpa => {}
+            ControllerKind::Pd
+            | ControllerKind::Wave
+            | ControllerKind::Tdpa
+            | ControllerKind::None => {}
             ControllerKind::Ac => {
                 let g = ybar.transpose() * s;
                 let gamma =
