@@ -30,22 +30,8 @@ pub(super) fn bench_controllers(runs: usize) -> Result<()> {
         let mut times: Vec<Vec<Duration>> = vec![Vec::with_capacity(runs); scns.len()];
         for _ in 0..runs {
             for (i, scn) in scns.iter().enumerate() {
-                let (mut m, mut s) = (Side::new(scn, Role::Master), Side::new(scn, Role::Slave));
-                let steps = scn.steps().min(10_000);
-                let t0 = Instant::now();
-                for k in 0..steps {
-                    let (a, b) = (m.sample(), s.sample());
-                    s.receive(&a);
-                    m.receive(&b);
-                    m.step();
-                    s.step();
-                    if k % 1000 == 999 {
-                        m.log.clear();
-                        s.log.clear();
-                    }
-                }
-                times[i].push(t0.elapsed() / (2 * steps as u32));
-                std::hint::black_box((m.sample(), s.sample()));
+                let (m, s) = (Side::new(scn, Role::Master), Side::new(scn, Role::Slave));
+                times[i].push(side_steps(m, s, scn.steps().min(10_000)));
             }
         }
         let us = |d: Duration| d.as_secs_f64() * 1e6;

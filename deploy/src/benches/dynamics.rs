@@ -24,29 +24,6 @@ fn quantiles_us(mut v: Vec<Duration>) -> (f64, f64) {
     (us(v[v.len() / 2]), us(v[(v.len() * 99) / 100]))
 }
 
-/// The time per side step of `steps` steps of both sides, exchanging their samples
-/// directly.
-fn side_steps<M: teleop_common::model::RobotModel<2, 3>>(
-    mut m: teleop_common::side::Side<M>,
-    mut s: teleop_common::side::Side<M>,
-    steps: u64,
-) -> Duration {
-    let t0 = Instant::now();
-    for k in 0..steps {
-        let (a, b) = (m.sample(), s.sample());
-        s.receive(&a);
-        m.receive(&b);
-        m.step();
-        s.step();
-        if k % 1000 == 999 {
-            m.log.clear();
-            s.log.clear();
-        }
-    }
-    std::hint::black_box((m.sample(), s.sample()));
-    t0.elapsed() / (2 * steps as u32)
-}
-
 pub(super) fn bench_dynamics(runs: usize) -> Result<()> {
     use teleop_common::side::Side;
     use teleop_common::who::Role;

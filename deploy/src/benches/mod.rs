@@ -47,6 +47,29 @@ use sim::bench_sim;
 use soak::bench_soak;
 use sweep::bench_sweep;
 
+/// The time per side step of `steps` steps of both sides, exchanging their samples
+/// directly.
+fn side_steps<M: teleop_common::model::RobotModel<2, 3>>(
+    mut m: teleop_common::side::Side<M>,
+    mut s: teleop_common::side::Side<M>,
+    steps: u64,
+) -> Duration {
+    let t0 = Instant::now();
+    for k in 0..steps {
+        let (a, b) = (m.sample(), s.sample());
+        s.receive(&a);
+        m.receive(&b);
+        m.step();
+        s.step();
+        if k % 1000 == 999 {
+            m.log.clear();
+            s.log.clear();
+        }
+    }
+    std::hint::black_box((m.sample(), s.sample()));
+    t0.elapsed() / (2 * steps as u32)
+}
+
 fn stats(mut v: Vec<Duration>) -> (f64, f64, f64) {
     v.sort();
     let ms = |d: Duration| d.as_secs_f64() * 1e3;

@@ -533,3 +533,327 @@ fn check_subtrees(joints: &[Joint]) -> Result<(), UrdfError> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    //! Bad input: each malformed URDF is a clear error naming the element, and no input
+    //! panics (proptests over mutated text and odd numbers).
+
+    use super::super::{Chain, UrdfError};
+    use nalgebra::DVector;
+
+    const MIXED: &str = include_str!("../../tests/data/mixed_chain.urdf");
+
+    fn load_err(text: &str, base: Option<&str>, tip: &str) -> UrdfError {
+        match Chain::from_urdf_str(text, base, tip) {
+            Ok(_) => panic!("loaded, expected an error:\n{text}"),
+            Err(e) => e,
+        }
+    }
+
+    const LIMIT: &str = r#"<limit lower="-1" upper="1" effort="1" velocity="1"/>"#;
+    const INERTIAL: &str = r#"<inertial><mass value="1"/>
+        <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#;
+
+    fn one_joint(kind: &str, extra: &str, inertial: &str) -> String {
+        format!(
+            r#"<robot name="r"><link name="b"/><link name="l">{inertial}</link>
+               <joint name="j" type="{kind}"><parent link="b"/><child link="l"/>
+               <axis xyz="0 0 1"/>{LIMIT}{extra}</joint></robot>"#
+        )
+    }
+
+    #[test]
+    fn malformed_urdf_gives_errors_that_name_the_element() {
+        use UrdfError as E;
+        let ok = one_joint("revolute", "", INERTIAL);
+        assert!(Chain::from_urdf_str(&ok, None, "l").is_ok());
+        type Case<'a> = (
+            String,
+            Option<&'a str>,
+            &'a str,
+            fn(&UrdfError) -> bool,
+            &'a str,
+        );
+        let cases: Vec<Case> = vec![
+            (
+                "<robot".into(),
+                None,
+                "l",
+                |e| matches!(e, E::Parse(_)),
+                "does not parse",
+            ),
+            (
+                "not xml at all".into(),
+                None,
+                "l",
+                |e| matches!(e, E::Parse(_)),
+                "parse",
+            ),
+            (
+                ok.clone(),
+                None,
+                "nope",
+                |e| matches!(e, E::TipNotFound(_)),
+                "\"nope\"",
+            ),
+            (
+                ok.clone(),
+                Some("nope"),
+                "l",
+                |e| matches!(e, E::BaseNotFound(_)),
+                "\"nope\"",
+            ),
+            (
+                ok.clone(),
+                Some("l"),
+                "b",
+                |e| matches!(e, E::NoChain { .. }),
+                "\"l\"",
+            ),
+            (
+                ok.clone(),
+                Some("l"),
+                "l",
+                |e| matches!(e, E::NoMovingJoint { .. }),
+                "moving",
+            ),
+            (
+                one_joint("floating", "", INERTIAL),
+                None,
+                "l",
+                |e| matches!(e, E::UnsupportedJoint { .. }),
+                "floating",
+            ),
+            (
+                one_joint("planar", "", INERTIAL),
+                None,
+                "l",
+                |e| matches!(e, E::UnsupportedJoint { .. }),
+                "planar",
+            ),
+            (
+                one_joint("fixed", "", INERTIAL),
+                None,
+                "l",
+                |e| matches!(e, E::NoMovingJoint { .. }),
+                "no moving joint",
+            ),
+            (
+                one_joint("revolute", "", ""),
+                None,
+                "l",
+                |e| matches!(e, E::DegenerateInertia { .. }),
+                "\"j\"",
+            ),
+            (
+                one_joint(
+                    "revolute",
+                    "",
+                    r#"<inertial><mass value="-1"/>
+                <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#,
+                ),
+                None,
+                "l",
+                |e| matches!(e, E::NonPhysicalInertia { .. }),
+                "\"l\"",
+            ),
+            (
+                one_joint(
+                    "revolute",
+                    "",
+                    r#"<inertial><mass value="1"/>
+                <inertia ixx="1" ixy="2" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#,
+                ),
+                None,
+                "l",
+                |e| matches!(e, E::NonPhysicalInertia { .. }),
+                "positive semi-definite",
+            ),
+            (
+                one_joint(
+                    "revolute",
+                    "",
+                    r#"<inertial><mass value="1"/>
+                <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>"#,
+                ),
+                None,
+                "l",
+                |e| matches!(e, E::DegenerateInertia { .. }),
+                "positive definite",
+            ),
+            (
+                one_joint(
+                    "revolute",
+                    "",
+                    r#"<inertial><mass value="nan"/>
+                <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#,
+                ),
+                None,
+                "l",
+                |e| matches!(e, E::NonFinite { .. }),
+                "link \"l\" <inertial>",
+            ),
+            (
+                one_joint(
+                    "revolute",
+                    "",
+                    r#"<inertial><mass value="inf"/>
+                <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#,
+                ),
+                None,
+                "l",
+                |e| matches!(e, E::NonFinite { .. }),
+                "<inertial>",
+            ),
+            (
+                one_joint("revolute", r#"<origin xyz="0 nan 0"/>"#, INERTIAL),
+                None,
+                "l",
+                |e| matches!(e, E::NonFinite { .. }),
+                "joint \"j\" <origin>",
+            ),
+            (
+                one_joint("revolute", r#"<dynamics damping="-1"/>"#, INERTIAL),
+                None,
+                "l",
+                |e| matches!(e, E::NegativeDamping { .. }),
+                "\"j\"",
+            ),
+            (
+                one_joint("revolute", r#"<dynamics damping="inf"/>"#, INERTIAL),
+                None,
+                "l",
+                |e| matches!(e, E::NonFinite { .. }),
+                "<dynamics>",
+            ),
+            (
+                ok.replace(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="0 0 0"/>"#),
+                None,
+                "l",
+                |e| matches!(e, E::ZeroAxis { .. }),
+                "\"j\"",
+            ),
+            (
+                ok.replace(r#"<child link="l"/>"#, r#"<child link="x"/>"#),
+                None,
+                "l",
+                |e| matches!(e, E::UnknownLink { .. }),
+                "\"x\"",
+            ),
+            (
+                ok.replace("</robot>", r#"<link name="l"/></robot>"#),
+                None,
+                "l",
+                |e| matches!(e, E::DuplicateLink(_)),
+                "\"l\"",
+            ),
+            (
+                ok.replace(
+                    "</robot>",
+                    r#"<joint name="j2" type="fixed"><parent link="l"/>
+                <child link="l"/></joint></robot>"#,
+                ),
+                None,
+                "l",
+                |e| matches!(e, E::TwoParents { .. }),
+                "two parents",
+            ),
+            (
+                ok.replace(
+                    "</robot>",
+                    r#"<link name="c"/><joint name="j" type="fixed">
+                <parent link="l"/><child link="c"/></joint></robot>"#,
+                ),
+                None,
+                "l",
+                |e| matches!(e, E::DuplicateJoint(_)),
+                "\"j\"",
+            ),
+            // A cycle not reachable from a root: a ⇄ c.
+            (
+                ok.replace(
+                    "</robot>",
+                    r#"<link name="a"/><link name="c"/>
+                <joint name="x" type="revolute"><parent link="a"/><child link="c"/>
+                <axis xyz="0 0 1"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint>
+                <joint name="y" type="fixed"><parent link="c"/><child link="a"/></joint></robot>"#,
+                ),
+                None,
+                "c",
+                |e| matches!(e, E::NoChain { .. }),
+                "no chain",
+            ),
+        ];
+        for (text, base, tip, is, needle) in cases {
+            let e = load_err(&text, base, tip);
+            assert!(is(&e), "unexpected {e:?} for\n{text}");
+            let shown = e.to_string();
+            assert!(shown.contains(needle), "{shown:?} lacks {needle:?}");
+        }
+        // Deep nesting is refused before the (recursive) XML parser sees it.
+        for depth in [100usize, 100_000] {
+            let text = format!(
+                "<robot name=\"r\">{}{}</robot>",
+                "<link name=\"a\">".repeat(depth),
+                "</link>".repeat(depth)
+            );
+            let e = load_err(&text, None, "a");
+            assert!(e.to_string().contains("nested deeper than 64"), "{e}");
+        }
+        // A missing file.
+        let e = Chain::from_urdf_file("/nonexistent/x.urdf", None, "l").expect_err("no file");
+        assert!(e.to_string().contains("/nonexistent/x.urdf"), "{e}");
+    }
+
+    mod no_panic {
+        use super::*;
+        use proptest::prelude::*;
+
+        proptest! {
+            #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+            /// Random cuts, insertions and substitutions in a valid URDF never panic.
+            #[test]
+            fn mutated_urdf_never_panics(
+                edits in prop::collection::vec((0usize..6000, 0usize..40, "[ -~]{0,12}"), 1..6),
+                tip in prop::sample::select(vec!["tool", "l2", "base", "payload", "sidearm", "zz"]),
+            ) {
+                let mut text: Vec<char> = MIXED.chars().collect();
+                for (at, cut, insert) in edits {
+                    let at = at % (text.len() + 1);
+                    let end = (at + cut).min(text.len());
+                    text.splice(at..end, insert.chars());
+                }
+                let text: String = text.into_iter().collect();
+                let _ = Chain::from_urdf_str(&text, None, tip);
+            }
+
+            /// Numbers of any kind in every numeric attribute never panic.
+            #[test]
+            fn odd_numbers_never_panic(
+                vals in prop::collection::vec(
+                    prop::sample::select(vec!["0", "-1", "1e308", "-1e308", "nan", "inf", "-inf",
+                        "1e-320", "3", "", "x", "1 2", "0.5"]),
+                    12,
+                ),
+            ) {
+                let text = format!(
+                    r#"<robot name="r"><link name="b"/><link name="l"><inertial>
+                    <origin xyz="{} 0 {}" rpy="0 {} 0"/><mass value="{}"/>
+                    <inertia ixx="{}" ixy="{}" ixz="0" iyy="{}" iyz="0" izz="{}"/></inertial></link>
+                    <joint name="j" type="prismatic"><parent link="b"/><child link="l"/>
+                    <origin xyz="0 {} 0"/><axis xyz="{} 0 1"/>
+                    <limit lower="{}" upper="1" effort="1" velocity="1"/>
+                    <dynamics damping="{}"/></joint></robot>"#,
+                    vals[0], vals[1], vals[2], vals[3], vals[4], vals[5], vals[6], vals[7],
+                    vals[8], vals[9], vals[10], vals[11]
+                );
+                if let Ok(c) = Chain::from_urdf_str(&text, None, "l") {
+                    let q = DVector::from_element(1, 0.1);
+                    let _ = c.forward_dynamics(&q, &q, &q);
+                }
+            }
+        }
+    }
+}
