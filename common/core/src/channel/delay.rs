@@ -105,8 +105,9 @@ impl DelayModel {
 
 /// The largest delay, ns, a message departing at `at_ns` under `cfg` (with `trace` if it
 /// names one) gets, allowing for the jitter up to its `1 − BOUND_QUANTILE_TAIL` quantile
-/// (an AR(1) correlation keeps the spread of the zero-mean kinds; for `pareto` the
-/// quantile of one fresh draw is used).
+/// (an AR(1) correlation keeps the spread of the normal and Laplace kinds; correlated
+/// uniform jitter reaches further than one draw, up to [`uniform_reach_ms`]; for `pareto`
+/// the quantile of one fresh draw is used).
 fn delay_upper_bound_ns(cfg: &ChannelConfig, trace: Option<&DelayTrace>, at_ns: u64) -> u64 {
     if let Some(t) = trace {
         return t.bound_ns(at_ns);
@@ -115,7 +116,8 @@ fn delay_upper_bound_ns(cfg: &ChannelConfig, trace: Option<&DelayTrace>, at_ns: 
     let tail = BOUND_QUANTILE_TAIL;
     let extra = match cfg.jitter.kind {
         JitterKind::None => 0.0,
-        JitterKind::Uniform => ms,
+        // ms·√((1+c)/(1−c)): exactly ms without correlation.
+        JitterKind::Uniform => uniform_reach_ms(cfg),
         // Φ⁻¹(1 − 1e-6) = 4.753.
         JitterKind::Normal => 4.753 * ms,
         // P(X > x) = ½·exp(−x√2/σ).
@@ -481,13 +483,10 @@ mod tests {
         }
     }
 
-    /// The doc of `delay_upper_bound_ns` says an AR(1) correlation keeps the spread of the
-    /// zero-mean kinds, so the bound holds for them whatever the correlation. For uniform
-    /// jitter it does not: the bound allows ms, but the correlated jitter reaches
-    /// ms·√((1+c)/(1−c)) (see `uniform_reach_ms`) and exceeds ms far more often than
-    /// BOUND_QUANTILE_TAIL.
+    /// Correlated uniform jitter reaches ms·√((1+c)/(1−c)) (`uniform_reach_ms`), beyond
+    /// one draw's ms: the bound allows for it (it once allowed only ms, and 3.7 % of these
+    /// draws exceeded it).
     #[test]
-    #[ignore = "delay_upper_bound_ns allows only ms for correlated uniform jitter, which exceeds it far more often than 1e-6 (doc says correlation keeps the bound)"]
     fn correlated_uniform_jitter_stays_under_the_upper_bound() {
         let c = cfg("delay_ms = 100\njitter = { kind = \"uniform\", ms = 20, correlation = 0.5 }");
         let bound = bound_ns_of(&c, None, 0);
