@@ -147,6 +147,70 @@ fn report_writes_every_figure_as_real_png_and_svg() {
 }
 
 #[test]
+fn report_draws_an_arm_from_urdf_through_its_joint_frames_in_space() {
+    let tmp = TempDir::new("report-panda");
+    let run = tmp.0.join("run");
+    let run_s = run.to_str().expect("utf-8 temp path");
+    let scn = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/panda-contact.toml");
+    // 4 s: the slave's tool is on the table from 2.87 s.
+    teleop(&[
+        "sim",
+        "--quiet",
+        "--scenario",
+        scn,
+        "--set",
+        "duration_s=4",
+        "--out",
+        run_s,
+    ]);
+    let out = teleop(&["report", run_s]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("14 files"), "{stdout}");
+    for f in FIGURES {
+        check_png(&run.join("figures").join(format!("{f}.png")));
+        check_svg(&run.join("figures").join(format!("{f}.svg")), "<polyline");
+    }
+    let svg = |f: &str| {
+        std::fs::read_to_string(run.join("figures").join(format!("{f}.svg"))).expect("svg")
+    };
+    // Seven joints, the side view, the plane, the base-parameter error, the normal force.
+    let angles = svg("joint_angles");
+    assert!(
+        angles.contains("slave q7") && !angles.contains("q8"),
+        "q1..q7"
+    );
+    let poses = svg("poses");
+    assert!(poses.contains("z [m]") && poses.contains("plane n = [0, 0, 1]"));
+    assert!(svg("estimates").contains("39 base parameters"));
+    assert!(svg("contact_force").contains("normal F·n"));
+    assert!(svg("sync_error").contains("max_j |e_j|"));
+    // The Panda's logs beside the paper's scenario.toml: refused, not drawn as two links.
+    let paper = tmp.0.join("paper");
+    let paper_s = paper.to_str().expect("utf-8");
+    teleop(&[
+        "sim",
+        "--quiet",
+        "--set",
+        "duration_s=0.1",
+        "--out",
+        paper_s,
+    ]);
+    std::fs::copy(paper.join("scenario.toml"), run.join("scenario.toml")).expect("copy");
+    std::fs::remove_file(run.join("summary.json")).expect("rm");
+    let out = Command::new(TELEOP)
+        .args(["report", run_s])
+        .output()
+        .expect("run");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("master.csv: its 97 columns are not those of the run's arm (2 joints, 3 parameters: 24 columns"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
 fn report_on_a_bad_directory_is_a_clear_error() {
     let tmp = TempDir::new("report-bad");
     let missing = tmp.0.join("nothing-here");

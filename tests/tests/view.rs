@@ -259,6 +259,77 @@ fn export_of_the_paper_free_run_is_read_back_by_independent_readers() {
 }
 
 #[test]
+fn export_of_a_panda_run_carries_its_seven_joints_and_its_tip_in_space() {
+    let dir = out_dir("view-export-panda");
+    let run = dir.join("run");
+    let scn = workspace().join("deploy/scenarios/panda-contact.toml");
+    teleop(
+        &[
+            "sim".into(),
+            "--scenario".into(),
+            scn.display().to_string(),
+            "--set".into(),
+            "duration_s=4".into(),
+            "--out".into(),
+            run.display().to_string(),
+        ],
+        &dir,
+        "sim",
+        LIMIT,
+    );
+    let file = dir.join("panda.mcap");
+    let png = dir.join("scene.png");
+    teleop(
+        &[
+            "export".into(),
+            run.display().to_string(),
+            "--mcap".into(),
+            file.display().to_string(),
+            "--snapshot".into(),
+            png.display().to_string(),
+        ],
+        &dir,
+        "export",
+        LIMIT,
+    );
+    let r = read_mcap(&file);
+    for t in PER_STEP {
+        assert_eq!(r.counts.get(t), Some(&4_000), "{t}: {:?}", r.counts);
+    }
+    assert_eq!(r.counts.get("/scene"), Some(&400));
+    let slave = csv_rows(&run.join("slave.csv"));
+    // Columns: t, q1..q7, dq1..dq7, ..., theta1..theta39, x, y, z, fx, fy, fz, e_pc.
+    assert_eq!(slave[0].len(), 97);
+    let j: serde_json::Value =
+        serde_json::from_slice(&r.bodies["/slave/joints"][3500]).expect("JSON");
+    let q = j["q"].as_array().expect("q");
+    assert_eq!(q.len(), 7);
+    for (i, v) in q.iter().enumerate() {
+        assert_eq!(v.as_f64(), Some(slave[3500][1 + i]), "q{}", i + 1);
+    }
+    let e: serde_json::Value =
+        serde_json::from_slice(&r.bodies["/slave/effector"][3500]).expect("JSON");
+    let (x, fz) = (3 + 49 + 39 - 1, 3 + 49 + 39 - 1 + 5);
+    assert_eq!(e["z"].as_f64(), Some(slave[3500][x + 2]));
+    assert_eq!(e["fz"].as_f64(), Some(slave[3500][fz]));
+    assert!(
+        slave[3500][fz] > 0.0,
+        "in contact with the table at 3.5 s (from 2.87 s)"
+    );
+    let th: serde_json::Value =
+        serde_json::from_slice(&r.bodies["/master/estimate"][0]).expect("JSON");
+    assert_eq!(th["theta_hat"].as_array().map(Vec::len), Some(39));
+    // The independent reader agrees.
+    let py = read_mcap_python(&file, &dir);
+    for (t, n) in &r.counts {
+        assert_eq!(py["counts"][t].as_u64(), Some(*n), "python, {t}");
+    }
+    assert_eq!(py["metadata"]["teleop"]["scenario"], "panda-contact");
+    let head = std::fs::read(&png).expect("snapshot");
+    assert!(head.starts_with(b"\x89PNG"), "a PNG");
+}
+
+#[test]
 fn the_torque_topics_carry_what_the_passivity_controller_dissipated() {
     // TDPA against the wall under 0.5 s: the sides' passivity controllers dissipate.
     let dir = out_dir("view-tdpa");

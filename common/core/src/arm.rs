@@ -292,6 +292,42 @@ impl Arm {
         }
     }
 
+    /// The points a drawing of the arm joins, base frame, m: the base, each joint's frame
+    /// origin (an arm from URDF: where consecutive joints share an origin, once), the tip.
+    /// `q` has one value per joint (a shorter one: `None`).
+    pub fn points(&self, q: &[f64]) -> Option<Vec<[f64; 3]>> {
+        if q.len() != self.joints() {
+            return None;
+        }
+        match self {
+            Self::Paper(m) => {
+                let (l1, le) = (m.params.l1_m, m.params.le_m);
+                let elbow = [l1 * q[0].cos(), l1 * q[0].sin(), 0.0];
+                let tip = [
+                    elbow[0] + le * (q[0] + q[1]).cos(),
+                    elbow[1] + le * (q[0] + q[1]).sin(),
+                    0.0,
+                ];
+                Some(vec![[0.0; 3], elbow, tip])
+            }
+            Self::Chain(c) => {
+                let q = DVector::from_column_slice(q);
+                let mut pts: Vec<[f64; 3]> = vec![[0.0; 3]];
+                let origins = c.chain.joint_origins(&q);
+                let tip = c.chain.tip_pose(&q).translation;
+                for p in origins.iter().chain(std::iter::once(&tip)) {
+                    let p = [p.x, p.y, p.z];
+                    let last = pts[pts.len() - 1];
+                    let d = (0..3).map(|i| (p[i] - last[i]).powi(2)).sum::<f64>();
+                    if d > 1e-18 {
+                        pts.push(p);
+                    }
+                }
+                Some(pts)
+            }
+        }
+    }
+
     /// The log's columns for this arm.
     pub fn columns(&self) -> Vec<String> {
         crate::log::arm_columns(self.joints(), self.params(), self.planar())
@@ -464,6 +500,44 @@ mod tests {
             Err(ScenarioError::Key { key, message }) => (key, message),
             other => panic!("expected a key error, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn the_drawn_chain_runs_from_the_base_to_the_tip_the_model_reports() {
+        let scn = panda(&[]).expect("panda");
+        let arm = scn.arm().expect("arm");
+        let Arm::Chain(c) = &arm else {
+            panic!("a chain")
+        };
+        let mut rng = crate::rng::Rng::new(7);
+        for _ in 0..20 {
+            let q: Vec<f64> = (0..7).map(|_| 4.0 * rng.uniform() - 2.0).collect();
+            let pts = arm.points(&q).expect("points");
+            let (tip, _) = c.tip(&DVector::from_column_slice(&q));
+            let last = pts[pts.len() - 1];
+            assert!(
+                (0..3).all(|i| (last[i] - tip[i]).abs() < 1e-12),
+                "{last:?} {tip:?}"
+            );
+            assert_eq!(pts[0], [0.0; 3]);
+            // The Panda's joints 1-2, 3-4 (at q = 0 no), 5-6 share origins: fewer points
+            // than joints + 2, and no two consecutive ones equal.
+            assert!(pts.len() <= 9 && pts.len() >= 4, "{}", pts.len());
+            assert!(pts.windows(2).all(|w| w[0] != w[1]));
+        }
+        assert!(arm.points(&[0.0; 6]).is_none());
+        let paper = Scenario::load(None, &[])
+            .expect("paper")
+            .arm()
+            .expect("arm");
+        let q = [0.3, -1.1];
+        let pts = paper.points(&q).expect("points");
+        let Arm::Paper(m) = &paper else {
+            panic!("paper")
+        };
+        let (tip, _) = m.tip(&nalgebra::Vector2::new(q[0], q[1]));
+        assert_eq!(pts.len(), 3);
+        assert!((pts[2][0] - tip.x).abs() < 1e-12 && (pts[2][1] - tip.y).abs() < 1e-12);
     }
 
     #[test]

@@ -76,6 +76,130 @@ pub fn arm_columns(n: usize, p: usize, planar: bool) -> Vec<String> {
     h
 }
 
+/// Where each quantity sits in a row of [`arm_columns`]`(n, p, planar)`: every reader of a
+/// log row (the live view, the export, the figures) takes its indices from here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Columns {
+    /// Joints.
+    pub n: usize,
+    /// Parameters (θ's length).
+    pub p: usize,
+    /// Whether the tip and the force have two coordinates (x, y) rather than three.
+    pub planar: bool,
+}
+
+impl Columns {
+    /// The paper's arm: [`COLUMNS`].
+    pub const PAPER: Columns = Columns {
+        n: 2,
+        p: 3,
+        planar: true,
+    };
+
+    /// The layout whose names are `header` exactly, if it is one.
+    pub fn of_header<S: AsRef<str>>(header: &[S]) -> Option<Self> {
+        let count = |prefix: &str| {
+            header
+                .iter()
+                .filter(|h| {
+                    h.as_ref()
+                        .strip_prefix(prefix)
+                        .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+                })
+                .count()
+        };
+        let planar = !header.iter().any(|h| h.as_ref() == "z");
+        let c = Self {
+            n: count("q"),
+            p: count("theta"),
+            planar,
+        };
+        (c.n > 0
+            && arm_columns(c.n, c.p, c.planar)
+                .iter()
+                .map(String::as_str)
+                .eq(header.iter().map(AsRef::as_ref)))
+        .then_some(c)
+    }
+
+    /// Tip and force coordinates: 2 or 3.
+    pub fn dims(&self) -> usize {
+        if self.planar {
+            2
+        } else {
+            3
+        }
+    }
+
+    /// Values per row.
+    pub fn width(&self) -> usize {
+        3 + 7 * self.n + self.p + 2 * self.dims()
+    }
+
+    /// `t`.
+    pub const T: usize = 0;
+
+    /// `q1`.
+    pub fn q(&self) -> usize {
+        1
+    }
+
+    /// `dq1`.
+    pub fn dq(&self) -> usize {
+        1 + self.n
+    }
+
+    /// `ddq1`.
+    pub fn ddq(&self) -> usize {
+        1 + 2 * self.n
+    }
+
+    /// `tau1`.
+    pub fn tau(&self) -> usize {
+        1 + 3 * self.n
+    }
+
+    /// `tau_ext1`.
+    pub fn tau_ext(&self) -> usize {
+        1 + 4 * self.n
+    }
+
+    /// `tr`.
+    pub fn tr(&self) -> usize {
+        1 + 5 * self.n
+    }
+
+    /// `qr1`.
+    pub fn qr(&self) -> usize {
+        2 + 5 * self.n
+    }
+
+    /// `dqr1`.
+    pub fn dqr(&self) -> usize {
+        2 + 6 * self.n
+    }
+
+    /// `theta1`.
+    pub fn theta(&self) -> usize {
+        2 + 7 * self.n
+    }
+
+    /// `x` (then `y`, and `z` in space).
+    pub fn x(&self) -> usize {
+        2 + 7 * self.n + self.p
+    }
+
+    /// `fx` (then `fy`, and `fz` in space).
+    pub fn f(&self) -> usize {
+        self.x() + self.dims()
+    }
+
+    /// `e_pc`, the last.
+    pub fn e_pc(&self) -> usize {
+        self.f() + self.dims()
+    }
+}
+
 impl Log {
     /// An empty log with the standard columns, room for `rows` rows.
     pub fn standard(rows: usize) -> Self {
@@ -337,6 +461,34 @@ pub fn format_rows(data: &[f64], width: usize, out: &mut Vec<u8>) {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_columns_layout_names_every_column_of_every_arm() {
+        for (n, p, planar) in [(2, 3, true), (7, 40, false), (1, 1, false), (8, 2, true)] {
+            let h = arm_columns(n, p, planar);
+            let c = Columns::of_header(&h).expect("a layout");
+            assert_eq!(c, Columns { n, p, planar });
+            assert_eq!(c.width(), h.len());
+            assert_eq!(h[c.q()], "q1");
+            assert_eq!(h[c.dq()], "dq1");
+            assert_eq!(h[c.ddq() + n - 1], format!("ddq{n}"));
+            assert_eq!(h[c.tau()], "tau1");
+            assert_eq!(h[c.tau_ext()], "tau_ext1");
+            assert_eq!(h[c.tr()], "tr");
+            assert_eq!(h[c.qr()], "qr1");
+            assert_eq!(h[c.dqr()], "dqr1");
+            assert_eq!(h[c.theta() + p - 1], format!("theta{p}"));
+            assert_eq!(h[c.x()], "x");
+            assert_eq!(h[c.f()], "fx");
+            assert_eq!(h[c.e_pc()], "e_pc");
+            assert_eq!(c.e_pc() + 1, h.len());
+        }
+        assert_eq!(Columns::of_header(&COLUMNS), Some(Columns::PAPER));
+        assert_eq!(Columns::of_header(&COLUMNS[..23]), None);
+        assert_eq!(Columns::of_header(&["t", "q1", "x"]), None);
+        let empty: [&str; 0] = [];
+        assert_eq!(Columns::of_header(&empty), None);
+    }
+
     use super::*;
 
     #[test]

@@ -11,7 +11,7 @@ use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
 use std::time::Instant;
-use teleop_common::log::{RowReader, COLUMNS};
+use teleop_common::log::RowReader;
 use teleop_common::scenario::Scenario;
 use teleop_common::who::Role;
 use teleop_shell::report::{ChannelStatus, EmulatorReport};
@@ -102,6 +102,11 @@ pub fn export(
     let scn = Scenario::from_toml(&toml, &[], "run", None)
         .with_context(|| format!("parsing {}", scn_path.display()))?;
     let epoch = epoch_of(dir);
+    // The arm's columns (scenario.toml names the arm; its URDF path is absolute there).
+    let cols = scn
+        .arm()
+        .with_context(|| format!("loading the arm of {}", scn_path.display()))?
+        .columns();
     let open = |role: &str| -> Result<RowReader<BufReader<std::fs::File>>> {
         let p = dir.join(format!("{role}.csv"));
         let f = std::fs::File::open(&p).with_context(|| format!("opening {}", p.display()))?;
@@ -111,14 +116,12 @@ pub fn export(
         )?;
         // Logs written before the `e_pc` column (the last) have every other column.
         let h = r.header();
-        let old = &COLUMNS[..COLUMNS.len() - 1];
-        if h.iter().map(String::as_str).ne(COLUMNS.iter().copied())
-            && h.iter().map(String::as_str).ne(old.iter().copied())
-        {
+        let old = &cols[..cols.len() - 1];
+        if h.ne(&cols) && h.ne(old) {
             bail!(
-                "{}: the columns are not the standard log's ({})",
+                "{}: the columns are not those of the scenario's arm ({})",
                 p.display(),
-                COLUMNS.join(",")
+                cols.join(",")
             );
         }
         Ok(r)
@@ -143,7 +146,7 @@ pub fn export(
         feed.keep_scene_until(at.map(|t| (t / scn.dt_s).round() as u64));
     }
     // Both logs in step order, a row of each in turn, so the pairing waits for nothing.
-    let mut row = Vec::with_capacity(COLUMNS.len());
+    let mut row = Vec::with_capacity(cols.len());
     let mut open_ = [true, true];
     while open_.iter().any(|o| *o) {
         for (i, role) in [Role::Master, Role::Slave].into_iter().enumerate() {
@@ -151,7 +154,7 @@ pub fn export(
                 if readers[i].next_row(&mut row)? {
                     // An older log without `e_pc`: its passivity controller dissipated
                     // nothing (there was none).
-                    row.resize(COLUMNS.len(), 0.0);
+                    row.resize(cols.len(), 0.0);
                     feed.row(role, &row);
                 } else {
                     open_[i] = false;

@@ -113,6 +113,9 @@ pub struct ViewReport {
     pub rows_missed: [u64; 2],
     /// `Rows` messages received per side.
     pub row_messages: [u64; 2],
+    /// Of those, messages whose rows are not as wide as the arm's log (not shown; their
+    /// rows count as received).
+    pub row_messages_wrong_width: [u64; 2],
     /// Channel statuses received.
     pub statuses: u64,
     /// Messages the subscribers could not queue (the feed fell behind).

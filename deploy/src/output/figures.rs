@@ -17,9 +17,10 @@ use crate::output::plot::{
 use anyhow::{bail, Context, Result};
 use plotters::style::RGBColor;
 use std::path::Path;
-use teleop_common::log::Log;
-use teleop_common::metrics::{Metrics, MetricsSpec};
-use teleop_common::model::{RobotModel, TwoLink, TwoLinkParams};
+use teleop_common::arm::Arm as RobotArm;
+use teleop_common::log::{Columns, Log};
+use teleop_common::metrics::{Metrics, MetricsSpec, ParamNorm};
+use teleop_common::model::{TwoLink, TwoLinkParams};
 use teleop_common::scenario::Scenario;
 use teleop_common::who::Role;
 use teleop_common::world::Wall;
@@ -105,19 +106,22 @@ pub fn summary_line(d: &RunData) -> String {
     line
 }
 
-/// The columns of one side's log that the figures use, in SI units.
+/// The columns of one side's log that the figures use, in SI units: one vector per joint,
+/// parameter or coordinate.
 #[derive(Debug, Clone)]
 pub struct ArmLog {
     /// Time, s.
     pub t: Vec<f64>,
     /// Joint angles, rad.
-    pub q: [Vec<f64>; 2],
+    pub q: Vec<Vec<f64>>,
     /// Joint velocities, rad/s.
-    pub dq: [Vec<f64>; 2],
+    pub dq: Vec<Vec<f64>>,
     /// Control torques, N·m.
-    pub tau: [Vec<f64>; 2],
-    /// Estimates θ̂ = [α β ε].
-    pub theta: [Vec<f64>; 3],
+    pub tau: Vec<Vec<f64>>,
+    /// Estimates θ̂ (the paper's arm: [α β ε]; an arm from URDF: its base parameters).
+    pub theta: Vec<Vec<f64>>,
+    /// The tip: x, y (and z for an arm in space), m.
+    pub tip: Vec<Vec<f64>>,
 }
 
 fn column(log: &Log, file: &str, name: &str) -> Result<Vec<f64>> {
@@ -130,17 +134,26 @@ fn column(log: &Log, file: &str, name: &str) -> Result<Vec<f64>> {
 }
 
 impl ArmLog {
-    fn from_log(log: &Log, file: &str) -> Result<Self> {
+    fn from_log(log: &Log, file: &str, cols: Columns) -> Result<Self> {
         if log.rows() == 0 {
             bail!("{file}: no data rows");
         }
         let c = |name: &str| column(log, file, name);
+        let each = |name: &str, count: usize| -> Result<Vec<Vec<f64>>> {
+            (1..=count).map(|i| c(&format!("{name}{i}"))).collect()
+        };
+        let axes: &[&str] = if cols.planar {
+            &["x", "y"]
+        } else {
+            &["x", "y", "z"]
+        };
         Ok(Self {
             t: c("t")?,
-            q: [c("q1")?, c("q2")?],
-            dq: [c("dq1")?, c("dq2")?],
-            tau: [c("tau1")?, c("tau2")?],
-            theta: [c("theta1")?, c("theta2")?, c("theta3")?],
+            q: each("q", cols.n)?,
+            dq: each("dq", cols.n)?,
+            tau: each("tau", cols.n)?,
+            theta: each("theta", cols.p)?,
+            tip: axes.iter().map(|a| c(a)).collect::<Result<_>>()?,
         })
     }
 }
@@ -154,12 +167,14 @@ pub struct RunData {
     pub master: ArmLog,
     /// Slave columns.
     pub slave: ArmLog,
-    /// Contact force on the slave's end effector, N: (fx, fy).
-    pub force: [Vec<f64>; 2],
+    /// Contact force on the slave's end effector, N: fx, fy (and fz in space).
+    pub force: Vec<Vec<f64>>,
     /// True θ.
     pub theta: Vec<f64>,
-    /// Link lengths l1, le, m.
-    pub links: (f64, f64),
+    /// The arm (drawn from its joint frames).
+    pub arm: RobotArm,
+    /// How θ̂'s error is measured (the paper's arm: max|θ̂−θ|/min θ; URDF: relative).
+    pub param_norm: ParamNorm,
     /// The slave's wall.
     pub wall: Wall,
     /// Metrics of the logs (docs/scenarios.md, "Logs and metrics").
@@ -172,8 +187,8 @@ pub struct RunData {
 }
 
 /// What a run's figures need besides its logs: the arm, the wall, the metrics' delays.
-struct Setting<'a> {
-    robot: &'a TwoLinkParams,
+struct Setting {
+    arm: RobotArm,
     wall: Wall,
     spec: MetricsSpec,
 }
@@ -218,7 +233,11 @@ impl RunData {
                 },
                 Err(_) => None,
             };
-        let robot = scn.as_ref().map(|s| s.robot.two_link()).unwrap_or_default();
+        // Without scenario.toml, the paper's arm.
+        let arm = match &scn {
+            Some(s) => s.arm().context("loading the run's arm (scenario.toml)")?,
+            None => RobotArm::Paper(TwoLink::new(TwoLinkParams::default())),
+        };
         let wall = scn
             .as_ref()
             .map(|s| s.slave.wall.clone())
@@ -228,7 +247,7 @@ impl RunData {
             .and_then(|v| v.get("theta"))
             .and_then(|t| serde_json::from_value::<Vec<f64>>(t.clone()).ok())
             .filter(|t| t.iter().all(|x| x.is_finite()))
-            .unwrap_or_else(|| theta_of(&robot));
+            .unwrap_or_else(|| arm.theta());
         let text = |key: &str| {
             summary
                 .as_ref()
@@ -262,11 +281,7 @@ impl RunData {
             Some(s) => MetricsSpec::of(s),
             None => MetricsSpec::of(&Scenario::load(None, &[])?),
         };
-        let setting = Setting {
-            robot: &robot,
-            wall,
-            spec,
-        };
+        let setting = Setting { arm, wall, spec };
         let mut d = Self::build(name, &master, &slave, theta, setting, diverged_at)?;
         if let Some(why) = text("why_incomplete") {
             d.incomplete = Some(why);
@@ -286,7 +301,7 @@ impl RunData {
             &out.slave.log,
             out.summary.theta.clone(),
             Setting {
-                robot: &scn.robot.two_link(),
+                arm: scn.arm()?,
                 wall: scn.slave.wall.clone(),
                 spec: MetricsSpec::of(scn),
             },
@@ -299,25 +314,48 @@ impl RunData {
         master: &Log,
         slave: &Log,
         theta: Vec<f64>,
-        setting: Setting<'_>,
+        setting: Setting,
         diverged_at: Option<f64>,
     ) -> Result<Self> {
-        let Setting { robot, wall, spec } = setting;
-        // The figures draw the paper's two-link arm: a log of another arm (more joints, a
-        // tip in space) is refused rather than drawn as two links.
-        if ["q3", "z"].iter().any(|c| master.index(c).is_some()) {
-            anyhow::bail!(
-                "{}: a run of an arm from URDF ({} columns): the figures draw the paper's two-link arm only, such runs are not plotted yet (their metrics are in summary.json)",
-                teleop_shell::rundir::MASTER_CSV,
-                master.header().len()
-            );
+        let Setting { arm, wall, spec } = setting;
+        // The logs' columns are the arm's (a log of another arm is an error naming both).
+        let cols = Columns {
+            n: arm.joints(),
+            p: arm.params(),
+            planar: arm.planar(),
+        };
+        let m = ArmLog::from_log(master, teleop_shell::rundir::MASTER_CSV, cols)?;
+        let s = ArmLog::from_log(slave, teleop_shell::rundir::SLAVE_CSV, cols)?;
+        // Every column there is not enough: a log of another arm (a Panda's beside the
+        // paper's scenario.toml) has q1, q2 and theta1..3 too. Logs from before the
+        // `e_pc` column (the last) are the arm's but for it.
+        let names = arm.columns();
+        for (file, log) in [
+            (teleop_shell::rundir::MASTER_CSV, master),
+            (teleop_shell::rundir::SLAVE_CSV, slave),
+        ] {
+            let h = log.header();
+            if h != names.as_slice() && h != &names[..names.len() - 1] {
+                bail!(
+                    "{file}: its {} columns are not those of the run's arm ({} joints, {} parameters: {} columns, {})",
+                    h.len(),
+                    cols.n,
+                    cols.p,
+                    names.len(),
+                    names.join(",")
+                );
+            }
         }
-        let m = ArmLog::from_log(master, teleop_shell::rundir::MASTER_CSV)?;
-        let s = ArmLog::from_log(slave, teleop_shell::rundir::SLAVE_CSV)?;
-        let force = [
-            column(slave, teleop_shell::rundir::SLAVE_CSV, "fx")?,
-            column(slave, teleop_shell::rundir::SLAVE_CSV, "fy")?,
-        ];
+        let axes: &[&str] = if cols.planar {
+            &["fx", "fy"]
+        } else {
+            &["fx", "fy", "fz"]
+        };
+        let force = axes
+            .iter()
+            .map(|a| column(slave, teleop_shell::rundir::SLAVE_CSV, a))
+            .collect::<Result<Vec<_>>>()?;
+        let param_norm = spec.param_norm;
         let metrics =
             Metrics::from_logs(master, slave, &theta, spec).context("computing metrics")?;
         let incomplete = (master.rows() != slave.rows()).then(|| {
@@ -337,7 +375,8 @@ impl RunData {
             slave: s,
             force,
             theta,
-            links: (robot.l1_m, robot.le_m),
+            arm,
+            param_norm,
             wall,
             metrics,
             diverged_at,
@@ -359,10 +398,6 @@ impl RunData {
             t.last().copied().unwrap_or(1.0),
         )
     }
-}
-
-fn theta_of(robot: &TwoLinkParams) -> Vec<f64> {
-    TwoLink::new(robot.clone()).theta().as_slice().to_vec()
 }
 
 /// Curve resolution: 800 min/max buckets, enough for a 1000-px-wide panel.

@@ -172,6 +172,8 @@ pub struct PosePanel {
     pub arms: Vec<Arm>,
     /// Extra curves in metres: the wall, the end-effector path.
     pub lines: Vec<Line>,
+    /// The base axes drawn across and up (`["x", "y"]` for the paper's plane).
+    pub axes: [&'static str; 2],
 }
 
 /// One heat-map cell.

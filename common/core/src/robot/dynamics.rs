@@ -189,6 +189,12 @@ impl Chain {
         Cholesky::new(self.mass_matrix(q)).map(|ch| ch.solve(&rhs))
     }
 
+    /// The origin of every moving body's frame (its joint's), base to tip, in the base
+    /// frame: what a drawing of the chain joins with straight links.
+    pub fn joint_origins(&self, q: &DVector<f64>) -> Vec<Vector3<f64>> {
+        self.kinematics(q).x.iter().map(|x| x.translation).collect()
+    }
+
     /// The tip link's frame in the base frame (forward kinematics).
     pub fn tip_pose(&self, q: &DVector<f64>) -> Transform {
         let k = self.kinematics(q);

@@ -127,8 +127,12 @@ pub(super) fn apply(
                 return; // A copy, or older than what was shown.
             }
             report.rows_missed[i] += rows.first - next_row[i];
-            for j in 0..rows.rows() {
-                f.row(role, rows.row(j));
+            if rows.columns == f.columns().width() {
+                for j in 0..rows.rows() {
+                    f.row(role, rows.row(j));
+                }
+            } else {
+                report.row_messages_wrong_width[i] += 1;
             }
             report.rows[i] += rows.rows() as u64;
             next_row[i] = rows.first + rows.rows() as u64;

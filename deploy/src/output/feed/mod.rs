@@ -29,8 +29,11 @@ use foxglove::{Channel, ChannelBuilder, Context, PartialMetadata, RawChannel, Sc
 use serde_json::{json, Value};
 use std::collections::VecDeque;
 use std::sync::Arc;
+use teleop_common::arm::Arm;
 use teleop_common::channel::schedule::Applied;
-use teleop_common::log::COLUMNS;
+use teleop_common::log::Columns;
+use teleop_common::metrics::{MetricsSpec, ParamNorm};
+use teleop_common::msg::MAX_JOINTS;
 use teleop_common::scenario::Scenario;
 use teleop_common::who::Role;
 use teleop_common::world::Wall;
@@ -38,7 +41,7 @@ use teleop_shell::report::ChannelStatus;
 mod scene;
 pub use scene::FRAME;
 use scene::{
-    arm_points, at_point, line_strip, stamp, v3, JOINT_SIZE, LINK_THICKNESS, MASTER,
+    at_point, line_strip, plane_slab, stamp, v3, JOINT_SIZE, LINK_THICKNESS, MASTER,
     PATH_THICKNESS, SLAVE, WALL, WALL_DEPTH,
 };
 
@@ -52,33 +55,19 @@ const PATH_POINTS: usize = 2000;
 /// Rows of one side the pairing with the other side's keeps waiting (10 s at 1 kHz).
 const PAIR_WAIT: usize = 10_000;
 
-/// Index of each log column, checked against [`COLUMNS`] at compile time.
-mod col {
-    pub const T: usize = 0;
-    pub const Q: usize = 1;
-    pub const DQ: usize = 3;
-    pub const DDQ: usize = 5;
-    pub const TAU: usize = 7;
-    pub const TAU_EXT: usize = 9;
-    pub const TR: usize = 11;
-    pub const QR: usize = 12;
-    pub const DQR: usize = 14;
-    pub const THETA: usize = 16;
-    pub const X: usize = 19;
-    pub const FX: usize = 21;
-    /// `e_pc`, the last column.
-    pub const E_PC: usize = 23;
-}
-const _: () = {
-    assert!(COLUMNS.len() == 24);
-    assert!(col::FX + 2 == col::E_PC && col::E_PC + 1 == COLUMNS.len());
-};
-
 /// The JSON schema of each custom topic.
-fn schema(name: &str) -> Value {
+/// The JSON schema of each custom topic for an arm of `cols`: the joint arrays have one
+/// element per joint, `theta` one per parameter; an arm in space adds `z` and `fz`.
+fn schema(name: &str, cols: Columns) -> Value {
     let num = json!({"type": "number"});
-    let pair = json!({"type": "array", "items": {"type": ["number", "null"]}, "minItems": 2, "maxItems": 2});
-    let triple = json!({"type": "array", "items": {"type": ["number", "null"]}, "minItems": 3, "maxItems": 3});
+    let array = |n: usize| json!({"type": "array", "items": {"type": ["number", "null"]}, "minItems": n, "maxItems": n});
+    let pair = array(cols.n);
+    let triple = array(cols.p);
+    let effector = if cols.planar {
+        json!({"t": num, "x": num, "y": num, "fx": num, "fy": num, "force_n": num})
+    } else {
+        json!({"t": num, "x": num, "y": num, "z": num, "fx": num, "fy": num, "fz": num, "force_n": num})
+    };
     let (title, props) = match name {
         "teleop.Joints" => (
             "Joint state of one arm (rad, rad/s, rad/s²; q_deg in degrees)",
@@ -93,12 +82,12 @@ fn schema(name: &str) -> Value {
             json!({"t": num, "tau": pair, "tau_ext": pair, "e_pc": {"type": ["number", "null"]}}),
         ),
         "teleop.Estimate" => (
-            "Parameter estimate θ̂ against the true θ; error = max|θ̂−θ| / min θ",
+            "Parameter estimate θ̂ against the true θ; error = max|θ̂−θ| / min θ (the paper's arm), ‖θ̂−θ‖₂ / ‖θ‖₂ (an arm from URDF: base parameters)",
             json!({"t": num, "theta_hat": triple, "theta": triple, "error": {"type": ["number", "null"]}}),
         ),
         "teleop.Effector" => (
             "End effector position (m) and the external force on it (N)",
-            json!({"t": num, "x": num, "y": num, "fx": num, "fy": num, "force_n": num}),
+            effector,
         ),
         "teleop.Sync" => (
             "Synchronisation error q_m − q_s at the same step, degrees",
@@ -117,8 +106,13 @@ fn schema(name: &str) -> Value {
     json!({"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title, "type": "object", "properties": props})
 }
 
-fn json_channel(ctx: &Arc<Context>, topic: &str, schema_name: &str) -> Result<Arc<RawChannel>> {
-    let s = serde_json::to_vec(&schema(schema_name))?;
+fn json_channel(
+    ctx: &Arc<Context>,
+    topic: &str,
+    schema_name: &str,
+    cols: Columns,
+) -> Result<Arc<RawChannel>> {
+    let s = serde_json::to_vec(&schema(schema_name, cols))?;
     ChannelBuilder::new(topic)
         .context(ctx)
         .message_encoding("json")
@@ -136,9 +130,13 @@ fn f(v: f64) -> Value {
     }
 }
 
-fn pair(r: &[f64], at: usize) -> Value {
-    json!([f(r[at]), f(r[at + 1])])
+/// `len` values of `r` from `at`, as a JSON array.
+fn arr(r: &[f64], at: usize, len: usize) -> Value {
+    Value::Array(r[at..at + len].iter().map(|&v| f(v)).collect())
 }
+
+/// The joint angles of a row, inline (at most [`MAX_JOINTS`]).
+type JointAngles = [f64; MAX_JOINTS];
 
 /// One side's topics and what its rows imply (the fresh samples, the safe behaviour).
 #[derive(Debug)]
@@ -156,8 +154,8 @@ struct SideTopics {
     last_tr: f64,
     /// Whether this side has had a remote sample.
     had_remote: bool,
-    /// Rows (k, q1, q2, x, y) waiting for the other side's row of the same step.
-    waiting: VecDeque<(u64, [f64; 4])>,
+    /// Rows (k, q) waiting for the other side's row of the same step.
+    waiting: VecDeque<(u64, JointAngles)>,
     /// End-effector points (step, point); the scene of step k shows the last
     /// [`PATH_POINTS`] up to k, whatever order the two sides' rows came in.
     path: VecDeque<(u64, Point3)>,
@@ -172,8 +170,12 @@ pub type Counts = std::collections::BTreeMap<String, u64>;
 pub struct Feed {
     epoch_unix_ns: u64,
     dt_s: f64,
-    links: (f64, f64),
+    arm: Arm,
+    cols: Columns,
+    norm: ParamNorm,
     wall: Wall,
+    /// Where the plane is drawn (an arm from URDF): the slave's starting tip on the plane.
+    plane_at: Option<[f64; 3]>,
     sides: [SideTopics; 2],
     sync: Arc<RawChannel>,
     scene: Channel<SceneUpdate>,
@@ -192,24 +194,37 @@ impl Feed {
     /// `epoch + t`).
     pub fn new(ctx: &Arc<Context>, scn: &Scenario, epoch_unix_ns: u64) -> Result<Self> {
         let arm = scn.arm()?;
-        if !arm.planar() {
-            anyhow::bail!(
-                "the live view and the MCAP export draw the paper's two-link arm; an arm of {} joints from robot.urdf is not drawn yet",
-                arm.joints()
-            );
-        }
+        let cols = Columns {
+            n: arm.joints(),
+            p: arm.params(),
+            planar: arm.planar(),
+        };
         let theta = arm.theta();
+        let wall = scn.slave.wall.clone();
+        let plane_at = match (wall.point_m, wall.normal) {
+            (Some(p), Some(n)) => {
+                let q0: Vec<f64> = if scn.slave.q0_deg.is_empty() {
+                    vec![0.0; cols.n]
+                } else {
+                    scn.slave.q0_deg.iter().map(|d| d.to_radians()).collect()
+                };
+                let tip = arm.points(&q0).and_then(|p| p.last().copied()).unwrap_or(p);
+                let d: f64 = (0..3).map(|i| (tip[i] - p[i]) * n[i]).sum();
+                Some([tip[0] - d * n[0], tip[1] - d * n[1], tip[2] - d * n[2]])
+            }
+            _ => None,
+        };
         let side = |role: Role| -> Result<SideTopics> {
             let n = role.as_str();
             let th = theta.clone();
             Ok(SideTopics {
                 role,
-                joints: json_channel(ctx, &format!("/{n}/joints"), "teleop.Joints")?,
-                remote: json_channel(ctx, &format!("/{n}/remote"), "teleop.Remote")?,
-                torque: json_channel(ctx, &format!("/{n}/torque"), "teleop.Torque")?,
-                estimate: json_channel(ctx, &format!("/{n}/estimate"), "teleop.Estimate")?,
-                effector: json_channel(ctx, &format!("/{n}/effector"), "teleop.Effector")?,
-                arrivals: json_channel(ctx, &format!("/link/to_{n}"), "teleop.Arrival")?,
+                joints: json_channel(ctx, &format!("/{n}/joints"), "teleop.Joints", cols)?,
+                remote: json_channel(ctx, &format!("/{n}/remote"), "teleop.Remote", cols)?,
+                torque: json_channel(ctx, &format!("/{n}/torque"), "teleop.Torque", cols)?,
+                estimate: json_channel(ctx, &format!("/{n}/estimate"), "teleop.Estimate", cols)?,
+                effector: json_channel(ctx, &format!("/{n}/effector"), "teleop.Effector", cols)?,
+                arrivals: json_channel(ctx, &format!("/link/to_{n}"), "teleop.Arrival", cols)?,
                 theta: th,
                 last_tr: f64::NAN,
                 had_remote: false,
@@ -220,13 +235,16 @@ impl Feed {
         Ok(Self {
             epoch_unix_ns,
             dt_s: scn.dt_s,
-            links: (scn.robot.l1_m, scn.robot.le_m),
-            wall: scn.slave.wall.clone(),
+            arm,
+            cols,
+            norm: MetricsSpec::of(scn).param_norm,
+            wall,
+            plane_at,
             sides: [side(Role::Master)?, side(Role::Slave)?],
-            sync: json_channel(ctx, "/sync", "teleop.Sync")?,
+            sync: json_channel(ctx, "/sync", "teleop.Sync", cols)?,
             scene: ChannelBuilder::new("/scene").context(ctx).build(),
             events: ChannelBuilder::new("/events").context(ctx).build(),
-            status: json_channel(ctx, "/channel/stats", "teleop.ChannelStatus")?,
+            status: json_channel(ctx, "/channel/stats", "teleop.ChannelStatus", cols)?,
             changes_seen: 0,
             counts: Counts::new(),
             last_scene_k: None,
@@ -285,13 +303,21 @@ impl Feed {
         *self.counts.entry("/events".into()).or_default() += 1;
     }
 
-    /// One log row of `role` (the [`COLUMNS`], in order), in step order.
+    /// The layout of the rows [`Feed::row`] takes: the arm's log columns.
+    pub fn columns(&self) -> Columns {
+        self.cols
+    }
+
+    /// One log row of `role` (the arm's log columns, in order), in step order; a row of
+    /// another width is ignored.
     pub fn row(&mut self, role: Role, r: &[f64]) {
-        if r.len() != COLUMNS.len() || !r[col::T].is_finite() {
+        let cols = self.cols;
+        let n = cols.n;
+        if r.len() != cols.width() || !r[Columns::T].is_finite() {
             return;
         }
         let i = role.index();
-        let t = r[col::T];
+        let t = r[Columns::T];
         let at = self.time(t);
         let k = (t / self.dt_s).round() as u64;
         let s = &mut self.sides[i];
@@ -300,44 +326,41 @@ impl Feed {
             c,
             &s.joints,
             at,
-            &json!({"t": t, "k": k, "q": pair(r, col::Q), "dq": pair(r, col::DQ), "ddq": pair(r, col::DDQ),
-                "q_deg": [f(r[col::Q].to_degrees()), f(r[col::Q + 1].to_degrees())]}),
+            &json!({"t": t, "k": k, "q": arr(r, cols.q(), n), "dq": arr(r, cols.dq(), n), "ddq": arr(r, cols.ddq(), n),
+                "q_deg": Value::Array(r[cols.q()..cols.q() + n].iter().map(|v| f(v.to_degrees())).collect())}),
         );
-        let tr = r[col::TR];
+        let tr = r[cols.tr()];
         let safe = s.had_remote && !tr.is_finite();
         Self::put(
             c,
             &s.remote,
             at,
-            &json!({"t": t, "tr": f(tr), "age_ms": f((t - tr) * 1e3), "q": pair(r, col::QR), "dq": pair(r, col::DQR), "safe": safe}),
+            &json!({"t": t, "tr": f(tr), "age_ms": f((t - tr) * 1e3), "q": arr(r, cols.qr(), n), "dq": arr(r, cols.dqr(), n), "safe": safe}),
         );
         Self::put(
             c,
             &s.torque,
             at,
-            &json!({"t": t, "tau": pair(r, col::TAU), "tau_ext": pair(r, col::TAU_EXT), "e_pc": f(r[col::E_PC])}),
+            &json!({"t": t, "tau": arr(r, cols.tau(), n), "tau_ext": arr(r, cols.tau_ext(), n), "e_pc": f(r[cols.e_pc()])}),
         );
-        let th = &r[col::THETA..col::THETA + 3];
-        let min = s.theta.iter().copied().fold(f64::INFINITY, f64::min);
-        let err = th
-            .iter()
-            .zip(&s.theta)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max)
-            / min;
+        let th = &r[cols.theta()..cols.theta() + cols.p];
+        let err = self.norm.error(th.iter().copied(), &s.theta);
         Self::put(
             c,
             &s.estimate,
             at,
-            &json!({"t": t, "theta_hat": [f(th[0]), f(th[1]), f(th[2])], "theta": s.theta, "error": f(err)}),
+            &json!({"t": t, "theta_hat": arr(th, 0, cols.p), "theta": s.theta, "error": f(err)}),
         );
-        let (fx, fy) = (r[col::FX], r[col::FX + 1]);
-        Self::put(
-            c,
-            &s.effector,
-            at,
-            &json!({"t": t, "x": f(r[col::X]), "y": f(r[col::X + 1]), "fx": f(fx), "fy": f(fy), "force_n": f(fx.hypot(fy))}),
-        );
+        let (x, fo) = (cols.x(), cols.f());
+        let effector = if cols.planar {
+            let (fx, fy) = (r[fo], r[fo + 1]);
+            json!({"t": t, "x": f(r[x]), "y": f(r[x + 1]), "fx": f(fx), "fy": f(fy), "force_n": f(fx.hypot(fy))})
+        } else {
+            let (fx, fy, fz) = (r[fo], r[fo + 1], r[fo + 2]);
+            let force = (fx * fx + fy * fy + fz * fz).sqrt();
+            json!({"t": t, "x": f(r[x]), "y": f(r[x + 1]), "z": f(r[x + 2]), "fx": f(fx), "fy": f(fy), "fz": f(fz), "force_n": f(force)})
+        };
+        Self::put(c, &s.effector, at, &effector);
         // A fresh sample: `tr` rose.
         let mut event = None;
         // (NaN `last_tr`: none yet, so any sample is fresh.)
@@ -375,22 +398,21 @@ impl Feed {
             ));
         }
         s.last_tr = tr;
-        let pose = [r[col::Q], r[col::Q + 1], r[col::X], r[col::X + 1]];
-        if k.is_multiple_of(PATH_EVERY) && pose[2].is_finite() && pose[3].is_finite() {
-            s.path.push_back((
-                k,
-                Point3 {
-                    x: pose[2],
-                    y: pose[3],
-                    z: 0.0,
-                },
-            ));
+        let mut q: JointAngles = [0.0; MAX_JOINTS];
+        q[..n].copy_from_slice(&r[cols.q()..cols.q() + n]);
+        let tip = Point3 {
+            x: r[x],
+            y: r[x + 1],
+            z: if cols.planar { 0.0 } else { r[x + 2] },
+        };
+        if k.is_multiple_of(PATH_EVERY) && [tip.x, tip.y, tip.z].iter().all(|v| v.is_finite()) {
+            s.path.push_back((k, tip));
             // Room for the points a side can be ahead of the other by.
             if s.path.len() > PATH_POINTS + PAIR_WAIT / PATH_EVERY as usize {
                 s.path.pop_front();
             }
         }
-        s.waiting.push_back((k, pose));
+        s.waiting.push_back((k, q));
         if s.waiting.len() > PAIR_WAIT {
             s.waiting.pop_front();
         }
@@ -420,17 +442,25 @@ impl Feed {
             self.sides[1].waiting.pop_front();
             let t = km as f64 * self.dt_s;
             let at = self.time(t);
-            let d = [(m[0] - s[0]).to_degrees(), (m[1] - s[1]).to_degrees()];
-            let e = d[0].abs().max(d[1].abs());
+            let n = self.cols.n;
+            let d: Vec<f64> = (0..n).map(|j| (m[j] - s[j]).to_degrees()).collect();
+            // The ∞-norm, NaN if any joint is NaN.
+            let e = d.iter().fold(0.0_f64, |a, v| {
+                if a.is_nan() || v.is_nan() {
+                    f64::NAN
+                } else {
+                    a.max(v.abs())
+                }
+            });
             Self::put(
                 &mut self.counts,
                 &self.sync,
                 at,
-                &json!({"t": t, "error_deg": f(e), "joint_deg": [f(d[0]), f(d[1])]}),
+                &json!({"t": t, "error_deg": f(e), "joint_deg": arr(&d, 0, n)}),
             );
             if km.is_multiple_of(SCENE_EVERY) && self.last_scene_k.is_none_or(|p| km > p) {
                 self.last_scene_k = Some(km);
-                let u = self.scene_at(km, at, [m[0], m[1]], [s[0], s[1]]);
+                let u = self.scene_at(km, at, &m[..n], &s[..n]);
                 self.scene
                     .log_with_meta(&u, PartialMetadata::with_log_time(at));
                 if self.keep_until.is_none_or(|until| km <= until) {
@@ -442,20 +472,30 @@ impl Feed {
     }
 
     /// The scene of step `k` (log time `at`) with the master at `qm` and the slave at `qs`.
-    pub fn scene_at(&self, k: u64, at: u64, qm: [f64; 2], qs: [f64; 2]) -> SceneUpdate {
+    pub fn scene_at(&self, k: u64, at: u64, qm: &[f64], qs: &[f64]) -> SceneUpdate {
         let stamp = stamp(at);
         let mut entities = Vec::new();
         for (i, q) in [qm, qs].into_iter().enumerate() {
             let color = if i == 0 { MASTER } else { SLAVE };
             let name = self.sides[i].role.as_str();
-            let pts = arm_points(self.links, q);
-            if pts.iter().all(|p| p.x.is_finite() && p.y.is_finite()) {
+            let pts: Vec<Point3> = self
+                .arm
+                .points(q)
+                .unwrap_or_default()
+                .into_iter()
+                .map(|[x, y, z]| Point3 { x, y, z })
+                .collect();
+            if !pts.is_empty()
+                && pts
+                    .iter()
+                    .all(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
+            {
                 entities.push(SceneEntity {
                     timestamp: Some(stamp),
                     frame_id: FRAME.into(),
                     id: format!("{name}_arm"),
                     frame_locked: true,
-                    lines: vec![line_strip(pts.to_vec(), LINK_THICKNESS, color)],
+                    lines: vec![line_strip(pts.clone(), LINK_THICKNESS, color)],
                     spheres: pts
                         .iter()
                         .map(|p| SpherePrimitive {
@@ -485,7 +525,16 @@ impl Feed {
             }
         }
         let w = &self.wall;
-        if w.enabled && w.x_max_m > w.x_min_m {
+        if let (true, Some(c), Some(n)) = (w.enabled, self.plane_at, w.normal) {
+            entities.push(SceneEntity {
+                timestamp: Some(stamp),
+                frame_id: FRAME.into(),
+                id: "wall".into(),
+                frame_locked: true,
+                cubes: vec![plane_slab(c, n)],
+                ..Default::default()
+            });
+        } else if w.enabled && w.point_m.is_none() && w.x_max_m > w.x_min_m {
             // The wall's material is above y_m (the arm pushes in +y).
             entities.push(SceneEntity {
                 timestamp: Some(stamp),
@@ -563,6 +612,88 @@ mod tests {
     }
 
     #[test]
+    fn an_arm_from_urdf_is_drawn_through_its_joint_frames_to_the_logged_tip() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+        let toml = std::fs::read_to_string(dir.join("panda-contact.toml")).expect("toml");
+        let scn = Scenario::from_toml(&toml, &["duration_s=4".into()], "panda-contact", Some(dir))
+            .expect("scenario");
+        let out = teleop_common::sim::run(&scn).expect("run");
+        let ctx = Context::new();
+        let mut feed = Feed::new(&ctx, &scn, 0).expect("feed");
+        let cols = feed.columns();
+        assert_eq!((cols.n, cols.p, cols.planar), (7, 39, false));
+        // The scene of step 3500 (the slave on the table from 2.87 s), kept.
+        feed.keep_scene_until(Some(3500));
+        let rows = out.master.log.rows();
+        for k in 0..rows {
+            feed.row(Role::Master, out.master.log.row(k));
+            feed.row(Role::Slave, out.slave.log.row(k));
+        }
+        // A row of another width is ignored, not misread.
+        feed.row(Role::Slave, &out.slave.log.row(0)[..24]);
+        assert_eq!(feed.counts()["/slave/joints"], rows as u64);
+        let (t, u) = feed.kept_scene().expect("a scene").clone();
+        assert_eq!(t, 3.5);
+        for (id, log) in [
+            ("master_arm", &out.master.log),
+            ("slave_arm", &out.slave.log),
+        ] {
+            let e = u.entities.iter().find(|e| e.id == id).expect(id);
+            let pts = &e.lines[0].points;
+            assert_eq!(e.spheres.len(), pts.len());
+            assert!(pts.len() >= 4, "{}", pts.len());
+            let r = log.row(3500);
+            let tip = pts[pts.len() - 1];
+            let x = cols.x();
+            for (a, b) in [(tip.x, r[x]), (tip.y, r[x + 1]), (tip.z, r[x + 2])] {
+                assert!((a - b).abs() < 1e-12, "{id}: {a} against the log's {b}");
+            }
+        }
+        // The table: a slab whose z axis is the plane's normal, its surface at z = 0.40.
+        let wall = u.entities.iter().find(|e| e.id == "wall").expect("wall");
+        let c = &wall.cubes[0];
+        let (p, o) = (
+            c.pose.as_ref().and_then(|p| p.position).expect("at"),
+            c.pose.as_ref().and_then(|p| p.orientation).expect("turned"),
+        );
+        assert!(
+            (p.z + 0.5 * scene::PLANE_DEPTH - 0.40).abs() < 1e-12,
+            "{p:?}"
+        );
+        assert!((o.w - 1.0).abs() < 1e-12, "{o:?}");
+        // The topics carry seven joints and the tip in space.
+        let schema = schema("teleop.Joints", cols);
+        assert_eq!(schema["properties"]["q"]["minItems"], 7);
+        assert!(schema_of_effector_has_z(cols));
+        assert!(!render::flat(&u));
+    }
+
+    fn schema_of_effector_has_z(cols: Columns) -> bool {
+        schema("teleop.Effector", cols)["properties"]
+            .get("fz")
+            .is_some()
+    }
+
+    #[test]
+    fn a_tilted_plane_is_drawn_with_its_normal_as_the_slab_z_axis() {
+        let n = [0.0, 0.6, 0.8];
+        let c = plane_slab([0.1, 0.2, 0.3], n);
+        let o = c.pose.as_ref().and_then(|p| p.orientation).expect("turned");
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            o.w, o.x, o.y, o.z,
+        ));
+        let z = q * nalgebra::Vector3::z();
+        assert!((z - nalgebra::Vector3::from(n)).norm() < 1e-12, "{z:?}");
+        // Straight down: the rotation half a turn about x.
+        let c = plane_slab([0.0; 3], [0.0, 0.0, -1.0]);
+        let o = c.pose.as_ref().and_then(|p| p.orientation).expect("turned");
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            o.w, o.x, o.y, o.z,
+        ));
+        assert!((q * nalgebra::Vector3::z() + nalgebra::Vector3::z()).norm() < 1e-12);
+    }
+
+    #[test]
     fn every_path_of_the_shipped_layout_is_a_topic_and_field_the_feed_writes() {
         // One second of a run, through the feed, to see which topics it writes.
         let scn = Scenario::load(None, &["duration_s=1".into()]).expect("scenario");
@@ -589,7 +720,8 @@ mod tests {
                         "{id}: {topic} not written"
                     );
                 }
-                let props = &schema(schema_of(topic).expect("a JSON topic"))["properties"];
+                let props =
+                    &schema(schema_of(topic).expect("a JSON topic"), Columns::PAPER)["properties"];
                 assert!(
                     props.get(field).is_some(),
                     "{id}: {topic} has no field {field}"

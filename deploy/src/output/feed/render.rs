@@ -1,5 +1,5 @@
-//! Draws a `/scene` message as the Foxglove 3D panel shows it from above (every entity
-//! lies in the z = 0 plane): what `teleop export --snapshot` writes, and the picture of the
+//! Draws a `/scene` message as the Foxglove 3D panel shows it: from above when every entity
+//! lies in the z = 0 plane (the paper's arm), from the side otherwise: what `teleop export --snapshot` writes, and the picture of the
 //! scene in docs/live-view.md ("Recordings").
 
 use crate::output::plot::{Arm, Dash, Line, Panel, PosePanel};
@@ -18,9 +18,98 @@ fn rgb(c: Option<&Color>) -> RGBColor {
     RGBColor(mix(c.r), mix(c.g), mix(c.b))
 }
 
+/// Whether every point of the scene lies in the z = 0 plane (the paper's arm): then it is
+/// drawn from above, otherwise from the side (x across, z up).
+pub fn flat(u: &SceneUpdate) -> bool {
+    u.entities.iter().all(|e| {
+        e.lines.iter().all(|l| l.points.iter().all(|p| p.z == 0.0))
+            && e.cubes.iter().all(|c| {
+                c.pose
+                    .as_ref()
+                    .is_none_or(|p| p.position.is_none_or(|v| v.z == 0.0))
+            })
+    })
+}
+
+/// The 12 edges of a cube primitive, in the base frame.
+fn cube_edges(c: &foxglove::messages::CubePrimitive) -> Option<Vec<[nalgebra::Vector3<f64>; 2]>> {
+    let (p, s) = (c.pose.as_ref()?, c.size?);
+    let v = p.position?;
+    let o = p.orientation?;
+    let r =
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o.w, o.x, o.y, o.z));
+    let centre = nalgebra::Vector3::new(v.x, v.y, v.z);
+    let corner = |i: usize| {
+        let sign = |b: usize| if i >> b & 1 == 1 { 0.5 } else { -0.5 };
+        centre + r * nalgebra::Vector3::new(sign(0) * s.x, sign(1) * s.y, sign(2) * s.z)
+    };
+    let mut edges = Vec::new();
+    for i in 0..8 {
+        for b in 0..3 {
+            if i >> b & 1 == 0 {
+                edges.push([corner(i), corner(i | 1 << b)]);
+            }
+        }
+    }
+    Some(edges)
+}
+
 /// The scene's entities: arms (a line strip with a sphere at each joint) as arms, other
-/// lines (the paths) as lines, cubes (the wall) as their outline.
+/// lines (the paths) as lines, cubes (the wall) as their outline. A flat scene ([`flat`])
+/// from above; one in space from the side, seen along +y (x across, z up).
 pub fn scene_panel(u: &SceneUpdate, title: &str) -> Panel {
+    if flat(u) {
+        flat_panel(u, title)
+    } else {
+        side_panel(u, title)
+    }
+}
+
+fn side_panel(u: &SceneUpdate, title: &str) -> Panel {
+    let mut arms = Vec::new();
+    let mut lines = Vec::new();
+    for e in &u.entities {
+        for l in &e.lines {
+            let pts: Vec<(f64, f64)> = l.points.iter().map(|p| (p.x, p.z)).collect();
+            if e.spheres.is_empty() {
+                lines.push(Line::new(
+                    e.id.clone(),
+                    rgb(l.color.as_ref()),
+                    Dash::Solid,
+                    pts,
+                ));
+            } else {
+                arms.push(Arm {
+                    label: e.id.clone(),
+                    color: rgb(l.color.as_ref()),
+                    joints: pts,
+                });
+            }
+        }
+        for c in &e.cubes {
+            for (k, [a, b]) in cube_edges(c).into_iter().flatten().enumerate() {
+                let label = if k == 0 { e.id.clone() } else { String::new() };
+                lines.push(
+                    Line::new(
+                        label,
+                        rgb(c.color.as_ref()),
+                        Dash::Solid,
+                        vec![(a.x, a.z), (b.x, b.z)],
+                    )
+                    .width(3),
+                );
+            }
+        }
+    }
+    Panel::Poses(PosePanel {
+        title: title.into(),
+        arms,
+        lines,
+        axes: ["x", "z"],
+    })
+}
+
+fn flat_panel(u: &SceneUpdate, title: &str) -> Panel {
     let mut arms = Vec::new();
     let mut lines = Vec::new();
     for e in &u.entities {
@@ -66,6 +155,7 @@ pub fn scene_panel(u: &SceneUpdate, title: &str) -> Panel {
         title: title.into(),
         arms,
         lines,
+        axes: ["x", "y"],
     })
 }
 
@@ -74,7 +164,14 @@ pub fn save_scene(u: &SceneUpdate, t_s: f64, path: &std::path::Path) -> anyhow::
     let stem = path.with_extension("");
     let fig = crate::output::plot::Figure::single(scene_panel(
         u,
-        &format!("/scene at t = {t_s:.3} s (from above): master blue, slave red"),
+        &format!(
+            "/scene at t = {t_s:.3} s ({}): master blue, slave red",
+            if flat(u) {
+                "from above"
+            } else {
+                "from the side, along +y"
+            }
+        ),
     ));
     let written = fig
         .save(

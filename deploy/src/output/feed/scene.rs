@@ -3,7 +3,8 @@
 
 use super::*;
 
-/// The frame every entity is in: the arms' common base at the origin, x right, y up.
+/// The frame every entity is in: the arms' common base at the origin (the paper's arm: x
+/// right, y up; an arm from URDF: its base link's axes).
 pub const FRAME: &str = "world";
 
 pub(super) const LINK_THICKNESS: f64 = 0.06;
@@ -35,30 +36,39 @@ pub(super) const WALL: Color = Color {
     a: 0.8,
 };
 
-/// Base, elbow and end effector of a two-link arm at `q`.
-pub(super) fn arm_points((l1, le): (f64, f64), q: [f64; 2]) -> [Point3; 3] {
-    let elbow = (l1 * q[0].cos(), l1 * q[0].sin());
-    let tip = (
-        elbow.0 + le * (q[0] + q[1]).cos(),
-        elbow.1 + le * (q[0] + q[1]).sin(),
+/// Side of the square of plane drawn for a wall in space, m, and its thickness behind
+/// the surface.
+pub(super) const PLANE_SIZE: f64 = 1.0;
+
+pub(super) const PLANE_DEPTH: f64 = 0.02;
+
+/// A wall in space: a square slab [`PLANE_SIZE`] wide centred on `at` (a point of the
+/// plane), its material [`PLANE_DEPTH`] deep behind the surface (against the `normal`,
+/// which points to free space); the cube's z axis along the normal.
+pub(super) fn plane_slab(at: [f64; 3], normal: [f64; 3]) -> CubePrimitive {
+    let n = nalgebra::Vector3::from(normal).normalize();
+    let r = nalgebra::UnitQuaternion::rotation_between(&nalgebra::Vector3::z(), &n).unwrap_or_else(
+        || {
+            nalgebra::UnitQuaternion::from_axis_angle(
+                &nalgebra::Vector3::x_axis(),
+                std::f64::consts::PI,
+            )
+        },
     );
-    [
-        Point3 {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-        },
-        Point3 {
-            x: elbow.0,
-            y: elbow.1,
-            z: 0.0,
-        },
-        Point3 {
-            x: tip.0,
-            y: tip.1,
-            z: 0.0,
-        },
-    ]
+    let c = nalgebra::Vector3::from(at) - n * (0.5 * PLANE_DEPTH);
+    CubePrimitive {
+        pose: Some(Pose {
+            position: Some(v3(c.x, c.y, c.z)),
+            orientation: Some(Quaternion {
+                x: r.i,
+                y: r.j,
+                z: r.k,
+                w: r.w,
+            }),
+        }),
+        size: Some(v3(PLANE_SIZE, PLANE_SIZE, PLANE_DEPTH)),
+        color: Some(WALL),
+    }
 }
 
 /// A line through `points`, `thickness` m wide.

@@ -65,8 +65,8 @@ pub(super) fn draw_poses<DB: DrawingBackend>(
     let fmt = |v: &f64| num_label(*v);
     chart
         .configure_mesh()
-        .x_desc("x [m]")
-        .y_desc("y [m]")
+        .x_desc(format!("{} [m]", p.axes[0]))
+        .y_desc(format!("{} [m]", p.axes[1]))
         .x_label_formatter(&fmt)
         .y_label_formatter(&fmt)
         .label_style((FAMILY, 14))
