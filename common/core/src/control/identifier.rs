@@ -73,6 +73,19 @@ where
     prev: Option<(JVec<N>, JVec<N>, JVec<N>)>,
 }
 
+/// What one observation gives the controllers: `YᵀY` and `Yᵀy` of the step's regressor
+/// `Y` and torque `y` (the identifier's filters take the same products).
+#[derive(Debug, Clone)]
+pub(super) struct Observed<P: Dim>
+where
+    DefaultAllocator: Allocator<P, P> + Allocator<P>,
+{
+    /// `YᵀY`, P×P.
+    pub yty: OMatrix<f64, P, P>,
+    /// `Yᵀy`.
+    pub ytau: PVec<P>,
+}
+
 impl<N: Dim, P: Dim> Identifier<N, P>
 where
     DefaultAllocator: ArmDims<N, P>,
@@ -106,7 +119,7 @@ where
         model: &M,
         inp: &Input<'_, N>,
         tau_prev: Option<&JVec<N>>,
-    ) -> Option<(Reg<N, P>, JVec<N>)>
+    ) -> Option<Observed<P>>
     where
         M: RobotModel<N = N, P = P>,
     {
@@ -161,11 +174,14 @@ where
                 Some((w, y))
             }
         };
-        if let Some((y, tau)) = &pair {
-            self.p = &self.p * self.pr_decay + y.tr_mul(y) * self.pr_gain;
-            self.r = &self.r * self.pr_decay + y.tr_mul(tau) * self.pr_gain;
-        }
-        pair
+        let (decay, gain) = (self.pr_decay, self.pr_gain);
+        pair.map(|(y, tau)| {
+            let (yty, ytau) = (y.tr_mul(&y), y.tr_mul(&tau));
+            // P ← P·decay + YᵀY·gain, in place (the same operations, element by element).
+            self.p.zip_apply(&yty, |a, b| *a = *a * decay + b * gain);
+            self.r.zip_apply(&ytau, |a, b| *a = *a * decay + b * gain);
+            Observed { yty, ytau }
+        })
     }
 }
 

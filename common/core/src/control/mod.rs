@@ -52,6 +52,56 @@ where
     }
 }
 
+/// θ̂ over one step of an adaptive law whose linear part is stepped implicitly: the θ̂'
+/// of `(I + dt·c·D·S) θ̂' = θ̂ + dt·D·r`, `D = diag(d)` (the adaptation gains Γ, or Γ⁻¹),
+/// `S` symmetric positive semi-definite (`None`: zero); `None` if no finite solution.
+///
+/// For an arm sized at run time (from URDF, tens of parameters, where this solve is most of
+/// the step) with every `d_i` finite and positive, the same system times `D⁻¹`,
+/// `(D⁻¹ + dt·c·S) θ̂' = D⁻¹θ̂ + dt·r`, symmetric positive definite, by Cholesky (half the
+/// work of elimination). The paper's fixed-size arm, or a zero gain (that parameter held),
+/// keeps the elimination with pivoting of `I + dt·c·D·S` (the paper's logs byte for byte).
+fn implicit_step<P: Dim>(
+    theta: &PVec<P>,
+    d: &PVec<P>,
+    s: Option<OMatrix<f64, P, P>>,
+    c: f64,
+    r: &PVec<P>,
+    dt: f64,
+) -> Option<PVec<P>>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<P, P> + nalgebra::allocator::Allocator<P>,
+{
+    let p = theta.shape_generic().0;
+    let symmetric = P::try_to_usize().is_none()
+        && d.iter()
+            .all(|v| v.is_finite() && *v > 0.0 && (1.0 / v).is_finite());
+    let th = if symmetric {
+        let inv_d = d.map(|v| 1.0 / v);
+        let mut m = match s {
+            Some(mut s) => {
+                s *= dt * c;
+                s
+            }
+            None => OMatrix::zeros_generic(p, p),
+        };
+        for (i, v) in inv_d.iter().enumerate() {
+            m[(i, i)] += v;
+        }
+        let b = theta.component_mul(&inv_d) + r * dt;
+        nalgebra::Cholesky::new(m).map(|ch| ch.solve(&b))
+    } else {
+        let mut a = OMatrix::identity_generic(p, p);
+        if let Some(mut s) = s {
+            scale_rows(&mut s, d);
+            a += s * (dt * c);
+        }
+        let b = theta + r.component_mul(d) * dt;
+        crate::linalg::solve(&a, &b)
+    };
+    th.filter(|t| t.iter().all(|v| v.is_finite()))
+}
+
 /// One side's bilateral controller with its estimate θ̂ and adaptive-law state, for an arm
 /// of `N` joints and `P` parameters.
 #[derive(Debug, Clone)]
@@ -167,18 +217,13 @@ where
                 let sc = &de + &le;
                 let g = ybar.tr_mul(&sc);
                 let gamma = c.cac_gamma.vector(p);
-                let (mut a, mut b) = (OMatrix::identity_generic(p, p), self.theta.clone());
                 let mut rhs = g;
-                if let Some((y, yt)) = &pair {
-                    // diag(Γ)·YᵀY as a row scaling (what the product computes, without a
-                    // dense P×P×P product).
-                    let mut g_yty = y.tr_mul(y);
-                    scale_rows(&mut g_yty, &gamma);
-                    a += g_yty * (dt * c.cac_kappa);
-                    rhs += y.tr_mul(yt) * c.cac_kappa;
+                if let Some(o) = &pair {
+                    rhs += &o.ytau * c.cac_kappa;
                 }
-                b += rhs.component_mul(&gamma) * dt;
-                if let Some(th) = crate::linalg::solve(&a, &b) {
+                // diag(Γ)·YᵀY as a row scaling of YᵀY (no dense P×P×P product).
+                let yty = pair.map(|o| o.yty);
+                if let Some(th) = implicit_step(&self.theta, &gamma, yty, c.cac_kappa, &rhs, dt) {
                     self.theta = th;
                 }
             }
@@ -196,8 +241,8 @@ where
                     1.0 / (self.gamma_decaying[i] + a_cfg.gamma_b.get(i))
                 });
                 self.gamma_decaying.component_mul_assign(&self.gamma_decay);
-                let (yty, ytau) = match &pair {
-                    Some((y, yt)) => (y.tr_mul(y), y.tr_mul(yt)),
+                let (yty, ytau) = match pair {
+                    Some(o) => (o.yty, o.ytau),
                     None => (OMatrix::zeros_generic(p, p), PVec::zeros_generic(p, U1)),
                 };
                 // ξ1 of eq. (15). With N < P joints YᵀY is rank ≤ N, so λmin = 0 exactly.
@@ -210,15 +255,12 @@ where
                 let xi = xi1 + a_cfg.xi2;
                 // Eq. (14) with z = R − Pθ̂ and ε = y − Yθ̂ is linear in θ̂ and stiff for
                 // large ξ2·P: step the linear part implicitly (one P×P solve), the gradient
-                // term explicitly. I + dt Γ⁻¹ S with S ⪰ 0 is never singular.
-                // Γ⁻¹·S as a row scaling (what the product with diag(Γ⁻¹) computes, without
-                // a dense P×P×P product).
-                let mut s_scaled = &self.ident.p * xi + yty * xi1;
-                scale_rows(&mut s_scaled, &inv_gamma);
-                let a = OMatrix::identity_generic(p, p) + s_scaled * dt;
+                // term explicitly. I + dt Γ⁻¹ S with S ⪰ 0 is never singular
+                // ([`implicit_step`]: Γ⁻¹·S as a row scaling, or the symmetric form).
                 let rhs = g + &self.ident.r * xi + ytau * xi1;
-                let b = &self.theta + rhs.component_mul(&inv_gamma) * dt;
-                if let Some(th) = crate::linalg::solve(&a, &b) {
+                let s_mat = &self.ident.p * xi + yty * xi1;
+                if let Some(th) = implicit_step(&self.theta, &inv_gamma, Some(s_mat), 1.0, &rhs, dt)
+                {
                     self.theta = th;
                 }
             }
@@ -256,5 +298,65 @@ where
         model
             .regressor(inp.q, inp.dq, &eb.component_mul(l), &deb.component_mul(l))
             .tr_mul(&sb)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+
+    /// A symmetric positive semi-definite S = AᵀA of rank `rank`, a θ̂, an r and gains.
+    fn system(rank: usize, seed: u64) -> (DMatrix<f64>, DVector<f64>, DVector<f64>, DVector<f64>) {
+        let mut rng = crate::rng::Rng::new(seed);
+        let mut u = |lo: f64, hi: f64| lo + (hi - lo) * rng.uniform();
+        let a = DMatrix::from_fn(rank, 5, |_, _| u(-3.0, 3.0));
+        let theta = DVector::from_fn(5, |_, _| u(-1.0, 1.0));
+        let r = DVector::from_fn(5, |_, _| u(-10.0, 10.0));
+        let d = DVector::from_fn(5, |_, _| u(0.01, 20.0));
+        (a.tr_mul(&a) * 40.0, theta, r, d)
+    }
+
+    #[test]
+    fn the_symmetric_implicit_step_solves_the_system_the_elimination_solves() {
+        for (seed, rank) in [(1, 5), (2, 2), (3, 1), (4, 3)] {
+            let (s, theta, r, d) = system(rank, seed);
+            let fixed = |m: &DMatrix<f64>| SMatrix::<f64, 5, 5>::from_column_slice(m.as_slice());
+            let fv = |v: &DVector<f64>| SVector::<f64, 5>::from_column_slice(v.as_slice());
+            for (c, dt) in [(1.0, 1e-3), (7.5, 1e-3), (1.0, 0.5)] {
+                // The fixed-size arm: elimination; the run-time-sized: Cholesky.
+                let e = implicit_step(&fv(&theta), &fv(&d), Some(fixed(&s)), c, &fv(&r), dt)
+                    .expect("elimination");
+                let ch = implicit_step(&theta, &d, Some(s.clone()), c, &r, dt).expect("cholesky");
+                let scale = e.norm().max(1.0);
+                for i in 0..5 {
+                    assert!(
+                        (e[i] - ch[i]).abs() <= 1e-12 * scale,
+                        "seed {seed} c {c} dt {dt}: {} against {}",
+                        e[i],
+                        ch[i]
+                    );
+                }
+                // And it is the solution: (I + dt c D S) θ' = θ + dt D r.
+                let lhs = &ch + (DMatrix::from_diagonal(&d) * &s * &ch) * (dt * c);
+                let rhs = &theta + d.component_mul(&r) * dt;
+                assert!((lhs - rhs).norm() <= 1e-9 * scale);
+            }
+            // S = 0: θ' = θ + dt D r on both paths.
+            let none = implicit_step(&theta, &d, None, 1.0, &r, 1e-3).expect("none");
+            let want = &theta + d.component_mul(&r) * 1e-3;
+            assert!((none - want).norm() <= 1e-14);
+        }
+    }
+
+    #[test]
+    fn a_zero_gain_holds_its_parameter_on_the_elimination_path() {
+        let (s, theta, r, mut d) = system(5, 9);
+        d[2] = 0.0;
+        let th = implicit_step(&theta, &d, Some(s), 1.0, &r, 1e-3).expect("solved");
+        assert_eq!(th[2], theta[2]);
+        let (s, theta, r, mut d) = system(5, 10);
+        d[0] = f64::NAN;
+        assert!(implicit_step(&theta, &d, Some(s), 1.0, &r, 1e-3).is_none());
     }
 }

@@ -46,16 +46,26 @@ fn cross_force_bar_matrix(f: &Vector6<f64>) -> Matrix6<f64> {
 
 impl Chain {
     pub(crate) fn kinematics(&self, q: &DVector<f64>) -> Kinematics {
+        self.kinematics_of(q, true)
+    }
+
+    /// The frames and motion subspaces at `q`, and the bodies' inertias only if
+    /// `inertia` (the regressors and the tip need none: `Kinematics::inertia` is then
+    /// empty).
+    pub(crate) fn kinematics_of(&self, q: &DVector<f64>, inertia: bool) -> Kinematics {
         self.check_len("q", q);
         let n = self.dof();
         let mut x = Vec::with_capacity(n);
         let mut s = Vec::with_capacity(n);
-        let mut inertia = Vec::with_capacity(n);
+        let with_inertia = inertia;
+        let mut inertia = Vec::with_capacity(if with_inertia { n } else { 0 });
         let mut prev = Transform::identity();
         for (j, &qi) in self.joints.iter().zip(q.iter()) {
             let xi = prev.compose(&j.placement(qi));
             s.push(xi.motion_to_parent(&j.subspace()));
-            inertia.push(j.inertial.transformed(&xi).matrix());
+            if with_inertia {
+                inertia.push(j.inertial.transformed(&xi).matrix());
+            }
             x.push(xi);
             prev = xi;
         }
@@ -81,9 +91,19 @@ impl Chain {
         ddq: &DVector<f64>,
         gravity: &Vector3<f64>,
     ) -> DVector<f64> {
+        self.rnea_with(&self.kinematics(q), dq, ddq, gravity)
+    }
+
+    /// Newton–Euler over kinematics already computed (with inertias).
+    fn rnea_with(
+        &self,
+        k: &Kinematics,
+        dq: &DVector<f64>,
+        ddq: &DVector<f64>,
+        gravity: &Vector3<f64>,
+    ) -> DVector<f64> {
         self.check_len("q̇", dq);
         self.check_len("q̈", ddq);
-        let k = self.kinematics(q);
         let n = self.dof();
         let mut v = Vector6::zeros();
         // The base accelerates upwards instead of gravity pulling down.
@@ -129,7 +149,11 @@ impl Chain {
 
     /// Inertia matrix `M(q)` (composite rigid bodies), symmetric positive definite.
     pub fn mass_matrix(&self, q: &DVector<f64>) -> DMatrix<f64> {
-        let k = self.kinematics(q);
+        self.mass_matrix_with(&self.kinematics(q))
+    }
+
+    /// Composite rigid bodies over kinematics already computed (with inertias).
+    fn mass_matrix_with(&self, k: &Kinematics) -> DMatrix<f64> {
         let n = self.dof();
         let mut m = DMatrix::zeros(n, n);
         let mut ic = Matrix6::zeros();
@@ -185,26 +209,33 @@ impl Chain {
     ) -> Option<DVector<f64>> {
         self.check_len("τ", tau);
         let z = DVector::zeros(self.dof());
-        let rhs = tau - self.rnea(q, dq, &z, &self.gravity) - self.damping().component_mul(dq);
-        Cholesky::new(self.mass_matrix(q)).map(|ch| ch.solve(&rhs))
+        // One pass of kinematics for both (the same values as two).
+        let k = self.kinematics(q);
+        let rhs =
+            tau - self.rnea_with(&k, dq, &z, &self.gravity) - self.damping().component_mul(dq);
+        Cholesky::new(self.mass_matrix_with(&k)).map(|ch| ch.solve(&rhs))
     }
 
     /// The origin of every moving body's frame (its joint's), base to tip, in the base
     /// frame: what a drawing of the chain joins with straight links.
     pub fn joint_origins(&self, q: &DVector<f64>) -> Vec<Vector3<f64>> {
-        self.kinematics(q).x.iter().map(|x| x.translation).collect()
+        self.kinematics_of(q, false)
+            .x
+            .iter()
+            .map(|x| x.translation)
+            .collect()
     }
 
     /// The tip link's frame in the base frame (forward kinematics).
     pub fn tip_pose(&self, q: &DVector<f64>) -> Transform {
-        let k = self.kinematics(q);
+        let k = self.kinematics_of(q, false);
         k.x.last().map_or(self.tip, |x| x.compose(&self.tip))
     }
 
     /// The tip frame's geometric Jacobian in the base frame, 6×N, rows `[ṗ; ω]`: the
     /// velocity of the tip frame's origin, then the angular velocity, both in base axes.
     pub fn tip_jacobian(&self, q: &DVector<f64>) -> DMatrix<f64> {
-        let k = self.kinematics(q);
+        let k = self.kinematics_of(q, false);
         let p =
             k.x.last()
                 .map_or(self.tip, |x| x.compose(&self.tip))

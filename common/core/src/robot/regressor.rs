@@ -86,7 +86,7 @@ impl Chain {
         for (w, x) in [("q̇", dq), ("v", v), ("a", a)] {
             self.check_len(w, x);
         }
-        let k = self.kinematics(q);
+        let k = self.kinematics_of(q, false);
         let vel = Self::body_velocities(&k, dq);
         let mut w = Vector6::zeros();
         let mut alpha = join(&Vector3::zeros(), &(-self.gravity));
@@ -114,7 +114,7 @@ impl Chain {
     /// `Y_p(q, v)` with `Y_p θ = M(q) v` (for the filtered regressor, `v = q̇`).
     pub fn momentum_regressor(&self, q: &DVector<f64>, v: &DVector<f64>) -> DMatrix<f64> {
         self.check_len("v", v);
-        let k = self.kinematics(q);
+        let k = self.kinematics_of(q, false);
         let mut w = Vector6::zeros();
         let blocks: Vec<Block> = (0..self.dof())
             .map(|i| {
@@ -134,7 +134,7 @@ impl Chain {
     ) -> DMatrix<f64> {
         self.check_len("q̇", dq);
         self.check_len("v", v);
-        let k = self.kinematics(q);
+        let k = self.kinematics_of(q, false);
         let vel = Self::body_velocities(&k, dq);
         let sdot: Vec<Vector6<f64>> = (0..self.dof())
             .map(|i| cross_motion(&vel[i], &k.s[i]))
