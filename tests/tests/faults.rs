@@ -37,6 +37,66 @@ fn a_frozen_emulator_is_ridden_out_in_the_safe_behaviour() {
     assert!(end < 1.0, "the arms did not come back together: {end}°");
 }
 
+/// A host stall of the master shorter than the channel's delay: its catch-up (the late
+/// steps run back to back) travels as `States` batches, so none of it is superseded at its
+/// sender, and the emulator takes every one (bounds: a 0.2 s stop at ≥ 1 s of a 6 s run
+/// with 0.5 s each way; the stall's own length is the one fixed time here).
+#[test]
+fn a_stalled_sides_catch_up_reaches_the_emulator_whole() {
+    let _slot = realtime_slot();
+    let dir = out_dir("fault-stall-burst");
+    let run = RunArgs::new("paper-free", &["duration_s=6"], "realtime", &dir);
+    let mut emulator = run.emulator("emulator");
+    let mut master = run.side("master", &[]);
+    let mut slave = run.side("slave", &[]);
+    master.wait_for_run_time("master", 1.0, LIMIT);
+    master.signal("STOP");
+    std::thread::sleep(Duration::from_millis(200));
+    master.signal("CONT");
+    for p in [&mut emulator, &mut master, &mut slave] {
+        p.expect_success(LIMIT);
+    }
+    assert_no_panic(&[&emulator, &master, &slave]);
+    let m = json(&dir.join("master.json"));
+    let link = &m["link"];
+    println!("master link: {link}");
+    let missed = m["loop_stats"]["missed_deadlines"].as_u64().unwrap_or(0);
+    assert!(
+        missed >= 150,
+        "the stop did not stall the master's loop ({missed} missed)"
+    );
+    assert_eq!(
+        link["send_superseded"], 0,
+        "samples superseded at the sender: {link}"
+    );
+    assert!(
+        link["send_batched"].as_u64().unwrap_or(0) >= 100,
+        "the catch-up did not travel in batches: {link}"
+    );
+    let c = json(&dir.join("channel.json"));
+    let rx = &c["rx_from_master"];
+    let got = rx["accepted"].as_u64().unwrap_or(0) + rx["after_end"].as_u64().unwrap_or(0);
+    println!("the emulator took {got} of the master's 6000 samples: {rx}");
+    // Rejections would mean a batch was misread; what is neither taken nor rejected went
+    // missing between the put and the emulator (not this change's subject; printed).
+    for k in [
+        "stale",
+        "non_finite",
+        "undecodable",
+        "inconsistent",
+        "from_the_future",
+        "wrong_layout",
+    ] {
+        assert_eq!(rx[k], 0, "{k}: {rx}");
+    }
+    assert_eq!(
+        c["link"]["wrong_kind"].as_u64().unwrap_or(0),
+        0,
+        "{}",
+        c["link"]
+    );
+}
+
 #[test]
 fn a_killed_side_is_named_by_the_survivors_which_end_on_time() {
     let _slot = realtime_slot();

@@ -198,10 +198,19 @@ impl Inlet {
         let _ = self.wake.set(thread);
     }
 
-    /// Called by the network callback with a message's bytes and its arrival time.
+    /// Called by the network callback with a message's bytes and its arrival time. The
+    /// emulator's inlet ([`Handover::Fifo`]) also takes a realtime `States` batch (a side's
+    /// catch-up after a stall, `orders` = 0): each of its samples is judged as a `State`
+    /// arriving now, in order.
     pub fn offer(&self, bytes: &[u8], at_unix_ns: u64) {
         let s = match codec::decode(bytes) {
             Ok(Message::State(s)) => s,
+            Ok(Message::States(b)) if matches!(self.handover, Handover::Fifo(_)) => {
+                for s in b.samples {
+                    self.admit(s, at_unix_ns);
+                }
+                return;
+            }
             Ok(Message::Bound(b)) if self.handover == Handover::Newest => {
                 if self.bounds.force_push(b).is_some() {
                     inc(&self.bounds_dropped);
@@ -211,6 +220,11 @@ impl Inlet {
             Ok(_) => return inc(&self.rx.wrong_kind),
             Err(e) => return self.rx.count_rejection(&e),
         };
+        self.admit(s, at_unix_ns);
+    }
+
+    /// Judges one sample that arrived at `at_unix_ns` and hands it on if admitted.
+    fn admit(&self, s: StateSample, at_unix_ns: u64) {
         // What the sample is does not depend on when it came: another controller's layout
         // is counted as such even before the run's epoch is known.
         if s.port.layout() != self.layout || s.joints() != self.joints {
@@ -437,6 +451,40 @@ mod tests {
         let rx = inlet.rx.snapshot();
         assert_eq!((rx.wrong_layout, rx.accepted), (2, 0));
         assert_eq!(inlet.rx.before_start.load(Ordering::Relaxed), 0);
+    }
+
+    #[test]
+    fn the_emulator_takes_a_realtime_catch_up_batch_sample_by_sample() {
+        let batch = |first: u64, n: u64| {
+            codec::encode_states(&codec::States {
+                first,
+                t_s: first as f64 * DT,
+                layout: Layout::State,
+                joints: 2,
+                orders: 0,
+                samples: (first..first + n)
+                    .map(|k| StateSample::state(k, k as f64 * DT, [0.1; 2], [0.0; 2]))
+                    .collect(),
+            })
+            .expect("a batch")
+        };
+        let inlet = Inlet::new(DT, Layout::State, 2, Handover::Fifo(1000));
+        inlet.set_epoch(EPOCH);
+        inlet.offer(&bytes(99), at(1.0));
+        // 100..299 back to back after a stall, with one already taken (99) and one stale
+        // copy of the batch's last sample after it.
+        inlet.offer(&batch(98, 202), at(1.0));
+        inlet.offer(&bytes(299), at(1.0));
+        let seqs: Vec<u64> = std::iter::from_fn(|| inlet.take().map(|a| a.sample.seq)).collect();
+        assert_eq!(seqs, (99..300).collect::<Vec<u64>>());
+        let rx = inlet.rx.snapshot();
+        assert_eq!((rx.accepted, rx.stale), (201, 3));
+        // A side's own inlet takes no batch: counted as the wrong kind.
+        let side = Inlet::new(DT, Layout::State, 2, Handover::Newest);
+        side.set_epoch(EPOCH);
+        side.offer(&batch(100, 3), at(1.0));
+        assert!(side.take().is_none());
+        assert_eq!(side.rx.wrong_kind.load(Ordering::Relaxed), 1);
     }
 
     #[test]

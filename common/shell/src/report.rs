@@ -60,10 +60,17 @@ pub struct LinkStats {
     /// Realtime: samples that came before the run's epoch was known (dropped).
     #[serde(default)]
     pub before_start: u64,
-    /// Realtime: own samples dropped from the full send queue (64) before the publisher
+    /// Realtime: own samples dropped from the full send queue (4,096) before the publisher
     /// thread sent them (not sent).
     #[serde(default)]
     pub send_superseded: u64,
+    /// Realtime: `States` batches the publisher sent (a catch-up after a stall travels
+    /// as one message) and the samples in them; every other sample went as a `State`.
+    #[serde(default)]
+    pub send_batches: u64,
+    /// The samples in those batches.
+    #[serde(default)]
+    pub send_batched: u64,
     /// Realtime: puts that failed (not sent).
     #[serde(default)]
     pub put_errors: u64,

@@ -12,20 +12,26 @@ use teleop_common::msg::StateSample;
 use teleop_common::stats::Hist;
 use zenoh::pubsub::Publisher;
 
-/// Realtime: samples the publisher thread may fall behind by (64 ms at 1 kHz).
-const OUTBOX: usize = 64;
+/// Realtime: samples the publisher thread may fall behind by (4.096 s at 1 kHz: longer than
+/// any channel delay a sample could still be delivered within).
+const OUTBOX: usize = 4096;
 
 /// Realtime: the way out for the loop's samples. The Zenoh put runs on a thread of its own
 /// (it took up to 78 ms now and then on the loop thread, measured); the loop hands each
 /// sample over through a lock-free queue of [`OUTBOX`] samples and wakes the thread, which
-/// sends them in order. A publisher that falls further behind than that loses the oldest
-/// (counted), never the loop's time.
+/// sends what it finds: one sample as a `State`, several (the loop's catch-up after a host
+/// stall, run back to back faster than one put each) as `States` batches of consecutive
+/// samples (`orders` = 0), so a burst travels as one message. A publisher that falls
+/// further behind than the queue loses the oldest (counted), never the loop's time.
 pub(super) struct Outbox {
     slot: Arc<ArrayQueue<StateSample>>,
     done: Arc<AtomicBool>,
     pub(super) errors: Arc<AtomicU64>,
     /// Samples dropped from a full queue before the thread sent them (not sent).
     pub(super) superseded: u64,
+    /// `States` batches sent and the samples in them (the rest went as `State`s).
+    pub(super) batches: Arc<AtomicU64>,
+    pub(super) batched: Arc<AtomicU64>,
     thread: Option<std::thread::JoinHandle<Hist>>,
 }
 
@@ -34,23 +40,36 @@ impl Outbox {
         let slot = Arc::new(ArrayQueue::<StateSample>::new(OUTBOX));
         let done = Arc::new(AtomicBool::new(false));
         let errors = Arc::new(AtomicU64::new(0));
+        let (batches, batched) = (Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
         let (q, d, e) = (slot.clone(), done.clone(), errors.clone());
+        let (nb, ns) = (batches.clone(), batched.clone());
         let thread = std::thread::Builder::new()
             .name("publisher".into())
             .spawn(move || {
                 let mut put_time = Hist::new();
+                let mut burst: Vec<StateSample> = Vec::with_capacity(OUTBOX);
                 loop {
-                    while let Some(s) = q.pop() {
-                        let t0 = Instant::now();
-                        let sent = codec::encode_state(&s)
-                            .map_err(|e| ShellError::Internal(e.to_string()))
-                            .and_then(|b| put(&publisher, b));
-                        if let Err(err) = sent {
-                            if e.fetch_add(1, Ordering::Relaxed) == 0 {
-                                tracing::warn!(error = %err, "cannot publish (counted, not fatal)");
-                            }
+                    while !q.is_empty() {
+                        burst.clear();
+                        while let Some(s) = q.pop() {
+                            burst.push(s);
                         }
-                        put_time.record_ns(t0.elapsed().as_nanos() as u64);
+                        for part in runs(&burst) {
+                            let t0 = Instant::now();
+                            let sent = encode(part)
+                                .map_err(|e| ShellError::Internal(e.to_string()))
+                                .and_then(|b| put(&publisher, b));
+                            if let Err(err) = sent {
+                                if e.fetch_add(1, Ordering::Relaxed) == 0 {
+                                    tracing::warn!(error = %err, "cannot publish (counted, not fatal)");
+                                }
+                            }
+                            if part.len() > 1 {
+                                nb.fetch_add(1, Ordering::Relaxed);
+                                ns.fetch_add(part.len() as u64, Ordering::Relaxed);
+                            }
+                            put_time.record_ns(t0.elapsed().as_nanos() as u64);
+                        }
                     }
                     if d.load(Ordering::Acquire) {
                         return put_time;
@@ -67,6 +86,8 @@ impl Outbox {
             done,
             errors,
             superseded: 0,
+            batches,
+            batched,
             thread: Some(thread),
         })
     }
@@ -91,5 +112,84 @@ impl Outbox {
             }
             None => Hist::new(),
         }
+    }
+}
+
+/// `burst` cut into messages: runs of consecutive sequence numbers (a full queue drops the
+/// oldest, so a burst is consecutive but for that), each at most one `States` long.
+fn runs(burst: &[StateSample]) -> Vec<&[StateSample]> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for i in 1..=burst.len() {
+        let cut = i == burst.len()
+            || burst[i].seq != burst[i - 1].seq.wrapping_add(1)
+            || i - start
+                >= codec::max_samples(burst[start].port.layout(), burst[start].joints().max(1));
+        if cut {
+            out.push(&burst[start..i]);
+            start = i;
+        }
+    }
+    out
+}
+
+/// One sample as a `State`, consecutive ones as a realtime `States` (`orders` = 0).
+fn encode(part: &[StateSample]) -> Result<Vec<u8>, codec::CodecError> {
+    match part {
+        [one] => codec::encode_state(one),
+        _ => codec::encode_states(&codec::States {
+            first: part[0].seq,
+            t_s: part[0].t_s,
+            layout: part[0].port.layout(),
+            joints: part[0].joints(),
+            orders: 0,
+            samples: part.to_vec(),
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use teleop_common::msg::{Joints, Port};
+
+    fn sample(seq: u64) -> StateSample {
+        StateSample {
+            seq,
+            t_s: seq as f64 * 1e-3,
+            q: Joints::from_slice(&[0.1, 0.2]).expect("2 joints"),
+            dq: Joints::from_slice(&[0.0, 0.0]).expect("2 joints"),
+            port: Port::None,
+        }
+    }
+
+    #[test]
+    fn a_burst_goes_as_consecutive_batches_and_decodes_to_the_same_samples() {
+        let most = codec::max_samples(teleop_common::msg::Layout::State, 2);
+        // 3000 back to back, a gap (a full queue dropped the oldest), then 5 more.
+        let burst: Vec<StateSample> = (0..3000).chain(3100..3105).map(sample).collect();
+        let parts = runs(&burst);
+        let lens: Vec<usize> = parts.iter().map(|p| p.len()).collect();
+        assert_eq!(lens.iter().sum::<usize>(), burst.len());
+        assert!(lens.iter().all(|&l| l <= most), "{lens:?}");
+        assert_eq!(lens.len(), 3000usize.div_ceil(most) + 1, "{lens:?}");
+        let mut back = Vec::new();
+        for p in &parts {
+            match codec::decode(&encode(p).expect("encodes")).expect("decodes") {
+                codec::Message::States(b) => {
+                    assert_eq!(b.orders, 0);
+                    back.extend(b.samples);
+                }
+                other => panic!("expected States, got {other:?}"),
+            }
+        }
+        assert_eq!(back, burst);
+        // One sample alone is a plain State, as in steady running.
+        let one = [sample(7)];
+        assert!(matches!(
+            codec::decode(&encode(&one).expect("encodes")).expect("decodes"),
+            codec::Message::State(s) if s == one[0]
+        ));
+        assert!(runs(&[]).is_empty());
     }
 }

@@ -106,8 +106,11 @@ impl SideLoop {
         }
         let superseded = outbox.superseded;
         let errors = outbox.errors.load(Ordering::Relaxed);
+        let (batches, batched) = (outbox.batches.clone(), outbox.batched.clone());
         let put_time = outbox.finish();
         self.link.send_superseded += superseded;
+        self.link.send_batches += batches.load(Ordering::Relaxed);
+        self.link.send_batched += batched.load(Ordering::Relaxed);
         self.link.put_errors += errors;
         let mut stats = deadlines.stats(priority.is_ok());
         stats.put_us = put_time.quantiles_us();

@@ -191,6 +191,14 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
             println!("{l}");
         }
         println!("rx   {:<6}: {}", r.role.as_str(), rx_line(&r.rx, &r.link));
+        if r.link.send_batches > 0 {
+            println!(
+                "send {:<6}: {} catch-up samples sent in {} batches (after host stalls)",
+                r.role.as_str(),
+                r.link.send_batched,
+                r.link.send_batches
+            );
+        }
         if r.link.send_superseded + r.link.put_errors > 0 {
             println!(
                 "send {:<6}: {} samples dropped before the publisher sent them, {} puts failed",
