@@ -39,10 +39,11 @@ fn a_frozen_emulator_is_ridden_out_in_the_safe_behaviour() {
 
 /// A host stall of the master shorter than the channel's delay: its catch-up (the late
 /// steps run back to back) travels as `States` batches, so none of it is superseded at its
-/// sender, and the emulator takes every one (bounds: a 0.2 s stop at ≥ 1 s of a 6 s run
-/// with 0.5 s each way; the stall's own length is the one fixed time here).
+/// sender, the emulator takes every one and delays it from its stamp, and the slave gets
+/// them on time (bounds: a 0.2 s stop at ≥ 1 s of a 6 s run with 0.5 s each way; the
+/// stall's own length is the one fixed time here).
 #[test]
-fn a_stalled_sides_catch_up_reaches_the_emulator_whole() {
+fn a_stalled_sides_catch_up_reaches_the_other_side_whole_and_on_time() {
     let _slot = realtime_slot();
     let dir = out_dir("fault-stall-burst");
     let run = RunArgs::new("paper-free", &["duration_s=6"], "realtime", &dir);
@@ -94,6 +95,28 @@ fn a_stalled_sides_catch_up_reaches_the_emulator_whole() {
         0,
         "{}",
         c["link"]
+    );
+    // The delay runs from each sample's stamp: the stall's samples reach the slave on
+    // time, none late, and the slave's remote sample is never the stall's 0.2 s older than
+    // the delay (0.705 s at worst in 11 runs when the delay ran from arrival; 0.511 s at
+    // worst in 3 runs since: the bound leaves room for the host's own stalls).
+    let to_slave = &c["channel_to_slave"];
+    assert_eq!(to_slave["late"], 0, "{to_slave}");
+    let text = std::fs::read_to_string(dir.join("slave.csv")).expect("slave.csv");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let (it, itr) = (col("t"), col("tr"));
+    let oldest = lines
+        .map(|l| l.split(',').collect::<Vec<&str>>())
+        .filter_map(|r| Some((r[it].parse::<f64>().ok()?, r[itr].parse::<f64>().ok()?)))
+        .filter(|(t, tr)| *t >= 0.6 && tr.is_finite())
+        .map(|(t, tr)| t - tr)
+        .fold(0.0, f64::max);
+    println!("the slave's remote sample at most {oldest:.3} s old");
+    assert!(
+        oldest < 0.6,
+        "the stall reached the slave: a remote sample {oldest:.3} s old"
     );
 }
 

@@ -70,6 +70,12 @@ pub struct ChannelStats {
     /// Messages sent while the link was down (an outage of the schedule or a live change).
     #[serde(default)]
     pub outage: u64,
+    /// Messages that reached the channel more than [`LATE_NS`] after the time their delay
+    /// from their own time stamp gave them (the realtime emulator, after a sender's stall
+    /// longer than the delay): delivered on arrival, counted here. 0 in process and in
+    /// lockstep.
+    #[serde(default)]
+    pub late: u64,
     /// Achieved delay of the delivered messages.
     pub delay_ms: DelayStats,
     /// The achieved delay between changes of the configuration: one segment from the
@@ -105,6 +111,9 @@ enum Through {
     Including,
 }
 
+/// How far past its due time a message must reach the channel to count as `late`: 1 ms.
+pub const LATE_NS: u64 = 1_000_000;
+
 /// One direction of the channel carrying payloads of type `T`. See the module docs.
 #[derive(Debug)]
 pub struct Impairment<T> {
@@ -123,6 +132,10 @@ pub struct Impairment<T> {
     departures: u64,
     /// Fifo: `deliver_ns` of the last message queued.
     last_deliver_ns: u64,
+    /// The time stamp the last message without a rate limit departed at (stamps never go
+    /// back).
+    last_stamp_ns: u64,
+    late: u64,
     /// Link-down windows `[from, until)` in ns, in the order they were added.
     outages: Vec<(u64, u64)>,
     max_seq_delivered: Option<u64>,
@@ -165,6 +178,8 @@ impl<T> Impairment<T> {
             now_ns: 0,
             departures: 0,
             last_deliver_ns: 0,
+            last_stamp_ns: 0,
+            late: 0,
             outages: Vec::new(),
             max_seq_delivered: None,
             sent: 0,
@@ -325,23 +340,47 @@ impl<T> Impairment<T> {
 
     /// The sender hands message `seq` to the channel at `now_ns`.
     pub fn push(&mut self, now_ns: u64, seq: u64, payload: T) {
-        self.push_from(now_ns, now_ns, seq, payload);
+        self.enter(now_ns, now_ns, false, seq, payload);
     }
 
-    /// [`Impairment::push`] of a message that was sent at `origin_ns` (its own time stamp;
-    /// the realtime emulator pushes at arrival): an outage drops it by its origin, so the
-    /// samples sent in the window are lost however late they come.
+    /// [`Impairment::push`] of a message that was sent at `origin_ns` (its own time stamp)
+    /// and reached the channel at `now_ns` (the realtime emulator pushes at arrival). An
+    /// outage drops it by its origin, so the samples sent in the window are lost however
+    /// late they come. Without a rate limit its delay runs from its origin (never before
+    /// the previous message's), so a burst that arrives late after a sender's stall leaves
+    /// at the times its samples were stamped with, as in process; one that arrives after
+    /// that time is delivered on arrival (counted `late` beyond [`LATE_NS`]). A rate
+    /// limiter acts on arrivals.
     pub fn push_from(&mut self, now_ns: u64, origin_ns: u64, seq: u64, payload: T) {
+        self.enter(now_ns, origin_ns, true, seq, payload);
+    }
+
+    /// A push at `now_ns` of a message stamped `origin_ns`; `stamped`: its delay runs from
+    /// the stamp ([`Impairment::push_from`]), else from the push (time going backwards is
+    /// the latest time seen).
+    fn enter(&mut self, now_ns: u64, origin_ns: u64, stamped: bool, seq: u64, payload: T) {
         let now = self.advance(now_ns);
         self.sent += 1;
+        let unlimited = matches!(self.rate, RateLimiter::Unlimited);
+        let stamp = if unlimited && stamped {
+            origin_ns.min(now).max(self.last_stamp_ns)
+        } else {
+            now
+        };
         let msg = Msg {
             seq,
-            sent_ns: now,
+            sent_ns: stamp,
+            arrived_ns: now,
             cut: !self.outages.is_empty() && self.is_down(origin_ns),
             segment: self.segments.len().saturating_sub(1),
             payload,
         };
         self.run_slots(now, Through::Before);
+        if unlimited {
+            self.last_stamp_ns = stamp;
+            self.depart(stamp, msg);
+            return;
+        }
         let departing = match &mut self.rate {
             RateLimiter::Unlimited => Some(msg),
             RateLimiter::Drop {
@@ -448,6 +487,7 @@ impl<T> Impairment<T> {
             reordered: self.reordered,
             in_flight: self.queue.len() as u64 + u64::from(held),
             outage: self.outage,
+            late: self.late,
             delay_ms: self.delays.quantiles(1e-6),
             segments: self
                 .segments
@@ -518,6 +558,13 @@ impl<T> Impairment<T> {
         }
         let segment = msg.segment;
         let mut deliver_ns = at_ns.saturating_add(delay_ns);
+        if deliver_ns < msg.arrived_ns {
+            // It came after its time: on arrival.
+            if msg.arrived_ns - deliver_ns > LATE_NS {
+                self.late += 1;
+            }
+            deliver_ns = msg.arrived_ns;
+        }
         let flight = |deliver_ns| Flight {
             deliver_ns,
             seq: msg.seq,
@@ -660,6 +707,63 @@ mod tests {
                 path: "x.csv".into()
             }
         );
+    }
+
+    #[test]
+    fn a_late_burst_leaves_at_its_stamps_and_what_came_after_its_time_on_arrival() {
+        // 500 ms; a sender stalled from 1.000 s to 1.200 s sends its 200 samples then.
+        let mut ch = channel(&cfg("delay_ms = 500"), 1);
+        let mut out = Vec::new();
+        for k in 0..1000u64 {
+            ch.push_from(k * MS + MS / 10, k * MS, k, k);
+        }
+        for k in 1000..1200u64 {
+            ch.push_from(1200 * MS + (k - 1000) * 1000, k * MS, k, k);
+        }
+        for k in 1200..2000u64 {
+            ch.push_from(k * MS + MS / 10, k * MS, k, k);
+        }
+        // One stamped 1.9 s arriving at 2.6 s (after its 2.4 s): on arrival, late.
+        ch.poll(2400 * MS, &mut out);
+        ch.push_from(2600 * MS, 1900 * MS, 2000, 2000);
+        ch.poll(u64::MAX, &mut out);
+        assert_eq!(out.len(), 2001);
+        for d in &out[..2000] {
+            assert_eq!(
+                (d.sent_ns, d.deliver_ns),
+                (d.seq * MS, d.seq * MS + 500 * MS),
+                "{}",
+                d.seq
+            );
+        }
+        // Stamps never go back: the straggler leaves as stamped 1.999 s, on arrival.
+        let last = &out[2000];
+        assert_eq!((last.sent_ns, last.deliver_ns), (1999 * MS, 2600 * MS));
+        let s = ch.stats();
+        assert_eq!((s.late, s.delivered, s.delay_ms.max), (1, 2001, 601.0));
+        assert_stats_add_up(&s);
+        // In process (push = push_from at the stamp) nothing is ever late.
+        let mut sim = channel(&cfg("delay_ms = 500"), 1);
+        let ds = drive(&mut sim, 3000, MS);
+        assert!(ds.iter().all(|d| d.deliver_ns == d.sent_ns + 500 * MS));
+        assert_eq!(sim.stats().late, 0);
+    }
+
+    #[test]
+    fn a_rate_limit_acts_on_arrivals() {
+        let mut ch = channel(
+            &cfg("delay_ms = 100\nrate_hz = 10\nrate_mode = \"drop\""),
+            1,
+        );
+        let mut out = Vec::new();
+        // A burst of 200 samples stamped over 200 ms, all arriving within 1 ms.
+        for k in 0..200u64 {
+            ch.push_from(200 * MS + k * 5000, k * MS, k, k);
+        }
+        ch.poll(u64::MAX, &mut out);
+        assert_eq!(out.len(), 1);
+        assert_eq!((out[0].sent_ns, out[0].deliver_ns), (200 * MS, 300 * MS));
+        assert_eq!(ch.stats().dropped_rate, 199);
     }
 
     #[test]

@@ -13,6 +13,8 @@ use super::config::Order;
 pub(super) struct Msg<T> {
     pub(super) seq: u64,
     pub(super) sent_ns: u64,
+    /// When it reached the channel (its push); never delivered before.
+    pub(super) arrived_ns: u64,
     /// Pushed while the link was down (an outage): dropped when it departs.
     pub(super) cut: bool,
     /// The delay segment in force when it was pushed.
