@@ -215,6 +215,14 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
             );
         }
     }
+    for (name, hop) in [("master", &s.hop_from_master), ("slave", &s.hop_from_slave)] {
+        if let Some(h) = hop {
+            println!(
+                "hop  {name:<6} → emulator: sent {} = accepted {} + rejected {} + after the end {} + superseded at the sender {} + missing in transit {}",
+                h.sent, h.accepted, h.rejected, h.after_end, h.superseded_at_sender, h.missing_in_transit
+            );
+        }
+    }
     for (name, rx) in [
         ("from master", &s.emulator.rx_from_master),
         ("from slave", &s.emulator.rx_from_slave),
