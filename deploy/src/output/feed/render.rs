@@ -58,19 +58,13 @@ fn cube_edges(c: &foxglove::messages::CubePrimitive) -> Option<Vec<[nalgebra::Ve
 /// lines (the paths) as lines, cubes (the wall) as their outline. A flat scene ([`flat`])
 /// from above; one in space from the side, seen along +y (x across, z up).
 pub fn scene_panel(u: &SceneUpdate, title: &str) -> Panel {
-    if flat(u) {
-        flat_panel(u, title)
-    } else {
-        side_panel(u, title)
-    }
-}
-
-fn side_panel(u: &SceneUpdate, title: &str) -> Panel {
+    let flat = flat(u);
+    let at = |x: f64, y: f64, z: f64| if flat { (x, y) } else { (x, z) };
     let mut arms = Vec::new();
     let mut lines = Vec::new();
     for e in &u.entities {
         for l in &e.lines {
-            let pts: Vec<(f64, f64)> = l.points.iter().map(|p| (p.x, p.z)).collect();
+            let pts: Vec<(f64, f64)> = l.points.iter().map(|p| at(p.x, p.y, p.z)).collect();
             if e.spheres.is_empty() {
                 lines.push(Line::new(
                     e.id.clone(),
@@ -87,75 +81,36 @@ fn side_panel(u: &SceneUpdate, title: &str) -> Panel {
             }
         }
         for c in &e.cubes {
-            for (k, [a, b]) in cube_edges(c).into_iter().flatten().enumerate() {
-                let label = if k == 0 { e.id.clone() } else { String::new() };
-                lines.push(
-                    Line::new(
-                        label,
-                        rgb(c.color.as_ref()),
-                        Dash::Solid,
-                        vec![(a.x, a.z), (b.x, b.z)],
-                    )
-                    .width(3),
+            // From above, the paper's wall: its footprint; in space, its 12 edges.
+            let outlines: Vec<Vec<(f64, f64)>> = if flat {
+                let (Some(p), Some(s)) = (c.pose.as_ref().and_then(|p| p.position), c.size) else {
+                    continue;
+                };
+                let (x0, x1, y0, y1) = (
+                    p.x - s.x / 2.0,
+                    p.x + s.x / 2.0,
+                    p.y - s.y / 2.0,
+                    p.y + s.y / 2.0,
                 );
-            }
-        }
-    }
-    Panel::Poses(PosePanel {
-        title: title.into(),
-        arms,
-        lines,
-        axes: ["x", "z"],
-    })
-}
-
-fn flat_panel(u: &SceneUpdate, title: &str) -> Panel {
-    let mut arms = Vec::new();
-    let mut lines = Vec::new();
-    for e in &u.entities {
-        for l in &e.lines {
-            let pts: Vec<(f64, f64)> = l.points.iter().map(|p| (p.x, p.y)).collect();
-            if e.spheres.is_empty() {
-                lines.push(Line::new(
-                    e.id.clone(),
-                    rgb(l.color.as_ref()),
-                    Dash::Solid,
-                    pts,
-                ));
+                vec![vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)]]
             } else {
-                arms.push(Arm {
-                    label: e.id.clone(),
-                    color: rgb(l.color.as_ref()),
-                    joints: pts,
-                });
-            }
-        }
-        for c in &e.cubes {
-            let (Some(p), Some(s)) = (c.pose.as_ref().and_then(|p| p.position), c.size) else {
-                continue;
+                cube_edges(c)
+                    .into_iter()
+                    .flatten()
+                    .map(|[a, b]| vec![at(a.x, a.y, a.z), at(b.x, b.y, b.z)])
+                    .collect()
             };
-            let (x0, x1, y0, y1) = (
-                p.x - s.x / 2.0,
-                p.x + s.x / 2.0,
-                p.y - s.y / 2.0,
-                p.y + s.y / 2.0,
-            );
-            lines.push(
-                Line::new(
-                    e.id.clone(),
-                    rgb(c.color.as_ref()),
-                    Dash::Solid,
-                    vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)],
-                )
-                .width(3),
-            );
+            for (k, pts) in outlines.into_iter().enumerate() {
+                let label = if k == 0 { e.id.clone() } else { String::new() };
+                lines.push(Line::new(label, rgb(c.color.as_ref()), Dash::Solid, pts).width(3));
+            }
         }
     }
     Panel::Poses(PosePanel {
         title: title.into(),
         arms,
         lines,
-        axes: ["x", "y"],
+        axes: if flat { ["x", "y"] } else { ["x", "z"] },
     })
 }
 
