@@ -26,6 +26,7 @@ pub mod args;
 pub mod clock;
 pub mod clocksync;
 pub mod deadlines;
+pub mod hop;
 pub mod ingress;
 pub mod process;
 pub mod progress;
@@ -37,6 +38,7 @@ pub mod session;
 pub mod shutdown;
 pub mod side;
 pub mod transport;
+mod validity;
 
 use std::path::PathBuf;
 

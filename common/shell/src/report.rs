@@ -7,6 +7,8 @@
 //!   emulator's channel statistics, and the distributed extras (loop statistics, receive
 //!   counters, safe-mode counts, end-to-end delays).
 
+pub use crate::hop::HopAccount;
+use crate::validity::validity;
 use crate::ShellError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -339,55 +341,6 @@ pub struct RunSummary {
     pub hop_from_slave: Option<HopAccount>,
 }
 
-/// A realtime side's samples on their hop to the emulator, every one accounted for:
-/// `sent = superseded_at_sender + accepted + rejected + after_end + missing_in_transit`.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct HopAccount {
-    /// Samples the side's loop produced (one per step it ran).
-    pub sent: u64,
-    /// Dropped from the side's full send queue before its publisher sent them.
-    pub superseded_at_sender: u64,
-    /// Taken into the channel by the emulator.
-    pub accepted: u64,
-    /// Refused by the emulator's checks (stale, non-finite, undecodable, inconsistent,
-    /// from the future, of the wrong layout).
-    pub rejected: u64,
-    /// Reached the emulator after the run's end.
-    pub after_end: u64,
-    /// Never reached the emulator: lost between the side's put and the emulator's
-    /// subscriber (a failed put, a transport queue dropping under load), what is left.
-    pub missing_in_transit: u64,
-}
-
-impl HopAccount {
-    /// The account of `side`'s samples by what the emulator received from it (`rx`).
-    pub fn of(side: &SideReport, rx: &RxStats) -> Self {
-        Self::new(side.steps, side.link.send_superseded, rx)
-    }
-
-    /// The account of `sent` samples, `superseded_at_sender` of them dropped at the sender,
-    /// by what the emulator received (`rx`).
-    pub fn new(sent: u64, superseded_at_sender: u64, rx: &RxStats) -> Self {
-        let rejected = rx.stale
-            + rx.non_finite
-            + rx.undecodable
-            + rx.inconsistent
-            + rx.from_the_future
-            + rx.wrong_layout;
-        let mut a = Self {
-            sent,
-            superseded_at_sender,
-            accepted: rx.accepted,
-            rejected,
-            after_end: rx.after_end,
-            missing_in_transit: 0,
-        };
-        let accounted = a.superseded_at_sender + a.accepted + a.rejected + a.after_end;
-        a.missing_in_transit = a.sent.saturating_sub(accounted);
-        a
-    }
-}
-
 /// The scenario's fingerprint as the reports write it (16 hex digits).
 pub fn fingerprint_hex(scn: &Scenario) -> String {
     format!("{:016x}", teleop_common::codec::fingerprint(&scn.to_toml()))
@@ -505,68 +458,6 @@ fn stream_metrics(
     Ok((acc.finish(), acc.rows()))
 }
 
-/// Why a distributed run is incomplete, and how many rows from the start are valid.
-fn validity(
-    scn: &Scenario,
-    master: &SideReport,
-    slave: &SideReport,
-    emulator: &EmulatorReport,
-) -> (Option<String>, u64) {
-    let planned = scn.steps();
-    let mut why: Vec<String> = Vec::new();
-    let mut rows = master.steps.min(slave.steps).min(planned);
-    for r in [master, slave] {
-        let name = r.role.as_str();
-        if let Some(e) = &r.ended_early {
-            why.push(format!("the {name} {e}"));
-        } else if r.interrupted {
-            why.push(format!(
-                "the {name} was interrupted at t = {:.3} s",
-                r.steps as f64 * scn.dt_s
-            ));
-        } else if r.steps < planned {
-            why.push(format!(
-                "the {name} stopped at step {} of {planned}",
-                r.steps
-            ));
-        }
-        if let Some(since) = r.safe.as_ref().and_then(|s| s.in_safe_at_end_since_s) {
-            let (reason, valid) = teleop_common::summary::safe_end(r.role, since, scn.dt_s);
-            why.push(reason);
-            rows = rows.min(valid);
-        }
-        for d in r
-            .lost
-            .iter()
-            .filter(|d| d.who == Participant::Emulator && emulator.interrupted)
-        {
-            why.push(format!(
-                "the {name} saw the {} leave at t = {:.3} s",
-                d.who.as_str(),
-                d.at_s
-            ));
-        }
-    }
-    if emulator.interrupted {
-        why.push("the emulator was interrupted".into());
-    }
-    // A side that ran every step leaves at the end: that is no loss.
-    let finished = |who: Participant| {
-        [master, slave].iter().any(|r| {
-            Participant::from(r.role) == who && r.steps >= planned && r.ended_early.is_none()
-        })
-    };
-    for d in emulator.lost.iter().filter(|d| !finished(d.who)) {
-        why.push(format!(
-            "the emulator saw the {} leave at t = {:.3} s",
-            d.who.as_str(),
-            d.at_s
-        ));
-    }
-    why.dedup();
-    ((!why.is_empty()).then(|| why.join("; ")), rows)
-}
-
 /// Reads the three processes' outputs in `dir` and writes `summary.json` and
 /// `scenario.toml` there.
 pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
@@ -661,34 +552,4 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
         }
     })?;
     Ok(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn every_sample_on_the_hop_is_accounted_for_once() {
-        let rx = RxStats {
-            accepted: 59_800,
-            stale: 3,
-            undecodable: 1,
-            from_the_future: 2,
-            after_end: 1,
-            ..RxStats::default()
-        };
-        let a = HopAccount::new(60_000, 10, &rx);
-        assert_eq!((a.rejected, a.missing_in_transit), (6, 183));
-        assert_eq!(
-            a.sent,
-            a.superseded_at_sender + a.accepted + a.rejected + a.after_end + a.missing_in_transit
-        );
-        // More arrivals than sent (copies of delivered samples, stale): nothing missing.
-        let flood = RxStats {
-            accepted: 100,
-            stale: 5_000,
-            ..RxStats::default()
-        };
-        assert_eq!(HopAccount::new(100, 0, &flood).missing_in_transit, 0);
-    }
 }
