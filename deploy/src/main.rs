@@ -64,6 +64,10 @@ enum Cmd {
     /// Write a CA, one certificate per identity and the matching Zenoh configurations, for
     /// mutual-TLS runs (across hosts, through zenohd).
     Certs(creds::CertsArgs),
+    /// Run a Zenoh router from a zenohd configuration (`teleop certs --router`'s
+    /// router.json5, deploy/zenoh/router*.json5), built from teleop's zenoh and its fixed
+    /// TLS link: the router for runs across hosts, nothing else to install.
+    Router(commands::router::RouterArgs),
 }
 
 fn main() -> ExitCode {
@@ -102,5 +106,6 @@ fn run() -> Result<()> {
         Some(Cmd::Impair(a)) => impair::run(a),
         Some(Cmd::Creds(a)) => creds::run_creds(a),
         Some(Cmd::Certs(a)) => creds::run_certs(a),
+        Some(Cmd::Router(a)) => commands::router::run(a),
     }
 }

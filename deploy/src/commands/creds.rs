@@ -114,9 +114,11 @@ fn print_kit(dir: &Path, kit: &Kit) {
 /// Names a certificate is issued for, besides the identities.
 const ROUTER_CERT: &str = "router";
 
-/// Writes `ca.pem`, `ca-key.pem` and `<name>.pem`, `<name>-key.pem` for every identity and
-/// the router into `dir` (0600 each). The listeners' certificates (emulator, router) are
-/// valid for localhost, 127.0.0.1, ::1 and `hosts`.
+/// Writes `ca.pem` and `<name>.pem`, `<name>-key.pem` for every identity and the router into
+/// `dir` (0600 each). The listeners' certificates (emulator, router) are valid for
+/// localhost, 127.0.0.1, ::1 and `hosts`. The CA's private key signs them all here and is
+/// never written: whoever is handed the directory can use the identities in it, not mint
+/// new ones (a new host or identity is a new kit).
 pub fn make_certs(dir: &Path, hosts: &[String]) -> Result<()> {
     use rcgen::{
         BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer,
@@ -135,7 +137,6 @@ pub fn make_certs(dir: &Path, hosts: &[String]) -> Result<()> {
     let ca_cert = ca.self_signed(&ca_key).context("signing the CA")?;
     let files = CertFiles { dir: dir.into() };
     write_private(&files.ca(), &ca_cert.pem())?;
-    write_private(&dir.join("ca-key.pem"), &ca_key.serialize_pem())?;
     let issuer = Issuer::new(ca, ca_key);
     let names = IDENTITIES
         .iter()
@@ -168,4 +169,36 @@ pub fn make_certs(dir: &Path, hosts: &[String]) -> Result<()> {
         write_private(&files.key(name), &key.serialize_pem())?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A TLS kit holds the CA's certificate and one certificate and key per identity and
+    /// the router, and nothing that can sign another: no CA private key.
+    #[test]
+    fn a_tls_kit_holds_no_key_that_can_mint_identities() {
+        let dir = std::env::temp_dir().join(format!("teleop-certs-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        private_dir(&dir).expect("dir");
+        make_certs(&dir, &["h1".to_string()]).expect("certs");
+        let mut names: Vec<String> = std::fs::read_dir(&dir)
+            .expect("listing")
+            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        let mut want = vec!["ca.pem".to_string()];
+        for n in IDENTITIES
+            .iter()
+            .map(|i| i.as_str())
+            .chain(std::iter::once(ROUTER_CERT))
+        {
+            want.push(format!("{n}.pem"));
+            want.push(format!("{n}-key.pem"));
+        }
+        want.sort();
+        assert_eq!(names, want);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -8,6 +8,7 @@ pub mod export;
 pub mod impair;
 pub mod report;
 pub mod robot;
+pub mod router;
 pub mod sim;
 pub mod up;
 pub mod view;
