@@ -228,6 +228,8 @@ pub async fn run(
         lockstep_time: LockstepTime::default(),
         had_router: false,
         released: [(0, 0); 2],
+        release_batches: [0; 2],
+        burst: Vec::new(),
         subscribed,
     };
     std::thread::Builder::new()
@@ -307,6 +309,10 @@ struct Emulator {
     /// To slave, to master: messages put, and of them those put while the receiving
     /// side's subscription was known (matched).
     released: [(u64, u64); 2],
+    /// To slave, to master: `States` batches released (several samples due at once).
+    release_batches: [u64; 2],
+    /// The samples due at once, reused (realtime).
+    burst: Vec<StateSample>,
     /// To slave, to master: the receiving side's subscription is known now.
     subscribed: [Arc<AtomicBool>; 2],
 }

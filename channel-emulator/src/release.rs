@@ -48,19 +48,26 @@ impl Emulator {
             if matched {
                 self.released[dir].1 += out.len() as u64;
             }
+            let at = self.clock.since_ns(self.epoch_unix_ns);
             for d in out.iter() {
-                let late = self
-                    .clock
-                    .since_ns(self.epoch_unix_ns)
-                    .saturating_sub(d.deliver_ns);
+                self.lateness[dir].record_ns(at.saturating_sub(d.deliver_ns));
+            }
+            // What is due at once (one sample as a rule; a pile-up after this process was
+            // stalled) goes as few messages as possible: runs of consecutive samples as
+            // realtime `States` batches, so a burst does not overflow the receivers' queues.
+            self.burst.clear();
+            self.burst.extend(out.iter().map(|d| d.payload));
+            for part in teleop_shell::burst::runs(&self.burst) {
                 // Samples were judged (joint count included) when they came in: they encode.
-                let sent = codec::encode_state(&d.payload)
+                let sent = teleop_shell::burst::encode(part)
                     .map_err(|e| ShellError::Internal(e.to_string()))
                     .and_then(|b| put(p, b));
                 if let Err(e) = sent {
                     tracing::debug!(error = %e, "cannot forward");
                 }
-                self.lateness[dir].record_ns(late);
+                if part.len() > 1 {
+                    self.release_batches[dir] += 1;
+                }
             }
         }
     }
@@ -73,6 +80,7 @@ impl Emulator {
             lateness_us: self.lateness[dir].quantiles_us(),
             released: realtime.then_some(self.released[dir].0),
             matched: realtime.then_some(self.released[dir].1),
+            batches: self.release_batches[dir],
         }
     }
 }

@@ -102,6 +102,25 @@ fn a_stalled_sides_catch_up_reaches_the_other_side_whole_and_on_time() {
     // worst in 3 runs since: the bound leaves room for the host's own stalls).
     let to_slave = &c["channel_to_slave"];
     assert_eq!(to_slave["late"], 0, "{to_slave}");
+    // Sample for sample what a run without the stall gets (the stall, 0.2 s, is shorter
+    // than the delay, 0.5 s): the channel delivers every sample due by the end (all 6000
+    // but the last 0.5 s in flight), each exactly 500 ms after its stamp, and each of them
+    // reaches the slave (taken, or superseded by a newer one in its inlet; the last may
+    // come after the slave's last step).
+    assert_eq!(to_slave["delivered"], 5500, "{to_slave}");
+    let d = &to_slave["delay_ms"];
+    assert_eq!(
+        (d["min"].as_f64(), d["max"].as_f64()),
+        (Some(500.0), Some(500.0)),
+        "{d}"
+    );
+    let srx = &json(&dir.join("slave.json"))["rx"];
+    let reached = ["accepted", "superseded", "after_end"]
+        .iter()
+        .map(|k| srx[k].as_u64().unwrap_or(0))
+        .sum::<u64>();
+    println!("the slave's inlet took {reached} of the 5500 delivered: {srx}");
+    assert!((5499..=5500).contains(&reached), "{srx}");
     let text = std::fs::read_to_string(dir.join("slave.csv")).expect("slave.csv");
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("a header").split(',').collect();

@@ -1,8 +1,10 @@
-//! The three processes through a stock `zenohd` ([`teleop_tests::zenohd`], installed pinned
-//! by the harness), on three hosts: network namespaces when the tests run as root (router
-//! and emulator on one, master and slave on the others), this host's loopback otherwise.
-//! Mutual TLS with `teleop certs --router` (the router enforces the ACL by certificate);
-//! each host writes its own `--out`, combined by `teleop collect` as a user would.
+//! The three processes through a router, on three hosts: network namespaces when the tests
+//! run as root (router and emulator on one, master and slave on the others), this host's
+//! loopback otherwise. The router is `teleop router` (teleop's zenoh with the fixed TLS
+//! link, what the docs tell users to run) or a stock `zenohd` ([`teleop_tests::zenohd`],
+//! installed pinned by the harness; still supported). Mutual TLS with `teleop certs
+//! --router` (the router enforces the ACL by certificate); each host writes its own
+//! `--out`, combined by `teleop collect` as a user would.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -61,10 +63,18 @@ impl Deployment {
         self.dir.join("hosts").join(who)
     }
 
-    /// Starts the stock router with the kit's configuration (this run's ACL), listening on
-    /// every address of its host.
-    fn router(&self, name: &str) -> Proc {
-        let mut c = self.hosts.command(Host::Router, &zenohd());
+    /// Starts the router (`teleop router`, or with `stock` a stock zenohd) with the kit's
+    /// configuration (this run's ACL), listening on every address of its host.
+    fn router(&self, name: &str, stock: bool) -> Proc {
+        let mut c = if stock {
+            self.hosts.command(Host::Router, &zenohd())
+        } else {
+            let mut c = self
+                .hosts
+                .command(Host::Router, &teleop_tests::bin_dir().join("teleop"));
+            c.arg("router");
+            c
+        };
         let listen = if self.hosts.separate() {
             "0.0.0.0"
         } else {
@@ -76,7 +86,14 @@ impl Deployment {
             .arg(format!("tls/{listen}:{}", self.port));
         // The processes would wait for it anyway (clients retry until their start
         // timeout); waiting here keeps their start-up out of the figures.
-        listening(Proc::spawn_command(name, c, &self.dir))
+        let p = Proc::spawn_command(name, c, &self.dir);
+        if stock {
+            listening(p)
+        } else {
+            let mut p = p;
+            p.wait_for_stdout("teleop router", Duration::from_secs(20));
+            p
+        }
     }
 
     /// Starts `who` (emulator, master, slave) on its host, a client of the router.
@@ -166,8 +183,26 @@ fn same_bytes(a: &Path, b: &Path) {
 
 #[test]
 fn lockstep_through_zenohd_equals_teleop_sim() {
-    let d = Deployment::new("zenohd-lockstep", "sim", &["duration_s=2"]);
-    let mut router = d.router("zenohd");
+    lockstep_through_a_router_equals_teleop_sim(true);
+}
+
+#[test]
+fn lockstep_through_teleop_router_equals_teleop_sim() {
+    lockstep_through_a_router_equals_teleop_sim(false);
+}
+
+fn lockstep_through_a_router_equals_teleop_sim(stock: bool) {
+    let name = if stock { "zenohd" } else { "teleop router" };
+    let d = Deployment::new(
+        if stock {
+            "zenohd-lockstep"
+        } else {
+            "router-lockstep"
+        },
+        "sim",
+        &["duration_s=2"],
+    );
+    let mut router = d.router(name, stock);
     let t0 = Instant::now();
     let mut procs = d.start(&[]);
     for p in &mut procs {
@@ -195,7 +230,7 @@ fn lockstep_through_zenohd_equals_teleop_sim() {
     let s = json(&run.join("summary.json"));
     let m = &s["master"];
     eprintln!(
-        "lockstep through zenohd on {}: 2 s of paper-free, byte-identical to teleop sim; processes {:.0} ms from start to the last exit, master's run loop {:.0} ms",
+        "lockstep through {name} on {}: 2 s of paper-free, byte-identical to teleop sim; processes {:.0} ms from start to the last exit, master's run loop {:.0} ms",
         d.where_(),
         wall.as_secs_f64() * 1e3,
         m["wall_s"].as_f64().unwrap_or(f64::NAN) * 1e3
@@ -221,17 +256,20 @@ fn print_realtime(what: &str, s: &serde_json::Value) {
 }
 
 #[test]
-fn realtime_through_zenohd_converges() {
+fn realtime_through_teleop_router_converges() {
     let _slot = teleop_tests::realtime_slot();
-    let d = Deployment::new("zenohd-realtime", "realtime", &["duration_s=4"]);
-    let mut router = d.router("zenohd");
+    let d = Deployment::new("router-realtime", "realtime", &["duration_s=4"]);
+    let mut router = d.router("teleop-router", false);
     let mut procs = d.start(&[]);
     for p in &mut procs {
         p.expect_success(LIMIT);
     }
     let run = d.collect();
     let s = json(&run.join("summary.json"));
-    print_realtime(&format!("realtime through zenohd on {}", d.where_()), &s);
+    print_realtime(
+        &format!("realtime through teleop router on {}", d.where_()),
+        &s,
+    );
     assert_eq!(s["complete"], true, "{s}");
     // Paper-free converges at 2.134 s in `teleop sim`; a realtime run within 0.5 s of it.
     let settle = s["metrics"]["settle_0_2deg_s"].as_f64();
@@ -254,7 +292,7 @@ fn realtime_through_zenohd_converges() {
 fn realtime_through_zenohd_rides_out_a_router_restart() {
     let _slot = teleop_tests::realtime_slot();
     let d = Deployment::new("zenohd-restart", "realtime", &["duration_s=8"]);
-    let mut router = d.router("zenohd");
+    let mut router = d.router("zenohd", true);
     let mut procs = d.start(&[]);
     // Kill the router 2 s into the run (after the start lead and the 0.5 s delay), start it
     // again 1 s of the master's run time later on the same port.
@@ -263,7 +301,7 @@ fn realtime_through_zenohd_rides_out_a_router_restart() {
     let killed = Instant::now();
     let at = procs[1].progress("master").map_or(2.0, |l| l.t_s);
     procs[1].wait_for_run_time("master", at + 1.0, LIMIT);
-    let mut again = d.router("zenohd-again");
+    let mut again = d.router("zenohd-again", true);
     eprintln!(
         "router restarted {:.0} ms after the SIGKILL",
         killed.elapsed().as_secs_f64() * 1e3
@@ -299,6 +337,25 @@ fn realtime_through_zenohd_rides_out_a_router_restart() {
     }
     let (e, _) = teleop_tests::last_rows_synchronised(&run);
     assert!(e < 0.2, "not synchronised at the end: {e}°");
+    // Ridden out: complete, the episode listed (every token vanished and came back).
+    assert_eq!(s["complete"], true, "{}", s["why_incomplete"]);
+    let lost = s["emulator"]["lost"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    assert!(
+        lost.iter()
+            .any(|d| d["who"] == "emulator" && d["back_at_s"].as_f64() > d["at_s"].as_f64()),
+        "the emulator's own token did not vanish and come back: {lost:?}"
+    );
+    let caveats = s["caveats"].as_array().cloned().unwrap_or_default();
+    eprintln!("caveats: {caveats:?}");
+    assert!(
+        caveats
+            .iter()
+            .any(|c| c.as_str().is_some_and(|c| c.contains("rode out"))),
+        "the episode is not among the caveats: {caveats:?}"
+    );
     again.kill();
 }
 
@@ -306,8 +363,8 @@ fn realtime_through_zenohd_rides_out_a_router_restart() {
 fn lockstep_through_a_failing_router_names_the_router_and_ends_promptly() {
     // Long enough that the router dies mid-run (lockstep runs 10 s of simulated time in
     // about 1.5 s through a router here).
-    let d = Deployment::new("zenohd-fail", "sim", &["duration_s=600"]);
-    let mut router = d.router("zenohd");
+    let d = Deployment::new("router-fail", "sim", &["duration_s=600"]);
+    let mut router = d.router("teleop-router", false);
     let stall = args(&["--stall-timeout-s", "60"]);
     let mut procs = d.start(&stall);
     // Mid-run: 0.5 s of simulated time done.
@@ -391,7 +448,8 @@ async fn admin_space_replies(endpoint: &str) -> usize {
 }
 
 /// zenohd enables its admin space and plugin loading whatever the file says; the shipped
-/// router configuration closes the admin space with permissions zenohd honours. The same
+/// router configuration closes the admin space with permissions zenohd honours (and
+/// `teleop router` on the same file answers nothing either). The same
 /// query to a zenohd on its defaults gets answers, so the check can fail.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_shipped_router_config_closes_a_stock_zenohds_admin_space() {
@@ -405,10 +463,22 @@ async fn the_shipped_router_config_closes_a_stock_zenohds_admin_space() {
     );
     let closed = admin_space_replies(&endpoint).await;
     ours.kill();
+    // `teleop router` on the same file.
+    let endpoint2 = format!("tcp/127.0.0.1:{}", teleop_tests::free_port());
+    let mut c = std::process::Command::new(teleop_tests::bin_dir().join("teleop"));
+    c.arg("router")
+        .arg("-c")
+        .arg(&shipped)
+        .args(["--listen", &endpoint2]);
+    let mut teleop_router = Proc::spawn_command("teleop-router-shipped", c, &dir);
+    teleop_router.wait_for_stdout("teleop router", Duration::from_secs(20));
+    let closed_teleop = admin_space_replies(&endpoint2).await;
+    teleop_router.kill();
     let (mut stock, endpoint) = loopback_router(&dir, "zenohd-defaults", None);
     let open = admin_space_replies(&endpoint).await;
     stock.kill();
-    eprintln!("admin-space replies: shipped router.json5 {closed}, zenohd's defaults {open}");
+    eprintln!("admin-space replies: shipped router.json5 {closed} (teleop router: {closed_teleop}), zenohd's defaults {open}");
     assert_eq!(closed, 0);
+    assert_eq!(closed_teleop, 0);
     assert!(open > 0, "a stock zenohd answers its admin space");
 }

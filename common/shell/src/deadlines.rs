@@ -3,7 +3,7 @@
 //! [`crate::side`] reads the wall clock and feeds it; nothing here reads a clock. (The
 //! safe behaviour is in the core, `teleop_common::safe`, for every clock.)
 
-use crate::report::LoopStats;
+use crate::report::{LoopStats, Stalls};
 use teleop_common::stats::Hist;
 
 /// How many missed-deadline times a report keeps.
@@ -21,6 +21,10 @@ pub struct Deadlines {
     missed_at: Vec<f64>,
     episodes: u64,
     was_missed: bool,
+    /// The current episode's peak lateness, and the stalls' longest and total, ns.
+    peak_ns: u64,
+    longest_ns: u64,
+    total_ns: u64,
     prev_start_ns: Option<u64>,
     last_lateness_ns: u64,
 }
@@ -38,6 +42,9 @@ impl Deadlines {
             missed_at: Vec::with_capacity(MISSED_KEPT),
             episodes: 0,
             was_missed: false,
+            peak_ns: 0,
+            longest_ns: 0,
+            total_ns: 0,
             prev_start_ns: None,
             last_lateness_ns: 0,
         }
@@ -53,6 +60,14 @@ impl Deadlines {
         let missed = lateness > self.dt_ns;
         if missed && !self.was_missed {
             self.episodes += 1;
+            self.peak_ns = 0;
+        }
+        if missed && lateness > self.peak_ns {
+            // An episode's length is its peak lateness: the first late step's, as a rule
+            // (the loop then catches up back to back).
+            self.total_ns += lateness - self.peak_ns;
+            self.peak_ns = lateness;
+            self.longest_ns = self.longest_ns.max(lateness);
         }
         self.was_missed = missed;
         if missed {
@@ -88,6 +103,11 @@ impl Deadlines {
             missed_deadlines: self.missed,
             missed_at_s: self.missed_at.clone(),
             missed_episodes: self.episodes,
+            stalls: Stalls {
+                count: self.episodes,
+                longest_ms: self.longest_ns as f64 / 1e6,
+                total_ms: self.total_ns as f64 / 1e6,
+            },
             step_us: self.step.quantiles_us(),
             final_lateness_us: self.last_lateness_ns as f64 / 1e3,
             publish_us: self.publish.quantiles_us(),
@@ -120,7 +140,43 @@ mod tests {
         // Steps 10..=13 start more than 1 ms late; 14 and 15 are within a period.
         assert_eq!(st.missed_deadlines, 4);
         assert_eq!(st.missed_episodes, 1);
+        // One stall, as long as its first late step's lateness: step 10 is due at 10 ms
+        // and starts at 9.02 + 5 = 14.02 ms, 4.02 ms late.
+        assert_eq!(st.stalls.count, 1);
+        assert!(
+            (st.stalls.longest_ms - 4.02).abs() < 1e-9,
+            "{:?}",
+            st.stalls
+        );
+        assert!((st.stalls.total_ms - 4.02).abs() < 1e-9, "{:?}", st.stalls);
         assert_eq!(st.missed_at_s.len(), 4);
         assert!((st.missed_at_s[0] - 0.010).abs() < 1e-12);
+    }
+
+    #[test]
+    fn stalls_add_up_by_their_peaks() {
+        let mut d = Deadlines::new(MS);
+        // Two stalls, 3.5 ms and 7 ms, each caught up at once; on time in between.
+        let mut k = 0u64;
+        let on_time = |d: &mut Deadlines, k: &mut u64, n: u64| {
+            for _ in 0..n {
+                d.started(*k * MS, *k * MS, 0.0);
+                *k += 1;
+            }
+        };
+        on_time(&mut d, &mut k, 5);
+        for late in [3_500_000u64, 2_600_000, 1_700_000, 800_000] {
+            d.started(k * MS, k * MS + late, 0.0);
+            k += 1;
+        }
+        on_time(&mut d, &mut k, 5);
+        for late in [7_000_000u64, 6_100_000, 5_200_000] {
+            d.started(k * MS, k * MS + late, 0.0);
+            k += 1;
+        }
+        let st = d.stats(false);
+        assert_eq!(st.stalls.count, 2);
+        assert!((st.stalls.longest_ms - 7.0).abs() < 1e-9, "{:?}", st.stalls);
+        assert!((st.stalls.total_ms - 10.5).abs() < 1e-9, "{:?}", st.stalls);
     }
 }

@@ -198,14 +198,14 @@ impl Inlet {
         let _ = self.wake.set(thread);
     }
 
-    /// Called by the network callback with a message's bytes and its arrival time. The
-    /// emulator's inlet ([`Handover::Fifo`]) also takes a realtime `States` batch (a side's
-    /// catch-up after a stall, `orders` = 0): each of its samples is judged as a `State`
-    /// arriving now, in order.
+    /// Called by the network callback with a message's bytes and its arrival time. A
+    /// realtime `States` batch (a side's catch-up after a stall, the emulator's releases
+    /// after its own, `orders` = 0) is taken sample by sample: each judged as a `State`
+    /// arriving now, in order (a side's inlet then keeps the newest).
     pub fn offer(&self, bytes: &[u8], at_unix_ns: u64) {
         let s = match codec::decode(bytes) {
             Ok(Message::State(s)) => s,
-            Ok(Message::States(b)) if matches!(self.handover, Handover::Fifo(_)) => {
+            Ok(Message::States(b)) => {
                 for s in b.samples {
                     self.admit(s, at_unix_ns);
                 }
@@ -454,7 +454,7 @@ mod tests {
     }
 
     #[test]
-    fn the_emulator_takes_a_realtime_catch_up_batch_sample_by_sample() {
+    fn a_realtime_batch_is_taken_sample_by_sample() {
         let batch = |first: u64, n: u64| {
             codec::encode_states(&codec::States {
                 first,
@@ -479,12 +479,16 @@ mod tests {
         assert_eq!(seqs, (99..300).collect::<Vec<u64>>());
         let rx = inlet.rx.snapshot();
         assert_eq!((rx.accepted, rx.stale), (201, 3));
-        // A side's own inlet takes no batch: counted as the wrong kind.
+        // A side's inlet takes a batch (the emulator's releases after a stall of its own)
+        // sample by sample too, and keeps the newest: the others are superseded.
         let side = Inlet::new(DT, Layout::State, 2, Handover::Newest);
         side.set_epoch(EPOCH);
         side.offer(&batch(100, 3), at(1.0));
+        assert_eq!(side.take().map(|a| a.sample.seq), Some(102));
         assert!(side.take().is_none());
-        assert_eq!(side.rx.wrong_kind.load(Ordering::Relaxed), 1);
+        let rx = side.rx.snapshot();
+        assert_eq!((rx.accepted, rx.superseded), (3, 2));
+        assert_eq!(side.rx.wrong_kind.load(Ordering::Relaxed), 0);
     }
 
     #[test]

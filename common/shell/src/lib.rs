@@ -23,6 +23,8 @@
 //! is `teleop_common::channel::Network`, the bytes are `teleop_common::codec`.
 
 pub mod args;
+pub mod burst;
+mod caveats;
 pub mod clock;
 pub mod clocksync;
 pub mod deadlines;

@@ -103,6 +103,10 @@ pub struct LoopStats {
     /// Runs of consecutive missed deadlines: one stall of the machine makes one episode
     /// however many late steps it takes to catch up.
     pub missed_episodes: u64,
+    /// Host stalls: each run of consecutive missed deadlines is one stall, as long as its
+    /// peak lateness (the time the loop did not run: a vCPU preempted, a process stopped).
+    #[serde(default)]
+    pub stalls: Stalls,
     /// Time spent in one step (receive, control, integrate, publish), µs.
     pub step_us: Quantiles,
     /// Lateness of the last step run, µs: how far t has drifted behind the wall clock
@@ -115,6 +119,17 @@ pub struct LoopStats {
     /// The Zenoh put of each sample on the publisher thread, µs (off the loop).
     #[serde(default)]
     pub put_us: Quantiles,
+}
+
+/// A realtime loop's host stalls (runs of missed deadlines).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Stalls {
+    /// How many.
+    pub count: u64,
+    /// The longest, ms.
+    pub longest_ms: f64,
+    /// All of them together, ms.
+    pub total_ms: f64,
 }
 
 pub use teleop_common::safe::SafeStats;
@@ -201,6 +216,10 @@ pub struct ReleaseStats {
     /// (a router gone, a side gone). Lockstep resends every step order until it is taken.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub matched: Option<u64>,
+    /// Realtime: releases of several consecutive samples due at once (after a stall of the
+    /// emulator) sent as one `States` batch.
+    #[serde(default)]
+    pub batches: u64,
 }
 
 /// `channel.json`: what the emulator saw.
@@ -339,6 +358,11 @@ pub struct RunSummary {
     /// Realtime: the same for the slave.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hop_from_slave: Option<HopAccount>,
+    /// Realtime: what shaped the run besides the channel model (host stalls, samples
+    /// dropped, lost or late before the channel saw them, episodes ridden out), in words;
+    /// empty when nothing did. A run can be complete and have caveats.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub caveats: Vec<String>,
 }
 
 /// The scenario's fingerprint as the reports write it (16 hex digits).
@@ -374,14 +398,21 @@ pub struct Departure {
     pub who: Participant,
     /// When, s since the run's epoch (negative: before it).
     pub at_s: f64,
+    /// When its token was seen again, s since the epoch (`null`: not by the end). A
+    /// departure that came back is an episode the run rode out (a router restart, a
+    /// reconnection), not a loss.
+    #[serde(default)]
+    pub back_at_s: Option<f64>,
 }
 
 /// Turns the departures a process saw into report entries.
-pub fn departures(seen: &[(Participant, u64)], epoch_unix_ns: u64) -> Vec<Departure> {
+pub fn departures(seen: &[crate::session::Absence], epoch_unix_ns: u64) -> Vec<Departure> {
+    let s = |t: u64| (t as f64 - epoch_unix_ns as f64) / 1e9;
     seen.iter()
-        .map(|(who, at)| Departure {
-            who: *who,
-            at_s: (*at as f64 - epoch_unix_ns as f64) / 1e9,
+        .map(|a| Departure {
+            who: a.who,
+            at_s: s(a.left_unix_ns),
+            back_at_s: a.back_unix_ns.map(s),
         })
         .collect()
 }
@@ -531,9 +562,20 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
     let realtime = emulator.clock == ClockKind::Realtime;
     let hop_from_master = realtime.then(|| HopAccount::of(&master, &emulator.rx_from_master));
     let hop_from_slave = realtime.then(|| HopAccount::of(&slave, &emulator.rx_from_slave));
+    let caveats = if realtime {
+        crate::caveats::caveats(
+            &master,
+            &slave,
+            &emulator,
+            [hop_from_master.as_ref(), hop_from_slave.as_ref()],
+        )
+    } else {
+        Vec::new()
+    };
     let out = RunSummary {
         hop_from_master,
         hop_from_slave,
+        caveats,
         clock: emulator.clock,
         run_id: emulator.run_id.clone(),
         delay_to_slave: direction(&scn.channel.to_slave, &emulator.channel_to_slave, &slave),

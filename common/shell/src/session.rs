@@ -14,6 +14,7 @@ use std::collections::HashSet;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
+use teleop_common::codec::ClockKind;
 use teleop_common::keys::RunId;
 use teleop_common::who::Participant;
 use zenoh::liveliness::LivelinessToken;
@@ -248,6 +249,18 @@ pub enum Event {
     Presence(Participant, bool),
 }
 
+/// A participant's liveliness token that vanished during the run: when, and when it was
+/// declared again if it was (a router restart, a reconnection).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Absence {
+    /// Whose token.
+    pub who: Participant,
+    /// When it vanished, UNIX ns.
+    pub left_unix_ns: u64,
+    /// When it was seen again, UNIX ns (`None`: not by the end).
+    pub back_unix_ns: Option<u64>,
+}
+
 /// The receiving end of every subscription of a process.
 #[derive(Debug)]
 pub struct Events {
@@ -256,8 +269,9 @@ pub struct Events {
     tx: SyncSender<Event>,
     overflow: Arc<AtomicU64>,
     present: Arc<Mutex<HashSet<Participant>>>,
-    /// Tokens that vanished: who, when (UNIX ns). Read after the loops end.
-    departures: Arc<Mutex<Vec<(Participant, u64)>>>,
+    /// Tokens that vanished: who, when, and when the token came back if it did (UNIX ns).
+    /// Read after the loops end.
+    departures: Arc<Mutex<Vec<Absence>>>,
     // Kept alive for as long as the events are read.
     subscribers: Vec<Subscriber<()>>,
 }
@@ -367,13 +381,21 @@ impl Events {
                     return;
                 };
                 let alive = s.kind() == SampleKind::Put;
-                if alive {
-                    tracing::debug!(who = who.as_str(), "present");
-                } else {
-                    tracing::warn!(who = who.as_str(), "left");
-                    if let Ok(mut d) = departures.lock() {
+                if let Ok(mut d) = departures.lock() {
+                    let now = clock.now_unix_ns();
+                    if alive {
+                        tracing::debug!(who = who.as_str(), "present");
+                        if let Some(a) = d.iter_mut().rev().find(|a| a.who == who) {
+                            a.back_unix_ns.get_or_insert(now);
+                        }
+                    } else {
+                        tracing::warn!(who = who.as_str(), "left");
                         if d.len() < 64 {
-                            d.push((who, clock.now_unix_ns()));
+                            d.push(Absence {
+                                who,
+                                left_unix_ns: now,
+                                back_unix_ns: None,
+                            });
                         }
                     }
                 }
@@ -400,8 +422,8 @@ impl Events {
             .unwrap_or(false)
     }
 
-    /// Participants whose token vanished, with the time (UNIX ns), in order.
-    pub fn departures(&self) -> Vec<(Participant, u64)> {
+    /// Participants whose token vanished, with the times (UNIX ns), in order.
+    pub fn departures(&self) -> Vec<Absence> {
         self.departures
             .lock()
             .map(|d| d.clone())
@@ -485,6 +507,33 @@ pub async fn publisher(
     delivery: Delivery,
 ) -> Result<Publisher<'static>, ShellError> {
     declare(session, key, delivery, Priority::RealTime).await
+}
+
+/// Declares a side's publisher of its samples to the emulator. Lockstep: express and
+/// blocking, as every lockstep message. Realtime: batched (not express) and never blocking:
+/// the delay runs from each sample's own time stamp, so the hop's batching (Zenoh waits at
+/// most `transport.link.tx.batching.time_limit`, 1 ms, to fill a batch) costs nothing a
+/// delay of more than a millisecond does not cover, and the transmission queue's 16
+/// batches then hold thousands of samples instead of 16: a transmission task starved by
+/// the host no longer drops samples, and a node that forwards them on (the emulator after
+/// a stall of its own, a router) passes a pile-up to observers in a few batches, not as
+/// that many messages. A slow or stopped observer still costs the run nothing (its copies
+/// are dropped, not waited for).
+pub async fn state_publisher(
+    session: &Session,
+    key: String,
+    clock: ClockKind,
+) -> Result<Publisher<'static>, ShellError> {
+    match clock {
+        ClockKind::Sim => publisher(session, key, Delivery::Reliable).await,
+        ClockKind::Realtime => session
+            .declare_publisher(key)
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::RealTime)
+            .express(false)
+            .await
+            .map_err(zerr("declaring a publisher")),
+    }
 }
 
 /// Declares a publisher for observers (log rows, channel counters), yielding to the run's

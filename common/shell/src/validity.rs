@@ -57,7 +57,13 @@ pub(crate) fn validity(
             Participant::from(r.role) == who && r.steps >= planned && r.ended_early.is_none()
         })
     };
-    for d in emulator.lost.iter().filter(|d| !finished(d.who)) {
+    // A token that came back is an episode the run rode out (a router restart: every
+    // token vanishes, the emulator's own included, and is declared again).
+    for d in emulator
+        .lost
+        .iter()
+        .filter(|d| !finished(d.who) && d.back_at_s.is_none())
+    {
         why.push(format!(
             "the emulator saw the {} leave at t = {:.3} s",
             d.who.as_str(),

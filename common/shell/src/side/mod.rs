@@ -128,7 +128,8 @@ pub async fn run_side(
         .control(&session, &run.run_id, control.clone())
         .await?;
     events.presence(&session, &run.run_id, clock).await?;
-    let publisher = Arc::new(session::publisher(&session, run.run_id.state(role), delivery).await?);
+    let publisher =
+        Arc::new(session::state_publisher(&session, run.run_id.state(role), run.clock).await?);
     let (q_info, reply_key) = (info.clone(), run.run_id.run_info(role));
     let _queryable = session
         .declare_queryable(run.run_id.run_info(role))

@@ -31,13 +31,15 @@ pub(super) fn loop_line(r: &SideReport) -> Option<String> {
     let l = r.loop_stats.as_ref()?;
     let safe = r.safe.map_or(0, |s| s.entries);
     Some(format!(
-        "loop {:<6}: period error p50 {:.0} / p99 {:.0} / max {:.0} µs, missed deadlines {} (in {} stalls), step p99 {:.0} µs{}, safe-mode entries {safe}",
+        "loop {:<6}: period error p50 {:.0} / p99 {:.0} / max {:.0} µs, missed deadlines {} (in {} stalls: longest {:.1} ms, {:.1} ms in all), step p99 {:.0} µs{}, safe-mode entries {safe}",
         r.role.as_str(),
         l.period_error_us.p50,
         l.period_error_us.p99,
         l.period_error_us.max,
         l.missed_deadlines,
         l.missed_episodes,
+        l.stalls.longest_ms,
+        l.stalls.total_ms,
         l.step_us.p99,
         if l.realtime_priority { " (SCHED_FIFO)" } else { " (normal priority)" },
     ))
@@ -172,9 +174,17 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
         if let (Some(released), Some(matched)) = (r.released, r.matched) {
             let unmatched = released - matched.min(released);
             println!(
-                "release {name}: {released} samples released, {matched} to a known subscriber{}",
+                "release {name}: {released} samples released, {matched} to a known subscriber{}{}",
                 if unmatched > 0 {
                     format!(", {unmatched} INTO A LINK WITH NOBODY BEHIND IT")
+                } else {
+                    String::new()
+                },
+                if r.batches > 0 {
+                    format!(
+                        ", {} batches of samples due at once (the release ran a step or more late)",
+                        r.batches
+                    )
                 } else {
                     String::new()
                 }
@@ -237,5 +247,8 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
         "link emulator: wrong kind {}, before start {}, queue overflow {}, unexpected steps {}, resent {}",
         l.wrong_kind, l.before_start, l.queue_overflow, l.unexpected_steps, l.resent
     );
+    for c in &s.caveats {
+        println!("CAVEAT: {c}");
+    }
     println!("logs in {}", out.display());
 }
