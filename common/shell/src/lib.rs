@@ -33,6 +33,7 @@ pub mod ingress;
 pub mod process;
 pub mod progress;
 pub mod protocol;
+pub mod publish;
 pub mod report;
 pub mod rundir;
 pub mod security;
