@@ -52,7 +52,7 @@ pub(crate) fn caveats(
         }
         if channels[i].late > 0 {
             out.push(format!(
-                "{} of the {me}'s samples reached the emulator after the channel's delay from their time stamp had run out (a host stall longer than the delay): delivered on arrival, later than the channel model says",
+                "{} of the {me}'s samples reached the emulator after the channel's delay from their time stamp had run out (their hop to the emulator outlasted the delay: a host stall, a slow link): delivered on arrival, later than the channel model says",
                 channels[i].late
             ));
         }
