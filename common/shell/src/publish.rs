@@ -27,7 +27,7 @@ pub async fn publisher(
     key: String,
     delivery: Delivery,
 ) -> Result<Publisher<'static>, ShellError> {
-    declare(session, key, delivery, Priority::RealTime).await
+    declare(session, key, delivery, Priority::RealTime, true).await
 }
 
 /// Declares a side's publisher of its samples to the emulator. Lockstep: express and
@@ -47,13 +47,16 @@ pub async fn state_publisher(
 ) -> Result<Publisher<'static>, ShellError> {
     match clock {
         ClockKind::Sim => publisher(session, key, Delivery::Reliable).await,
-        ClockKind::Realtime => session
-            .declare_publisher(key)
-            .congestion_control(CongestionControl::Drop)
-            .priority(Priority::RealTime)
-            .express(false)
+        ClockKind::Realtime => {
+            declare(
+                session,
+                key,
+                Delivery::NeverBlock,
+                Priority::RealTime,
+                false,
+            )
             .await
-            .map_err(zerr("declaring a publisher")),
+        }
     }
 }
 
@@ -67,15 +70,17 @@ pub async fn observer_publisher(
     key: String,
     delivery: Delivery,
 ) -> Result<Publisher<'static>, ShellError> {
-    declare(session, key, delivery, Priority::DataLow).await
+    declare(session, key, delivery, Priority::DataLow, true).await
 }
 
-/// An express publisher: `delivery` says whether it blocks or drops when the link is full.
+/// A publisher: `delivery` says whether it blocks or drops when the link is full,
+/// `express` whether each message leaves at once or may share a batch.
 async fn declare(
     session: &Session,
     key: String,
     delivery: Delivery,
     priority: Priority,
+    express: bool,
 ) -> Result<Publisher<'static>, ShellError> {
     let cc = match delivery {
         Delivery::Reliable => CongestionControl::Block,
@@ -85,7 +90,7 @@ async fn declare(
         .declare_publisher(key)
         .congestion_control(cc)
         .priority(priority)
-        .express(true)
+        .express(express)
         .await
         .map_err(zerr("declaring a publisher"))
 }
