@@ -1,12 +1,17 @@
 #!/usr/bin/env python3
 """The held message through an ACL router (docs/distributed.md), looked for in Python: not
-reproduced (0 holds in about 500,000 round trips, Dec 2026). Run with the tests' clients:
+reproduced (0 holds in about 500,000 round trips over TCP, 0 in 60,000 over mutual TLS on
+the low-latency transport, Dec 2026; its cause, found with teleop's own processes, is
+zenoh-link-tls's stream race: docs/upstream/zenoh-link-tls.md). Run with the tests' clients:
   target/py-clients/bin/python tests/clients/held-message.py --acl project --n 20000
 
 Minimal reproducer: strict ping-pong between zenoh clients through a zenoh router
 (a Python session in router mode), with or without an access-control list on the router.
 
   python repro.py --acl none|allow|allowrule|project --n 20000 --attempts K [options]
+
+--tls DIR: mutual TLS with the certificates of `teleop certs --router --out DIR`;
+--lowlatency 1: every session on the low-latency transport.
 
 Topologies (--topo):
   pair: driver A (identity "master") puts on teleop/x/state/master; echo B (identity
@@ -136,7 +141,22 @@ def base_config(args, mode, who=None):
         else:
             c.insert_json5("transport/auth/usrpwd/user", json.dumps(who))
             c.insert_json5("transport/auth/usrpwd/password", json.dumps("pw-" + who))
-    ep = json.dumps([f"tcp/127.0.0.1:{args.port}"])
+    if args.lowlatency:
+        c.insert_json5("transport/unicast/lowlatency", "true")
+        c.insert_json5("transport/unicast/qos/enabled", "false")
+    proto = "tls" if args.tls else "tcp"
+    if args.tls:
+        # `teleop certs --router --out DIR`: ca.pem, <identity>.pem and <identity>-key.pem
+        me = "router" if mode == "router" else who
+        d = args.tls
+        tls = {"root_ca_certificate": f"{d}/ca.pem", "enable_mtls": True,
+               "verify_name_on_connect": True}
+        if mode == "router":
+            tls.update(listen_certificate=f"{d}/{me}.pem", listen_private_key=f"{d}/{me}-key.pem")
+        else:
+            tls.update(connect_certificate=f"{d}/{me}.pem", connect_private_key=f"{d}/{me}-key.pem")
+        c.insert_json5("transport/link/tls", json.dumps(tls))
+    ep = json.dumps([f"{proto}/127.0.0.1:{args.port}"])
     if mode == "router":
         c.insert_json5("listen/endpoints", ep)
         c.insert_json5("connect/endpoints", "[]")
@@ -349,7 +369,7 @@ def free_port():
 
 PASS = ("acl", "flows", "n", "size", "reply_size", "cc", "prio", "express", "rtq", "port",
         "timeout", "hold_ms", "stuck_s", "max_resends", "observer_key", "auth", "dict_file",
-        "topo", "inject", "inject_drop", "no_warmup")
+        "topo", "inject", "inject_drop", "no_warmup", "tls", "lowlatency")
 
 
 def child_args(args, role, who=None):
@@ -466,6 +486,8 @@ def main():
     ap.add_argument("--prio", default="rt", choices=["rt", "ia", "data"])
     ap.add_argument("--express", type=int, default=1)
     ap.add_argument("--rtq", type=int, default=16)
+    ap.add_argument("--tls", default="", help="mutual TLS with the certificates of `teleop certs --router --out DIR`")
+    ap.add_argument("--lowlatency", type=int, default=0, help="1: the low-latency transport on every session")
     ap.add_argument("--observer", action="store_true")
     ap.add_argument("--observer-key", default="teleop/*/**")
     ap.add_argument("--who", default=None)
