@@ -36,6 +36,7 @@ import numpy as np  # noqa: E402
 COLUMNS = [
     "t", "q1", "q2", "dq1", "dq2", "ddq1", "ddq2", "tau1", "tau2", "tau_ext1", "tau_ext2",
     "tr", "qr1", "qr2", "dqr1", "dqr2", "theta1", "theta2", "theta3", "x", "y", "fx", "fy",
+    "e_pc",  # the passivity controller's energy: 0 for ACGT, the only controller here
 ]
 
 # Defaults of the Rust `Default` impls (used for keys the TOML file leaves out).
@@ -205,9 +206,10 @@ class Acgt:
     def __init__(self, c, a, theta0, dt, contact_projection):
         self.lam, self.k, self.beta = c["lambda"], c["k"], c["beta"]
         self.a = a
-        self.gamma_a = np.array(a["gamma_a"], dtype=float)
-        self.gamma_b = np.array(a["gamma_b"], dtype=float)
-        self.gamma_f = np.array(a["gamma_f"], dtype=float)
+        # A gain is one number for every parameter or a list of one per parameter.
+        self.gamma_a, self.gamma_b, self.gamma_f = (
+            np.broadcast_to(np.array(a[g], dtype=float), (3,)).copy()
+            for g in ("gamma_a", "gamma_b", "gamma_f"))
         self.dt = dt
         self.theta = np.array(theta0, dtype=float)
         self.ident = Identifier(c["regressor"], c["lambda_f"], a["mu"], a["eta"], dt)
@@ -325,6 +327,7 @@ class Side:
         self.log[self.k] = [
             t, q[0], q[1], dq[0], dq[1], ddq[0], ddq[1], tau[0], tau[1], tau_ext[0], tau_ext[1],
             tr, qr[0], qr[1], dqr[0], dqr[1], th[0], th[1], th[2], p[0], p[1], force[0], force[1],
+            0.0,
         ]
         h = self.dt / self.substeps
         for _ in range(self.substeps):
@@ -361,7 +364,8 @@ def load_scenario(path, regressor):
         problems.append(f"before_first_sample = {scn['before_first_sample']!r}")
     for side in ("master", "slave"):
         s = raw.get(side, {})
-        scn[side] = {"q0_deg": s.get("q0_deg", [0.0, 0.0]), "dq0_deg_s": s.get("dq0_deg_s", [0.0, 0.0])}
+        # An empty list means 0 for every joint (teleop's scenario reference).
+        scn[side] = {k: s.get(k) or [0.0, 0.0] for k in ("q0_deg", "dq0_deg_s")}
     if raw.get("master", {}).get("operator", {}).get("enabled", False):
         problems.append("master.operator.enabled = true (free motion only)")
     if raw.get("slave", {}).get("wall", {}).get("enabled", False):
