@@ -16,11 +16,17 @@ pub const SLURM_PACKAGES: [&str; 4] = ["slurmctld", "slurmd", "slurm-client", "m
 /// machine's), so the script runs as written on a 2-core machine, one task at a time.
 pub const NODE_CPUS: u32 = 8;
 
-fn is_root() -> bool {
-    Command::new("id")
-        .arg("-u")
+/// What `program arg` prints, trimmed (empty when it cannot run).
+fn output_of(program: &str, arg: &str) -> String {
+    Command::new(program)
+        .arg(arg)
         .output()
-        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default()
+}
+
+fn is_root() -> bool {
+    output_of("id", "-u") == "0"
 }
 
 fn installed() -> bool {
@@ -77,11 +83,8 @@ impl Cluster {
     /// (bounded) until the node is idle.
     pub fn start(dir: &Path) -> Self {
         install();
-        let user = Command::new("id")
-            .arg("-un")
-            .output()
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-            .expect("id -un");
+        let user = output_of("id", "-un");
+        assert!(!user.is_empty(), "id -un printed no user name");
         let dir = dir.join("slurm");
         for d in ["munge", "state", "spool", "log"] {
             std::fs::create_dir_all(dir.join(d)).expect("creating the cluster's directories");
@@ -113,11 +116,8 @@ impl Cluster {
             || "munged's socket",
             || socket.exists(),
         );
-        let host = Command::new("hostname")
-            .arg("-s")
-            .output()
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-            .expect("hostname -s");
+        let host = output_of("hostname", "-s");
+        assert!(!host.is_empty(), "hostname -s printed no host name");
         let conf = dir.join("slurm.conf");
         let text = format!(
             "ClusterName=teleoptest\n\
