@@ -215,7 +215,7 @@ fn export_of_the_paper_free_run_is_read_back_by_independent_readers() {
         .summary
         .chunk_indexes
         .iter()
-        .all(|c| c.compression == "zstd" && !c.message_index_offsets.is_empty()));
+        .all(|c| c.compression == "lz4" && !c.message_index_offsets.is_empty()));
     let meta: Vec<&str> = r
         .summary
         .metadata_indexes
@@ -241,7 +241,7 @@ fn export_of_the_paper_free_run_is_read_back_by_independent_readers() {
     for (t, n) in &r.counts {
         assert_eq!(py["counts"][t].as_u64(), Some(*n), "python, {t}");
     }
-    assert_eq!(py["compressions"], serde_json::json!(["zstd"]));
+    assert_eq!(py["compressions"], serde_json::json!(["lz4"]));
     assert_eq!(
         py["metadata"]["teleop"]["scenario"], "paper-free",
         "{}",

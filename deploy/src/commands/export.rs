@@ -1,6 +1,6 @@
 //! `teleop export RUN_DIR --mcap FILE.mcap`: a run directory as an MCAP recording with the
 //! live view's topics and schemas ([`crate::output::feed`]), every logged step of both arms, the
-//! scenario and the reports as metadata and attachments; zstd-compressed chunks with
+//! scenario and the reports as metadata and attachments; LZ4-compressed chunks with
 //! message, chunk, metadata and attachment indexes, so a reader seeks.
 
 use crate::output::feed::{self, Counts, Feed};

@@ -21,10 +21,10 @@ const ATTACHED: [(&str, &str); 6] = [
     (rundir::VIEW_JSON, "application/json"),
 ];
 
-/// The MCAP options of every file teleop writes: zstd chunks of 1 MiB, all indexes.
+/// The MCAP options of every file teleop writes: LZ4 chunks of 1 MiB, all indexes.
 pub fn write_options() -> McapWriteOptions {
     McapWriteOptions::new()
-        .compression(Some(McapCompression::Zstd))
+        .compression(Some(McapCompression::Lz4))
         .chunk_size(Some(1 << 20))
         .profile("")
         .library(format!("teleop {}", env!("CARGO_PKG_VERSION")))
