@@ -336,6 +336,45 @@ impl Log {
     }
 }
 
+/// The first `,` in `b`, eight bytes at a time: a word has one where its bytes XOR `,`
+/// have a zero byte, and the lowest such byte of `(x − 0x01…) & !x & 0x80…` is exactly
+/// the first (a borrow only ever marks bytes above a real zero).
+fn find_comma(b: &[u8]) -> Option<usize> {
+    const ONES: u64 = u64::from_ne_bytes([0x01; 8]);
+    const HIGH: u64 = u64::from_ne_bytes([0x80; 8]);
+    const COMMAS: u64 = u64::from_ne_bytes([b','; 8]);
+    let mut words = b.chunks_exact(8);
+    let mut at = 0;
+    for w in &mut words {
+        let Ok(w) = <[u8; 8]>::try_from(w) else { break };
+        let x = u64::from_le_bytes(w) ^ COMMAS;
+        let hit = x.wrapping_sub(ONES) & !x & HIGH;
+        if hit != 0 {
+            return Some(at + (hit.trailing_zeros() / 8) as usize);
+        }
+        at += 8;
+    }
+    words
+        .remainder()
+        .iter()
+        .position(|&c| c == b',')
+        .map(|p| at + p)
+}
+
+/// `s` without its leading and trailing whitespace ([`str::trim`]), at the cost of two
+/// byte tests when there is none (every field teleop writes).
+fn trim(s: &str) -> &str {
+    match (s.as_bytes().first(), s.as_bytes().last()) {
+        (Some(a), Some(b)) if is_plain(*a) && is_plain(*b) => s,
+        _ => s.trim(),
+    }
+}
+
+/// A visible ASCII character: nothing [`str::trim`] would take off.
+fn is_plain(b: u8) -> bool {
+    b.is_ascii_graphic()
+}
+
 /// Reads a numeric CSV with a header row by row, in constant memory.
 #[derive(Debug)]
 pub struct RowReader<R> {
@@ -407,22 +446,32 @@ impl<R: std::io::BufRead> RowReader<R> {
             if n == 0 || !self.buf.ends_with('\n') {
                 return Ok(false);
             }
-            let line = self.buf.trim();
+            let line = trim(&self.buf);
             if line.is_empty() {
                 continue;
             }
             row.clear();
-            for field in line.split(',') {
+            // Fields found byte by byte (`,` is ASCII, so every cut is a char boundary):
+            // a search call per field cost more than the parsing.
+            let bytes = line.as_bytes();
+            let mut start = 0;
+            loop {
+                let end = find_comma(&bytes[start..]).map_or(bytes.len(), |p| start + p);
+                let field = &line[start..end];
                 if wanted.is_some_and(|w| !w.get(row.len()).copied().unwrap_or(false)) {
                     row.push(f64::NAN);
-                    continue;
+                } else {
+                    let v: f64 = trim(field).parse().map_err(|_| LogError::Parse {
+                        path: self.path.clone(),
+                        line: self.line,
+                        message: format!("`{field}` is not a number"),
+                    })?;
+                    row.push(v);
                 }
-                let v: f64 = field.trim().parse().map_err(|_| LogError::Parse {
-                    path: self.path.clone(),
-                    line: self.line,
-                    message: format!("`{field}` is not a number"),
-                })?;
-                row.push(v);
+                if end == bytes.len() {
+                    break;
+                }
+                start = end + 1;
             }
             if row.len() != self.header.len() {
                 return Err(LogError::Parse {
@@ -445,7 +494,11 @@ pub fn format_rows(data: &[f64], width: usize, out: &mut Vec<u8>) {
             if j > 0 {
                 out.push(b',');
             }
-            if v.is_finite() {
+            // +0.0 (a force out of contact, a port at rest) is the commonest value of a
+            // log: its text, as zmij writes it, without the general algorithm.
+            if v.to_bits() == 0 {
+                out.extend_from_slice(b"0.0");
+            } else if v.is_finite() {
                 out.extend_from_slice(buf.format_finite(*v).as_bytes());
             } else if v.is_nan() {
                 out.extend_from_slice(b"NaN");
@@ -509,5 +562,46 @@ mod tests {
         assert!(back.row(1)[11].is_nan());
         assert!(Log::parse_csv("a,b\n1,x\n", "mem").is_err());
         assert!(Log::parse_csv("a,b\n1\n", "mem").is_err());
+    }
+
+    #[test]
+    fn the_comma_search_finds_what_a_byte_scan_finds() {
+        let mut rng = crate::rng::Rng::new(7);
+        for _ in 0..20_000 {
+            let n = (rng.uniform() * 40.0) as usize;
+            let b: Vec<u8> = (0..n)
+                .map(|_| match (rng.uniform() * 6.0) as u32 {
+                    0 => b',',
+                    1 => 0xAC, // ',' with the high bit set
+                    2 => b',' - 1,
+                    3 => b',' + 1,
+                    4 => 0,
+                    _ => b'0' + (rng.uniform() * 10.0) as u8,
+                })
+                .collect();
+            assert_eq!(
+                super::find_comma(&b),
+                b.iter().position(|&c| c == b','),
+                "{b:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_row_reader_reads_fields_as_the_text_parser_does() {
+        let text = "t,a,b\n0.0, 1.5 ,\u{b}2\n\n1e-3,-0.0,\u{a0}3\t\n";
+        let want = Log::parse_csv(text, "mem").expect("parses");
+        let mut r = RowReader::new(text.as_bytes(), "mem").expect("a header");
+        let mut row = Vec::new();
+        for i in 0..want.rows() {
+            assert!(r.next_row(&mut row).expect("a row"));
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&row), bits(want.row(i)));
+        }
+        assert!(!r.next_row(&mut row).expect("the end"));
+        for bad in ["t,a\n1,\n", "t,a\n1,,\n", "t,a\n,1\n", "t,a\n1,x\n"] {
+            let mut r = RowReader::new(bad.as_bytes(), "mem").expect("a header");
+            assert!(r.next_row(&mut row).is_err(), "{bad:?}");
+        }
     }
 }
