@@ -68,6 +68,9 @@ enum Cmd {
     /// router.json5, deploy/zenoh/router*.json5), built from teleop's zenoh and its fixed
     /// TLS link: the router for runs across hosts, nothing else to install.
     Router(commands::router::RouterArgs),
+    /// `teleop bench`'s pong process for Zenoh's own round trip (not for users).
+    #[command(hide = true)]
+    ZenohPong(bench::rtt::PongArgs),
 }
 
 fn main() -> ExitCode {
@@ -107,5 +110,6 @@ fn run() -> Result<()> {
         Some(Cmd::Creds(a)) => creds::run_creds(a),
         Some(Cmd::Certs(a)) => creds::run_certs(a),
         Some(Cmd::Router(a)) => commands::router::run(a),
+        Some(Cmd::ZenohPong(a)) => bench::rtt::pong(a),
     }
 }

@@ -103,7 +103,10 @@ impl Hist {
         }
         let rank = ((p / 100.0) * self.count as f64).ceil().max(1.0) as u64;
         let mut seen = 0u64;
-        for (i, c) in self.counts.iter().enumerate() {
+        // No bin below the smallest value's holds anything: start there (a 500 ms delay
+        // in ns is half a million empty bins in).
+        let first = bucket(self.min).min(self.counts.len() - 1);
+        for (i, c) in self.counts.iter().enumerate().skip(first) {
             seen += u64::from(*c);
             if seen >= rank {
                 return middle(i).clamp(self.min as f64, self.max as f64);

@@ -27,6 +27,8 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
         sim_med * 1e3
     );
     let out = tmp.join("up");
+    // Median whole-run walls: with the lookahead, then per tick.
+    let mut per_run: Vec<f64> = Vec::new();
     for (label, limit) in [
         ("lookahead", None),
         ("per-tick exchange (--lookahead-ticks 0)", Some(0)),
@@ -66,6 +68,7 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
             ]);
         }
         let (best, med) = best_median(&mut walls);
+        per_run.push(med);
         let la = ahead[0];
         println!(
             "  teleop up --clock sim, whole process (3 processes), {label}: wall best {:.1} ms, median {:.1} ms ({:.1}× / {:.1}× teleop sim); logs byte-identical to teleop sim: {}; lookahead used: up to {} ticks ahead, {} batches for {} ticks",
@@ -156,6 +159,26 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
         med / sim_med,
         if identical { "yes" } else { "NO" }
     );
+    // The floor of the per-tick exchange: one Zenoh round trip per tick (a side's sample
+    // to the emulator, the emulator's answer back; both sides wait in parallel).
+    let rtt = super::rtt::round_trips(5000)?;
+    let q = |p: f64| rtt[((rtt.len() - 1) as f64 * p).round() as usize];
+    let ticks = loaded.steps() as f64;
+    if let [with, per_tick] = per_run[..] {
+        let exchange_us = (per_tick - with) / ticks * 1e6;
+        let whole_us = per_tick / ticks * 1e6;
+        println!(
+            "  Zenoh's own loopback round trip (two processes, this run's kit and publisher settings, 5000 pings of {} bytes, pong answering in its callback): min {:.1} µs, median {:.1} µs, p99 {:.1} µs; the per-tick exchange costs {:.1} µs per tick beyond the lookahead run ({:.2}× the median round trip; {:.1} µs per tick for the whole per-tick run, {:.2}×)",
+            super::rtt::PAYLOAD,
+            rtt[0],
+            q(0.5),
+            q(0.99),
+            exchange_us,
+            exchange_us / q(0.5),
+            whole_us,
+            whole_us / q(0.5)
+        );
+    }
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }

@@ -6,7 +6,8 @@
 //!   implementation in `deploy/bench/numpy_baseline.py` (NumPy pinned, in its own virtual
 //!   environment `target/bench-py`, made on first use).
 //! - `lockstep`: whole `teleop up --clock sim` processes with and without the lookahead
-//!   against whole `teleop sim` processes, and where each process's time went.
+//!   against whole `teleop sim` processes, where each process's time went, and the
+//!   per-tick exchange against Zenoh's own loopback round trip ([`rtt`]).
 //! - `sweep`: the 120-point sweep of docs/studies.md ("Sweeps") in-process and `--distributed`.
 //! - `router`: concurrent lockstep runs through one zenohd.
 //! - `controllers`: one side's control step for each of the six controllers against ACGT.
@@ -32,6 +33,7 @@ mod flood;
 mod lockstep;
 mod realtime;
 mod router;
+pub mod rtt;
 mod security;
 mod sim;
 mod soak;
