@@ -451,8 +451,8 @@ impl<R: std::io::BufRead> RowReader<R> {
                 continue;
             }
             row.clear();
-            // Fields found byte by byte (`,` is ASCII, so every cut is a char boundary):
-            // a search call per field cost more than the parsing.
+            // Fields found by `find_comma` (`,` is ASCII, so every cut is a char boundary):
+            // `str::split` cost more than the parsing.
             let bytes = line.as_bytes();
             let mut start = 0;
             loop {
