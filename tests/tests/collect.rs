@@ -78,6 +78,13 @@ fn collect_of_a_run_by_hand_equals_teleop_up() {
     for p in &mut procs {
         p.expect_success(LIMIT);
     }
+    // Each lockstep side wrote the summary's binary copy of its rows beside its log.
+    for f in ["master.rows", "slave.rows"] {
+        assert!(
+            hosts.iter().any(|h| h.join(f).is_file()),
+            "no {f} in {hosts:?}"
+        );
+    }
     let collected = dir.join("collected");
     let mut c = collect(&dir, &sets, &hosts, &collected);
     c.expect_success(LIMIT);
@@ -113,6 +120,11 @@ fn collect_of_a_run_by_hand_equals_teleop_up() {
     }
     assert_eq!(a["clock"], "sim");
     assert_eq!(a["run_id"], run.run_id.as_str());
+    // The summary's binary copies of the rows were read and removed (the metrics above,
+    // from them, equal collect's from the CSVs).
+    for f in ["master.rows", "slave.rows"] {
+        assert!(!up.join(f).exists(), "{f} left in the run directory");
+    }
     for f in ["master.csv", "slave.csv"] {
         let x = std::fs::read(collected.join(f)).expect("collected csv");
         let y = std::fs::read(up.join(f)).expect("up csv");

@@ -40,6 +40,7 @@ pub mod security;
 pub mod session;
 pub mod shutdown;
 pub mod side;
+pub mod summary_rows;
 pub mod transport;
 mod validity;
 

@@ -14,8 +14,6 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use teleop_common::channel::ChannelStats;
 use teleop_common::codec::ClockKind;
-use teleop_common::log::RowReader;
-use teleop_common::metrics::{Columns, Metrics, MetricsAcc};
 use teleop_common::scenario::Scenario;
 use teleop_common::side::RxStats;
 use teleop_common::stats::Quantiles;
@@ -417,78 +415,6 @@ pub fn departures(seen: &[crate::session::Absence], epoch_unix_ns: u64) -> Vec<D
         .collect()
 }
 
-/// Reads a log pair row by row into the metrics, stopping at `until_rows` rows.
-fn stream_metrics(
-    dir: &Path,
-    theta: Vec<f64>,
-    until_rows: u64,
-    spec: teleop_common::metrics::MetricsSpec,
-) -> Result<(Metrics, u64), ShellError> {
-    let open = |role: Role| -> Result<_, ShellError> {
-        let p = dir.join(csv_name(role));
-        let f = std::fs::File::open(&p).map_err(|source| ShellError::Io {
-            path: p.clone(),
-            source,
-        })?;
-        Ok(RowReader::new(
-            std::io::BufReader::with_capacity(1 << 16, f),
-            &p.display().to_string(),
-        )?)
-    };
-    let (mut m, mut s) = (open(Role::Master)?, open(Role::Slave)?);
-    let (mc, sc) = (
-        Columns::of(m.header(), crate::rundir::MASTER_CSV)?,
-        Columns::of(s.header(), crate::rundir::SLAVE_CSV)?,
-    );
-    // Only the columns the metrics read are parsed, the slave's log on a thread of its
-    // own (in chunks, so memory does not grow with the run).
-    let (mw, sw) = (mc.used(m.header().len()), sc.used(s.header().len()));
-    let width = s.header().len();
-    let mut acc = MetricsAcc::new(theta, mc, sc, spec);
-    const CHUNK: usize = 2048;
-    let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<f64>, ShellError>>(2);
-    std::thread::scope(|scope| {
-        scope.spawn(move || {
-            let mut row = Vec::new();
-            loop {
-                let mut chunk = Vec::with_capacity(CHUNK * width);
-                let mut n = 0;
-                while n < CHUNK {
-                    match s.next_row_of(&mut row, Some(&sw)) {
-                        Ok(true) => {
-                            chunk.extend_from_slice(&row);
-                            n += 1;
-                        }
-                        Ok(false) => break,
-                        Err(e) => {
-                            let _ = tx.send(Err(e.into()));
-                            return;
-                        }
-                    }
-                }
-                let last = n < CHUNK;
-                if (n > 0 && tx.send(Ok(chunk)).is_err()) || last {
-                    return;
-                }
-            }
-        });
-        let mut mr = Vec::new();
-        'rows: while acc.rows() < until_rows {
-            let Ok(chunk) = rx.recv() else { break };
-            for sr in chunk?.chunks_exact(width.max(1)) {
-                if acc.rows() >= until_rows || !m.next_row_of(&mut mr, Some(&mw))? {
-                    break 'rows;
-                }
-                acc.push(&mr, sr);
-            }
-        }
-        // Dropping the receiver ends the reader thread.
-        drop(rx);
-        Ok::<(), ShellError>(())
-    })?;
-    Ok((acc.finish(), acc.rows()))
-}
-
 /// Reads the three processes' outputs in `dir` and writes `summary.json` and
 /// `scenario.toml` there.
 pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
@@ -498,7 +424,8 @@ pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
     let theta = scn.arm()?.theta();
     let (why_incomplete, valid_rows) = validity(scn, &master, &slave, &emulator);
     let spec = teleop_common::metrics::MetricsSpec::of(scn);
-    let (metrics, metrics_rows) = stream_metrics(dir, theta.clone(), valid_rows, spec)?;
+    let (metrics, metrics_rows) =
+        crate::summary_rows::metrics(dir, theta.clone(), valid_rows, spec)?;
     let summary = Summary::new(
         scn,
         RunFacts {

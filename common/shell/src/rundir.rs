@@ -295,6 +295,19 @@ pub trait RowTap: Send {
     fn finish(&mut self);
 }
 
+/// Several taps, each given every row in turn.
+impl RowTap for Vec<Box<dyn RowTap>> {
+    fn row(&mut self, row: &[f64]) {
+        self.iter_mut().for_each(|t| t.row(row));
+    }
+    fn idle(&mut self) {
+        self.iter_mut().for_each(|t| t.idle());
+    }
+    fn finish(&mut self) {
+        self.iter_mut().for_each(|t| t.finish());
+    }
+}
+
 /// A side's log written while the run goes: the loop hands each row to a lock-free queue
 /// of at most [`ROW_QUEUE`] rows; a writer thread formats and writes it to a temporary
 /// file, renamed to the final name by [`CsvWriter::finish`], and hands the row's buffer
@@ -361,7 +374,8 @@ impl CsvWriter {
                     if let Some(t) = tap.as_mut() {
                         t.idle();
                     }
-                    std::thread::sleep(Duration::from_millis(5));
+                    // Woken at once by `finish` (a lockstep side's last rows wait for it).
+                    std::thread::park_timeout(Duration::from_millis(5));
                 }
                 if let Some(t) = tap.as_mut() {
                     t.finish();
@@ -423,7 +437,10 @@ impl CsvWriter {
     /// Writes the rest, renames the file into place; returns the rows written.
     pub fn finish(mut self) -> std::io::Result<u64> {
         self.done.store(true, Ordering::Release);
-        let rows = match self.thread.take().map(|t| t.join()) {
+        let rows = match self.thread.take().map(|t| {
+            t.thread().unpark();
+            t.join()
+        }) {
             Some(Ok(r)) => r?,
             Some(Err(_)) => return Err(std::io::Error::other("the log writer thread panicked")),
             None => 0,

@@ -177,7 +177,16 @@ pub async fn run_side(
         rows_per_message,
         columns.len(),
     );
-    let writer = CsvWriter::create_with_tap(&csv, &columns, Some(Box::new(tap)))
+    let mut taps: Vec<Box<dyn crate::rundir::RowTap>> = vec![Box::new(tap)];
+    if run.clock == ClockKind::Sim {
+        // The summary's copy of the rows (`summary_rows`): lockstep runs are short and
+        // their summary is on the run's critical path.
+        let rows = run.out.join(crate::summary_rows::rows_name(role));
+        let file = crate::summary_rows::RowsFile::create(&rows, &columns)
+            .map_err(|source| ShellError::Io { path: rows, source })?;
+        taps.push(Box::new(file));
+    }
+    let writer = CsvWriter::create_with_tap(&csv, &columns, Some(Box::new(taps)))
         .map_err(|source| ShellError::Io { path: csv, source })?;
     let (tx, rx) = tokio::sync::oneshot::channel();
     let thread_cfg = cfg.clone();
