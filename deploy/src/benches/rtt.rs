@@ -2,8 +2,7 @@
 //! process (this one, as the run's master) and a pong process (`teleop zenoh-pong`, as
 //! the run's emulator), with the credentials kit, the keys and the publisher settings of
 //! a lockstep run (express, blocking, real-time priority). The pong answers from its
-//! subscriber's callback, as Zenoh's own `z_pong` does: nothing of teleop between the
-//! two puts.
+//! subscriber's callback: nothing of teleop between the two puts.
 
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
