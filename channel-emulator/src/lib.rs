@@ -33,6 +33,7 @@
 //! goes out in real time (each delivery at its time, the bounds, their counts);
 //! `control.rs` answers the live-control queries.
 
+mod arrivals;
 mod control;
 mod lockstep;
 mod realtime;
@@ -231,6 +232,7 @@ pub async fn run(
         release_batches: [0; 2],
         burst: Vec::new(),
         subscribed,
+        arrivals: [0, 1].map(|_| arrivals::Arrivals::new(run.scenario.dt_ns())),
     };
     std::thread::Builder::new()
         .name("emulator-loop".into())
@@ -315,6 +317,8 @@ struct Emulator {
     burst: Vec<StateSample>,
     /// To slave, to master: the receiving side's subscription is known now.
     subscribed: [Arc<AtomicBool>; 2],
+    /// Realtime: from master, from slave, how the samples arrived.
+    arrivals: [arrivals::Arrivals; 2],
 }
 
 impl Emulator {
@@ -545,7 +549,8 @@ impl Emulator {
         let mut link = self.link;
         link.queue_overflow = self.events.overflowed();
         let mut rx_from = self.rx_from;
-        if self.cfg.run.clock == ClockKind::Realtime {
+        let realtime = self.cfg.run.clock == ClockKind::Realtime;
+        if realtime {
             for (rx, inlet) in rx_from.iter_mut().zip(&self.inlets) {
                 *rx = teleop_shell::ingress::combine(*rx, &inlet.rx);
                 link.wrong_kind += inlet.rx.wrong_kind.load(Ordering::Relaxed);
@@ -578,6 +583,9 @@ impl Emulator {
             lookahead: (self.cfg.run.clock == ClockKind::Sim).then(|| self.la.stats()),
             lockstep_time: (self.cfg.run.clock == ClockKind::Sim).then_some(self.lockstep_time),
             fingerprint: teleop_shell::report::fingerprint_hex(&self.cfg.run.scenario),
+            external: self.cfg.external.clone(),
+            arrivals_from_master: realtime.then(|| self.arrivals[0].stats()),
+            arrivals_from_slave: realtime.then(|| self.arrivals[1].stats()),
         }
     }
 }

@@ -95,6 +95,7 @@ impl Emulator {
                 any = true;
                 let at = a.at_unix_ns.saturating_sub(epoch);
                 self.rx_from[i].accepted += 1;
+                self.arrivals[i].push(a.sample.seq, a.at_unix_ns);
                 // The changes due by the sample's own time apply to its direction first:
                 // a change at tick K concerns the samples stamped K·dt on, as in `teleop
                 // sim`, however late they arrive.

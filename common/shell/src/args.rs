@@ -9,6 +9,7 @@ use std::time::Duration;
 use teleop_common::codec::ClockKind;
 use teleop_common::keys::RunId;
 use teleop_common::scenario::Scenario;
+use teleop_common::who::Role;
 
 /// `--clock`.
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -126,6 +127,10 @@ pub struct EmulatorArgs {
     /// exchange, one round trip per tick). The logs are the same either way.
     #[arg(long, value_name = "TICKS")]
     pub lookahead_ticks: Option<u64>,
+    /// A side played by a foreign process (docs/external.md): recorded in
+    /// `channel.json`; the run is the same.
+    #[arg(long, value_name = "master|slave", value_parser = ["master", "slave"])]
+    pub external: Vec<String>,
 }
 
 /// What every process needs to know about the run.
@@ -171,6 +176,8 @@ pub struct EmulatorConfig {
     pub start_lead: Duration,
     /// See [`EmulatorArgs::lookahead_ticks`].
     pub lookahead_ticks: Option<u64>,
+    /// See [`EmulatorArgs::external`].
+    pub external: Vec<Role>,
 }
 
 fn seconds(name: &'static str, v: f64) -> Result<Duration, ShellError> {
@@ -239,6 +246,10 @@ impl EmulatorArgs {
             run: self.common.to_config()?,
             start_lead: seconds("--start-lead-ms", self.start_lead_ms / 1e3)?,
             lookahead_ticks: self.lookahead_ticks,
+            external: [Role::Master, Role::Slave]
+                .into_iter()
+                .filter(|r| self.external.iter().any(|e| e == r.as_str()))
+                .collect(),
         })
     }
 }

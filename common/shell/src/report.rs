@@ -155,16 +155,21 @@ pub struct SideReport {
     /// Steps run.
     pub steps: u64,
     /// Steps the scenario asks for.
+    #[serde(default)]
     pub steps_planned: u64,
     /// Stopped early by a signal or a stop message.
+    #[serde(default)]
     pub interrupted: bool,
     /// First time the plant state was not finite.
     pub diverged_at_s: Option<f64>,
     /// Receive counters (`undecodable` and `non_finite` include codec rejections).
+    #[serde(default)]
     pub rx: RxStats,
     /// Other drops.
+    #[serde(default)]
     pub link: LinkStats,
     /// Realtime loop timing.
+    #[serde(default)]
     pub loop_stats: Option<LoopStats>,
     /// The safe behaviour (both clocks).
     pub safe: Option<SafeStats>,
@@ -176,6 +181,7 @@ pub struct SideReport {
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub e2e_segments: Vec<E2eSegment>,
     /// Wall time of the run (from start message to last step), s.
+    #[serde(default)]
     pub wall_s: f64,
     /// Why the run ended before its last step other than a signal (a stop from the
     /// emulator, a stall, an error); `null` otherwise.
@@ -196,6 +202,45 @@ pub struct SideReport {
     /// The scenario's fingerprint (16 hex digits), the same in every process of a run.
     #[serde(default)]
     pub fingerprint: String,
+    /// This side was played by a foreign process (`teleop up --external`, the Python
+    /// client library), which wrote this report itself (docs/external.md).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub external: bool,
+    /// A foreign side's own loop timing, as it reports it (realtime).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timing: Option<ExternalTiming>,
+}
+
+/// A foreign side's loop timing, from its own report.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ExternalTiming {
+    /// Intervals between its steps' starts, ms.
+    pub period_ms: Quantiles,
+    /// Steps that started after their deadline.
+    #[serde(default)]
+    pub late_steps: u64,
+    /// The largest lateness, ms.
+    #[serde(default)]
+    pub max_lateness_ms: f64,
+}
+
+/// Realtime: one side's samples as the emulator received them (every side, ours and
+/// foreign ones): the intervals between the arrivals of consecutive accepted samples and
+/// the sequence numbers that never arrived.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ArrivalStats {
+    /// Samples accepted.
+    pub samples: u64,
+    /// Interval between consecutive accepted arrivals, ms.
+    pub period_ms: Quantiles,
+    /// Root mean square of (interval − dt), ms: the period jitter the emulator sees.
+    pub jitter_ms: f64,
+    /// Jumps in the accepted sequence numbers (a sample lost, rejected or overtaken).
+    pub gaps: u64,
+    /// Sequence numbers skipped by those jumps.
+    pub missing: u64,
+    /// The longest interval without an accepted sample, ms.
+    pub longest_silence_ms: f64,
 }
 
 /// Per-direction timing of the emulator's releases.
@@ -268,6 +313,15 @@ pub struct EmulatorReport {
     /// The scenario's fingerprint (16 hex digits), the same in every process of a run.
     #[serde(default)]
     pub fingerprint: String,
+    /// The sides played by foreign processes (`--external`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub external: Vec<Role>,
+    /// Realtime: the master's samples as they arrived here.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arrivals_from_master: Option<ArrivalStats>,
+    /// Realtime: the slave's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arrivals_from_slave: Option<ArrivalStats>,
 }
 
 /// Lockstep: where one process's time went in its run loop, s, by its own clock, and the

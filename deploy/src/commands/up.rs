@@ -23,6 +23,7 @@ use teleop_shell::security::{
     config_file, private_dir, write_kit, Auth, CertFiles, Credentials, Identity, Kit, Topology,
 };
 use teleop_shell::shutdown::Shutdown;
+mod external;
 mod print;
 mod programs;
 mod view;
@@ -87,6 +88,11 @@ pub struct UpArgs {
     /// Record the run live into this MCAP file (through the live view; starts it).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// Start everything but this side, which a foreign process plays (a device, a Python
+    /// controller; docs/external.md): writes OUT/external.json, the join file it reads,
+    /// and waits for it up to --start-timeout-s.
+    #[arg(long, value_name = "master|slave", value_parser = ["master", "slave"])]
+    pub external: Option<String>,
 }
 
 impl Default for UpArgs {
@@ -107,6 +113,7 @@ impl Default for UpArgs {
             view_control: false,
             view_port: 8765,
             record: None,
+            external: None,
         }
     }
 }
@@ -218,14 +225,17 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     // The processes write into a staging directory; its files replace the previous
     // run's only once the run is combined (`rundir`).
     let staging = Staging::new(out).with_context(|| format!("staging in {}", out.display()))?;
-    // A previous run's view URL names a view that is gone.
+    // A previous run's view URL names a view that is gone, its join file a run that is.
     let view_url = out.join(VIEW_URL);
-    match std::fs::remove_file(&view_url) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            return Err(e).with_context(|| format!("removing {}", view_url.display()))
+    for stale in [view_url.clone(), out.join(external::JOIN_FILE)] {
+        match std::fs::remove_file(&stale) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(e).with_context(|| format!("removing {}", stale.display()))
+            }
+            _ => {}
         }
-        _ => {}
     }
+    let foreign = external::role(a);
     let clock = match a.clock {
         ClockArg::Sim => "sim",
         ClockArg::Realtime => "realtime",
@@ -260,6 +270,9 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     if a.insecure {
         common.push("--insecure".into());
     }
+    if let Some(r) = foreign {
+        emulator_only.extend(["--external".into(), r.as_str().into()]);
+    }
     if !a.quiet {
         println!(
             "up: {} ({clock} clock, {:.1} s) as run {run_id} on {endpoint}; logs in {}",
@@ -276,11 +289,27 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             None => println!("up: --insecure: no authentication, no access control"),
         }
     }
+    if let Some(r) = foreign {
+        let join = external::write_join(
+            &scn,
+            r,
+            &run_id,
+            clock,
+            kit_dir.as_deref(),
+            &endpoint,
+            staging.dir(),
+            out,
+        )?;
+        external::print_join(r, &join, a);
+    }
     phase("credentials and staging written");
     let started = Instant::now();
     let mut procs: Vec<Proc> = Vec::new();
     let mut view: Option<Child> = None;
     for (who, program) in PROGRAMS {
+        if foreign.is_some_and(|r| Participant::from(r) == who) {
+            continue;
+        }
         let name = who.as_str();
         let log = logs.join(format!("{name}.log"));
         let file =
@@ -399,6 +428,9 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
         }
         // Short, so the end of a fast run is seen at once (a lockstep run takes tens of ms).
         std::thread::sleep(Duration::from_millis(2));
+    }
+    if let Some(r) = foreign {
+        external::await_report(staging.dir(), r, &scn, failed)?;
     }
     let wall = started.elapsed();
     phase("every process ended");

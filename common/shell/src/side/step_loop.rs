@@ -226,6 +226,8 @@ impl SideLoop {
             lockstep_time: self.lockstep_time,
             clock_offset,
             fingerprint: crate::report::fingerprint_hex(&self.cfg.run.scenario),
+            external: false,
+            timing: None,
         };
         write_json(&out.join(json_name(self.role)), &report)?;
         tracing::info!(

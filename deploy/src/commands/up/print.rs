@@ -162,6 +162,27 @@ pub fn print_summary(s: &RunSummary, out: &Path) {
             change_text(c)
         );
     }
+    for r in [&s.master, &s.slave].into_iter().filter(|r| r.external) {
+        let mut line = format!("external {:<6}: its own report", r.role.as_str());
+        if let Some(t) = &r.timing {
+            line.push_str(&format!(
+                " | period p50 {:.3} / p99 {:.3} / max {:.3} ms, {} late steps (max {:.3} ms)",
+                t.period_ms.p50, t.period_ms.p99, t.period_ms.max, t.late_steps, t.max_lateness_ms
+            ));
+        }
+        println!("{line}");
+    }
+    for (name, a) in [
+        ("master", &s.emulator.arrivals_from_master),
+        ("slave", &s.emulator.arrivals_from_slave),
+    ] {
+        if let Some(a) = a {
+            println!(
+                "arrivals from {name:<6}: {} samples, period p50 {:.3} / p99 {:.3} / max {:.3} ms, jitter {:.3} ms rms, {} gaps ({} missing)",
+                a.samples, a.period_ms.p50, a.period_ms.p99, a.period_ms.max, a.jitter_ms, a.gaps, a.missing
+            );
+        }
+    }
     for r in [&s.master, &s.slave] {
         if let Some(c) = &r.clock_offset {
             println!("clock {:<6}: {}", r.role.as_str(), clock_text(c));
