@@ -150,7 +150,8 @@ pub struct SideReport {
     pub clock: ClockKind,
     /// Run id.
     pub run_id: String,
-    /// Start of the run, UNIX ns (0 in lockstep).
+    /// Start of the run, UNIX ns (lockstep: the emulator's start time, which only names
+    /// the run).
     pub epoch_unix_ns: u64,
     /// Steps run.
     pub steps: u64,
@@ -272,7 +273,8 @@ pub struct EmulatorReport {
     pub clock: ClockKind,
     /// Run id.
     pub run_id: String,
-    /// Start of the run, UNIX ns (0 in lockstep).
+    /// Start of the run, UNIX ns (lockstep: the emulator's start time, which only names
+    /// the run).
     pub epoch_unix_ns: u64,
     /// This emulator joined a run already going (realtime restart) at this time, s.
     pub resumed_at_s: Option<f64>,
