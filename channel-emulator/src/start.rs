@@ -93,7 +93,8 @@ impl Emulator {
                         {
                             self.their_fingerprints.push(theirs.fingerprint);
                         }
-                        check_run_info(&mine, &theirs, key)?;
+                        // The message speaks from the side's view: its info first.
+                        check_run_info(&theirs, &mine, key)?;
                         if let Some(r) = role {
                             answered[r.index()] = true;
                         }

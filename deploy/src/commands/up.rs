@@ -429,9 +429,10 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
         // Short, so the end of a fast run is seen at once (a lockstep run takes tens of ms).
         std::thread::sleep(Duration::from_millis(2));
     }
-    if let Some(r) = foreign {
-        external::await_report(staging.dir(), r, &scn, failed)?;
-    }
+    let own_report = match foreign {
+        Some(r) => external::await_report(staging.dir(), r, &scn, failed)?,
+        None => true,
+    };
     let wall = started.elapsed();
     phase("every process ended");
     // What the processes wrote, combined even after a failure when enough is there;
@@ -487,6 +488,13 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     if let Some(e) = view_failed {
         print_summary(&summary, out);
         bail!("the run completed, but {e}");
+    }
+    if !own_report {
+        print_summary(&summary, out);
+        bail!(
+            "the external side wrote no report (it died or was killed): the run's files (INCOMPLETE) are in {}",
+            out.display()
+        );
     }
     if shutdown.is_requested() || summary.master.interrupted || summary.slave.interrupted {
         print_summary(&summary, out);

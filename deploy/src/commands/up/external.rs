@@ -122,7 +122,19 @@ pub(super) fn await_report(
     others_failed: bool,
 ) -> Result<bool> {
     let path = staging.join(json_name(role));
-    let wait = if others_failed {
+    let emulator = || {
+        serde_json::from_slice::<EmulatorReport>(
+            &std::fs::read(staging.join(EMULATOR_JSON)).unwrap_or_default(),
+        )
+        .ok()
+    };
+    // A side the emulator saw leave for good has nothing more to write.
+    let gone = emulator().is_some_and(|e| {
+        e.lost
+            .iter()
+            .any(|d| d.who == Participant::from(role) && d.back_at_s.is_none())
+    });
+    let wait = if others_failed || gone {
         Duration::from_secs(1)
     } else {
         REPORT_WAIT
@@ -138,9 +150,7 @@ pub(super) fn await_report(
     let Ok(text) = std::fs::read(&csv) else {
         return Ok(false);
     };
-    let Ok(emulator) = serde_json::from_slice::<EmulatorReport>(
-        &std::fs::read(staging.join(EMULATOR_JSON)).unwrap_or_default(),
-    ) else {
+    let Some(emulator) = emulator() else {
         return Ok(false);
     };
     // Whole rows only: a killed writer may leave half a line.
