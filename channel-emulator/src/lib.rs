@@ -338,11 +338,14 @@ impl Emulator {
     }
 
     fn run(&mut self) -> Result<(), ShellError> {
-        if !self.wait_for_sides()? {
+        // One deadline for the whole start: the sides' own start timeouts begin later, so
+        // the emulator's diagnosis (who is missing, who does not answer) comes first.
+        let deadline = Instant::now() + self.cfg.run.start_timeout;
+        if !self.wait_for_sides(deadline)? {
             return Ok(());
         }
         let r = self
-            .start()
+            .start(deadline)
             .and_then(|started| match (started, self.cfg.run.clock) {
                 (false, _) => Ok(()),
                 (true, ClockKind::Sim) => self.lockstep(),

@@ -7,8 +7,7 @@ use super::*;
 
 impl Emulator {
     /// Waits for both sides' liveliness tokens. `false`: interrupted.
-    pub(crate) fn wait_for_sides(&mut self) -> Result<bool, ShellError> {
-        let deadline = Instant::now() + self.cfg.run.start_timeout;
+    pub(crate) fn wait_for_sides(&mut self, deadline: Instant) -> Result<bool, ShellError> {
         loop {
             let m = self.events.is_present(Participant::Master);
             let s = self.events.is_present(Participant::Slave);
@@ -48,12 +47,11 @@ impl Emulator {
 
     /// Asks the sides what they run, then starts the run or joins the one going on.
     /// `false`: interrupted.
-    pub(crate) fn start(&mut self) -> Result<bool, ShellError> {
+    pub(crate) fn start(&mut self, deadline: Instant) -> Result<bool, ShellError> {
         let mine = self.mine();
         let mut running = None;
         // Each side must describe its run: one that announced itself and answers nothing
         // cannot be checked, so it is asked again until the start timeout, then refused.
-        let deadline = Instant::now() + self.cfg.run.start_timeout;
         let mut answered = [false; 2];
         while answered != [true, true] {
             if Instant::now() > deadline {
@@ -77,7 +75,11 @@ impl Emulator {
                 .session
                 .get(self.cfg.run.run_id.run_info_all())
                 .target(QueryTarget::All)
-                .timeout(Duration::from_secs(2))
+                .timeout(
+                    deadline
+                        .saturating_duration_since(Instant::now())
+                        .clamp(Duration::from_millis(100), Duration::from_secs(2)),
+                )
                 .wait()
                 .map_err(|e| ShellError::Zenoh(format!("querying the sides: {e}")))?;
             while let Ok(reply) = replies.recv() {

@@ -217,7 +217,7 @@ pub struct SideReport {
 pub struct ExternalTiming {
     /// Intervals between its steps' starts, ms.
     pub period_ms: Quantiles,
-    /// Steps that started after their deadline.
+    /// Steps that started more than one period after their deadline.
     #[serde(default)]
     pub late_steps: u64,
     /// The largest lateness, ms.

@@ -13,9 +13,6 @@ import math
 import os
 import time
 
-_NAN = float("nan")
-
-
 def fmt(v: float) -> str:
     """``v`` as teleop's CSV writes it."""
     r = repr(float(v))
@@ -30,11 +27,6 @@ def fmt(v: float) -> str:
         digits = mant.lstrip("-").replace(".", "")
         return ("-" if neg else "") + "0.0000" + digits
     return f"{mant}e{'+' if exp >= 0 else '-'}{abs(exp)}"
-
-
-def parse(text: str) -> float:
-    """A field of a teleop CSV as the float it was (``NaN``, ``inf`` included)."""
-    return float(text)
 
 
 def two_link_columns(joints: int = 2, params: int = 3, planar: bool = True) -> list[str]:
@@ -74,7 +66,9 @@ class CsvLog:
         self._dqr = [self.index[f"dqr{i}"] for i in range(1, joints + 1)]
         self._t = self.index["t"]
         self._tr = self.index["tr"]
-        self._f = open(path, "w", encoding="ascii", newline="\n")
+        # One write(2) of whole lines per flush: a process killed at any moment leaves a
+        # log of whole rows.
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self._buf: list[str] = [",".join(self.columns) + "\n"]
         self._flush_s = flush_s
         self._last = time.monotonic()
@@ -110,21 +104,25 @@ class CsvLog:
             self.flush(now)
 
     def flush(self, now: float | None = None) -> None:
-        if self._buf:
-            self._f.write("".join(self._buf))
+        if self._buf and self._fd is not None:
+            data = "".join(self._buf).encode("ascii")
             self._buf.clear()
-        self._f.flush()
+            view = memoryview(data)
+            while view:
+                n = os.write(self._fd, view)
+                view = view[n:]
         self._last = time.monotonic() if now is None else now
 
     def close(self) -> None:
-        if self._f.closed:
+        if self._fd is None:
             return
         self.flush()
         try:
-            os.fsync(self._f.fileno())
+            os.fsync(self._fd)
         except OSError:
             pass
-        self._f.close()
+        os.close(self._fd)
+        self._fd = None
 
 
 def write_json_atomic(path: str, text: str) -> None:
@@ -136,7 +134,3 @@ def write_json_atomic(path: str, text: str) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
-
-
-def nan() -> float:
-    return _NAN

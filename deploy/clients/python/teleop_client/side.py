@@ -5,8 +5,8 @@ The protocol is docs/distributed.md ("Life cycle and safe behaviour", "Key expre
 
 1. open a Zenoh session (the run's JSON5 configuration as it is, or an insecure one that
    matches teleop's ``--insecure`` transport); declare the inbox and control
-   subscriptions, the liveliness follower, the state publisher and the ``run/<role>``
-   queryable, and last the liveliness token ``alive/<role>``;
+   subscriptions, the liveliness follower, the ``run/<role>`` queryable, the state
+   publisher, and last the liveliness token ``alive/<role>`` (docs/external.md);
 2. wait for the emulator's ``RunInfo`` on ``control`` with our fingerprint and clock
    (others are counted in ``link.control_ignored``), then for the emulator's subscription
    on our state key;
@@ -16,17 +16,24 @@ The protocol is docs/distributed.md ("Life cycle and safe behaviour", "Key expre
    happened.
 
 The callback is called once per step k with a :class:`Tick` and returns the
-:class:`Sample` of step k (published with seq k, t_s = k·dt, and row k of the log).
+:class:`Sample` of step k (published with seq k, t_s = k·dt, and row k of the log). It
+sees the remote sample in force at step k, after that step's bounds and deliveries. In
+lockstep that means sample k goes out once tick k has run (sample 0 before any order, as
+the emulator needs it to begin): each ``States`` answer carries the samples of the ticks
+just run, where teleop's own side, whose sample k+1 is its state after step k, sends the
+ticks' next samples. The emulator takes either in order; the logs are teleop sim's.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
 import queue
 import re
 import signal
+import sys
 import threading
 import time
 from collections import deque
@@ -47,7 +54,9 @@ QUEUE_CAPACITY = 8192
 #: Realtime: bounds taken per tick at most, and bounds held between ticks.
 BOUNDS_PER_TICK, BOUNDS_KEPT = 4, 16
 #: Realtime: sleep until this long before a deadline, then spin (releasing the GIL).
-SPIN_NS = 300_000
+SPIN_NS = 200_000
+#: Realtime: the loop thread's SCHED_FIFO priority when allowed (teleop's LOOP_PRIORITY).
+LOOP_PRIORITY = 50
 
 _RUN_ID = re.compile(r"^[A-Za-z0-9._-]+$")
 ROLES = ("master", "slave")
@@ -69,26 +78,42 @@ class RunError(TeleopError):
 class Sample:
     """A side's state at one step: ``q``, ``dq`` (one value per joint), and ``log``, extra
     log columns by name (``tau1``, ``ddq1``, ``x``, ...). A remote sample (``Tick.remote``)
-    also has its sender's ``seq`` and ``t_s``."""
+    also has its sender's ``seq`` and ``t_s``; ``prior`` is true for the start-up prior
+    (the peer's initial state from the scenario, in force before its first sample when
+    ``before_first_sample = "initial_state"``, teleop's default)."""
 
-    __slots__ = ("q", "dq", "log", "seq", "t_s")
+    __slots__ = ("q", "dq", "log", "seq", "t_s", "prior")
 
-    def __init__(self, q, dq, log: dict | None = None, seq: int | None = None, t_s: float | None = None):
+    def __init__(
+        self,
+        q,
+        dq,
+        log: dict | None = None,
+        seq: int | None = None,
+        t_s: float | None = None,
+        prior: bool = False,
+    ):
         self.q = list(q)
         self.dq = list(dq)
         self.log = log
         self.seq = seq
         self.t_s = t_s
+        self.prior = prior
 
     def __repr__(self) -> str:
         extra = f", seq={self.seq}, t_s={self.t_s}" if self.seq is not None else ""
+        if self.prior:
+            extra += ", prior=True"
         return f"Sample(q={self.q}, dq={self.dq}{extra})"
 
 
 @dataclass(frozen=True, slots=True)
 class Tick:
-    """Step ``k`` at ``t_s`` = k·dt, with the remote sample in force (``None`` before the
-    first one and while the safe behaviour holds) and its age t_s − remote.t_s."""
+    """Step ``k`` at ``t_s`` = k·dt, with the remote sample in force and its age
+    t_s − remote.t_s. ``remote`` is ``None`` while the safe behaviour holds and, with
+    ``before_first_sample = "hold"``, before the first remote sample; with
+    ``"initial_state"`` (the default) the peer's initial state is in force until then
+    (``remote.prior`` true), as in teleop's own sides."""
 
     k: int
     t_s: float
@@ -253,11 +278,10 @@ class _Control:
                 self.ignored += 1
 
     def _stop_is_for(self, s: wire.Stop) -> bool:
+        # Our scenario and, once started, our epoch (teleop_common::admit::stop_is_for).
         if s.fingerprint != self.fingerprint:
             return False
-        return self.start is None or s.epoch_unix_ns == max(self.start.epoch_unix_ns, 1) or (
-            s.epoch_unix_ns == self.start.epoch_unix_ns
-        )
+        return self.start is None or s.epoch_unix_ns == self.start.epoch_unix_ns
 
 
 class _Intake:
@@ -378,8 +402,10 @@ class Side:
         start_timeout_s: float = 30.0,
         stall_timeout_s: float = 10.0,
         quiet: bool = False,
+        realtime_priority: bool = True,
     ):
         self.role, self.run_id, self.clock = role, run_id, clock
+        self.realtime_priority = realtime_priority
         self.scenario = scenario
         self.out = os.path.abspath(out)
         self.zenoh_config, self.connect = zenoh_config, connect
@@ -407,16 +433,29 @@ class Side:
         self.late_steps = 0
         self.max_lateness_ms = 0.0
         self.wall_s = 0.0
-        self.remote: Sample | None = None
+        self.remote: Sample | None = self._prior()
         self.newest_seq: int | None = None
         self.safe = SafeRule(self.scenario.safe_enabled, self.scenario.safe_margin_s)
+
+    def _prior(self) -> Sample | None:
+        """The start-up prior (``Side::with_model``): the peer's initial state, seq 0,
+        t_s 0, with ``before_first_sample = "initial_state"``."""
+        raw = self.scenario.raw
+        if raw.get("before_first_sample", "initial_state") != "initial_state":
+            return None
+        peer = raw.get(self.peer, {})
+        q0, dq0 = peer.get("q0_deg", []), peer.get("dq0_deg_s", [])
+        joint = lambda v, i: float(v[i]) if i < len(v) else 0.0
+        q = [math.radians(joint(q0, i)) for i in range(self.joints)]
+        dq = [math.radians(joint(dq0, i)) for i in range(self.joints)]
+        return Sample(q, dq, None, 0, 0.0, prior=True)
 
     def key(self, rest: str) -> str:
         return f"teleop/{self.run_id}/{rest}"
 
     def _say(self, msg: str) -> None:
         if not self.quiet:
-            print(f"teleop-client {self.role}: {msg}", file=os.sys.stderr, flush=True)
+            print(f"teleop-client {self.role}: {msg}", file=sys.stderr, flush=True)
 
     # ------------------------------------------------------------------ public
 
@@ -542,20 +581,6 @@ class Side:
                 self._say(f"{who} left (t = {self._now_s():.3f} s)")
 
         subs.append(session.liveliness().declare_subscriber(self.key("alive/*"), on_presence, history=True))
-        if sim:
-            self._pub = session.declare_publisher(
-                self.key(f"state/{self.role}"),
-                congestion_control=zenoh.CongestionControl.BLOCK,
-                priority=zenoh.Priority.REAL_TIME,
-                express=True,
-            )
-        else:
-            self._pub = session.declare_publisher(
-                self.key(f"state/{self.role}"),
-                congestion_control=zenoh.CongestionControl.DROP,
-                priority=zenoh.Priority.REAL_TIME,
-                express=False,
-            )
         run_key = self.key(f"run/{self.role}")
 
         def on_query(q):
@@ -574,6 +599,20 @@ class Side:
                 self._say(f"cannot answer a run query: {e}")
 
         self._queryable = session.declare_queryable(run_key, on_query)
+        if sim:
+            self._pub = session.declare_publisher(
+                self.key(f"state/{self.role}"),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.REAL_TIME,
+                express=True,
+            )
+        else:
+            self._pub = session.declare_publisher(
+                self.key(f"state/{self.role}"),
+                congestion_control=zenoh.CongestionControl.DROP,
+                priority=zenoh.Priority.REAL_TIME,
+                express=False,
+            )
         self._subs = subs
         self._token = session.liveliness().declare_token(self.key(f"alive/{self.role}"))
         self._say(f"run {self.run_id}, clock {self.clock}, fingerprint {self.fingerprint:016x}: waiting for the emulator")
@@ -635,6 +674,12 @@ class Side:
             self.interrupted = True
             return
         if reason == wire.STOP_FAILED:
+            if not self.epoch_ns:
+                raise RunError(
+                    "the emulator refused the run before its start (its log says why): typically this side's "
+                    f"fingerprint {self.fingerprint:016x} or clock {self.clock} is not the emulator's; the scenario "
+                    "must be the run's normalised scenario.toml"
+                )
             raise RunError("the emulator stopped the run: it failed; its log says why")
         raise RunError(f"the emulator stopped the run: reason code {reason}")
 
@@ -661,6 +706,8 @@ class Side:
         return v
 
     def _call(self, callback, k: int, t: float) -> Sample:
+        """The callback's sample of step ``k`` (checked), with the remote sample in force;
+        counts step ``k`` as run. The caller publishes it and logs its row."""
         r = self.remote
         tick = Tick(k, t, r, None if r is None else t - r.t_s, self.dt_s, self.steps_planned)
         out = callback(tick)
@@ -677,9 +724,8 @@ class Side:
         dq = [float(v) for v in out.dq]
         if self.diverged_at_s is None and not all(math.isfinite(v) for v in q + dq):
             self.diverged_at_s = t
-        self._log.row(t, q, dq, r, out.log)
         self.k = k + 1
-        return Sample(q, dq, out.log, k, t)
+        return Sample(q, dq, out.log, k, t), r
 
     # ------------------------------------------------------------------ lockstep
 
@@ -695,8 +741,9 @@ class Side:
         intake = _Intake()
         # Sample 0 before any step order: it is what sets the emulator going. Its row waits
         # for tick 0 (the log has one row per step run).
-        first = self._call(callback, 0, 0.0)
+        first, first_used = self._call(callback, 0, 0.0)
         self.k = 0
+        last_sample = first
         unacked = [(0, 0.0, first.q, first.dq)]
         self._publish_states(unacked, 0)
         last = resent_at = time.monotonic()
@@ -755,15 +802,16 @@ class Side:
                     self.remote = None
                 if k == 0:
                     # Sample 0 went out before tick 0's order: its row now, as it was made.
-                    self._log.row(0.0, first.q, first.dq, None, first.log)
+                    self._log.row(0.0, first.q, first.dq, first_used, first.log)
                     self.k = 1
                 else:
-                    s = self._call(callback, k, t)
+                    s, used = self._call(callback, k, t)
+                    self._log.row(t, s.q, s.dq, used, s.log)
                     unacked.append((k, t, s.q, s.dq))
+                    last_sample = s
                 if self.k == steps:
                     # The confirmation the emulator waits for: sample `steps`, in no log.
-                    q, dq = unacked[-1][2], unacked[-1][3]
-                    unacked.append((steps, steps * dt, q, dq))
+                    unacked.append((steps, steps * dt, last_sample.q, last_sample.dq))
             if not ticks:
                 continue
             self._publish_states(unacked[fresh:], intake.next_order)
@@ -772,8 +820,37 @@ class Side:
     # ------------------------------------------------------------------ realtime
 
     def _realtime(self, callback) -> None:
-        import zenoh  # noqa: F401  (the session is open)
+        # The loop runs on this thread: SCHED_FIFO when allowed (as teleop's loops; a
+        # compile on the same cores otherwise delays it by milliseconds), and no cyclic
+        # garbage collection during the run (its pauses would be late steps).
+        policy = self._try_fifo()
+        gc_was = gc.isenabled()
+        gc.collect()
+        gc.disable()
+        try:
+            self._realtime_loop(callback)
+        finally:
+            if gc_was:
+                gc.enable()
+            if policy is not None:
+                try:
+                    os.sched_setscheduler(0, policy[0], os.sched_param(policy[1]))
+                except OSError:
+                    pass
 
+    def _try_fifo(self):
+        if not self.realtime_priority or not hasattr(os, "sched_setscheduler"):
+            return None
+        try:
+            old = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(LOOP_PRIORITY))
+            self._say("control loop on SCHED_FIFO")
+            return old
+        except (OSError, AttributeError) as e:
+            self._say(f"control loop at normal priority ({e})")
+            return None
+
+    def _realtime_loop(self, callback) -> None:
         steps, dt, dt_ns = self.steps_planned, self.dt_s, self.dt_ns
         epoch = self.epoch_ns
         inlet = self._inlet
@@ -827,8 +904,9 @@ class Side:
             if self.safe.check(t, None if self.remote is None else self.remote.t_s):
                 self.remote = None
                 self._say(f"t = {t:.3f} s: remote sample too old: safe behaviour until fresh samples return")
-            out = self._call(callback, k, t)
+            out, used = self._call(callback, k, t)
             put(wire.encode_state(k, t, out.q, out.dq))
+            self._log.row(t, out.q, out.dq, used, out.log)
             if self._interrupt:
                 self.interrupted = True
                 return
@@ -858,7 +936,7 @@ class Side:
             "role": self.role,
             "clock": self.clock,
             "run_id": self.run_id,
-            "epoch_unix_ns": self.epoch_ns if realtime else 0,
+            "epoch_unix_ns": self.epoch_ns,
             "steps": self.k,
             "steps_planned": self.steps_planned,
             "interrupted": self.interrupted,
@@ -868,7 +946,7 @@ class Side:
             "rx": rx,
             "link": dict(self.link),
             "loop_stats": None,
-            "safe": None,
+            "safe": self.safe.stats() if self.epoch_ns else None,
             "e2e_delay_ms": _quantiles([v / 1e6 for v in self.e2e_ns]) if realtime else None,
             "wall_s": self.wall_s,
             "ended_early": ended_early,
@@ -917,6 +995,7 @@ def join(
     start_timeout_s: float = 30.0,
     stall_timeout_s: float = 10.0,
     quiet: bool = False,
+    realtime_priority: bool = True,
 ) -> Side:
     """A side of run ``run_id`` for the two-link arm.
 
@@ -924,7 +1003,8 @@ def join(
     it is. ``None`` only with ``connect`` (an endpoint such as ``tcp/127.0.0.1:7447``):
     an unauthenticated peer configuration like teleop's ``--insecure``. ``scenario``: the
     run's normalised ``scenario.toml`` (its FNV-1a 64 is the fingerprint the emulator
-    compares). ``out``: where ``<role>.csv`` and ``<role>.json`` go."""
+    compares). ``out``: where ``<role>.csv`` and ``<role>.json`` go. ``realtime_priority``:
+    run the realtime loop on SCHED_FIFO when the OS allows it."""
     if scenario is None:
         raise TeleopError("join needs scenario= (the run's normalised scenario.toml)")
     try:
@@ -953,13 +1033,21 @@ def join(
         start_timeout_s=start_timeout_s,
         stall_timeout_s=stall_timeout_s,
         quiet=quiet,
+        realtime_priority=realtime_priority,
     )
 
 
 _JOIN_KEYS = ("role", "run_id", "clock", "zenoh_config", "connect", "scenario", "out", "fingerprint", "dt_s", "steps", "joints", "layout", "columns")
 
 
-def join_file(path: str, *, start_timeout_s: float = 30.0, stall_timeout_s: float = 10.0, quiet: bool = False) -> Side:
+def join_file(
+    path: str,
+    *,
+    start_timeout_s: float = 30.0,
+    stall_timeout_s: float = 10.0,
+    quiet: bool = False,
+    realtime_priority: bool = True,
+) -> Side:
     """A side from the join file ``teleop up --external ROLE`` writes (``OUT/external.json``).
     Refuses a file whose fingerprint, step or layout disagree with its scenario's."""
     try:
@@ -1016,4 +1104,5 @@ def join_file(path: str, *, start_timeout_s: float = 30.0, stall_timeout_s: floa
         start_timeout_s=start_timeout_s,
         stall_timeout_s=stall_timeout_s,
         quiet=quiet,
+        realtime_priority=realtime_priority,
     )
