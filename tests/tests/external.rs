@@ -23,10 +23,21 @@ fn sha256(p: &Path) -> String {
 
 /// `teleop up --external master` into `out`; returns it and the join file (once written).
 fn up_external(dir: &Path, out: &Path, clock: &str, args: &[&str]) -> (Proc, PathBuf) {
+    up_external_as("master", dir, out, clock, args)
+}
+
+/// `teleop up --external ROLE` into `out`.
+fn up_external_as(
+    role: &str,
+    dir: &Path,
+    out: &Path,
+    clock: &str,
+    args: &[&str],
+) -> (Proc, PathBuf) {
     let mut a: Vec<String> = [
         "up",
         "--external",
-        "master",
+        role,
         "--quiet",
         "--clock",
         clock,
@@ -136,6 +147,56 @@ fn a_replayed_master_drives_the_slave_to_teleop_sims_bytes_in_lockstep() {
         s["metrics"], sim_summary["metrics"],
         "the same metrics as teleop sim's"
     );
+}
+
+#[test]
+fn a_replayed_slave_against_the_wall_gives_teleop_sims_bytes_in_lockstep() {
+    let dir = out_dir("ext-replay-slave");
+    let scn = teleop_tests::scenario("paper-contact")
+        .display()
+        .to_string();
+    let rec = dir.join("rec");
+    let mut a: Vec<String> = vec![
+        "sim".into(),
+        "--quiet".into(),
+        "--scenario".into(),
+        scn.clone(),
+    ];
+    a.extend([
+        "--set".into(),
+        "duration_s=3".into(),
+        "--out".into(),
+        rec.display().to_string(),
+    ]);
+    Proc::spawn("sim", "teleop", &a, &dir).expect_success(LIMIT);
+    let out = dir.join("run");
+    let (mut up, join) = up_external_as(
+        "slave",
+        &dir,
+        &out,
+        "sim",
+        &["--scenario", &scn, "--set", "duration_s=3"],
+    );
+    let mut py = example(
+        &dir,
+        "replay",
+        "replay_master.py",
+        &[
+            "--join".into(),
+            join.display().to_string(),
+            "--csv".into(),
+            rec.join("slave.csv").display().to_string(),
+        ],
+    );
+    py.expect_success(LIMIT);
+    up.expect_success(LIMIT);
+    for f in ["master.csv", "slave.csv"] {
+        assert_eq!(sha256(&out.join(f)), sha256(&rec.join(f)), "{f}");
+    }
+    let s = json(&out.join("summary.json"));
+    assert_eq!(s["slave"]["external"], true);
+    assert_eq!(s["emulator"]["external"], serde_json::json!(["slave"]));
+    assert_eq!(s["metrics"], json(&rec.join("summary.json"))["metrics"]);
 }
 
 #[test]

@@ -1,6 +1,8 @@
 #!/usr/bin/env python3
 """A master that plays a recorded teleop log back as its samples: sample k is row k's
 q, dq of the given CSV (a `master.csv` of `teleop sim` or `teleop up`), parsed exactly.
+Joined as the slave (`teleop up --external slave`), it plays a recorded `slave.csv` the
+same way.
 
     python3 replay_master.py --join OUT/external.json --csv runs/sim/master.csv
 
@@ -34,13 +36,11 @@ def read_log(path, joints):
 
 def main() -> int:
     p = cli.parser(__doc__.split("\n\n")[0])
-    p.add_argument("--csv", required=True, help="the recorded log to replay (master.csv)")
+    p.add_argument("--csv", required=True, help="the recorded log to replay (master.csv; slave.csv for the slave)")
     p.add_argument("--state-only", action="store_true", help="log q and dq only, not the recorded ddq, tau, ... columns")
     args = p.parse_args()
 
     def make(side):
-        if side.role != "master":
-            raise tc.TeleopError(f"the join file is for the {side.role}; this example plays the master")
         header, col, rows, qi, dqi = read_log(args.csv, side.joints)
         if len(rows) < side.steps_planned:
             raise ValueError(f"{args.csv}: {len(rows)} rows, the run has {side.steps_planned} steps")
