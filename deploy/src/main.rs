@@ -56,6 +56,9 @@ enum Cmd {
     /// Change the channel of a running experiment (delay, jitter, rate, loss, an outage), or
     /// show it: a query to the emulator, as the `operator` identity.
     Impair(impair::ImpairArgs),
+    /// Put any Zenoh traffic behind the channel's impairments: forward between two Zenoh
+    /// sides what the routes of a proxy.toml match, each route through its own channel.
+    Proxy(commands::proxy::ProxyArgs),
     /// Measure speed: whole-process runs against a baseline measured in the same run.
     Bench(bench::BenchArgs),
     /// Write a run's credentials: a Zenoh user/password dictionary and one configuration
@@ -107,6 +110,7 @@ fn run() -> Result<()> {
         Some(Cmd::Sweep(a)) => sweep::run(a),
         Some(Cmd::Bench(a)) => bench::run(a),
         Some(Cmd::Impair(a)) => impair::run(a),
+        Some(Cmd::Proxy(a)) => commands::proxy::run(a),
         Some(Cmd::Creds(a)) => creds::run_creds(a),
         Some(Cmd::Certs(a)) => creds::run_certs(a),
         Some(Cmd::Router(a)) => commands::router::run(a),

@@ -479,11 +479,11 @@ os._exit(0)  # not the interpreter's exit, which may wait on the Zenoh runtime's
         "{}",
         c["rx_from_master"]
     );
-    assert_eq!(
-        c["rx_from_master"]["accepted"], 3000,
-        "{}",
-        c["rx_from_master"]
-    );
+    // Every real sample counts, the last possibly after the channel closed.
+    let rx = &c["rx_from_master"];
+    let real =
+        rx["accepted"].as_u64().expect("a count") + rx["after_end"].as_u64().expect("a count");
+    assert_eq!(real, 3000, "{rx}");
     let s = json(&out.join("summary.json"));
     assert_eq!(s["complete"], true, "{}", s["why_incomplete"]);
 }

@@ -6,6 +6,7 @@ pub mod collect;
 pub mod creds;
 pub mod export;
 pub mod impair;
+pub mod proxy;
 pub mod report;
 pub mod robot;
 pub mod router;

@@ -68,7 +68,8 @@ pub struct Network {
 const STREAM_TO_SLAVE: u64 = 0x6d32_7300;
 const STREAM_TO_MASTER: u64 = 0x7332_6d00;
 
-fn load_trace(base_dir: Option<&Path>, p: &str) -> Result<DelayTrace, ChannelError> {
+/// Reads the delay trace at `p` (relative to `base_dir` when given).
+pub fn load_trace(base_dir: Option<&Path>, p: &str) -> Result<DelayTrace, ChannelError> {
     let path = match base_dir {
         Some(d) => d.join(p),
         None => PathBuf::from(p),

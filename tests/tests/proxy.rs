@@ -1,0 +1,262 @@
+//! `teleop proxy` between stock Zenoh clients (Python `eclipse-zenoh`, the pinned one): a
+//! publisher on side a, a subscriber on side b, each connected to the proxy's listener of
+//! its side only (docs/proxy.md). Bounded in time; loopback; ports the OS picked.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+use teleop_tests::{free_port, json, out_dir, python, realtime_slot, workspace, Proc};
+
+const LIMIT: Duration = Duration::from_secs(120);
+
+struct Received {
+    seq: u64,
+    delay_ms: f64,
+    attachment: String,
+}
+
+fn quantile(sorted: &[f64], p: f64) -> f64 {
+    let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[rank - 1]
+}
+
+/// Starts the proxy on `config` (its text, ports filled in); waits until it is ready.
+fn start_proxy(dir: &Path, config: &str) -> (Proc, PathBuf) {
+    let file = dir.join("proxy.toml");
+    std::fs::write(&file, config).expect("proxy.toml");
+    let report = dir.join("proxy.json");
+    let args: Vec<String> = [
+        "proxy",
+        "--config",
+        &file.display().to_string(),
+        "--out",
+        &report.display().to_string(),
+        "--duration-s",
+        "100",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let mut p = Proc::spawn("proxy", "teleop", &args, dir);
+    p.wait_for_stdout("proxy: ready", LIMIT);
+    (p, report)
+}
+
+/// Publishes `n` messages on `key` at `rate` Hz from side a and receives `keyexpr` on
+/// side b; returns what the subscriber got.
+fn pub_sub(dir: &Path, pa: u16, pb: u16, key: &str, keyexpr: &str, n: u64) -> Vec<Received> {
+    let clients = workspace().join("tests/clients");
+    let out = dir.join("received.txt");
+    let mut sub = Command::new(python());
+    sub.arg(clients.join("proxy-sub.py"))
+        .arg(format!("tcp/127.0.0.1:{pb}"))
+        .arg(keyexpr)
+        .arg(&out)
+        .args(["1.5", "60"]);
+    let mut sub = Proc::spawn_command("sub", sub, dir);
+    let mut publ = Command::new(python());
+    publ.arg(clients.join("proxy-pub.py"))
+        .arg(format!("tcp/127.0.0.1:{pa}"))
+        .arg(key)
+        .arg(n.to_string())
+        .arg("1000");
+    let mut publ = Proc::spawn_command("pub", publ, dir);
+    publ.expect_success(LIMIT);
+    sub.expect_success(LIMIT);
+    std::fs::read_to_string(&out)
+        .expect("the subscriber's lines")
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(' ').collect();
+            Received {
+                seq: f[0].parse().expect("seq"),
+                delay_ms: f[1].parse().expect("delay"),
+                attachment: f.get(2).unwrap_or(&"").to_string(),
+            }
+        })
+        .collect()
+}
+
+/// Ends the proxy as Ctrl-C would and reads its report.
+fn stop(mut proxy: Proc, report: &Path) -> serde_json::Value {
+    proxy.terminate();
+    proxy.expect_success(LIMIT);
+    json(report)
+}
+
+#[test]
+fn ten_thousand_messages_through_uniform_jitter_and_bernoulli_loss() {
+    let _slot = realtime_slot();
+    let dir = out_dir("proxy-jitter");
+    let (pa, pb) = (free_port(), free_port());
+    let config = format!(
+        r#"
+seed = 11
+[a]
+listen = ["tcp/127.0.0.1:{pa}"]
+[b]
+listen = ["tcp/127.0.0.1:{pb}"]
+[[route]]
+name = "chatter"
+key = "demo/chatter/**"
+direction = "a_to_b"
+channel = {{ delay_ms = 50.0, order = "reorder", jitter = {{ kind = "uniform", ms = 10.0 }}, loss = {{ kind = "bernoulli", p = 0.05 }} }}
+"#
+    );
+    let (proxy, report) = start_proxy(&dir, &config);
+    let n = 10_000u64;
+    let got = pub_sub(&dir, pa, pb, "demo/chatter/x", "demo/**", n);
+    let r = stop(proxy, &report);
+    let lane = &r["routes"][0];
+    let ch = &lane["channel"];
+    let lost = n - got.len() as u64;
+    // Binomial(10000, 0.05): mean 500, sd 21.8; the two-sided 99 % interval.
+    println!(
+        "received {} of {n}, lost {lost}; proxy: {}",
+        got.len(),
+        serde_json::to_string(ch).unwrap_or_default()
+    );
+    assert!((444..=556).contains(&lost), "lost {lost}");
+    assert_eq!(ch["sent"], n);
+    assert_eq!(ch["lost"], lost, "every delivery reached the subscriber");
+    assert_eq!(lane["forwarded"], n - lost);
+    assert!(
+        got.iter().all(|m| m.attachment == "att"),
+        "attachments forwarded"
+    );
+    // The model's delays: uniform on [40, 60] ms.
+    let (p50, p99) = (
+        ch["delay_ms"]["p50"].as_f64().expect("p50"),
+        ch["delay_ms"]["p99"].as_f64().expect("p99"),
+    );
+    assert!((49.4..=50.6).contains(&p50), "model p50 {p50}");
+    assert!((59.3..=60.0).contains(&p99), "model p99 {p99}");
+    // What the subscriber saw: the model plus the proxy's two hops.
+    let mut d: Vec<f64> = got.iter().map(|m| m.delay_ms).collect();
+    d.sort_by(f64::total_cmp);
+    let (s50, s99) = (quantile(&d, 0.5), quantile(&d, 0.99));
+    println!(
+        "subscriber: p50 {s50:.3} ms, p99 {s99:.3} ms, min {:.3} ms",
+        d[0]
+    );
+    assert!(
+        d[0] >= 40.0,
+        "nothing faster than the model allows: {}",
+        d[0]
+    );
+    assert!(
+        (p50..p50 + 2.0).contains(&s50),
+        "subscriber p50 {s50} against {p50}"
+    );
+    assert!(
+        (p99..p99 + 3.0).contains(&s99),
+        "subscriber p99 {s99} against {p99}"
+    );
+    // Reorder: messages overtake each other, as configured.
+    let overtaken = got.windows(2).filter(|w| w[1].seq < w[0].seq).count();
+    assert!(
+        overtaken > 100,
+        "{overtaken} overtakings with order = reorder"
+    );
+    assert!(ch["reordered"].as_u64().expect("reordered") > 100);
+    // The subscriber's hello came back through the proxy unmatched, unimpaired.
+    assert!(r["unmatched_b_to_a"]["passed"].as_u64().expect("passed") >= 1);
+    assert_eq!(r["queue_overflow"], 0);
+}
+
+#[test]
+fn a_delay_step_and_an_outage_on_schedule_in_order() {
+    let _slot = realtime_slot();
+    let dir = out_dir("proxy-schedule");
+    let (pa, pb) = (free_port(), free_port());
+    let config = format!(
+        r#"
+default = "drop"
+[a]
+listen = ["tcp/127.0.0.1:{pa}"]
+[b]
+listen = ["tcp/127.0.0.1:{pb}"]
+[[route]]
+name = "hello"
+key = "proxy-test/**"
+direction = "b_to_a"
+[[route]]
+name = "chatter"
+key = "demo/**"
+direction = "a_to_b"
+channel = {{ delay_ms = 20.0 }}
+[[route.schedule]]
+at_s = 4.0
+set = {{ delay_ms = 100.0 }}
+[[route.schedule]]
+at_s = 6.0
+outage_s = 1.0
+"#
+    );
+    let (proxy, report) = start_proxy(&dir, &config);
+    let n = 8_000u64;
+    let got = pub_sub(&dir, pa, pb, "demo/x", "demo/**", n);
+    let r = stop(proxy, &report);
+    let lane = &r["routes"][1];
+    let ch = &lane["channel"];
+    println!("proxy: {}", serde_json::to_string(lane).unwrap_or_default());
+    let outage = ch["outage"].as_u64().expect("outage");
+    // 1 s of a 1 kHz stream, give or take the publisher's own timing.
+    assert!(
+        (980..=1020).contains(&outage),
+        "{outage} lost to the outage"
+    );
+    assert_eq!(got.len() as u64, n - outage, "everything else arrived");
+    assert!(
+        got.windows(2).all(|w| w[0].seq < w[1].seq),
+        "fifo: in order"
+    );
+    let early: Vec<f64> = got.iter().take(300).map(|m| m.delay_ms).collect();
+    let late: Vec<f64> = got.iter().rev().take(300).map(|m| m.delay_ms).collect();
+    assert!(
+        early.iter().all(|d| (20.0..23.0).contains(d)),
+        "before the step: {early:?}"
+    );
+    assert!(
+        late.iter().all(|d| (100.0..103.0).contains(d)),
+        "after it: {late:?}"
+    );
+    assert_eq!(lane["changes"].as_array().map(Vec::len), Some(2));
+    // The unmatched traffic was dropped and counted (nothing else was published).
+    assert_eq!(r["unmatched_a_to_b"]["passed"], 0);
+}
+
+#[test]
+fn a_bad_proxy_file_names_its_key() {
+    let dir = out_dir("proxy-bad");
+    let sides = "[a]\nlisten = [\"tcp/127.0.0.1:1\"]\n[b]\nlisten = [\"tcp/127.0.0.1:2\"]\n";
+    for (body, needle) in [
+        (
+            "[[route]]\nkey = \"a/**\"\ndirection = \"a_to_b\"\nchannel = { loss = { kind = \"bernoulli\", p = 1.5 } }\n",
+            "route[0].channel",
+        ),
+        (
+            "[[route]]\nkey = \"a/**\"\ndirection = \"a_to_b\"\nchannel = { delay_mss = 1.0 }\n",
+            "route[0].channel.delay_mss",
+        ),
+        ("[[route]]\nkey = \"a/**x\"\ndirection = \"a_to_b\"\n", "route[0].key"),
+        ("[[route]]\nkey = \"a/**\"\ndirection = \"up\"\n", "route[0].direction"),
+        (
+            "[[route]]\nkey = \"a/**\"\ndirection = \"both\"\n[[route.schedule]]\nat_s = 1.0\nset = { \"loss.p\" = 2.0 }\n",
+            "route[0].schedule[0].set",
+        ),
+        ("default = \"maybe\"\n", "default"),
+    ] {
+        let file = dir.join("bad.toml");
+        std::fs::write(&file, format!("{body}{sides}")).expect("file");
+        let o = Command::new(teleop_tests::bin_dir().join("teleop"))
+            .args(["proxy", "--check", "--config"])
+            .arg(&file)
+            .output()
+            .expect("teleop proxy");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{body} was accepted");
+        assert!(err.contains(needle), "{body}: the error should name {needle}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
