@@ -260,3 +260,191 @@ fn a_bad_proxy_file_names_its_key() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+/// Runs `script` on side a and side b at once (each `python SCRIPT ENDPOINT SIDE OUT`);
+/// returns both reports.
+fn both_sides(
+    dir: &Path,
+    script: &str,
+    pa: u16,
+    pb: u16,
+) -> (serde_json::Value, serde_json::Value) {
+    let path = workspace().join("tests/clients").join(script);
+    let spawn = |side: &str, port: u16| {
+        let mut c = Command::new(python());
+        c.arg(&path)
+            .arg(format!("tcp/127.0.0.1:{port}"))
+            .arg(side)
+            .arg(dir.join(format!("{side}.json")));
+        Proc::spawn_command(side, c, dir)
+    };
+    let mut b = spawn("b", pb);
+    let mut a = spawn("a", pa);
+    a.expect_success(LIMIT);
+    b.expect_success(LIMIT);
+    (json(&dir.join("a.json")), json(&dir.join("b.json")))
+}
+
+#[test]
+fn a_query_and_a_liveliness_token_through_100_ms_routes() {
+    let _slot = realtime_slot();
+    let dir = out_dir("proxy-graph");
+    let (pa, pb) = (free_port(), free_port());
+    let config = format!(
+        r#"
+default = "drop"
+[a]
+listen = ["tcp/127.0.0.1:{pa}"]
+[b]
+listen = ["tcp/127.0.0.1:{pb}"]
+[[route]]
+name = "hello"
+key = "proxy-test/**"
+direction = "a_to_b"
+[[route]]
+name = "service"
+key = "svc/**"
+direction = "a_to_b"
+channel = {{ delay_ms = 100.0 }}
+[[route]]
+name = "graph"
+key = "robots/**"
+direction = "b_to_a"
+channel = {{ delay_ms = 100.0 }}
+"#
+    );
+    let (proxy, report) = start_proxy(&dir, &config);
+    let (a, b) = both_sides(&dir, "proxy-graph.py", pa, pb);
+    let r = stop(proxy, &report);
+    println!("a: {a}\nb: {b}");
+    // The query goes a → b through 100 ms, its reply back through the route's reply lane.
+    for (i, q) in a["queries"].as_array().expect("queries").iter().enumerate() {
+        assert_eq!(
+            q["replies"],
+            serde_json::json!([format!("pong:ping{i}")]),
+            "{q}"
+        );
+        let rtt = q["round_trip_ms"].as_f64().expect("ms");
+        assert!(
+            (200.0..215.0).contains(&rtt),
+            "query {i}: {rtt} ms through 2 × 100 ms"
+        );
+    }
+    assert_eq!(r["routes"][1]["queries"], 3);
+    assert_eq!(r["routes"][1]["replies"], 3);
+    // The token: on side a 100 ms after it was declared on b, gone 100 ms after it went.
+    let t = a["tokens"].as_array().expect("token events");
+    assert_eq!(t.len(), 2, "{t:?}");
+    assert_eq!(t[0][0], "robots/r1");
+    assert!(t[0][1].as_str().expect("kind").contains("PUT"));
+    assert!(t[1][1].as_str().expect("kind").contains("DELETE"));
+    let appeared = (t[0][2].as_f64().expect("t") - b["declared"].as_f64().expect("t")) * 1e3;
+    let gone = (t[1][2].as_f64().expect("t") - b["undeclared"].as_f64().expect("t")) * 1e3;
+    println!(
+        "token seen on a {appeared:.1} ms after it was declared on b, gone {gone:.1} ms after"
+    );
+    assert!(
+        (100.0..110.0).contains(&appeared),
+        "appeared after {appeared} ms"
+    );
+    assert!((100.0..110.0).contains(&gone), "gone after {gone} ms");
+    assert_eq!(r["routes"][2]["tokens"], 1);
+}
+
+#[test]
+fn ros2_shaped_traffic_one_topic_delayed_another_not() {
+    let _slot = realtime_slot();
+    let dir = out_dir("proxy-ros2");
+    let (pa, pb) = (free_port(), free_port());
+    // rmw_zenoh's layout (docs/proxy-ros2.md): /cmd_vel delayed 200 ms, its graph tokens
+    // delayed 100 ms both ways, /chatter and everything else unimpaired.
+    let config = format!(
+        r#"
+[a]
+listen = ["tcp/127.0.0.1:{pa}"]
+[b]
+listen = ["tcp/127.0.0.1:{pb}"]
+[[route]]
+name = "cmd_vel"
+key = "0/cmd_vel/**"
+direction = "a_to_b"
+channel = {{ delay_ms = 200.0 }}
+[[route]]
+name = "graph"
+key = "@ros2_lv/0/**"
+direction = "both"
+channel = {{ delay_ms = 100.0 }}
+"#
+    );
+    let (proxy, report) = start_proxy(&dir, &config);
+    let script = workspace().join("tests/clients/ros2-shaped.py");
+    let spawn = |role: &str, port: u16| {
+        let mut c = Command::new(python());
+        c.arg(&script)
+            .arg(format!("tcp/127.0.0.1:{port}"))
+            .arg(role)
+            .arg(dir.join(format!("{role}.json")))
+            .args(["--n", "300"]);
+        Proc::spawn_command(role, c, dir.as_path())
+    };
+    let mut sub = spawn("sub", pb);
+    let mut publ = spawn("pub", pa);
+    publ.expect_success(LIMIT);
+    sub.expect_success(LIMIT);
+    let r = stop(proxy, &report);
+    let s = json(&dir.join("sub.json"));
+    println!(
+        "sub: {}",
+        serde_json::to_string(&s["topics"]).unwrap_or_default()
+    );
+    let (cmd, chatter) = (&s["topics"]["/cmd_vel"], &s["topics"]["/chatter"]);
+    assert_eq!(cmd["received"], 300);
+    assert_eq!(chatter["received"], 300);
+    assert_eq!(
+        cmd["attachments_ok"], 300,
+        "rmw_zenoh's attachment forwarded unchanged"
+    );
+    let p50 = |t: &serde_json::Value| t["delay_ms"]["p50"].as_f64().expect("p50");
+    assert!(
+        (200.0..203.0).contains(&p50(cmd)),
+        "/cmd_vel p50 {}",
+        p50(cmd)
+    );
+    assert!(p50(chatter) < 5.0, "/chatter p50 {}", p50(chatter));
+    // The talker's node and publisher tokens reached the listener's side, and went.
+    let seen = s["tokens_seen"].as_array().expect("tokens");
+    let talker: Vec<&serde_json::Value> = seen
+        .iter()
+        .filter(|t| {
+            t["key"]
+                .as_str()
+                .is_some_and(|k| k.contains("shaped_talker"))
+        })
+        .collect();
+    assert_eq!(talker.len(), 3, "NN + 2 MP: {seen:?}");
+    assert!(
+        talker.iter().all(|t| !t["disappeared_ms"].is_null()),
+        "{talker:?}"
+    );
+    // And the listener's reached the talker's side (both ways).
+    let p = json(&dir.join("pub.json"));
+    let listener = p["tokens_seen"]
+        .as_array()
+        .expect("tokens")
+        .iter()
+        .filter(|t| {
+            t["key"]
+                .as_str()
+                .is_some_and(|k| k.contains("shaped_listener"))
+        })
+        .count();
+    assert_eq!(listener, 3, "NN + 2 MS: {}", p["tokens_seen"]);
+    let graph: u64 = r["routes"]
+        .as_array()
+        .expect("routes")
+        .iter()
+        .filter(|l| l["route"] == "graph")
+        .map(|l| l["tokens"].as_u64().expect("tokens"))
+        .sum();
+    assert_eq!(graph, 6);
+}

@@ -11,21 +11,22 @@
 //! arrivals, and puts each delivery on the other side at its time (sleep, then poll).
 
 mod config;
+mod forward;
 
 use anyhow::{Context, Result};
-use config::{Proxy, RouteDirection, Unmatched};
+use config::{Proxy, Unmatched};
+use forward::{Data, Declared, Event, Forwarder};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
-use std::sync::Arc;
+use std::sync::mpsc::{sync_channel, SyncSender};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use teleop_common::channel::{ChannelStats, Delivery, Impairment};
-use teleop_common::stats::{Hist, Quantiles};
-use zenoh::bytes::{Encoding, ZBytes};
+use teleop_common::channel::ChannelStats;
+use teleop_common::stats::Quantiles;
 use zenoh::key_expr::KeyExpr;
 use zenoh::sample::{Locality, SampleKind};
-use zenoh::{Session, Wait};
+use zenoh::Wait;
 
 /// `teleop proxy --config FILE [--out proxy.json] [--duration-s S] [--check]`
 #[derive(clap::Args, Debug, Clone)]
@@ -47,28 +48,6 @@ pub struct ProxyArgs {
 /// Messages waiting for the forwarding thread, per proxy.
 const QUEUE: usize = 65_536;
 
-/// What the proxy carries.
-#[derive(Debug, Clone)]
-struct Msg {
-    key: KeyExpr<'static>,
-    kind: SampleKind,
-    payload: ZBytes,
-    encoding: Encoding,
-    attachment: Option<ZBytes>,
-}
-
-/// One route's one direction.
-struct Lane {
-    route: usize,
-    from: usize,
-    imp: Impairment<Msg>,
-    next_change: usize,
-    forwarded: u64,
-    put_errors: u64,
-    /// Actual put time minus the model's delivery time, µs.
-    lateness: Hist,
-}
-
 #[derive(Debug, Serialize)]
 struct LaneReport {
     route: String,
@@ -78,8 +57,17 @@ struct LaneReport {
     /// The impairment model's counters and achieved delays (arrival at the proxy to
     /// delivery), as `channel.json`'s.
     channel: ChannelStats,
-    /// Deliveries put on the other side.
+    /// The replies to the queries it carried, on their way back (the same settings, their
+    /// own streams).
+    replies_channel: ChannelStats,
+    /// Puts and deletes put on the other side.
     forwarded: u64,
+    /// Queries asked on the other side.
+    queries: u64,
+    /// Replies answered on this side.
+    replies: u64,
+    /// Liveliness tokens declared on the other side.
+    tokens: u64,
     /// Puts the other side's session refused (a message too large for its transport, a
     /// closed session): not forwarded.
     put_errors: u64,
@@ -161,33 +149,14 @@ pub fn run(a: ProxyArgs) -> Result<()> {
             .map_err(|e| anyhow::anyhow!("opening side {name}'s session: {e}"))?;
         sessions.push(s);
     }
-    let (tx, rx) = sync_channel::<(usize, u64, Msg)>(QUEUE);
+    let (tx, rx) = sync_channel::<Event>(QUEUE);
     let overflow = Arc::new(AtomicU64::new(0));
+    let declared: Declared = Arc::new(Mutex::new([Default::default(), Default::default()]));
     let start = Instant::now();
-    let mut subscribers = Vec::new();
+    let mut keep = Declarations::default();
     for (i, s) in sessions.iter().enumerate() {
-        let (tx, overflow): (SyncSender<_>, _) = (tx.clone(), overflow.clone());
-        let sub = s
-            .declare_subscriber("**")
-            .allowed_origin(Locality::Remote)
-            .callback(move |sample| {
-                let m = Msg {
-                    key: sample.key_expr().clone().into_owned(),
-                    kind: sample.kind(),
-                    payload: sample.payload().clone(),
-                    encoding: sample.encoding().clone(),
-                    attachment: sample.attachment().cloned(),
-                };
-                let at = start.elapsed().as_nanos() as u64;
-                if tx.try_send((i, at, m)).is_err() {
-                    overflow.fetch_add(1, Ordering::Relaxed);
-                }
-            })
-            .wait()
-            .map_err(|e| anyhow::anyhow!("subscribing on side {}: {e}", SIDES[i]))?;
-        subscribers.push(sub);
+        declare_side(&proxy, i, s, &tx, &overflow, &declared, start, &mut keep)?;
     }
-    drop(tx);
     println!(
         "proxy: ready ({} routes between a and b)",
         proxy.routes.len()
@@ -195,12 +164,23 @@ pub fn run(a: ProxyArgs) -> Result<()> {
     let until = a
         .duration_s
         .map(|s| start + Duration::from_secs_f64(s.max(0.0)));
-    let report = forward(&proxy, &sessions, rx, start, until, &shutdown, &overflow)?;
+    let report = Forwarder {
+        proxy: &proxy,
+        sessions: &sessions,
+        rx,
+        tx,
+        start,
+        until,
+        shutdown: &shutdown,
+        overflow: overflow.clone(),
+        declared,
+    }
+    .run()?;
     let report = ProxyReport {
         config: a.config.display().to_string(),
         ..report
     };
-    drop(subscribers);
+    drop(keep);
     for s in sessions {
         let _ = rt.block_on(async { s.close().await });
     }
@@ -209,7 +189,7 @@ pub fn run(a: ProxyArgs) -> Result<()> {
         .with_context(|| format!("writing {}", a.out.display()))?;
     for l in &report.routes {
         println!(
-            "{} {}: sent {}, delivered {}, lost {}, rate-dropped {}, outage {}, forwarded {}, put errors {} | delay p50 {:.3} / p99 {:.3} ms",
+            "{} {}: sent {}, delivered {}, lost {}, rate-dropped {}, outage {}, forwarded {}, queries {}, replies {}, tokens {}, put errors {} | delay p50 {:.3} / p99 {:.3} ms",
             l.route,
             l.direction,
             l.channel.sent,
@@ -218,6 +198,9 @@ pub fn run(a: ProxyArgs) -> Result<()> {
             l.channel.dropped_rate,
             l.channel.outage,
             l.forwarded,
+            l.queries,
+            l.replies,
+            l.tokens,
             l.put_errors,
             l.channel.delay_ms.p50,
             l.channel.delay_ms.p99
@@ -227,176 +210,116 @@ pub fn run(a: ProxyArgs) -> Result<()> {
     Ok(())
 }
 
-fn lanes(proxy: &Proxy) -> Result<Vec<Lane>> {
-    let mut out = Vec::new();
-    for (i, r) in proxy.routes.iter().enumerate() {
-        let froms: &[usize] = match r.direction {
-            RouteDirection::AToB => &[0],
-            RouteDirection::BToA => &[1],
-            RouteDirection::Both => &[0, 1],
-        };
-        for &from in froms {
-            // Each lane its own streams, fixed by the seed, the route's place and the way.
-            let seed = proxy
-                .seed
-                .wrapping_add(((i as u64) << 1 | from as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let imp = Impairment::new(&r.channel, r.trace.clone(), seed)
-                .map_err(|e| anyhow::anyhow!("route {}: {e}", r.name))?;
-            out.push(Lane {
-                route: i,
-                from,
-                imp,
-                next_change: 0,
-                forwarded: 0,
-                put_errors: 0,
-                lateness: Hist::new(),
-            });
-        }
-    }
-    Ok(out)
+/// What the proxy declared on the sides (kept until the end).
+#[derive(Default)]
+struct Declarations {
+    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    tokens: Vec<zenoh::pubsub::Subscriber<()>>,
+    queryables: Vec<zenoh::query::Queryable<()>>,
 }
 
-fn put(s: &Session, m: Msg) -> bool {
-    let r = match m.kind {
-        SampleKind::Put => s
-            .put(m.key, m.payload)
-            .encoding(m.encoding)
-            .attachment(m.attachment)
-            .wait(),
-        SampleKind::Delete => s.delete(m.key).attachment(m.attachment).wait(),
-    };
-    r.is_ok()
+/// The key expressions the proxy listens to on side `side`: `**` (which matches every key
+/// but those with a chunk starting with `@`, such as rmw_zenoh's `@ros2_lv/...` tokens),
+/// plus each route key from this side that has such a chunk. With `default = "drop"`,
+/// queryables only on the routes' keys (a catch-all would answer every query).
+fn listened(proxy: &Proxy, side: usize, catch_all: bool) -> Vec<KeyExpr<'static>> {
+    let mut keys: Vec<KeyExpr<'static>> = Vec::new();
+    if catch_all {
+        keys.push(KeyExpr::new("**").expect("a key expression"));
+    }
+    for r in &proxy.routes {
+        let from_here = match r.direction {
+            config::RouteDirection::AToB => side == 0,
+            config::RouteDirection::BToA => side == 1,
+            config::RouteDirection::Both => true,
+        };
+        let verbatim = r.key.as_str().split('/').any(|c| c.starts_with('@'));
+        if from_here && (verbatim || !catch_all) {
+            let k: KeyExpr<'static> = r.key.clone().into();
+            if !keys.contains(&k) {
+                keys.push(k);
+            }
+        }
+    }
+    keys
 }
 
 #[allow(clippy::too_many_arguments)]
-fn forward(
+fn declare_side(
     proxy: &Proxy,
-    sessions: &[Session],
-    rx: Receiver<(usize, u64, Msg)>,
+    i: usize,
+    s: &zenoh::Session,
+    tx: &SyncSender<Event>,
+    overflow: &Arc<AtomicU64>,
+    declared: &Declared,
     start: Instant,
-    until: Option<Instant>,
-    shutdown: &teleop_shell::shutdown::Shutdown,
-    overflow: &AtomicU64,
-) -> Result<ProxyReport> {
-    let mut lanes = lanes(proxy)?;
-    let mut applied: Vec<Vec<AppliedChange>> = vec![Vec::new(); lanes.len()];
-    let mut unmatched = [UnmatchedCounts::default(); 2];
-    let mut seq = 0u64;
-    let mut out: Vec<Delivery<Msg>> = Vec::new();
-    let now_ns = || start.elapsed().as_nanos() as u64;
-    loop {
-        if shutdown.is_requested() || until.is_some_and(|u| Instant::now() >= u) {
-            break;
-        }
-        // The schedules' changes due by now, in every lane (an outage starts on time
-        // with no traffic).
-        let now = now_ns();
-        for (li, l) in lanes.iter_mut().enumerate() {
-            let r = &proxy.routes[l.route];
-            while let Some(c) = r.changes.get(l.next_change).filter(|c| c.at_ns <= now) {
-                l.next_change += 1;
-                if let Some((cfg, trace)) = &c.channel {
-                    l.imp
-                        .reconfigure(c.at_ns, cfg, trace.clone())
-                        .map_err(|e| anyhow::anyhow!("route {}: {e}", r.name))?;
-                }
-                if let Some(d) = c.outage_ns {
-                    l.imp.outage(c.at_ns, d);
-                }
-                applied[li].push(AppliedChange {
-                    at_s: now as f64 / 1e9,
-                    change: c.text.clone(),
-                });
+    keep: &mut Declarations,
+) -> Result<()> {
+    let side = SIDES[i];
+    let send = {
+        let (tx, overflow) = (tx.clone(), overflow.clone());
+        move |e: Event| {
+            if tx.try_send(e).is_err() {
+                overflow.fetch_add(1, Ordering::Relaxed);
             }
         }
-        // Deliveries due.
-        for l in lanes.iter_mut() {
-            l.imp.poll(now_ns(), &mut out);
-            for d in out.drain(..) {
-                let late = now_ns().saturating_sub(d.deliver_ns);
-                l.lateness.record_ns(late);
-                if put(&sessions[1 - l.from], d.payload) {
-                    l.forwarded += 1;
-                } else {
-                    l.put_errors += 1;
-                }
-            }
-        }
-        let next = lanes.iter().filter_map(|l| l.imp.next_event_ns()).min();
-        let next_change = lanes
-            .iter()
-            .filter_map(|l| {
-                proxy.routes[l.route]
-                    .changes
-                    .get(l.next_change)
-                    .map(|c| c.at_ns)
+    };
+    let at = move || start.elapsed().as_nanos() as u64;
+    // Data: every key (the catch-all) plus the verbatim route keys.
+    for key in listened(proxy, i, true) {
+        let send = send.clone();
+        let sub = s
+            .declare_subscriber(key.clone())
+            .allowed_origin(Locality::Remote)
+            .callback(move |sample| {
+                send(Event::Data(
+                    i,
+                    at(),
+                    Data {
+                        key: sample.key_expr().clone().into_owned(),
+                        kind: sample.kind(),
+                        payload: sample.payload().clone(),
+                        encoding: sample.encoding().clone(),
+                        attachment: sample.attachment().cloned(),
+                    },
+                ))
             })
-            .min();
-        let target = [next, next_change].into_iter().flatten().min();
-        let wait = target.map_or(Duration::from_millis(20), |t| {
-            Duration::from_nanos(t.saturating_sub(now_ns())).min(Duration::from_millis(20))
-        });
-        let got = if wait.is_zero() {
-            rx.try_recv().map_err(|_| RecvTimeoutError::Timeout)
-        } else {
-            rx.recv_timeout(wait)
-        };
-        let first = match got {
-            Ok(e) => Some(e),
-            Err(RecvTimeoutError::Timeout) => None,
-            Err(RecvTimeoutError::Disconnected) => break,
-        };
-        for (from, at, m) in first
-            .into_iter()
-            .chain(std::iter::from_fn(|| rx.try_recv().ok()))
-        {
-            let lane = lanes
-                .iter_mut()
-                .find(|l| l.from == from && proxy.routes[l.route].key.includes(&m.key));
-            match lane {
-                Some(l) => {
-                    seq += 1;
-                    l.imp.push(at, seq, m);
-                }
-                None => match proxy.default {
-                    Unmatched::Pass => {
-                        if put(&sessions[1 - from], m) {
-                            unmatched[from].passed += 1;
-                        } else {
-                            unmatched[from].put_errors += 1;
-                        }
-                    }
-                    Unmatched::Drop => unmatched[from].dropped += 1,
-                },
-            }
-        }
+            .wait()
+            .map_err(|e| anyhow::anyhow!("subscribing to {key} on side {side}: {e}"))?;
+        keep.subscribers.push(sub);
     }
-    let ran_s = start.elapsed().as_secs_f64();
-    Ok(ProxyReport {
-        config: String::new(),
-        seed: proxy.seed,
-        default: proxy.default,
-        ran_s,
-        routes: lanes
-            .iter()
-            .zip(applied)
-            .map(|(l, changes)| {
-                let r = &proxy.routes[l.route];
-                LaneReport {
-                    route: r.name.clone(),
-                    key: r.key.to_string(),
-                    direction: dir_name(l.from),
-                    configured: r.channel.describe(),
-                    channel: l.imp.stats(),
-                    forwarded: l.forwarded,
-                    put_errors: l.put_errors,
-                    release_lateness_us: l.lateness.quantiles_us(),
-                    changes,
+    // Liveliness tokens, but for the ones the proxy declared here itself.
+    for key in listened(proxy, i, true) {
+        let (send, declared) = (send.clone(), declared.clone());
+        let sub = s
+            .liveliness()
+            .declare_subscriber(key.clone())
+            .history(true)
+            .callback(move |sample| {
+                let k = sample.key_expr().clone().into_owned();
+                let ours = declared
+                    .lock()
+                    .map(|d| d[i].contains(k.as_str()))
+                    .unwrap_or(false);
+                if !ours {
+                    send(Event::Token(i, at(), k, sample.kind() == SampleKind::Put));
                 }
             })
-            .collect(),
-        unmatched_a_to_b: unmatched[0],
-        unmatched_b_to_a: unmatched[1],
-        queue_overflow: overflow.load(Ordering::Relaxed),
-    })
+            .wait()
+            .map_err(|e| anyhow::anyhow!("following the tokens of {key} on side {side}: {e}"))?;
+        keep.tokens.push(sub);
+    }
+    // Queries: the catch-all when unmatched traffic passes, else the routes' keys.
+    for key in listened(proxy, i, proxy.default == Unmatched::Pass) {
+        let send = send.clone();
+        let q = s
+            .declare_queryable(key.clone())
+            .complete(true)
+            .allowed_origin(Locality::Remote)
+            .callback(move |query| send(Event::Query(i, at(), query)))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("declaring the queryable {key} on side {side}: {e}"))?;
+        keep.queryables.push(q);
+    }
+    Ok(())
 }

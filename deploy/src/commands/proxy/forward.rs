@@ -1,0 +1,480 @@
+//! The forwarding thread: every route's lanes (one per direction it carries), what comes
+//! in from the sides' callbacks, and what goes out at its time.
+//!
+//! - **Puts and deletes** go through the lane's [`Impairment`] and are put on the other
+//!   side at their delivery time, with their payload, encoding and attachment.
+//! - **Queries** go through the lane's impairment too; when one is delivered the proxy
+//!   asks the other side the same (selector, payload, encoding, attachment) and each reply
+//!   comes back through the lane's *reply* impairment (the same settings, its own seeded
+//!   streams) before it answers the original query; the query ends once its last reply
+//!   is through. The proxy asks every queryable of the other side (`All`, no
+//!   consolidation: the original querier consolidates) and declares its own queryables
+//!   complete (rmw_zenoh's service clients ask only complete ones).
+//! - **Liveliness tokens** are declared on the other side the route's delay (`delay_ms`
+//!   in force) after they appeared, and undeclared the same delay after they went: never
+//!   lost, never reordered, so the other side's discovery sees the same graph, late.
+
+use super::config::{Proxy, RouteDirection, Unmatched};
+use super::{AppliedChange, LaneReport, ProxyReport, UnmatchedCounts};
+use anyhow::Result;
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use teleop_common::channel::{Delivery, Impairment};
+use teleop_common::stats::Hist;
+use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::key_expr::KeyExpr;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::query::{ConsolidationMode, Query, QueryTarget, Reply};
+use zenoh::sample::{Locality, SampleKind};
+use zenoh::{Session, Wait};
+
+/// A put or a delete.
+#[derive(Debug, Clone)]
+pub(super) struct Data {
+    pub key: KeyExpr<'static>,
+    pub kind: SampleKind,
+    pub payload: ZBytes,
+    pub encoding: Encoding,
+    pub attachment: Option<ZBytes>,
+}
+
+/// How long a forwarded query waits for its replies on the other side. The querier's own
+/// timeout is not on the wire, and rmw_zenoh's service clients never time out (an
+/// action's `get_result` waits until the goal ends): a query ends when the other side's
+/// queryables have all answered, or after this.
+const FORWARDED_QUERY_TIMEOUT: Duration = Duration::from_secs(24 * 3600);
+
+/// What comes in from a side's callbacks.
+pub(super) enum Event {
+    Data(usize, u64, Data),
+    /// A token appeared (`true`) or went on side `usize`.
+    Token(usize, u64, KeyExpr<'static>, bool),
+    Query(usize, u64, Query),
+    /// A reply to the query the proxy forwarded on lane `usize`.
+    Reply(usize, u64, Query, Reply),
+}
+
+/// What a lane's impairments carry.
+#[derive(Clone)]
+enum Carried {
+    Data(Data),
+    Query(Query),
+    Reply(Query, Reply),
+}
+
+/// One route's one direction.
+struct Lane {
+    route: usize,
+    from: usize,
+    imp: Impairment<Carried>,
+    /// The replies to the queries this lane carried, going back.
+    back: Impairment<Carried>,
+    next_change: usize,
+    forwarded: u64,
+    queries: u64,
+    replies: u64,
+    tokens: u64,
+    put_errors: u64,
+    lateness: Hist,
+}
+
+/// The keys of the tokens the proxy itself declared, per side: its own liveliness
+/// subscriber on that side ignores them (no echo).
+pub(super) type Declared = Arc<Mutex<[HashSet<String>; 2]>>;
+
+pub(super) struct Forwarder<'a> {
+    pub proxy: &'a Proxy,
+    pub sessions: &'a [Session],
+    pub rx: Receiver<Event>,
+    pub tx: SyncSender<Event>,
+    pub start: Instant,
+    pub until: Option<Instant>,
+    pub shutdown: &'a teleop_shell::shutdown::Shutdown,
+    pub overflow: Arc<AtomicU64>,
+    pub declared: Declared,
+}
+
+fn lanes(proxy: &Proxy) -> Result<Vec<Lane>> {
+    let mut out = Vec::new();
+    for (i, r) in proxy.routes.iter().enumerate() {
+        let froms: &[usize] = match r.direction {
+            RouteDirection::AToB => &[0],
+            RouteDirection::BToA => &[1],
+            RouteDirection::Both => &[0, 1],
+        };
+        for &from in froms {
+            // Each lane its own streams, fixed by the seed, the route's place and the way.
+            let seed = |back: u64| {
+                proxy.seed.wrapping_add(
+                    ((i as u64) << 2 | (from as u64) << 1 | back)
+                        .wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                )
+            };
+            let imp = |back| {
+                Impairment::new(&r.channel, r.trace.clone(), seed(back))
+                    .map_err(|e| anyhow::anyhow!("route {}: {e}", r.name))
+            };
+            out.push(Lane {
+                route: i,
+                from,
+                imp: imp(0)?,
+                back: imp(1)?,
+                next_change: 0,
+                forwarded: 0,
+                queries: 0,
+                replies: 0,
+                tokens: 0,
+                put_errors: 0,
+                lateness: Hist::new(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+fn put(s: &Session, m: Data) -> bool {
+    let r = match m.kind {
+        SampleKind::Put => s
+            .put(m.key, m.payload)
+            .encoding(m.encoding)
+            .attachment(m.attachment)
+            .wait(),
+        SampleKind::Delete => s.delete(m.key).attachment(m.attachment).wait(),
+    };
+    r.is_ok()
+}
+
+/// Answers `q` with `reply` as it came from the other side.
+fn answer(q: &Query, reply: &Reply) -> bool {
+    match reply.result() {
+        Ok(s) => match s.kind() {
+            SampleKind::Put => q
+                .reply(s.key_expr().clone(), s.payload().clone())
+                .encoding(s.encoding().clone())
+                .attachment(s.attachment().cloned())
+                .wait()
+                .is_ok(),
+            SampleKind::Delete => q
+                .reply_del(s.key_expr().clone())
+                .attachment(s.attachment().cloned())
+                .wait()
+                .is_ok(),
+        },
+        Err(e) => q
+            .reply_err(e.payload().clone())
+            .encoding(e.encoding().clone())
+            .wait()
+            .is_ok(),
+    }
+}
+
+/// A token's change due on side `to` at `at_ns`.
+struct TokenChange {
+    to: usize,
+    key: KeyExpr<'static>,
+    alive: bool,
+    lane: Option<usize>,
+}
+
+impl Forwarder<'_> {
+    fn now_ns(&self) -> u64 {
+        self.start.elapsed().as_nanos() as u64
+    }
+
+    /// Asks side `1 − from` the query `q` carried on lane `li`; its replies come back as
+    /// events (the callback holds the query until the last one).
+    fn ask(&self, li: usize, from: usize, q: Query) -> bool {
+        let tx = self.tx.clone();
+        let start = self.start;
+        let held = q.clone();
+        let overflow = self.overflow.clone();
+        let mut get = self.sessions[1 - from]
+            .get(q.selector())
+            .allowed_destination(Locality::Remote)
+            .target(QueryTarget::All)
+            .consolidation(ConsolidationMode::None)
+            .timeout(FORWARDED_QUERY_TIMEOUT);
+        if let Some(p) = q.payload() {
+            get = get.payload(p.clone());
+        }
+        if let Some(e) = q.encoding() {
+            get = get.encoding(e.clone());
+        }
+        if let Some(a) = q.attachment() {
+            get = get.attachment(a.clone());
+        }
+        get.callback(move |reply| {
+            let at = start.elapsed().as_nanos() as u64;
+            if tx
+                .try_send(Event::Reply(li, at, held.clone(), reply))
+                .is_err()
+            {
+                overflow.fetch_add(1, Ordering::Relaxed);
+            }
+        })
+        .wait()
+        .is_ok()
+    }
+
+    pub(super) fn run(self) -> Result<ProxyReport> {
+        let proxy = self.proxy;
+        let mut lanes = lanes(proxy)?;
+        let mut applied: Vec<Vec<AppliedChange>> = vec![Vec::new(); lanes.len()];
+        let mut unmatched = [UnmatchedCounts::default(); 2];
+        let mut seq = 0u64;
+        let mut out: Vec<Delivery<Carried>> = Vec::new();
+        // Token changes by due time (ns, then arrival order), and the tokens held.
+        let mut due_tokens: BTreeMap<(u64, u64), TokenChange> = BTreeMap::new();
+        let mut held: HashMap<(usize, String), LivelinessToken> = HashMap::new();
+        let mut token_seq = 0u64;
+        loop {
+            if self.shutdown.is_requested() || self.until.is_some_and(|u| Instant::now() >= u) {
+                break;
+            }
+            // The schedules' changes due by now, in every lane (an outage starts on time
+            // with no traffic).
+            let now = self.now_ns();
+            for (li, l) in lanes.iter_mut().enumerate() {
+                let r = &proxy.routes[l.route];
+                while let Some(c) = r.changes.get(l.next_change).filter(|c| c.at_ns <= now) {
+                    l.next_change += 1;
+                    if let Some((cfg, trace)) = &c.channel {
+                        for imp in [&mut l.imp, &mut l.back] {
+                            imp.reconfigure(c.at_ns, cfg, trace.clone())
+                                .map_err(|e| anyhow::anyhow!("route {}: {e}", r.name))?;
+                        }
+                    }
+                    if let Some(d) = c.outage_ns {
+                        l.imp.outage(c.at_ns, d);
+                        l.back.outage(c.at_ns, d);
+                    }
+                    applied[li].push(AppliedChange {
+                        at_s: now as f64 / 1e9,
+                        change: c.text.clone(),
+                    });
+                }
+            }
+            // Deliveries due.
+            for (li, l) in lanes.iter_mut().enumerate() {
+                let from = l.from;
+                for back in [false, true] {
+                    let imp = if back { &mut l.back } else { &mut l.imp };
+                    imp.poll(self.now_ns(), &mut out);
+                    for d in out.drain(..) {
+                        let late = self.now_ns().saturating_sub(d.deliver_ns);
+                        let ok = match d.payload {
+                            Carried::Data(m) => {
+                                l.forwarded += 1;
+                                put(&self.sessions[1 - from], m)
+                            }
+                            Carried::Query(q) => {
+                                l.queries += 1;
+                                self.ask(li, from, q)
+                            }
+                            Carried::Reply(q, r) => {
+                                l.replies += 1;
+                                answer(&q, &r)
+                            }
+                        };
+                        l.lateness.record_ns(late);
+                        if !ok {
+                            l.put_errors += 1;
+                        }
+                    }
+                }
+            }
+            // Tokens due.
+            let now = self.now_ns();
+            while let Some(e) = due_tokens.first_entry() {
+                if e.key().0 > now {
+                    break;
+                }
+                let c = e.remove();
+                let name = c.key.to_string();
+                if c.alive {
+                    if let Ok(mut d) = self.declared.lock() {
+                        d[c.to].insert(name.clone());
+                    }
+                    match self.sessions[c.to]
+                        .liveliness()
+                        .declare_token(c.key.clone())
+                        .wait()
+                    {
+                        Ok(t) => {
+                            held.insert((c.to, name), t);
+                            if let Some(li) = c.lane {
+                                lanes[li].tokens += 1;
+                            }
+                        }
+                        Err(_) => match c.lane {
+                            Some(li) => lanes[li].put_errors += 1,
+                            None => unmatched[1 - c.to].put_errors += 1,
+                        },
+                    }
+                } else {
+                    // Dropping the token undeclares it.
+                    held.remove(&(c.to, name));
+                }
+            }
+            let next = lanes
+                .iter()
+                .flat_map(|l| [l.imp.next_event_ns(), l.back.next_event_ns()])
+                .flatten()
+                .min();
+            let next_change = lanes
+                .iter()
+                .filter_map(|l| {
+                    proxy.routes[l.route]
+                        .changes
+                        .get(l.next_change)
+                        .map(|c| c.at_ns)
+                })
+                .min();
+            let next_token = due_tokens.keys().next().map(|k| k.0);
+            let target = [next, next_change, next_token].into_iter().flatten().min();
+            let wait = target.map_or(Duration::from_millis(20), |t| {
+                Duration::from_nanos(t.saturating_sub(self.now_ns())).min(Duration::from_millis(20))
+            });
+            let got = if wait.is_zero() {
+                self.rx.try_recv().map_err(|_| RecvTimeoutError::Timeout)
+            } else {
+                self.rx.recv_timeout(wait)
+            };
+            let first = match got {
+                Ok(e) => Some(e),
+                Err(RecvTimeoutError::Timeout) => None,
+                Err(RecvTimeoutError::Disconnected) => break,
+            };
+            let events: Vec<Event> = first
+                .into_iter()
+                .chain(std::iter::from_fn(|| self.rx.try_recv().ok()))
+                .collect();
+            for ev in events {
+                let (from, key) = match &ev {
+                    Event::Data(f, _, m) => (*f, m.key.clone()),
+                    Event::Token(f, _, k, _) => (*f, k.clone()),
+                    Event::Query(f, _, q) => (*f, q.key_expr().clone()),
+                    Event::Reply(li, at, q, r) => {
+                        seq += 1;
+                        lanes[*li]
+                            .back
+                            .push(*at, seq, Carried::Reply(q.clone(), r.clone()));
+                        continue;
+                    }
+                };
+                let lane = lanes
+                    .iter()
+                    .position(|l| l.from == from && proxy.routes[l.route].key.intersects(&key));
+                match (ev, lane) {
+                    (Event::Token(_, at, key, alive), lane) => {
+                        if lane.is_none() && proxy.default == Unmatched::Drop {
+                            unmatched[from].dropped += 1;
+                            continue;
+                        }
+                        let delay_ns = lane.map_or(0, |li| {
+                            (lanes[li].imp.config().delay_ms * 1e6).round() as u64
+                        });
+                        if lane.is_none() {
+                            unmatched[from].passed += 1;
+                        }
+                        token_seq += 1;
+                        due_tokens.insert(
+                            (at.saturating_add(delay_ns), token_seq),
+                            TokenChange {
+                                to: 1 - from,
+                                key,
+                                alive,
+                                lane,
+                            },
+                        );
+                    }
+                    (Event::Data(_, at, m), Some(li)) => {
+                        seq += 1;
+                        lanes[li].imp.push(at, seq, Carried::Data(m));
+                    }
+                    (Event::Query(_, at, q), Some(li)) => {
+                        seq += 1;
+                        lanes[li].imp.push(at, seq, Carried::Query(q));
+                    }
+                    (Event::Data(_, _, m), None) => match proxy.default {
+                        Unmatched::Pass => {
+                            if put(&self.sessions[1 - from], m) {
+                                unmatched[from].passed += 1;
+                            } else {
+                                unmatched[from].put_errors += 1;
+                            }
+                        }
+                        Unmatched::Drop => unmatched[from].dropped += 1,
+                    },
+                    // Only routes' queryables (and, passing, the catch-all) take queries.
+                    (Event::Query(_, _, q), None) => match proxy.default {
+                        Unmatched::Pass => {
+                            unmatched[from].passed += 1;
+                            let _ = self.ask_unmatched(from, q);
+                        }
+                        Unmatched::Drop => unmatched[from].dropped += 1,
+                    },
+                    (Event::Reply(..), _) => {}
+                }
+            }
+        }
+        let ran_s = self.start.elapsed().as_secs_f64();
+        Ok(ProxyReport {
+            config: String::new(),
+            seed: proxy.seed,
+            default: proxy.default,
+            ran_s,
+            routes: lanes
+                .iter()
+                .zip(applied)
+                .map(|(l, changes)| {
+                    let r = &proxy.routes[l.route];
+                    LaneReport {
+                        route: r.name.clone(),
+                        key: r.key.to_string(),
+                        direction: super::dir_name(l.from),
+                        configured: r.channel.describe(),
+                        channel: l.imp.stats(),
+                        replies_channel: l.back.stats(),
+                        forwarded: l.forwarded,
+                        queries: l.queries,
+                        replies: l.replies,
+                        tokens: l.tokens,
+                        put_errors: l.put_errors,
+                        release_lateness_us: l.lateness.quantiles_us(),
+                        changes,
+                    }
+                })
+                .collect(),
+            unmatched_a_to_b: unmatched[0],
+            unmatched_b_to_a: unmatched[1],
+            queue_overflow: self.overflow.load(Ordering::Relaxed),
+        })
+    }
+
+    /// An unmatched query, passing: asked on the other side at once, each reply answered
+    /// as it comes (on Zenoh's threads).
+    fn ask_unmatched(&self, from: usize, q: Query) -> bool {
+        let held = q.clone();
+        let mut get = self.sessions[1 - from]
+            .get(q.selector())
+            .allowed_destination(Locality::Remote)
+            .target(QueryTarget::All)
+            .consolidation(ConsolidationMode::None)
+            .timeout(FORWARDED_QUERY_TIMEOUT);
+        if let Some(p) = q.payload() {
+            get = get.payload(p.clone());
+        }
+        if let Some(a) = q.attachment() {
+            get = get.attachment(a.clone());
+        }
+        get.callback(move |reply| {
+            let _ = answer(&held, &reply);
+        })
+        .wait()
+        .is_ok()
+    }
+}
