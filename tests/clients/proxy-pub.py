@@ -28,5 +28,5 @@ for i in range(n):
     while time.perf_counter() < t0 + i / rate:
         pass
     p.put(struct.pack("<Qq", i, time.time_ns()), attachment=b"att")
-print(f"sent {n}", flush=True)
+print(f"sent {n} in {time.perf_counter() - t0:.3f} s", flush=True)
 s.close()

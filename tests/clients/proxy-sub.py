@@ -3,7 +3,10 @@ hello on `proxy-test/hello` every 100 ms until the first message comes, and writ
 line per message (`i delay_ms attachment`) to OUT once no message came for QUIET s (at
 most LIMIT s in all).
 
-    python proxy-sub.py ENDPOINT KEYEXPR OUT QUIET LIMIT
+    python proxy-sub.py ENDPOINT KEYEXPR OUT QUIET LIMIT [listen]
+
+With `listen` it listens on ENDPOINT instead (a publisher connects to it directly: the
+baseline without the proxy).
 """
 import struct
 import sys
@@ -15,7 +18,8 @@ endpoint, keyexpr, out, quiet, limit = sys.argv[1], sys.argv[2], sys.argv[3], fl
 c = zenoh.Config()
 c.insert_json5("mode", '"peer"')
 c.insert_json5("scouting/multicast/enabled", "false")
-c.insert_json5("connect/endpoints", f'["{endpoint}"]')
+mode = "listen" if len(sys.argv) > 6 and sys.argv[6] == "listen" else "connect"
+c.insert_json5(f"{mode}/endpoints", f'["{endpoint}"]')
 s = zenoh.open(c)
 got = []
 last = [None]
