@@ -15,6 +15,12 @@ struct Received {
     attachment: String,
 }
 
+fn median(v: &[f64]) -> f64 {
+    let mut d = v.to_vec();
+    d.sort_by(f64::total_cmp);
+    quantile(&d, 0.5)
+}
+
 fn quantile(sorted: &[f64], p: f64) -> f64 {
     let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
     sorted[rank - 1]
@@ -214,11 +220,15 @@ outage_s = 1.0
     let early: Vec<f64> = got.iter().take(300).map(|m| m.delay_ms).collect();
     let late: Vec<f64> = got.iter().rev().take(300).map(|m| m.delay_ms).collect();
     assert!(
-        early.iter().all(|d| (20.0..23.0).contains(d)),
+        // Never faster than the model, its median within 2 ms of it (the host may stall
+        // a message now and then: a bound on every one would measure the machine).
+        early.iter().all(|&d| d >= 20.0) && (20.0..22.0).contains(&median(&early)),
         "before the step: {early:?}"
     );
     assert!(
-        late.iter().all(|d| (100.0..103.0).contains(d)),
+        // Never faster than the model, its median within 2 ms of it (the host may stall
+        // a message now and then: a bound on every one would measure the machine).
+        late.iter().all(|&d| d >= 100.0) && (100.0..102.0).contains(&median(&late)),
         "after it: {late:?}"
     );
     assert_eq!(lane["changes"].as_array().map(Vec::len), Some(2));
@@ -447,4 +457,84 @@ channel = {{ delay_ms = 100.0 }}
         .map(|l| l["tokens"].as_u64().expect("tokens"))
         .sum();
     assert_eq!(graph, 6);
+}
+
+#[test]
+fn a_live_change_takes_effect_and_a_bad_one_changes_nothing() {
+    let _slot = realtime_slot();
+    let dir = out_dir("proxy-live");
+    let (pa, pb, pc) = (free_port(), free_port(), free_port());
+    let config = format!(
+        r#"
+[a]
+listen = ["tcp/127.0.0.1:{pa}"]
+[b]
+listen = ["tcp/127.0.0.1:{pb}"]
+[control]
+listen = ["tcp/127.0.0.1:{pc}"]
+prefix = "lab/proxy"
+[[route]]
+name = "chatter"
+key = "demo/**"
+direction = "a_to_b"
+channel = {{ delay_ms = 20.0 }}
+"#
+    );
+    let (proxy, report) = start_proxy(&dir, &config);
+    // 2.5 s after it starts (the stream runs 4 s from about 1 s): a bad change, then 80 ms.
+    let mut op = Command::new(python());
+    op.arg(workspace().join("tests/clients/proxy-operator.py"))
+        .arg(format!("tcp/127.0.0.1:{pc}"))
+        .args(["lab/proxy", "chatter", "2.5", "loss.p=2", "delay_ms=80"]);
+    let mut op = Proc::spawn_command("operator", op, &dir);
+    let got = pub_sub(&dir, pa, pb, "demo/x", "demo/**", 4000);
+    op.expect_success(LIMIT);
+    let r = stop(proxy, &report);
+    let answers: Vec<serde_json::Value> = op
+        .stdout_text()
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    println!("operator: {answers:?}");
+    assert!(
+        answers[0]["err"]
+            .as_str()
+            .is_some_and(|e| e.contains("loss.p")),
+        "{}",
+        answers[0]
+    );
+    assert!(
+        answers[1]["ok"]
+            .as_str()
+            .is_some_and(|t| t.contains("delay_ms = 80.0")),
+        "{}",
+        answers[1]
+    );
+    assert!(
+        answers[2]["ok"]
+            .as_str()
+            .is_some_and(|t| t.contains("delay_ms = 80.0")),
+        "{}",
+        answers[2]
+    );
+    assert_eq!(got.len(), 4000);
+    let early: Vec<f64> = got.iter().take(200).map(|m| m.delay_ms).collect();
+    let late: Vec<f64> = got.iter().rev().take(200).map(|m| m.delay_ms).collect();
+    assert!(
+        // Never faster than the model, its median within 2 ms of it (the host may stall
+        // a message now and then: a bound on every one would measure the machine).
+        early.iter().all(|&d| d >= 20.0) && (20.0..22.0).contains(&median(&early)),
+        "before: {early:?}"
+    );
+    assert!(
+        // Never faster than the model, its median within 2 ms of it (the host may stall
+        // a message now and then: a bound on every one would measure the machine).
+        late.iter().all(|&d| d >= 80.0) && (80.0..82.0).contains(&median(&late)),
+        "after: {late:?}"
+    );
+    let changes = r["routes"][0]["changes"].as_array().expect("changes");
+    assert_eq!(changes.len(), 1, "only the good change: {changes:?}");
+    assert!(changes[0]["change"]
+        .as_str()
+        .is_some_and(|c| c.starts_with("live: delay_ms=80")));
 }

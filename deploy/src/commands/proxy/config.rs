@@ -27,6 +27,30 @@ pub struct ProxyFile {
     /// The routes, in order: the first that matches a message's key and direction wins.
     #[serde(default, rename = "route")]
     pub routes: Vec<RouteFile>,
+    /// Live control of the routes' channels (optional).
+    pub control: Option<ControlFile>,
+}
+
+/// `[control]`: where the live-control queryables are declared.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlFile {
+    /// The control session's configuration file (JSON5, relative to the proxy file): a
+    /// session of its own, apart from both sides, whose access control says who may
+    /// change the channel.
+    pub zenoh_config: Option<PathBuf>,
+    /// Or its endpoints.
+    #[serde(default)]
+    pub connect: Vec<String>,
+    #[serde(default)]
+    pub listen: Vec<String>,
+    /// Key prefix of the queryables: `PREFIX/ROUTE/channel/config` and `.../channel/set`.
+    #[serde(default = "control_prefix")]
+    pub prefix: String,
+}
+
+fn control_prefix() -> String {
+    "teleop-proxy".into()
 }
 
 fn one() -> u64 {
@@ -77,7 +101,7 @@ pub enum RouteDirection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RouteFile {
-    /// A name for the report (default `route[i]`).
+    /// A name for the report and live control, one key chunk (default `route<i>`).
     pub name: Option<String>,
     /// The key expression it matches (`rt/**`, `*/chatter/**`).
     pub key: String,
@@ -136,6 +160,7 @@ pub struct Proxy {
     pub a: SideFile,
     pub b: SideFile,
     pub routes: Vec<Route>,
+    pub control: Option<ControlFile>,
     pub dir: PathBuf,
 }
 
@@ -179,6 +204,22 @@ impl Proxy {
                 }
             }
         }
+        if let Some(c) = &file.control {
+            if c.zenoh_config.is_some() == (!c.connect.is_empty() || !c.listen.is_empty()) {
+                bail!(
+                    "`control`: give zenoh_config, or connect and/or listen endpoints (not both)"
+                );
+            }
+            if OwnedKeyExpr::autocanonize(format!("{}/x", c.prefix)).is_err()
+                || c.prefix.contains('*')
+            {
+                bail!(
+                    "`control.prefix`: {:?} is no key prefix (chunks without wildcards)",
+                    c.prefix
+                );
+            }
+        }
+        let mut names = std::collections::HashSet::new();
         let mut routes = Vec::new();
         for (i, r) in file.routes.into_iter().enumerate() {
             let at = format!("route[{i}]");
@@ -233,8 +274,19 @@ impl Proxy {
                     text,
                 });
             }
+            let name = r.name.unwrap_or_else(|| format!("route{i}"));
+            if name.is_empty()
+                || !name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "._-".contains(c))
+            {
+                bail!("`{at}.name`: {name:?}: a name is one key chunk of [A-Za-z0-9._-]");
+            }
+            if !names.insert(name.clone()) {
+                bail!("`{at}.name`: {name:?} is the name of an earlier route too");
+            }
             routes.push(Route {
-                name: r.name.unwrap_or_else(|| format!("route[{i}]")),
+                name,
                 key,
                 direction: r.direction,
                 channel: r.channel,
@@ -248,8 +300,21 @@ impl Proxy {
             a: file.a,
             b: file.b,
             routes,
+            control: file.control,
             dir,
         })
+    }
+}
+
+impl ControlFile {
+    /// The control session's own configuration, as a side's.
+    pub fn own_side(&self) -> SideFile {
+        SideFile {
+            zenoh_config: self.zenoh_config.clone(),
+            connect: self.connect.clone(),
+            listen: self.listen.clone(),
+            mode: None,
+        }
     }
 }
 

@@ -157,6 +157,30 @@ pub fn run(a: ProxyArgs) -> Result<()> {
     for (i, s) in sessions.iter().enumerate() {
         declare_side(&proxy, i, s, &tx, &overflow, &declared, start, &mut keep)?;
     }
+    // Live control: on a session of its own (apart from both sides: a side's traffic
+    // never reaches it, and its access control says who may change the channel).
+    let mut control_session = None;
+    if let Some(c) = &proxy.control {
+        let cfg = c.own_side().config(&proxy.dir, "control")?;
+        let session = rt
+            .block_on(async { zenoh::open(cfg).await })
+            .map_err(|e| anyhow::anyhow!("opening the control session: {e}"))?;
+        control_session = Some(session.clone());
+        let key = format!("{}/*/channel/*", c.prefix);
+        let tx = tx.clone();
+        let overflow = overflow.clone();
+        let q = session
+            .declare_queryable(key.as_str())
+            .callback(move |query| {
+                if tx.try_send(Event::Control(query)).is_err() {
+                    overflow.fetch_add(1, Ordering::Relaxed);
+                }
+            })
+            .wait()
+            .map_err(|e| anyhow::anyhow!("declaring the control queryable {key}: {e}"))?;
+        keep.queryables.push(q);
+        println!("proxy: live control on {key}");
+    }
     println!(
         "proxy: ready ({} routes between a and b)",
         proxy.routes.len()
@@ -174,6 +198,7 @@ pub fn run(a: ProxyArgs) -> Result<()> {
         shutdown: &shutdown,
         overflow: overflow.clone(),
         declared,
+        control_prefix: proxy.control.as_ref().map(|c| c.prefix.clone()),
     }
     .run()?;
     let report = ProxyReport {
@@ -181,7 +206,7 @@ pub fn run(a: ProxyArgs) -> Result<()> {
         ..report
     };
     drop(keep);
-    for s in sessions {
+    for s in sessions.into_iter().chain(control_session) {
         let _ = rt.block_on(async { s.close().await });
     }
     let json = serde_json::to_vec_pretty(&report)?;
