@@ -28,6 +28,11 @@ fn quantile(sorted: &[f64], p: f64) -> f64 {
 
 /// Starts the proxy on `config` (its text, ports filled in); waits until it is ready.
 fn start_proxy(dir: &Path, config: &str) -> (Proc, PathBuf) {
+    start_proxy_with(dir, config, &[])
+}
+
+/// [`start_proxy`] with more arguments.
+fn start_proxy_with(dir: &Path, config: &str, extra: &[String]) -> (Proc, PathBuf) {
     let file = dir.join("proxy.toml");
     std::fs::write(&file, config).expect("proxy.toml");
     let report = dir.join("proxy.json");
@@ -42,6 +47,7 @@ fn start_proxy(dir: &Path, config: &str) -> (Proc, PathBuf) {
     ]
     .iter()
     .map(|s| s.to_string())
+    .chain(extra.iter().cloned())
     .collect();
     let mut p = Proc::spawn("proxy", "teleop", &args, dir);
     p.wait_for_stdout("proxy: ready", LIMIT);
@@ -199,7 +205,12 @@ at_s = 6.0
 outage_s = 1.0
 "#
     );
-    let (proxy, report) = start_proxy(&dir, &config);
+    let mcap = dir.join("passed.mcap");
+    let (proxy, report) = start_proxy_with(
+        &dir,
+        &config,
+        &["--record".into(), mcap.display().to_string()],
+    );
     let n = 8_000u64;
     let got = pub_sub(&dir, pa, pb, "demo/x", "demo/**", n);
     let r = stop(proxy, &report);
@@ -232,6 +243,30 @@ outage_s = 1.0
         "after it: {late:?}"
     );
     assert_eq!(lane["changes"].as_array().map(Vec::len), Some(2));
+    // What passed, recorded: read back with the `mcap` Python library.
+    let o = Command::new(python())
+        .arg("-c")
+        .arg(
+            "import sys, json, collections\nfrom mcap.reader import make_reader\n\
+             n = collections.Counter(); k = collections.Counter()\n\
+             for _, ch, m in make_reader(open(sys.argv[1], 'rb')).iter_messages():\n\
+             \x20   d = json.loads(m.data); n[ch.topic] += 1; k[d['kind']] += 1\n\
+             \x20   assert d['released_s'] >= d['due_s'] >= d['arrived_s'] and d['size'] == (16 if d['key'] == 'demo/x' else 5), d\n\
+             print(json.dumps({'topics': n, 'kinds': k}))",
+        )
+        .arg(&mcap)
+        .output()
+        .expect("python mcap");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(
+        m["topics"]["/proxy/chatter/a_to_b"], lane["forwarded"],
+        "{m}"
+    );
+    let hellos = r["routes"][0]["forwarded"].as_u64().expect("hellos");
+    assert_eq!(m["topics"]["/proxy/hello/b_to_a"], hellos, "{m}");
+    assert_eq!(m["kinds"]["put"], n - outage + hellos, "{m}");
+    assert_eq!(r["recorded"].as_u64(), Some(n - outage + hellos), "{m}");
     // The unmatched traffic was dropped and counted (nothing else was published).
     assert_eq!(r["unmatched_a_to_b"]["passed"], 0);
 }

@@ -99,6 +99,34 @@ pub(super) struct Forwarder<'a> {
     pub declared: Declared,
     /// The live-control queryables' key prefix.
     pub control_prefix: Option<String>,
+    /// `--record`: what passed, into an MCAP file.
+    pub record: Option<std::path::PathBuf>,
+    /// UNIX time at `start`, ns.
+    pub start_unix_ns: u64,
+}
+
+/// What a passage is, for the recording: its key, kind and payload size.
+fn describe(c: &Carried) -> (String, &'static str, usize) {
+    match c {
+        Carried::Data(m) => (
+            m.key.to_string(),
+            if m.kind == SampleKind::Put {
+                "put"
+            } else {
+                "delete"
+            },
+            m.payload.len(),
+        ),
+        Carried::Query(q) => (
+            q.key_expr().to_string(),
+            "query",
+            q.payload().map_or(0, |p| p.len()),
+        ),
+        Carried::Reply(q, r) => match r.result() {
+            Ok(s) => (s.key_expr().to_string(), "reply", s.payload().len()),
+            Err(e) => (q.key_expr().to_string(), "reply", e.payload().len()),
+        },
+    }
 }
 
 fn lanes(proxy: &Proxy) -> Result<Vec<Lane>> {
@@ -234,6 +262,26 @@ impl Forwarder<'_> {
         let mut due_tokens: BTreeMap<(u64, u64), TokenChange> = BTreeMap::new();
         let mut held: HashMap<(usize, String), LivelinessToken> = HashMap::new();
         let mut token_seq = 0u64;
+        let mut recorder = match &self.record {
+            Some(path) => {
+                let topics: Vec<String> = lanes
+                    .iter()
+                    .map(|l| {
+                        format!(
+                            "/proxy/{}/{}",
+                            proxy.routes[l.route].name,
+                            super::dir_name(l.from)
+                        )
+                    })
+                    .collect();
+                Some(super::record::Recorder::new(
+                    path,
+                    &topics,
+                    self.start_unix_ns,
+                )?)
+            }
+            None => None,
+        };
         loop {
             if self.shutdown.is_requested() || self.until.is_some_and(|u| Instant::now() >= u) {
                 break;
@@ -268,7 +316,12 @@ impl Forwarder<'_> {
                     let imp = if back { &mut l.back } else { &mut l.imp };
                     imp.poll(self.now_ns(), &mut out);
                     for d in out.drain(..) {
-                        let late = self.now_ns().saturating_sub(d.deliver_ns);
+                        let released = self.now_ns();
+                        let late = released.saturating_sub(d.deliver_ns);
+                        if let Some(r) = recorder.as_mut() {
+                            let (key, kind, size) = describe(&d.payload);
+                            r.log(li, &key, kind, size, d.sent_ns, d.deliver_ns, released);
+                        }
                         let ok = match d.payload {
                             Carried::Data(m) => {
                                 l.forwarded += 1;
@@ -430,7 +483,15 @@ impl Forwarder<'_> {
             }
         }
         let ran_s = self.start.elapsed().as_secs_f64();
+        let recorded = match recorder.as_mut() {
+            Some(r) => {
+                r.finish()?;
+                Some(r.recorded)
+            }
+            None => None,
+        };
         Ok(ProxyReport {
+            recorded,
             config: String::new(),
             seed: proxy.seed,
             default: proxy.default,

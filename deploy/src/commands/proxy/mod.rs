@@ -12,6 +12,7 @@
 
 mod config;
 mod forward;
+mod record;
 
 use anyhow::{Context, Result};
 use config::{Proxy, Unmatched};
@@ -43,6 +44,9 @@ pub struct ProxyArgs {
     /// Check the configuration and print the routes, then exit.
     #[arg(long)]
     pub check: bool,
+    /// Record what passed into this MCAP file (one topic per route and direction).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 /// Messages waiting for the forwarding thread, per proxy.
@@ -101,6 +105,9 @@ struct ProxyReport {
     unmatched_b_to_a: UnmatchedCounts,
     /// Messages lost because the forwarding thread's queue was full.
     queue_overflow: u64,
+    /// `--record`: the passages written to the MCAP file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    recorded: Option<u64>,
 }
 
 const SIDES: [&str; 2] = ["a", "b"];
@@ -153,6 +160,9 @@ pub fn run(a: ProxyArgs) -> Result<()> {
     let overflow = Arc::new(AtomicU64::new(0));
     let declared: Declared = Arc::new(Mutex::new([Default::default(), Default::default()]));
     let start = Instant::now();
+    let start_unix_ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
     let mut keep = Declarations::default();
     for (i, s) in sessions.iter().enumerate() {
         declare_side(&proxy, i, s, &tx, &overflow, &declared, start, &mut keep)?;
@@ -199,6 +209,8 @@ pub fn run(a: ProxyArgs) -> Result<()> {
         overflow: overflow.clone(),
         declared,
         control_prefix: proxy.control.as_ref().map(|c| c.prefix.clone()),
+        record: a.record.clone(),
+        start_unix_ns,
     }
     .run()?;
     let report = ProxyReport {
