@@ -11,6 +11,7 @@
 //! arrivals, and puts each delivery on the other side at its time (sleep, then poll).
 
 mod config;
+mod control;
 mod forward;
 mod record;
 
