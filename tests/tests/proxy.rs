@@ -573,3 +573,43 @@ channel = {{ delay_ms = 20.0 }}
         .as_str()
         .is_some_and(|c| c.starts_with("live: delay_ms=80")));
 }
+
+#[test]
+fn a_message_larger_than_the_other_side_takes_is_counted_not_forwarded() {
+    let dir = out_dir("proxy-sizes");
+    let (pa, pb) = (free_port(), free_port());
+    let config = format!(
+        r#"
+[a]
+listen = ["tcp/127.0.0.1:{pa}"]
+[b]
+listen = ["tcp/127.0.0.1:{pb}"]
+max_message_bytes = 1000
+[[route]]
+name = "demo"
+key = "demo/**"
+direction = "a_to_b"
+"#
+    );
+    let (proxy, report) = start_proxy(&dir, &config);
+    let (_, b) = both_sides(&dir, "proxy-sizes.py", pa, pb);
+    let r = stop(proxy, &report);
+    let got = b["got"].as_array().expect("got");
+    let keys: Vec<&str> = got.iter().filter_map(|g| g[0].as_str()).collect();
+    assert_eq!(
+        keys,
+        ["demo/small"; 5]
+            .iter()
+            .copied()
+            .chain(["demo/done"])
+            .collect::<Vec<_>>(),
+        "{got:?}"
+    );
+    assert_eq!(r["routes"][0]["oversize"], 3, "{}", r["routes"][0]);
+    assert_eq!(r["routes"][0]["forwarded"], 6);
+    assert_eq!(
+        r["unmatched_a_to_b"]["oversize"], 3,
+        "{}",
+        r["unmatched_a_to_b"]
+    );
+}

@@ -83,6 +83,10 @@ pub struct SideFile {
     pub listen: Vec<String>,
     /// Without a file: `peer` (default) or `client`.
     pub mode: Option<String>,
+    /// The largest message (payload and attachment, bytes) this side takes: a larger one
+    /// is counted as `oversize` and not forwarded to it. Default: the side's Zenoh
+    /// configuration's `transport/link/rx/max_message_size` (Zenoh's default 1 GiB).
+    pub max_message_bytes: Option<u64>,
 }
 
 /// Which way a route carries traffic.
@@ -314,11 +318,22 @@ impl ControlFile {
             connect: self.connect.clone(),
             listen: self.listen.clone(),
             mode: None,
+            max_message_bytes: None,
         }
     }
 }
 
 impl SideFile {
+    /// The largest message this side takes, bytes (see [`SideFile::max_message_bytes`]).
+    pub fn limit(&self, cfg: &zenoh::Config) -> u64 {
+        self.max_message_bytes.unwrap_or_else(|| {
+            cfg.get_json("transport/link/rx/max_message_size")
+                .ok()
+                .and_then(|v| v.parse::<u64>().ok())
+                .unwrap_or(1 << 30)
+        })
+    }
+
     /// This side's Zenoh configuration.
     pub fn config(&self, dir: &Path, name: &str) -> Result<zenoh::Config> {
         if let Some(p) = &self.zenoh_config {

@@ -79,6 +79,7 @@ pub(super) struct Lane {
     queries: u64,
     replies: u64,
     tokens: u64,
+    oversize: u64,
     put_errors: u64,
     lateness: Hist,
 }
@@ -103,6 +104,13 @@ pub(super) struct Forwarder<'a> {
     pub record: Option<std::path::PathBuf>,
     /// UNIX time at `start`, ns.
     pub start_unix_ns: u64,
+    /// Per side, the largest message it takes, bytes.
+    pub limits: [u64; 2],
+}
+
+/// Payload and attachment bytes of a put or a delete.
+fn size(m: &Data) -> u64 {
+    (m.payload.len() + m.attachment.as_ref().map_or(0, |a| a.len())) as u64
 }
 
 /// What a passage is, for the recording: its key, kind and payload size.
@@ -159,6 +167,7 @@ fn lanes(proxy: &Proxy) -> Result<Vec<Lane>> {
                 queries: 0,
                 replies: 0,
                 tokens: 0,
+                oversize: 0,
                 put_errors: 0,
                 lateness: Hist::new(),
             });
@@ -331,6 +340,10 @@ impl Forwarder<'_> {
                             r.log(li, &key, kind, size, d.sent_ns, d.deliver_ns, released);
                         }
                         let ok = match d.payload {
+                            Carried::Data(m) if size(&m) > self.limits[1 - from] => {
+                                l.oversize += 1;
+                                true
+                            }
                             Carried::Data(m) => {
                                 l.forwarded += 1;
                                 put(&self.sessions[1 - from], m)
@@ -468,6 +481,11 @@ impl Forwarder<'_> {
                         seq += 1;
                         lanes[li].imp.push(at, seq, Carried::Query(q));
                     }
+                    (Event::Data(_, _, m), None)
+                        if proxy.default == Unmatched::Pass && size(&m) > self.limits[1 - from] =>
+                    {
+                        unmatched[from].oversize += 1;
+                    }
                     (Event::Data(_, _, m), None) => match proxy.default {
                         Unmatched::Pass => {
                             if put(&self.sessions[1 - from], m) {
@@ -520,6 +538,7 @@ impl Forwarder<'_> {
                         queries: l.queries,
                         replies: l.replies,
                         tokens: l.tokens,
+                        oversize: l.oversize,
                         put_errors: l.put_errors,
                         release_lateness_us: l.lateness.quantiles_us(),
                         changes,

@@ -73,6 +73,8 @@ struct LaneReport {
     replies: u64,
     /// Liveliness tokens declared on the other side.
     tokens: u64,
+    /// Messages larger than the other side takes (`max_message_bytes`): not forwarded.
+    oversize: u64,
     /// Puts the other side's session refused (a message too large for its transport, a
     /// closed session): not forwarded.
     put_errors: u64,
@@ -93,6 +95,7 @@ struct UnmatchedCounts {
     passed: u64,
     dropped: u64,
     put_errors: u64,
+    oversize: u64,
 }
 
 #[derive(Debug, Serialize)]
@@ -150,8 +153,10 @@ pub fn run(a: ProxyArgs) -> Result<()> {
     let shutdown = teleop_shell::shutdown::Shutdown::on_signals_in_thread()
         .context("installing signal handlers")?;
     let mut sessions = Vec::new();
-    for (name, side) in [("a", &proxy.a), ("b", &proxy.b)] {
+    let mut limits = [0u64; 2];
+    for (i, (name, side)) in [("a", &proxy.a), ("b", &proxy.b)].into_iter().enumerate() {
         let cfg = side.config(&proxy.dir, name)?;
+        limits[i] = side.limit(&cfg);
         let s = rt
             .block_on(async { zenoh::open(cfg).await })
             .map_err(|e| anyhow::anyhow!("opening side {name}'s session: {e}"))?;
@@ -212,6 +217,7 @@ pub fn run(a: ProxyArgs) -> Result<()> {
         control_prefix: proxy.control.as_ref().map(|c| c.prefix.clone()),
         record: a.record.clone(),
         start_unix_ns,
+        limits,
     }
     .run()?;
     let report = ProxyReport {
@@ -227,7 +233,7 @@ pub fn run(a: ProxyArgs) -> Result<()> {
         .with_context(|| format!("writing {}", a.out.display()))?;
     for l in &report.routes {
         println!(
-            "{} {}: sent {}, delivered {}, lost {}, rate-dropped {}, outage {}, forwarded {}, queries {}, replies {}, tokens {}, put errors {} | delay p50 {:.3} / p99 {:.3} ms",
+            "{} {}: sent {}, delivered {}, lost {}, rate-dropped {}, outage {}, forwarded {}, queries {}, replies {}, tokens {}, oversize {}, put errors {} | delay p50 {:.3} / p99 {:.3} ms",
             l.route,
             l.direction,
             l.channel.sent,
@@ -239,6 +245,7 @@ pub fn run(a: ProxyArgs) -> Result<()> {
             l.queries,
             l.replies,
             l.tokens,
+            l.oversize,
             l.put_errors,
             l.channel.delay_ms.p50,
             l.channel.delay_ms.p99
