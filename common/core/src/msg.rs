@@ -157,8 +157,46 @@ impl Power {
     }
 }
 
+/// What a model-mediated side sends besides its state ([`crate::mmt`]): the slave's
+/// estimate of the plane it touches, which the master renders. The master's samples carry
+/// [`Model::NONE`]. Not per joint: six values whatever the arm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Model {
+    /// The plane's unit normal toward free space, base frame.
+    pub normal: [f64; 3],
+    /// Its offset along the normal: the points p of the plane have normal·p = `d_m`, m.
+    pub d_m: f64,
+    /// Its stiffness, N/m; 0: no model (nothing touched yet, or not enough to estimate).
+    pub k_n_per_m: f64,
+    /// Its damping, N·s/m (≥ 0).
+    pub b_ns_per_m: f64,
+}
+
+impl Model {
+    /// No model: what the master sends, and the slave before it has an estimate.
+    pub const NONE: Model = Model {
+        normal: [0.0; 3],
+        d_m: 0.0,
+        k_n_per_m: 0.0,
+        b_ns_per_m: 0.0,
+    };
+
+    /// Whether it describes a plane to render (a positive stiffness and a unit normal).
+    pub fn is_some(&self) -> bool {
+        let n2: f64 = self.normal.iter().map(|v| v * v).sum();
+        self.k_n_per_m > 0.0 && (n2 - 1.0).abs() < 1e-6
+    }
+
+    /// Its six values in wire order: normal (x, y, z), d, k, b.
+    pub fn values(&self) -> [f64; 6] {
+        let [x, y, z] = self.normal;
+        [x, y, z, self.d_m, self.k_n_per_m, self.b_ns_per_m]
+    }
+}
+
 /// What a sample carries besides q and q̇: nothing for the position–position controllers
-/// (ACGT, AC, CAC, P+d), a wave for `wave`, velocity-side force and energy for `tdpa`.
+/// (ACGT, AC, CAC, P+d), a wave for `wave`, velocity-side force and energy for `tdpa`, the
+/// environment model for `mmt`.
 /// One run has one layout: the wire kind of a sample ([`crate::codec`]) follows it.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub enum Port {
@@ -169,6 +207,8 @@ pub enum Port {
     Wave(Wave),
     /// Force and energy (TDPA).
     Power(Power),
+    /// The environment model (model-mediated teleoperation).
+    Model(Model),
 }
 
 /// The layout of a [`Port`], without its values.
@@ -181,6 +221,8 @@ pub enum Layout {
     Wave,
     /// [`Port::Power`] (wire value 2).
     Power,
+    /// [`Port::Model`] (wire value 3).
+    Model,
 }
 
 impl Layout {
@@ -190,6 +232,7 @@ impl Layout {
             Self::State => 0,
             Self::Wave => 1,
             Self::Power => 2,
+            Self::Model => 3,
         }
     }
 
@@ -199,6 +242,7 @@ impl Layout {
             0 => Some(Self::State),
             1 => Some(Self::Wave),
             2 => Some(Self::Power),
+            3 => Some(Self::Model),
             _ => None,
         }
     }
@@ -210,15 +254,24 @@ impl Layout {
             Self::State => Port::None,
             Self::Wave => Port::Wave(Wave::zeros(n)),
             Self::Power => Port::Power(Power::zeros(n)),
+            Self::Model => Port::Model(Model::NONE),
         }
     }
 
     /// Values per joint its port carries (wave: w, int, energy; power: f, e_in).
     pub const fn per_joint(self) -> usize {
         match self {
-            Self::State => 0,
+            Self::State | Self::Model => 0,
             Self::Wave => 3,
             Self::Power => 2,
+        }
+    }
+
+    /// Values its port carries whatever the joint count (model: normal, d, k, b).
+    pub const fn fixed(self) -> usize {
+        match self {
+            Self::Model => 6,
+            _ => 0,
         }
     }
 }
@@ -230,6 +283,7 @@ impl Port {
             Self::None => Layout::State,
             Self::Wave(_) => Layout::Wave,
             Self::Power(_) => Layout::Power,
+            Self::Model(_) => Layout::Model,
         }
     }
 
@@ -237,7 +291,7 @@ impl Port {
     /// their names; no allocation (it runs for every sample received).
     pub fn arrays(&self) -> impl Iterator<Item = (&'static str, &Joints)> {
         let (a, b, c) = match self {
-            Self::None => (None, None, None),
+            Self::None | Self::Model(_) => (None, None, None),
             Self::Wave(w) => (
                 Some(("w", &w.w)),
                 Some(("int", &w.int)),
@@ -255,7 +309,10 @@ impl Port {
 
     /// Whether every value is finite.
     pub fn is_finite(&self) -> bool {
-        self.arrays().all(|(_, a)| a.iter().all(|v| v.is_finite()))
+        match self {
+            Self::Model(m) => m.values().iter().all(|v| v.is_finite()),
+            _ => self.arrays().all(|(_, a)| a.iter().all(|v| v.is_finite())),
+        }
     }
 }
 

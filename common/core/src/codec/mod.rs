@@ -49,8 +49,10 @@ use wire::{count_at, de, joints_at, layout_at};
 /// the samples of the passivity-based controllers (kinds 8 [`Kind::Wave`] and 9
 /// [`Kind::Power`]) and a sample `layout` to [`Steps`] and [`States`]; version 6 added the
 /// arm's joint count (`joints`, a u16 in 1 ..= [`MAX_JOINTS`]) to every message that
-/// carries samples, whose per-joint arrays have that many values.
-pub const VERSION: u16 = 6;
+/// carries samples, whose per-joint arrays have that many values; version 7 added the
+/// model-mediated sample (kind 10 [`Kind::Model`], sample layout 3), whose six port values
+/// do not depend on the joint count.
+pub const VERSION: u16 = 7;
 
 /// Largest message accepted or produced, bytes: bounds what a hostile length prefix can
 /// make the decoder allocate, and keeps every message inside one Zenoh batch (64 KiB), so
@@ -62,7 +64,7 @@ pub const HEADER_BYTES: usize = 20;
 /// Bytes of a [`Message::State`] of `layout` for an arm of `joints` joints: the header,
 /// `joints` (u16), then q, q̇ and the port's arrays, `joints` f64 each.
 pub const fn state_bytes(layout: Layout, joints: usize) -> usize {
-    HEADER_BYTES + 2 + 8 * joints * (2 + layout.per_joint())
+    HEADER_BYTES + 2 + 8 * (joints * (2 + layout.per_joint()) + layout.fixed())
 }
 /// Bytes of a [`Message::State`] of kind [`Kind::State`] for the paper's two-link arm (54).
 pub const STATE_BYTES: usize = state_bytes(Layout::State, 2);
@@ -70,6 +72,8 @@ pub const STATE_BYTES: usize = state_bytes(Layout::State, 2);
 pub const WAVE_BYTES: usize = state_bytes(Layout::Wave, 2);
 /// Bytes of a [`Message::State`] of kind [`Kind::Power`] for the paper's arm (86).
 pub const POWER_BYTES: usize = state_bytes(Layout::Power, 2);
+/// Bytes of a [`Message::State`] of kind [`Kind::Model`] for the paper's arm (102).
+pub const MODEL_BYTES: usize = state_bytes(Layout::Model, 2);
 /// Bytes of one sample of layout [`Layout::State`] of the paper's arm inside a
 /// [`Message::States`] or a delivery (`seq`, `t_s`, `q`, `dq`: 48).
 pub const SAMPLE_BYTES: usize = sample_bytes(Layout::State, 2);
@@ -86,7 +90,7 @@ pub use crate::msg::MAX_JOINTS;
 /// Bytes of one sample of `layout` and `joints` joints inside a [`Message::States`]:
 /// `seq`, `t_s`, then q, q̇ and the port's arrays, `joints` f64 each.
 pub const fn sample_bytes(layout: Layout, joints: usize) -> usize {
-    16 + 8 * joints * (2 + layout.per_joint())
+    16 + 8 * (joints * (2 + layout.per_joint()) + layout.fixed())
 }
 
 /// Bytes of one delivery of `layout` inside a [`Message::Steps`]: the tick, then a sample.
@@ -140,6 +144,9 @@ pub enum Kind {
     Wave = 8,
     /// A TDPA side's state sample with its force and energy (layout [`Layout::Power`]).
     Power = 9,
+    /// A model-mediated side's state sample with its environment model (layout
+    /// [`Layout::Model`]).
+    Model = 10,
 }
 
 impl Kind {
@@ -154,6 +161,7 @@ impl Kind {
             7 => Some(Self::Rows),
             8 => Some(Self::Wave),
             9 => Some(Self::Power),
+            10 => Some(Self::Model),
             _ => None,
         }
     }
@@ -236,10 +244,11 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
     let kind = Kind::from_u16(h.kind).ok_or(CodecError::UnknownKind { got: h.kind })?;
     let n = bytes.len();
     match kind {
-        Kind::State | Kind::Wave | Kind::Power => {
+        Kind::State | Kind::Wave | Kind::Power | Kind::Model => {
             let layout = match kind {
                 Kind::Wave => Layout::Wave,
                 Kind::Power => Layout::Power,
+                Kind::Model => Layout::Model,
                 _ => Layout::State,
             };
             let joints = joints_at(kind, bytes, HEADER_BYTES, state_bytes(layout, 1))?;
@@ -248,6 +257,7 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
                 Layout::State => decode_state::<(), A>(bytes),
                 Layout::Wave => decode_state::<wire::WireWave<A>, A>(bytes),
                 Layout::Power => decode_state::<wire::WirePower<A>, A>(bytes),
+                Layout::Model => decode_state::<wire::WireModel, A>(bytes),
             })
         }
         Kind::Steps => {
@@ -271,6 +281,7 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
                 Layout::State => decode_steps::<(), A>(bytes),
                 Layout::Wave => decode_steps::<wire::WireWave<A>, A>(bytes),
                 Layout::Power => decode_steps::<wire::WirePower<A>, A>(bytes),
+                Layout::Model => decode_steps::<wire::WireModel, A>(bytes),
             })?;
             finite("t_s", m.t_s)?;
             if let Some(t) = out_of_order(&m, m.bounds.iter().map(|b| b.0)) {
@@ -318,6 +329,7 @@ pub fn decode(bytes: &[u8]) -> Result<Message, CodecError> {
                 Layout::State => decode_states::<(), A>(bytes),
                 Layout::Wave => decode_states::<wire::WireWave<A>, A>(bytes),
                 Layout::Power => decode_states::<wire::WirePower<A>, A>(bytes),
+                Layout::Model => decode_states::<wire::WireModel, A>(bytes),
             })?;
             finite("t_s", m.t_s)?;
             for (i, s) in m.samples.iter().enumerate() {

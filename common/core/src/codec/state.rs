@@ -1,8 +1,8 @@
 //! State samples: one side's sample as its own message, of kind [`Kind::State`],
-//! [`Kind::Wave`] or [`Kind::Power`] after its port.
+//! [`Kind::Wave`], [`Kind::Power`] or [`Kind::Model`] after its port.
 
 use super::error::{finite, CodecError};
-use super::wire::{de, header, ser, with_joints, Arr, PortWire, WirePower, WireWave};
+use super::wire::{de, header, ser, with_joints, Arr, PortWire, WireModel, WirePower, WireWave};
 use super::{Header, Kind, Message};
 use crate::msg::{Port, StateSample};
 use serde::{Deserialize, Serialize};
@@ -30,9 +30,9 @@ fn state_wire<P: PortWire<A>, A: Arr>(kind: Kind, s: &StateSample) -> Result<Vec
     })
 }
 
-/// Encodes a state sample of `j` joints: kind [`Kind::State`], [`Kind::Wave`] or
-/// [`Kind::Power`] after its port ([`super::state_bytes`] bytes: 54, 102 and 86 for the
-/// paper's two-link arm). Fails when the sample has no joints, more than
+/// Encodes a state sample of `j` joints: kind [`Kind::State`], [`Kind::Wave`],
+/// [`Kind::Power`] or [`Kind::Model`] after its port ([`super::state_bytes`] bytes: 54,
+/// 102, 86 and 102 for the paper's two-link arm). Fails when the sample has no joints, more than
 /// [`crate::msg::MAX_JOINTS`], or arrays of different lengths.
 pub fn encode_state(s: &StateSample) -> Result<Vec<u8>, CodecError> {
     if !s.is_consistent() {
@@ -45,6 +45,7 @@ pub fn encode_state(s: &StateSample) -> Result<Vec<u8>, CodecError> {
         Port::None => state_wire::<(), A>(Kind::State, s),
         Port::Wave(_) => state_wire::<WireWave<A>, A>(Kind::Wave, s),
         Port::Power(_) => state_wire::<WirePower<A>, A>(Kind::Power, s),
+        Port::Model(_) => state_wire::<WireModel, A>(Kind::Model, s),
     })
 }
 
@@ -94,6 +95,12 @@ fn check_sample(s: &StateSample) -> Result<(), CodecError> {
     for (name, values) in arrays {
         for (j, v) in values.iter().enumerate() {
             finite(field(name, j), *v)?;
+        }
+    }
+    if let Port::Model(m) = &s.port {
+        const NAMES: [&str; 6] = ["normal_x", "normal_y", "normal_z", "d_m", "k_n_per_m", "b_ns_per_m"];
+        for (name, v) in NAMES.into_iter().zip(m.values()) {
+            finite(name, v)?;
         }
     }
     Ok(())

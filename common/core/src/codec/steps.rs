@@ -3,7 +3,7 @@
 
 use super::error::CodecError;
 use super::wire::{de, header, ser, wire_sample, with_joints, Arr, PortWire, WireSample};
-use super::wire::{WirePower, WireWave};
+use super::wire::{WireModel, WirePower, WireWave};
 use super::{
     delivery_bytes, max_samples, sample_bytes, Header, Kind, MAX_MESSAGE_BYTES, STATES_BASE_BYTES,
     STEPS_BASE_BYTES, TICK_BOUND_BYTES,
@@ -124,6 +124,7 @@ pub fn encode_steps(m: &Steps) -> Result<Vec<u8>, CodecError> {
         Layout::State => steps_wire::<(), A>(m),
         Layout::Wave => steps_wire::<WireWave<A>, A>(m),
         Layout::Power => steps_wire::<WirePower<A>, A>(m),
+        Layout::Model => steps_wire::<WireModel, A>(m),
     })
 }
 
@@ -155,6 +156,7 @@ pub fn encode_states(m: &States) -> Result<Vec<u8>, CodecError> {
         Layout::State => states_wire::<(), A>(m),
         Layout::Wave => states_wire::<WireWave<A>, A>(m),
         Layout::Power => states_wire::<WirePower<A>, A>(m),
+        Layout::Model => states_wire::<WireModel, A>(m),
     })
 }
 
@@ -210,7 +212,7 @@ mod tests {
 
     #[test]
     fn too_many_samples_do_not_encode() {
-        for layout in [Layout::State, Layout::Wave, Layout::Power] {
+        for layout in [Layout::State, Layout::Wave, Layout::Power, Layout::Model] {
             let d = StateSample {
                 port: layout.zero(2),
                 ..sample(0, 0.0, [0.0; 4])

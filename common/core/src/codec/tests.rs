@@ -2,7 +2,7 @@
 //! round trips, truncations and random bytes over every message.
 
 use super::*;
-use crate::msg::{Port, Power, Wave};
+use crate::msg::{Model, Port, Power, Wave};
 use proptest::prelude::*;
 
 pub(super) fn sample(seq: u64, t_s: f64, v: [f64; 4]) -> StateSample {
@@ -23,11 +23,22 @@ fn port_of(layout: Layout, v: &[f64]) -> Port {
             f: [g(0), g(1)].into(),
             e_in: [g(2), g(3)].into(),
         }),
+        Layout::Model => Port::Model(Model {
+            normal: [g(0), g(1), g(2)],
+            d_m: g(3),
+            k_n_per_m: g(4),
+            b_ns_per_m: g(5),
+        }),
     }
 }
 
 fn arb_layout() -> impl Strategy<Value = Layout> {
-    prop_oneof![Just(Layout::State), Just(Layout::Wave), Just(Layout::Power)]
+    prop_oneof![
+        Just(Layout::State),
+        Just(Layout::Wave),
+        Just(Layout::Power),
+        Just(Layout::Model)
+    ]
 }
 
 fn finite_f64() -> impl Strategy<Value = f64> {
@@ -248,11 +259,13 @@ fn steps_states_run_info_and_stop_layouts() {
     bad[20..22].copy_from_slice(&1u16.to_le_bytes());
     assert!(matches!(decode(&bad), Err(CodecError::Size { .. })));
     bad[20..22].copy_from_slice(&3u16.to_le_bytes());
+    assert!(matches!(decode(&bad), Err(CodecError::Size { .. })));
+    bad[20..22].copy_from_slice(&4u16.to_le_bytes());
     assert_eq!(
         decode(&bad),
         Err(CodecError::BadValue {
             field: "layout",
-            got: 3
+            got: 4
         })
     );
     let b = encode_states(&States {
@@ -540,6 +553,73 @@ fn wave_and_power_samples_have_the_documented_layout() {
             ..
         })
     ));
+}
+
+#[test]
+fn a_model_sample_has_six_values_whatever_the_joint_count() {
+    let model = Model {
+        normal: [0.0, -1.0, 0.0],
+        d_m: -2.232,
+        k_n_per_m: 9876.5,
+        b_ns_per_m: 101.0,
+    };
+    let s = StateSample {
+        port: Port::Model(model),
+        ..sample(3, 0.003, [0.1, 0.2, 0.3, 0.4])
+    };
+    let b = encode_state(&s).expect("two joints");
+    assert_eq!(b.len(), MODEL_BYTES);
+    assert_eq!(b.len(), 102);
+    assert_eq!(&b[0..2], &7u16.to_le_bytes());
+    assert_eq!(&b[2..4], &10u16.to_le_bytes());
+    for (i, v) in model.values().iter().enumerate() {
+        assert_eq!(&b[54 + 8 * i..62 + 8 * i], &v.to_le_bytes());
+    }
+    assert_eq!(decode(&b), Ok(Message::State(s)));
+    // Seven joints: the same six model values after q and q̇.
+    let seven = StateSample {
+        port: Port::Model(model),
+        ..StateSample::state(3, 0.003, [0.5; 7], [0.25; 7])
+    };
+    let b7 = encode_state(&seven).expect("seven joints");
+    assert_eq!(b7.len(), state_bytes(Layout::Model, 7));
+    assert_eq!(b7.len(), 20 + 2 + 8 * 14 + 48);
+    assert_eq!(decode(&b7), Ok(Message::State(seven)));
+    // A NaN model value is refused by its name.
+    let mut nan = model;
+    nan.k_n_per_m = f64::NAN;
+    let e = decode(
+        &encode_state(&StateSample {
+            port: Port::Model(nan),
+            ..s
+        })
+        .expect("two joints"),
+    );
+    assert_eq!(e, Err(CodecError::NonFinite { field: "k_n_per_m" }));
+    // A state message of a model sample's size is refused: the kind fixes the length.
+    let mut bad = b.clone();
+    bad[2..4].copy_from_slice(&1u16.to_le_bytes());
+    assert!(matches!(
+        decode(&bad),
+        Err(CodecError::Size {
+            kind: Kind::State,
+            expected: 54,
+            got: 102
+        })
+    ));
+    // Inside a batch: 16 + 32 + 48 bytes a sample.
+    let batch = States {
+        first: 3,
+        t_s: 0.003,
+        layout: Layout::Model,
+        joints: 2,
+        orders: 1,
+        samples: vec![s, StateSample { seq: 4, ..s }],
+    };
+    let bb = encode_states(&batch).expect("fits");
+    assert_eq!(bb.len(), 40 + 2 * 96);
+    assert_eq!(&bb[20..22], &3u16.to_le_bytes());
+    assert_eq!(decode(&bb), Ok(Message::States(batch)));
 }
 
 #[test]

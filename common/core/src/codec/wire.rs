@@ -5,7 +5,7 @@
 use super::error::{size_error, CodecError};
 use super::{Header, Kind, HEADER_BYTES, MAX_MESSAGE_BYTES, VERSION};
 use crate::msg::MAX_JOINTS;
-use crate::msg::{Joints, Layout, Port, Power, StateSample, Wave};
+use crate::msg::{Joints, Layout, Model, Port, Power, StateSample, Wave};
 use bincode::Options;
 use serde::{Deserialize, Serialize};
 
@@ -152,6 +152,38 @@ impl<A: Arr> PortWire<A> for WirePower<A> {
         Port::Power(Power {
             f: self.f.joints(),
             e_in: self.e_in.joints(),
+        })
+    }
+}
+
+/// A [`Model`] on the wire: normal (x, y, z), d, k, b: six f64 whatever the joint count.
+#[derive(Serialize, Deserialize, Clone, Copy)]
+pub(super) struct WireModel {
+    normal: [f64; 3],
+    d_m: f64,
+    k_n_per_m: f64,
+    b_ns_per_m: f64,
+}
+
+impl<A: Arr> PortWire<A> for WireModel {
+    const LAYOUT: Layout = Layout::Model;
+    fn from_port(p: &Port) -> Option<Self> {
+        match p {
+            Port::Model(m) => Some(Self {
+                normal: m.normal,
+                d_m: m.d_m,
+                k_n_per_m: m.k_n_per_m,
+                b_ns_per_m: m.b_ns_per_m,
+            }),
+            _ => None,
+        }
+    }
+    fn into_port(self) -> Port {
+        Port::Model(Model {
+            normal: self.normal,
+            d_m: self.d_m,
+            k_n_per_m: self.k_n_per_m,
+            b_ns_per_m: self.b_ns_per_m,
         })
     }
 }

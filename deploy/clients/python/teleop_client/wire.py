@@ -2,10 +2,10 @@
 sends or receives.
 
 Every message is little-endian with fixed-width fields and a 20-byte header
-(``version`` u16 = 6, ``kind`` u16, ``seq`` u64, ``t_s`` f64). A decoder rejects, in the
+(``version`` u16 = 7, ``kind`` u16, ``seq`` u64, ``t_s`` f64). A decoder rejects, in the
 order the docs give: fewer than 20 bytes, another version, an unknown kind, a ``joints``
 outside 1..=8, a length other than the kind's (for ``Steps``/``States`` a ``layout``
-other than 0, 1, 2 first, then the counts against the length), an entry tick out of
+other than 0, 1, 2, 3 first, then the counts against the length), an entry tick out of
 range or order, a ``States`` sample out of sequence, and any NaN or infinity
 (:class:`NonFinite`), except the samples' ``q``, ``dq`` and port values inside ``Steps``
 and ``States`` (a diverged plant's samples travel; the receiver counts them).
@@ -17,7 +17,7 @@ import math
 import struct
 from dataclasses import dataclass, field
 
-VERSION = 6
+VERSION = 7
 HEADER_BYTES = 20
 MAX_MESSAGE_BYTES = 60 * 1024
 MAX_JOINTS = 8
@@ -31,16 +31,22 @@ KIND_STATES = 6
 KIND_ROWS = 7
 KIND_WAVE = 8
 KIND_POWER = 9
-KINDS = {1, 2, 3, 4, 5, 6, 7, 8, 9}
+KIND_MODEL = 10
+KINDS = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10}
 
-#: Layouts: 0 the state (q, dq), 1 wave (+ w, int, energy), 2 power (+ f, e_in).
-LAYOUT_STATE, LAYOUT_WAVE, LAYOUT_POWER = 0, 1, 2
+#: Layouts: 0 the state (q, dq), 1 wave (+ w, int, energy), 2 power (+ f, e_in), 3 model
+#: (+ the six values of MODEL_NAMES, whatever the joint count).
+LAYOUT_STATE, LAYOUT_WAVE, LAYOUT_POWER, LAYOUT_MODEL = 0, 1, 2, 3
 #: Arrays per joint after q and dq, per layout.
-PORT_ARRAYS = {0: 0, 1: 3, 2: 2}
-PORT_NAMES = {0: (), 1: ("w", "int", "energy"), 2: ("f", "e_in")}
+PORT_ARRAYS = {0: 0, 1: 3, 2: 2, 3: 0}
+PORT_NAMES = {0: (), 1: ("w", "int", "energy"), 2: ("f", "e_in"), 3: ()}
+#: Values after the per-joint arrays whatever the joint count, per layout.
+PORT_FIXED = {0: 0, 1: 0, 2: 0, 3: 6}
+#: The model's values in wire order (a layout-3 sample's ``port`` is one tuple of them).
+MODEL_NAMES = ("normal_x", "normal_y", "normal_z", "d_m", "k_n_per_m", "b_ns_per_m")
 #: The single-sample kind of each layout.
-SAMPLE_KIND = {0: KIND_STATE, 1: KIND_WAVE, 2: KIND_POWER}
-LAYOUT_OF_KIND = {KIND_STATE: 0, KIND_WAVE: 1, KIND_POWER: 2}
+SAMPLE_KIND = {0: KIND_STATE, 1: KIND_WAVE, 2: KIND_POWER, 3: KIND_MODEL}
+LAYOUT_OF_KIND = {KIND_STATE: 0, KIND_WAVE: 1, KIND_POWER: 2, KIND_MODEL: 3}
 
 CLOCK_SIM, CLOCK_REALTIME = 0, 1
 CLOCK_NAMES = {CLOCK_SIM: "sim", CLOCK_REALTIME: "realtime"}
@@ -74,13 +80,13 @@ class NonFinite(CodecError):
 
 
 def state_bytes(layout: int, joints: int) -> int:
-    """Bytes of a single-sample message (``State``/``Wave``/``Power``)."""
-    return HEADER_BYTES + 2 + 8 * joints * (2 + PORT_ARRAYS[layout])
+    """Bytes of a single-sample message (``State``/``Wave``/``Power``/``Model``)."""
+    return HEADER_BYTES + 2 + 8 * (joints * (2 + PORT_ARRAYS[layout]) + PORT_FIXED[layout])
 
 
 def sample_bytes(layout: int, joints: int) -> int:
     """Bytes of one sample inside ``States`` (seq, t_s, q, dq, port)."""
-    return 16 + 8 * joints * (2 + PORT_ARRAYS[layout])
+    return 16 + 8 * (joints * (2 + PORT_ARRAYS[layout]) + PORT_FIXED[layout])
 
 
 def delivery_bytes(layout: int, joints: int) -> int:
@@ -95,7 +101,8 @@ def max_samples(layout: int, joints: int) -> int:
 
 @dataclass(frozen=True)
 class WireSample:
-    """A remote sample as it travels: seq, t_s, q, dq (and the port's arrays)."""
+    """A remote sample as it travels: seq, t_s, q, dq (and the port's arrays: one tuple
+    per per-joint array, or for layout 3 one tuple of the six :data:`MODEL_NAMES`)."""
 
     seq: int
     t_s: float
@@ -280,10 +287,18 @@ def _exact(what: str, expected: int, got: int) -> None:
 def _sample_at(b: bytes, at: int, layout: int, n: int) -> WireSample:
     arrays = 2 + PORT_ARRAYS[layout]
     seq, t_s = struct.unpack_from("<Qd", b, at)
-    vals = struct.unpack_from(f"<{arrays * n}d", b, at + 16)
+    vals = struct.unpack_from(f"<{arrays * n + PORT_FIXED[layout]}d", b, at + 16)
     q, dq = vals[:n], vals[n : 2 * n]
+    return WireSample(seq, t_s, q, dq, layout, _port(vals, layout, n))
+
+
+def _port(vals, layout: int, n: int) -> tuple:
+    """The port of a sample whose values (q, dq, then the port's) are ``vals``."""
+    arrays = 2 + PORT_ARRAYS[layout]
     port = tuple(vals[i * n : (i + 1) * n] for i in range(2, arrays))
-    return WireSample(seq, t_s, q, dq, layout, port)
+    if PORT_FIXED[layout]:
+        port += (tuple(vals[arrays * n :]),)
+    return port
 
 
 def _out_of_order(first: int, ticks: int, entries) -> int | None:
@@ -316,14 +331,16 @@ def decode(b: bytes):
         j = _joints(b, HEADER_BYTES, "sample")
         _exact("sample", state_bytes(layout, j), n)
         arrays = 2 + PORT_ARRAYS[layout]
-        vals = struct.unpack_from(f"<{arrays * j}d", b, 22)
+        vals = struct.unpack_from(f"<{arrays * j + PORT_FIXED[layout]}d", b, 22)
         _finite("t_s", t_s)
         names = ("q", "dq") + PORT_NAMES[layout]
         for a, name in enumerate(names):
             for i in range(j):
                 _finite(f"{name}{i + 1}", vals[a * j + i])
-        port = tuple(vals[i * j : (i + 1) * j] for i in range(2, arrays))
-        return WireSample(seq, t_s, vals[:j], vals[j : 2 * j], layout, port)
+        if PORT_FIXED[layout]:
+            for name, v in zip(MODEL_NAMES, vals[arrays * j :]):
+                _finite(name, v)
+        return WireSample(seq, t_s, vals[:j], vals[j : 2 * j], layout, _port(vals, layout, j))
     if kind == KIND_STEPS:
         layout = _layout(b, "Steps")
         j = _joints(b, HEADER_BYTES + 2, "Steps")

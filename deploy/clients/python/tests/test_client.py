@@ -52,7 +52,7 @@ class Wire(unittest.TestCase):
     def test_state_layout_is_the_documented_one(self):
         b = wire.encode_state(0x0102030405060708, 1.5, [1.0, -2.0], [0.25, 3.0])
         self.assertEqual(len(b), 54)
-        self.assertEqual(struct.unpack_from("<HHQdH4d", b), (6, 1, 0x0102030405060708, 1.5, 2, 1.0, -2.0, 0.25, 3.0))
+        self.assertEqual(struct.unpack_from("<HHQdH4d", b), (7, 1, 0x0102030405060708, 1.5, 2, 1.0, -2.0, 0.25, 3.0))
         s = wire.decode(b)
         self.assertEqual((s.seq, s.t_s, s.q, s.dq, s.layout), (0x0102030405060708, 1.5, (1.0, -2.0), (0.25, 3.0), 0))
 
@@ -63,7 +63,7 @@ class Wire(unittest.TestCase):
         with self.assertRaises(wire.CodecError):
             wire.decode(struct.pack("<H", 5) + good[2:])
         with self.assertRaises(wire.CodecError):
-            wire.decode(good[:2] + struct.pack("<H", 10) + good[4:])
+            wire.decode(good[:2] + struct.pack("<H", 11) + good[4:])
         with self.assertRaises(wire.CodecError):
             wire.decode(good[:20] + struct.pack("<H", 9) + good[22:])
         with self.assertRaises(wire.CodecError):
@@ -72,6 +72,25 @@ class Wire(unittest.TestCase):
         with self.assertRaises(wire.NonFinite) as e:
             wire.decode(nan)
         self.assertEqual(e.exception.field, "q2")
+
+    def test_model_sample_has_six_values_after_the_joints(self):
+        # The documented layout: header, joints, q, dq, then normal, d, k, b (kind 10).
+        model = (0.0, -1.0, 0.0, -2.232, 9876.5, 101.0)
+        b = struct.pack("<HHQdH", 7, 10, 3, 0.003, 2) + struct.pack("<10d", 0.1, 0.2, 0.3, 0.4, *model)
+        self.assertEqual(len(b), wire.state_bytes(wire.LAYOUT_MODEL, 2))
+        self.assertEqual(len(b), 102)
+        s = wire.decode(b)
+        self.assertEqual((s.layout, s.q, s.dq, s.port), (3, (0.1, 0.2), (0.3, 0.4), (model,)))
+        with self.assertRaises(wire.NonFinite) as e:
+            wire.decode(b[:-16] + struct.pack("<d", math.nan) + b[-8:])
+        self.assertEqual(e.exception.field, "k_n_per_m")
+        with self.assertRaises(wire.CodecError):
+            wire.decode(b[:-8])
+        # Inside a batch: 16 + 32 + 48 bytes a sample.
+        st = wire.Steps(3, 0.003, 3, 2, 0, 0, 1, [], [(3, s)])
+        back = wire.decode(wire.encode_steps(st))
+        self.assertEqual(back.deliveries[0][1].port, (model,))
+        self.assertEqual(wire.delivery_bytes(3, 2), 8 + 96)
 
     def test_states_and_steps_round_trip(self):
         samples = [(k, k * 1e-3, [0.1 * k, 0.2], [0.0, math.nan]) for k in range(5, 8)]
