@@ -328,13 +328,34 @@ impl Arm {
         }
     }
 
-    /// The log's columns for this arm.
+    /// The log's columns for this arm, without a model's ([`Scenario::log_columns`] says
+    /// whether a run's logs have them).
     pub fn columns(&self) -> Vec<String> {
         crate::log::arm_columns(self.joints(), self.params(), self.planar())
+    }
+
+    /// The log layout of this arm, with the model's columns or not.
+    pub fn log_layout(&self, model: bool) -> crate::log::Columns {
+        crate::log::Columns {
+            n: self.joints(),
+            p: self.params(),
+            planar: self.planar(),
+            model,
+        }
     }
 }
 
 impl Scenario {
+    /// The layout of this run's logs: its arm's columns, and the model's for `mmt`.
+    pub fn log_columns(&self) -> Result<crate::log::Columns, ScenarioError> {
+        Ok(self.arm()?.log_layout(self.has_model_columns()))
+    }
+
+    /// Whether this run's logs have [`crate::log::MODEL_COLUMNS`] (an `mmt` run).
+    pub fn has_model_columns(&self) -> bool {
+        self.controller.kind == crate::control::ControllerKind::Mmt
+    }
+
     /// The scenario's arm's joint count (the URDF read again).
     pub fn joints(&self) -> Result<usize, ScenarioError> {
         Ok(self.arm()?.joints())

@@ -1,7 +1,8 @@
 //! A side's controller behind one trait, [`Controller`]: what it is given at a step
 //! ([`StepInput`]) and what it gives back ([`StepOutput`]). Every controller implements
 //! it: the position–position family (ACGT, AC, CAC, P+d, one type: [`Bilateral`]) and the
-//! passivity-based ones ([`WaveMaster`], [`WaveSlave`], [`TdpaMaster`], [`TdpaSlave`]).
+//! passivity-based ones ([`WaveMaster`], [`WaveSlave`], [`TdpaMaster`], [`TdpaSlave`]) and
+//! model-mediated teleoperation ([`MmtMaster`], [`MmtSlave`]).
 //!
 //! [`SideController::new`] is the one registration: which type a scenario's
 //! `controller.kind` makes on which side. A new controller is a type that implements
@@ -9,12 +10,14 @@
 //! (rather than a `Box<dyn Controller>`) keeps the 1 kHz step free of an indirection.
 
 use crate::control::{Bilateral, ControllerKind, Input};
+use crate::mmt::{MmtMaster, MmtSlave};
 use crate::model::{ArmDims, JVec, PVec, RobotModel};
+use crate::msg::Model;
 use crate::msg::{Joints, Port, Power, StateSample, Wave};
 use crate::passivity::{TdpaMaster, TdpaSlave, WaveMaster, WaveOutput, WaveSlave};
 use crate::scenario::Scenario;
 use crate::who::Role;
-use nalgebra::{DefaultAllocator, Dim, U1};
+use nalgebra::{DefaultAllocator, Dim, Vector3, U1};
 
 /// What a controller is given at one step.
 #[derive(Debug, Clone, Copy)]
@@ -30,6 +33,8 @@ where
     pub dq: &'a JVec<N>,
     /// Measured external torque (the hand's on the master, the wall's on the slave), N·m.
     pub tau_ext: &'a JVec<N>,
+    /// The same force as the tip's force sensor measures it, base frame, N.
+    pub force: &'a Vector3<f64>,
     /// The plant's acceleration at the start of the previous step ([`Input::ddq_prev`]).
     pub ddq_prev: Option<&'a JVec<N>>,
     /// The remote sample in use (`None`: none yet, or the safe behaviour dropped it).
@@ -61,6 +66,12 @@ where
     /// Energy its passivity controller dissipated so far, J (0 without one).
     fn dissipated_j(&self) -> f64 {
         0.0
+    }
+
+    /// The environment model it holds (MMT: the slave's estimate, the master's rendered
+    /// plane; `None` for the other controllers, whose logs have no model columns).
+    fn environment(&self) -> Option<Model> {
+        None
     }
 }
 
@@ -264,6 +275,10 @@ where
     TdpaMaster(TdpaMaster),
     /// TDPA, the slave's end.
     TdpaSlave(TdpaSlave),
+    /// Model-mediated teleoperation, the master's end.
+    MmtMaster(MmtMaster),
+    /// Model-mediated teleoperation, the slave's end.
+    MmtSlave(MmtSlave),
     /// None: zero torque.
     None(NoController),
 }
@@ -295,6 +310,10 @@ where
             (ControllerKind::Tdpa, Role::Slave) => {
                 Self::TdpaSlave(TdpaSlave::new(&c.tdpa, joints, scn.dt_s))
             }
+            (ControllerKind::Mmt, Role::Master) => {
+                Self::MmtMaster(MmtMaster::new(&c.mmt, joints, scn.dt_s))
+            }
+            (ControllerKind::Mmt, Role::Slave) => Self::MmtSlave(MmtSlave::new(&c.mmt, joints)),
             (ControllerKind::None, _) => Self::None(NoController),
             (
                 ControllerKind::Acgt
@@ -320,15 +339,30 @@ where
             Self::WaveSlave(c) => Controller::<M>::step(c, model, input),
             Self::TdpaMaster(c) => Controller::<M>::step(c, model, input),
             Self::TdpaSlave(c) => Controller::<M>::step(c, model, input),
+            Self::MmtMaster(c) => Controller::<M>::step(c, model, input),
+            Self::MmtSlave(c) => Controller::<M>::step(c, model, input),
             Self::None(c) => Controller::<M>::step(c, model, input),
         }
     }
 
     fn dissipated_j(&self) -> f64 {
         match self {
-            Self::Bilateral(_) | Self::WaveMaster(_) | Self::WaveSlave(_) | Self::None(_) => 0.0,
+            Self::Bilateral(_)
+            | Self::WaveMaster(_)
+            | Self::WaveSlave(_)
+            | Self::MmtMaster(_)
+            | Self::MmtSlave(_)
+            | Self::None(_) => 0.0,
             Self::TdpaMaster(c) => c.port.dissipated.iter().sum(),
             Self::TdpaSlave(c) => c.port.dissipated.iter().sum(),
+        }
+    }
+
+    fn environment(&self) -> Option<Model> {
+        match self {
+            Self::MmtMaster(c) => Controller::<M>::environment(c),
+            Self::MmtSlave(c) => Controller::<M>::environment(c),
+            _ => None,
         }
     }
 }

@@ -37,6 +37,7 @@ pub mod linalg;
 pub mod log;
 pub mod lookahead;
 pub mod metrics;
+pub mod mmt;
 pub mod model;
 pub mod msg;
 pub mod passivity;

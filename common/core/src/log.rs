@@ -4,7 +4,8 @@
 //! dqr1,dqr2,theta1,theta2,theta3`, then `x,y,fx,fy`: the end effector (m) and the
 //! external force on it (N): the wall's on the slave, the hand's on the master; then
 //! `e_pc`: the energy this side's passivity controller has dissipated so far (J; TDPA
-//! only, 0 for the other controllers).
+//! only, 0 for the other controllers); and for `mmt` only, `wall_d,wall_k,wall_b`: the
+//! environment model the side holds ([`MODEL_COLUMNS`]).
 //! Floats are written in shortest round-trip form, so equal runs give equal bytes.
 
 /// Column names, in order.
@@ -12,6 +13,11 @@ pub const COLUMNS: [&str; 24] = [
     "t", "q1", "q2", "dq1", "dq2", "ddq1", "ddq2", "tau1", "tau2", "tau_ext1", "tau_ext2", "tr",
     "qr1", "qr2", "dqr1", "dqr2", "theta1", "theta2", "theta3", "x", "y", "fx", "fy", "e_pc",
 ];
+
+/// The columns a model-mediated run's logs add after `e_pc`: the slave's estimate of the
+/// plane it touches, the master's rendered plane (offset along the normal, m; stiffness,
+/// N/m, 0 while there is no model; damping, N·s/m).
+pub const MODEL_COLUMNS: [&str; 3] = ["wall_d", "wall_k", "wall_b"];
 
 /// Errors reading a log back.
 #[derive(Debug, thiserror::Error)]
@@ -86,6 +92,8 @@ pub struct Columns {
     pub p: usize,
     /// Whether the tip and the force have two coordinates (x, y) rather than three.
     pub planar: bool,
+    /// Whether [`MODEL_COLUMNS`] follow `e_pc` (an `mmt` run).
+    pub model: bool,
 }
 
 impl Columns {
@@ -94,7 +102,17 @@ impl Columns {
         n: 2,
         p: 3,
         planar: true,
+        model: false,
     };
+
+    /// Its column names, in order.
+    pub fn names(&self) -> Vec<String> {
+        let mut h = arm_columns(self.n, self.p, self.planar);
+        if self.model {
+            h.extend(MODEL_COLUMNS.iter().map(|s| s.to_string()));
+        }
+        h
+    }
 
     /// The layout whose names are `header` exactly, if it is one.
     pub fn of_header<S: AsRef<str>>(header: &[S]) -> Option<Self> {
@@ -109,13 +127,17 @@ impl Columns {
                 .count()
         };
         let planar = !header.iter().any(|h| h.as_ref() == "z");
+        let model = header
+            .last()
+            .is_some_and(|h| h.as_ref() == MODEL_COLUMNS[2]);
         let c = Self {
             n: count("q"),
             p: count("theta"),
             planar,
+            model,
         };
         (c.n > 0
-            && arm_columns(c.n, c.p, c.planar)
+            && c.names()
                 .iter()
                 .map(String::as_str)
                 .eq(header.iter().map(AsRef::as_ref)))
@@ -133,7 +155,7 @@ impl Columns {
 
     /// Values per row.
     pub fn width(&self) -> usize {
-        3 + 7 * self.n + self.p + 2 * self.dims()
+        3 + 7 * self.n + self.p + 2 * self.dims() + if self.model { MODEL_COLUMNS.len() } else { 0 }
     }
 
     /// `t`.
@@ -194,9 +216,14 @@ impl Columns {
         self.x() + self.dims()
     }
 
-    /// `e_pc`, the last.
+    /// `e_pc`, the last but for the model's.
     pub fn e_pc(&self) -> usize {
         self.f() + self.dims()
+    }
+
+    /// `wall_d` (then `wall_k`, `wall_b`), if the log has them.
+    pub fn model(&self) -> Option<usize> {
+        self.model.then(|| self.e_pc() + 1)
     }
 }
 
@@ -209,9 +236,9 @@ impl Log {
         }
     }
 
-    /// An empty log with the columns of an arm ([`arm_columns`]), room for `rows` rows.
-    pub fn arm(n: usize, p: usize, planar: bool, rows: usize) -> Self {
-        let header = arm_columns(n, p, planar);
+    /// An empty log with the columns `c` ([`Columns::names`]), room for `rows` rows.
+    pub fn arm(c: Columns, rows: usize) -> Self {
+        let header = c.names();
         let data = Vec::with_capacity(rows * header.len());
         Self { header, data }
     }
@@ -519,7 +546,16 @@ mod tests {
         for (n, p, planar) in [(2, 3, true), (7, 40, false), (1, 1, false), (8, 2, true)] {
             let h = arm_columns(n, p, planar);
             let c = Columns::of_header(&h).expect("a layout");
-            assert_eq!(c, Columns { n, p, planar });
+            let model = false;
+            assert_eq!(
+                c,
+                Columns {
+                    n,
+                    p,
+                    planar,
+                    model
+                }
+            );
             assert_eq!(c.width(), h.len());
             assert_eq!(h[c.q()], "q1");
             assert_eq!(h[c.dq()], "dq1");
@@ -536,6 +572,17 @@ mod tests {
             assert_eq!(c.e_pc() + 1, h.len());
         }
         assert_eq!(Columns::of_header(&COLUMNS), Some(Columns::PAPER));
+        let mmt = Columns {
+            model: true,
+            ..Columns::PAPER
+        };
+        let h = mmt.names();
+        assert_eq!(h.len(), 27);
+        assert_eq!(mmt.width(), 27);
+        assert_eq!(Columns::of_header(&h), Some(mmt));
+        assert_eq!(h[mmt.model().expect("model columns")], "wall_d");
+        assert_eq!(Columns::PAPER.model(), None);
+        assert_eq!(Columns::of_header(&h[..26]), None);
         assert_eq!(Columns::of_header(&COLUMNS[..23]), None);
         assert_eq!(Columns::of_header(&["t", "q1", "x"]), None);
         let empty: [&str; 0] = [];

@@ -158,7 +158,8 @@ pub struct Metrics {
     /// The tracking error at the last row: the position drift, degrees.
     #[serde(default)]
     pub drift_end_deg: Option<f64>,
-    /// RMS of |F_h(t) + F_e(t − T_back)| over the rows whose F_e is in contact, N.
+    /// RMS of |F_h(t) + F_e(t − T_back)| over the rows whose F_e is in contact, N; for
+    /// `mmt`, whose slave applies what the operator felt, |F_h(t − T) + F_e(t)|.
     #[serde(default)]
     pub force_tracking_rms_n: Option<f64>,
     /// Energy the channel's port delivered to the master arm, J.
@@ -173,6 +174,19 @@ pub struct Metrics {
     /// Energy the passivity controllers of both sides dissipated (TDPA; 0 otherwise), J.
     #[serde(default)]
     pub pc_dissipated_j: Option<f64>,
+    /// The first time the slave touched the wall, s (absent: never).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_reached_s: Option<f64>,
+    /// `mmt`: the first time the slave had a model of the wall, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_at_s: Option<f64>,
+    /// `mmt`: |d̂ − d| of the slave's last model, the plane's offset along its normal
+    /// against the scenario's wall, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_position_error_m: Option<f64>,
+    /// `mmt`: |k̂ − k| / k of the slave's last model (fraction).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_stiffness_error: Option<f64>,
 }
 
 /// What the metrics need of the run beyond its logs.
@@ -189,6 +203,13 @@ pub struct MetricsSpec {
     pub param_norm: ParamNorm,
     /// The wall's normal for an arm in space (`None`: the planar wall, along x).
     pub wall_normal: Option<[f64; 3]>,
+    /// The wall as the scenario has it, for the model's errors: unit normal toward free
+    /// space, offset along it (m), stiffness (N/m); `None` without a wall.
+    pub wall: Option<([f64; 3], f64, f64)>,
+    /// Whether the force tracking error pairs the slave's force now with the hand's
+    /// `lag_rows` earlier (`mmt`), rather than the hand's now with the slave's `back_rows`
+    /// earlier.
+    pub force_forward: bool,
 }
 
 impl MetricsSpec {
@@ -209,6 +230,7 @@ impl MetricsSpec {
                 crate::control::ControllerKind::Cac
                 | crate::control::ControllerKind::Wave
                 | crate::control::ControllerKind::Tdpa
+                | crate::control::ControllerKind::Mmt
                 | crate::control::ControllerKind::None => Vec::new(),
                 _ => (0..crate::msg::MAX_JOINTS)
                     .map(|j| scn.controller.k.get(j))
@@ -220,6 +242,19 @@ impl MetricsSpec {
                 ParamNorm::MinTheta
             },
             wall_normal: scn.slave.wall.normal,
+            wall: scn.slave.wall.enabled.then(|| {
+                let w = &scn.slave.wall;
+                let (n, d) = match (w.point_m, w.normal) {
+                    (Some(p), Some(n)) => {
+                        let n = nalgebra::Vector3::from(n).normalize();
+                        (n, n.dot(&nalgebra::Vector3::from(p)))
+                    }
+                    // The line y = y_m, free space below it.
+                    _ => (nalgebra::Vector3::new(0.0, -1.0, 0.0), -w.y_m),
+                };
+                (n.into(), d, w.stiffness_n_per_m)
+            }),
+            force_forward: scn.controller.kind == crate::control::ControllerKind::Mmt,
         }
     }
 }
@@ -255,6 +290,8 @@ pub struct Columns {
     contact: Option<(Vec<usize>, Vec<usize>)>,
     /// e_pc (optional: logs without it have no dissipation figure).
     e_pc: Option<usize>,
+    /// `wall_d`, `wall_k`, `wall_b` (an `mmt` run's).
+    model: Option<[usize; 3]>,
 }
 
 impl Columns {
@@ -269,6 +306,7 @@ impl Columns {
         let mut v = vec![false; n];
         let mut all: Vec<usize> = vec![self.t];
         all.extend(self.e_pc);
+        all.extend(self.model.iter().flatten());
         all.extend(&self.q);
         all.extend(&self.theta);
         if let Some((p, f)) = &self.contact {
@@ -321,6 +359,11 @@ impl Columns {
             theta,
             contact: p.zip(f),
             e_pc: opt("e_pc"),
+            model: crate::log::MODEL_COLUMNS
+                .iter()
+                .map(|c| opt(c))
+                .collect::<Option<Vec<_>>>()
+                .and_then(|v| v.try_into().ok()),
         })
     }
 }
@@ -348,9 +391,12 @@ pub struct MetricsAcc {
     along: Option<f64>,
     spec: MetricsSpec,
     /// The master's last `lag_rows + 1` positions and the slave's last `back_rows + 1`
-    /// contact forces (fx, fy), oldest first.
+    /// contact forces (fx, fy), oldest first (with `force_forward`: the master's last
+    /// `lag_rows + 1` hand forces instead).
     master_q: std::collections::VecDeque<Vec<f64>>,
     slave_f: std::collections::VecDeque<Vec<f64>>,
+    /// The slave's model (d, k, b) at its last row that had one.
+    model_last: Option<[f64; 3]>,
     tracking_rows: u64,
     tracking_sq: f64,
     tracking_max: f64,
@@ -380,7 +426,14 @@ impl MetricsAcc {
             pmax: None,
             along: None,
             master_q: std::collections::VecDeque::with_capacity(spec.lag_rows + 1),
-            slave_f: std::collections::VecDeque::with_capacity(spec.back_rows + 1),
+            slave_f: std::collections::VecDeque::with_capacity(
+                if spec.force_forward {
+                    spec.lag_rows
+                } else {
+                    spec.back_rows
+                } + 1,
+            ),
+            model_last: None,
             spec,
             tracking_rows: 0,
             tracking_sq: 0.0,
@@ -420,19 +473,33 @@ impl MetricsAcc {
             }
         }
         if let (Some((_, sf)), Some((_, hf))) = (&sc.contact, &mc.contact) {
-            let mut fe = if self.slave_f.len() > self.spec.back_rows {
+            // The delayed side's force goes through the buffer: the slave's (the hand
+            // answers it `back_rows` later), or with `force_forward` the hand's (the slave
+            // applies it `lag_rows` later).
+            let (lag, delayed, delayed_row, now, now_row) = if self.spec.force_forward {
+                (self.spec.lag_rows, hf, master, sf, slave)
+            } else {
+                (self.spec.back_rows, sf, slave, hf, master)
+            };
+            let mut old = if self.slave_f.len() > lag {
                 self.slave_f.pop_front().unwrap_or_default()
             } else {
-                Vec::with_capacity(sf.len())
+                Vec::with_capacity(delayed.len())
             };
-            fe.clear();
-            fe.extend(sf.iter().map(|&c| slave[c]));
-            self.slave_f.push_back(fe);
-            if self.slave_f.len() == self.spec.back_rows + 1 {
-                if let Some(fe) = self.slave_f.front() {
-                    if magnitude(fe) > 0.0 && hf.len() == fe.len() {
+            old.clear();
+            old.extend(delayed.iter().map(|&c| delayed_row[c]));
+            self.slave_f.push_back(old);
+            if self.slave_f.len() == lag + 1 {
+                if let Some(old) = self.slave_f.front() {
+                    let fe_mag = if self.spec.force_forward {
+                        let mag2: f64 = now.iter().map(|&c| now_row[c] * now_row[c]).sum();
+                        mag2.sqrt()
+                    } else {
+                        magnitude(old)
+                    };
+                    if fe_mag > 0.0 && now.len() == old.len() {
                         let sum: Vec<f64> =
-                            hf.iter().zip(fe).map(|(&h, f)| master[h] + f).collect();
+                            now.iter().zip(old).map(|(&h, f)| now_row[h] + f).collect();
                         let e = magnitude(&sum);
                         self.force_rows += 1;
                         self.force_sq += e * e;
@@ -509,6 +576,7 @@ impl MetricsAcc {
             };
             m.peak_contact_force_n = m.peak_contact_force_n.max(f);
             if f > 0.0 {
+                m.wall_reached_s.get_or_insert(t);
                 self.contact_rows += 1;
                 self.pmax = Some(self.pmax.map_or(ps, |p| p.max(ps)));
                 let d = match (self.spec.wall_normal, pm_cols.len()) {
@@ -524,6 +592,12 @@ impl MetricsAcc {
                     _ => (master[pm_cols[0]] - slave[ps_cols[0]]).abs(),
                 };
                 self.along = Some(self.along.map_or(d, |a| a.max(d)));
+            }
+        }
+        if let Some([d, k, b]) = self.sc.model {
+            if slave[k] > 0.0 {
+                self.m.model_at_s.get_or_insert(t);
+                self.model_last = Some([slave[d], slave[k], slave[b]]);
             }
         }
         self.passivity_metrics(master, slave);
@@ -559,6 +633,10 @@ impl MetricsAcc {
         if self.mc.e_pc.is_some() && self.sc.e_pc.is_some() && self.rows > 0 {
             m.pc_dissipated_j = Some(self.e_pc[0] + self.e_pc[1]);
         }
+        if let (Some([d, k, _]), Some((_, wd, wk))) = (self.model_last, self.spec.wall) {
+            m.model_position_error_m = Some((d - wd).abs());
+            m.model_stiffness_error = Some((k - wk).abs() / wk);
+        }
         m
     }
 }
@@ -588,6 +666,8 @@ mod tests {
             local_damping: vec![k; 2],
             param_norm: ParamNorm::MinTheta,
             wall_normal: None,
+            wall: None,
+            force_forward: false,
         };
         let mut acc = MetricsAcc::new(vec![1.0; 3], Columns::standard(), Columns::standard(), spec);
         let n = 2000;

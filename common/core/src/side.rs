@@ -220,9 +220,12 @@ where
             }
         };
         let log = Log::arm(
-            joints,
-            theta0.len(),
-            model.planar(),
+            crate::log::Columns {
+                n: joints,
+                p: theta0.len(),
+                planar: model.planar(),
+                model: scn.has_model_columns(),
+            },
             (scn.steps() as usize).min(CHUNK_ROWS as usize),
         );
         Self {
@@ -352,6 +355,7 @@ where
                 q,
                 dq,
                 tau_ext: &tau_ext,
+                force: &force,
                 ddq_prev: self.ddq_prev.as_ref(),
                 remote: self.remote.as_ref(),
             },
@@ -383,6 +387,9 @@ where
         row.extend_from_slice(&p.as_slice()[..task]);
         row.extend_from_slice(&force.as_slice()[..task]);
         row.push(Controller::<M>::dissipated_j(&self.ctrl));
+        if let Some(m) = Controller::<M>::environment(&self.ctrl) {
+            row.extend_from_slice(&[m.d_m, m.k_n_per_m, m.b_ns_per_m]);
+        }
         self.log.push(row);
         let ext = |t: f64, q: &JVec<M::N>, dq: &JVec<M::N>| world.torque(model, t, q, dq);
         let next = integrate(model, &self.x, t, self.dt, self.substeps, &tau, &ext);

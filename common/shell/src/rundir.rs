@@ -200,7 +200,7 @@ pub fn run_and_write(scn: &Scenario, dir: &Path) -> Result<RunOutput, SimError> 
     // Builds (and so checks) the channel, delay trace included, before any file exists.
     teleop_common::channel::Network::new(scn)?;
     let arm = scn.arm()?;
-    let columns = arm.columns();
+    let columns = arm.log_layout(scn.has_model_columns()).names();
     let st = Staging::new(dir).map_err(io_err(dir))?;
     let width = columns.len();
     let (m_path, s_path) = (st.path(MASTER_CSV), st.path(SLAVE_CSV));

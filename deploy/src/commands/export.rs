@@ -106,7 +106,8 @@ pub fn export(
     let cols = scn
         .arm()
         .with_context(|| format!("loading the arm of {}", scn_path.display()))?
-        .columns();
+        .log_layout(scn.has_model_columns())
+        .names();
     let open = |role: &str| -> Result<RowReader<BufReader<std::fs::File>>> {
         let p = dir.join(format!("{role}.csv"));
         let f = std::fs::File::open(&p).with_context(|| format!("opening {}", p.display()))?;

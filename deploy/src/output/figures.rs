@@ -318,18 +318,19 @@ impl RunData {
         diverged_at: Option<f64>,
     ) -> Result<Self> {
         let Setting { arm, wall, spec } = setting;
-        // The logs' columns are the arm's (a log of another arm is an error naming both).
-        let cols = Columns {
-            n: arm.joints(),
-            p: arm.params(),
-            planar: arm.planar(),
-        };
+        // The logs' columns are the arm's (a log of another arm is an error naming both),
+        // with an `mmt` run's model columns after them.
+        let model = master
+            .header()
+            .last()
+            .is_some_and(|h| h == teleop_common::log::MODEL_COLUMNS[2]);
+        let cols = arm.log_layout(model);
         let m = ArmLog::from_log(master, teleop_shell::rundir::MASTER_CSV, cols)?;
         let s = ArmLog::from_log(slave, teleop_shell::rundir::SLAVE_CSV, cols)?;
         // Every column there is not enough: a log of another arm (a Panda's beside the
         // paper's scenario.toml) has q1, q2 and theta1..3 too. Logs from before the
         // `e_pc` column (the last) are the arm's but for it.
-        let names = arm.columns();
+        let names = cols.names();
         for (file, log) in [
             (teleop_shell::rundir::MASTER_CSV, master),
             (teleop_shell::rundir::SLAVE_CSV, slave),

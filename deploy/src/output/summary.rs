@@ -19,7 +19,10 @@ pub fn describe(s: &teleop_common::summary::Summary) -> String {
         ));
     }
     use teleop_common::control::ControllerKind;
-    if matches!(s.controller, ControllerKind::Wave | ControllerKind::Tdpa) {
+    if matches!(
+        s.controller,
+        ControllerKind::Wave | ControllerKind::Tdpa | ControllerKind::Mmt
+    ) {
         // No estimate and no regressor: the passivity-based controllers.
         line += &format!(
             "{} [{:?}] settle(2°)={} s settle(0.2°)={} s",

@@ -1,63 +1,28 @@
-//! `teleop paper`'s baseline comparison: the six controllers (ACGT, AC, CAC, P+d, wave
-//! variables, TDPA) and TDPA without its passivity controllers, on the paper's two tasks
-//! (free motion, wall contact) at 0 and 0.5 s each way, as figures and a table in
+//! `teleop paper`'s baseline comparison: the eight controllers of [`EIGHT`] (ACGT, AC,
+//! CAC, P+d, wave variables, TDPA with and without drift compensation, MMT) and TDPA
+//! without its passivity controllers, on the paper's two tasks (free motion at 0 and
+//! 0.5 s each way, wall contact at 0, 0.5 and 2 s), as figures and a table in
 //! `docs/baselines/`. Every run uses the shipped gains (docs/controllers.md, "Controller gains").
 
 use crate::output::figures::{series, RunData, TIME};
 use crate::output::plot::{Dash, Figure, Formats, Legend, Line, LinePanel, Panel, YScale};
 use crate::studies::jobs::par_map;
+use crate::studies::rows::{Row, EIGHT, TDPA_BARE};
 use anyhow::{Context, Result};
-use plotters::style::RGBColor;
 use std::fmt::Write as _;
 use std::path::Path;
-use teleop_common::control::ControllerKind;
 use teleop_common::metrics::MetricsSpec;
 use teleop_common::scenario::Scenario;
 use teleop_common::summary::Summary;
 
-/// The controllers compared: (id, label, controller, further overrides, line colour).
-const KINDS: [(&str, &str, ControllerKind, &[&str], RGBColor); 7] = [
-    (
-        "acgt",
-        "ACGT",
-        ControllerKind::Acgt,
-        &[],
-        RGBColor(31, 119, 180),
-    ),
-    ("ac", "AC", ControllerKind::Ac, &[], RGBColor(255, 127, 14)),
-    (
-        "cac",
-        "CAC",
-        ControllerKind::Cac,
-        &[],
-        RGBColor(44, 160, 44),
-    ),
-    ("pd", "P+d", ControllerKind::Pd, &[], RGBColor(214, 39, 40)),
-    (
-        "wave",
-        "wave (integrals)",
-        ControllerKind::Wave,
-        &[],
-        RGBColor(148, 103, 189),
-    ),
-    (
-        "tdpa",
-        "TDPA",
-        ControllerKind::Tdpa,
-        &[],
-        RGBColor(140, 86, 75),
-    ),
-    (
-        "tdpa-bare",
-        "TDPA, controllers off",
-        ControllerKind::Tdpa,
-        &["controller.tdpa.passivity_control=false"],
-        RGBColor(140, 140, 140),
-    ),
+/// The controllers compared: the eight of [`EIGHT`], then TDPA with its passivity
+/// controllers off (dashed).
+const KINDS: [Row; 9] = [
+    EIGHT[0], EIGHT[1], EIGHT[2], EIGHT[3], EIGHT[4], EIGHT[5], EIGHT[6], EIGHT[7], TDPA_BARE,
 ];
 
-/// The four settings: (id, words, scenario text, file stem, overrides).
-const TASKS: [(&str, &str, &str, &str, &[&str]); 4] = [
+/// The five settings: (id, words, scenario text, file stem, overrides).
+const TASKS: [(&str, &str, &str, &str, &[&str]); 5] = [
     (
         "free-0",
         "free motion, no delay",
@@ -86,6 +51,13 @@ const TASKS: [(&str, &str, &str, &str, &[&str]); 4] = [
         "paper-contact-delay",
         &[],
     ),
+    (
+        "contact-2000",
+        "wall contact, 2 s each way",
+        crate::studies::shipped::CONTACT_DELAY,
+        "paper-contact-delay",
+        &["channel.delay_ms=2000"],
+    ),
 ];
 
 struct Run {
@@ -101,15 +73,16 @@ struct Run {
 fn scenario(task: usize, kind: usize) -> Result<Scenario> {
     let (_, _, text, stem, extra) = TASKS[task];
     let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
-    let (_, _, controller, further, _) = KINDS[kind];
-    let sets: Vec<String> = std::iter::once(controller.set())
-        .chain(further.iter().chain(extra.iter()).map(|s| s.to_string()))
+    let sets: Vec<String> = KINDS[kind]
+        .overrides()
+        .into_iter()
+        .chain(extra.iter().map(|s| s.to_string()))
         .collect();
     Scenario::from_toml(text, &sets, stem, Some(base))
         .with_context(|| format!("embedded scenario {stem}.toml with {sets:?}"))
 }
 
-/// Runs the 28 simulations, writes the figures and `table.md` into `out`; returns the
+/// Runs the 45 simulations, writes the figures and `table.md` into `out`; returns the
 /// table.
 pub fn study(out: &Path, jobs: usize, formats: Formats) -> Result<String> {
     let mut cases = Vec::new();
@@ -123,8 +96,8 @@ pub fn study(out: &Path, jobs: usize, formats: Formats) -> Result<String> {
         jobs,
         |(ti, ki, scn)| {
             let o = teleop_common::sim::run(scn)
-                .with_context(|| format!("running {} {}", TASKS[*ti].0, KINDS[*ki].0))?;
-            let name = format!("{} ({})", TASKS[*ti].1, KINDS[*ki].1);
+                .with_context(|| format!("running {} {}", TASKS[*ti].0, KINDS[*ki].id))?;
+            let name = format!("{} ({})", TASKS[*ti].1, KINDS[*ki].label);
             Ok(Run {
                 task: *ti,
                 kind: *ki,
@@ -166,7 +139,7 @@ fn figures(runs: &[Run]) -> Vec<(String, Figure)> {
                 .iter()
                 .filter(|r| r.task == ti)
                 .map(|r| {
-                    let (_, label, _, _, color) = KINDS[r.kind];
+                    let Row { label, color, .. } = KINDS[r.kind];
                     let e = error(&r.data, lag(r));
                     let n = e.len();
                     let dash = if r.kind == KINDS.len() - 1 {
@@ -189,7 +162,7 @@ fn figures(runs: &[Run]) -> Vec<(String, Figure)> {
         out.push((
             format!("baselines_{id}"),
             Figure::row(
-                Some(format!("Six controllers, {words}")),
+                Some(format!("Eight controllers, {words}")),
                 vec![
                     panel(
                         "(a) sync error max_j |q_m,j(t) − q_s,j(t)|",
@@ -220,35 +193,39 @@ fn table(runs: &[Run]) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "# Six controllers on the paper's tasks\n\n\
+        "# Eight controllers on the paper's tasks\n\n\
          Written by `teleop paper` (in-process `teleop sim` of each case; the same runs by \
          hand: `teleop sim --scenario deploy/scenarios/<file> --set controller.kind=<kind>`). \
          Every controller runs with its shipped gains, chosen by one rule (docs/controllers.md, \
          \"Controller gains\"). `wave` is wave variables with wave integrals; \
          `TDPA, controllers off` is the same position–force coupling with \
          `controller.tdpa.passivity_control=false`.\n\n\
+         `TDPA, drift compensation` adds `controller.tdpa.drift_compensation=true`; `MMT` is \
+         model-mediated teleoperation.\n\n\
          Columns: settle(2°) and settle(0.2°) of the sync error q_m(t) − q_s(t) (— never); \
          the delay-compensated tracking error q_m(t − T) − q_s(t), RMS and at the end (the \
-         position drift); the force tracking error |F_h(t) + F_e(t − T)| RMS in contact; \
+         position drift); the force tracking error |F_h(t) + F_e(t − T)| RMS in contact \
+         (MMT: |F_h(t − T) + F_e(t)|, its slave applies what the operator felt); \
          the energy the channel generated through both ports (positive: active); the energy \
-         the passivity controllers dissipated; the peak contact force. DIV: a plant state \
-         went non-finite at that time.\n"
+         the passivity controllers dissipated; the peak contact force; the first time the \
+         slave touched the wall; MMT's model error at the end, offset |d̂ − d| and \
+         stiffness |k̂ − k|/k. DIV: a plant state went non-finite at that time.\n"
     );
     for (ti, (id, words, _, stem, extra)) in TASKS.iter().enumerate() {
         let sets: String = extra.iter().map(|s| format!(" --set {s}")).collect();
         let _ = writeln!(
             t,
             "## {words} (`{id}`: `{stem}.toml`{sets})\n\n\
-             | controller | settle(2°) s | settle(0.2°) s | tracking RMS ° | drift at end ° | force RMS N | channel energy J | PC dissipated J | peak force N |\n\
-             |---|---|---|---|---|---|---|---|---|"
+             | controller | settle(2°) s | settle(0.2°) s | tracking RMS ° | drift at end ° | force RMS N | channel energy J | PC dissipated J | peak force N | wall reached s | model error d mm, k % |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|"
         );
         for r in runs.iter().filter(|r| r.task == ti) {
             let m = &r.summary.metrics;
-            let label = KINDS[r.kind].1;
+            let label = KINDS[r.kind].label;
             if let Some(at) = r.summary.diverged_at_s {
                 let _ = writeln!(
                     t,
-                    "| {label} | DIV at {at:.3} s | | | | | {} | {} | |",
+                    "| {label} | DIV at {at:.3} s | | | | | {} | {} | | | |",
                     f(m.channel_energy_j, 1),
                     f(m.pc_dissipated_j, 2)
                 );
@@ -256,7 +233,7 @@ fn table(runs: &[Run]) -> String {
             }
             let _ = writeln!(
                 t,
-                "| {label} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {label} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 f(m.settle_2deg_s, 3),
                 f(m.settle_0_2deg_s, 3),
                 f(m.tracking_rms_deg, 3),
@@ -265,6 +242,11 @@ fn table(runs: &[Run]) -> String {
                 f(m.channel_energy_j, 2),
                 f(m.pc_dissipated_j, 2),
                 f(Some(m.peak_contact_force_n), 1),
+                f(m.wall_reached_s, 3),
+                match (m.model_position_error_m, m.model_stiffness_error) {
+                    (Some(d), Some(k)) => format!("{:.2e}, {:.2e}", 1e3 * d, 1e2 * k),
+                    _ => "—".into(),
+                },
             );
         }
         let _ = writeln!(t, "\n![{words}](baselines_{id}.png)\n");
@@ -279,11 +261,20 @@ mod tests {
     #[test]
     fn every_baseline_case_loads_with_its_overrides() {
         for ti in 0..TASKS.len() {
-            for (ki, (id, ..)) in KINDS.iter().enumerate() {
+            for (ki, row) in KINDS.iter().enumerate() {
                 let s = scenario(ti, ki).expect("loads");
-                assert_eq!(s.controller.kind.name(), id.trim_end_matches("-bare"));
-                assert_eq!(s.controller.tdpa.passivity_control, *id != "tdpa-bare");
+                let id = row.id;
+                let kind = id.trim_end_matches("-bare").trim_end_matches("-drift");
+                assert_eq!(s.controller.kind.name(), kind);
+                assert_eq!(s.controller.tdpa.passivity_control, id != "tdpa-bare");
+                assert_eq!(s.controller.tdpa.drift_compensation, id == "tdpa-drift");
             }
         }
+        // Eight distinct rows, and the diagnostic one last.
+        let mut ids: Vec<&str> = KINDS.iter().map(|r| r.id).collect();
+        assert_eq!(ids.pop(), Some("tdpa-bare"));
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), 8);
     }
 }

@@ -6,5 +6,6 @@ pub mod baselines;
 pub mod jobs;
 pub mod outage;
 pub mod paper;
+pub mod rows;
 pub mod shipped;
 pub mod sweep;

@@ -1,27 +1,23 @@
-//! `teleop paper`'s outage study: ACGT, AC, CAC and P+d through the same delay step and
-//! link outage (`deploy/scenarios/outage.toml`, free motion, and `outage-contact.toml`,
+//! `teleop paper`'s outage study: the eight controllers of [`EIGHT`] through the same
+//! delay step and link outage (`deploy/scenarios/outage.toml`, free motion, and `outage-contact.toml`,
 //! wall contact), as figures and a table in `docs/outage/`.
 
 use crate::output::figures::RunData;
 use crate::output::plot::{Dash, Figure, Formats, Legend, Line, LinePanel, Panel, YScale};
 use crate::studies::jobs::par_map;
 use anyhow::{Context, Result};
-use plotters::style::RGBColor;
 use std::fmt::Write as _;
 use std::path::Path;
-use teleop_common::control::ControllerKind;
 use teleop_common::scenario::Scenario;
 use teleop_common::summary::Summary;
 
 use crate::studies::shipped::{OUTAGE as FREE, OUTAGE_CONTACT as CONTACT};
 
-/// The controllers compared, with their line colours.
-const KINDS: [(ControllerKind, RGBColor); 4] = [
-    (ControllerKind::Acgt, RGBColor(31, 119, 180)),
-    (ControllerKind::Ac, RGBColor(255, 127, 14)),
-    (ControllerKind::Cac, RGBColor(44, 160, 44)),
-    (ControllerKind::Pd, RGBColor(214, 39, 40)),
-];
+use crate::studies::rows::{Row, EIGHT};
+use plotters::style::RGBColor;
+
+/// The controllers compared.
+const KINDS: [Row; 8] = EIGHT;
 
 /// The two tasks: (id, scenario text, file stem, words, first change at).
 const TASKS: [(&str, &str, &str, &str, f64); 2] = [
@@ -48,13 +44,13 @@ struct Run {
     summary: Summary,
 }
 
-/// Runs the 8 simulations, writes the figures and `table.md` into `out`; returns the table.
+/// Runs the 16 simulations, writes the figures and `table.md` into `out`; returns the table.
 pub fn study(out: &Path, jobs: usize, formats: Formats) -> Result<String> {
     let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     let mut cases = Vec::new();
     for (ti, (_, text, stem, _, _)) in TASKS.iter().enumerate() {
-        for (ki, (kind, _)) in KINDS.iter().enumerate() {
-            let scn = Scenario::from_toml(text, &[kind.set()], stem, Some(base.clone()))
+        for (ki, row) in KINDS.iter().enumerate() {
+            let scn = Scenario::from_toml(text, &row.overrides(), stem, Some(base.clone()))
                 .with_context(|| format!("embedded scenario {stem}.toml"))?;
             cases.push((ti, ki, scn));
         }
@@ -64,8 +60,8 @@ pub fn study(out: &Path, jobs: usize, formats: Formats) -> Result<String> {
         jobs,
         |(ti, ki, scn)| {
             let o = teleop_common::sim::run(scn)
-                .with_context(|| format!("running {} {}", TASKS[*ti].0, KINDS[*ki].0.name()))?;
-            let name = format!("{} ({})", TASKS[*ti].0, KINDS[*ki].0.name().to_uppercase());
+                .with_context(|| format!("running {} {}", TASKS[*ti].0, KINDS[*ki].id))?;
+            let name = format!("{} ({})", TASKS[*ti].0, KINDS[*ki].label);
             Ok(Run {
                 task: *ti,
                 kind: *ki,
@@ -129,8 +125,8 @@ fn figures(runs: &[Run]) -> Vec<(String, Figure)> {
                     .map(|r| {
                         let v = f(&r.data);
                         line(
-                            KINDS[r.kind].0.name(),
-                            KINDS[r.kind].1,
+                            KINDS[r.kind].label,
+                            KINDS[r.kind].color,
                             &r.data.slave.t[..v.len()],
                             &v,
                         )
@@ -156,7 +152,7 @@ fn figures(runs: &[Run]) -> Vec<(String, Figure)> {
         &sync_error,
     );
     let params = both(
-        "Slave parameter error through a delay step and an outage (P+d does not adapt)",
+        "Slave parameter error through a delay step and an outage (P+d, wave, TDPA and MMT do not adapt)",
         "slave max |θ̂ − θ| / min θ [%] (log)",
         YScale::Log { floor: 1e-3 },
         &param_error,
@@ -189,7 +185,7 @@ fn table(runs: &[Run]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "# Through a delay step and an outage: ACGT, AC, CAC, P+d\n\nWritten by `teleop paper` (`deploy/src/studies/outage.rs`) from `teleop sim` runs of\n`deploy/scenarios/outage.toml` and `outage-contact.toml` with `--set controller.kind=K`;\nthe same gains for all (the defaults; contact: λ = 5), the same seeded channel.\nSync error after = max over t ≥ the first change; RMS over the same rows. The safe\nbehaviour (`safe.margin_ms`: 1000 free, 200 contact) drops the held sample once it is\nolder than the bound in force plus the margin.\n"
+        "# Through a delay step and an outage: eight controllers\n\nWritten by `teleop paper` (`deploy/src/studies/outage.rs`) from `teleop sim` runs of\n`deploy/scenarios/outage.toml` and `outage-contact.toml` with `--set controller.kind=K`\n(TDPA, drift compensation: and `--set controller.tdpa.drift_compensation=true`); each with its\nshipped gains (the position–position family's contact runs: λ = 5), the same seeded channel.\nSync error after = max over t ≥ the first change; RMS over the same rows. The safe\nbehaviour (`safe.margin_ms`: 1000 free, 200 contact) drops the held sample once it is\nolder than the bound in force plus the margin.\n"
     );
     for (ti, (_, _, stem, words, from)) in TASKS.iter().enumerate() {
         let _ = writeln!(s, "## {stem}.toml — {words}\n");
@@ -215,7 +211,7 @@ fn table(runs: &[Run]) -> String {
             let _ = writeln!(
                 s,
                 "| {} | {} | {max:.3} | {rms:.3} | {} | {} | {} | {:.1} | {:.2} | {}/{} | {}/{} |",
-                KINDS[r.kind].0.name().to_uppercase(),
+                KINDS[r.kind].label,
                 opt(m.settle_0_2deg_s, |x| format!("{x:.3}")),
                 opt(m.sync_error_end_deg, |x| format!("{x:.4}")),
                 pct(m.param_error_slave_end),

@@ -98,7 +98,14 @@ fn check_sample(s: &StateSample) -> Result<(), CodecError> {
         }
     }
     if let Port::Model(m) = &s.port {
-        const NAMES: [&str; 6] = ["normal_x", "normal_y", "normal_z", "d_m", "k_n_per_m", "b_ns_per_m"];
+        const NAMES: [&str; 6] = [
+            "normal_x",
+            "normal_y",
+            "normal_z",
+            "d_m",
+            "k_n_per_m",
+            "b_ns_per_m",
+        ];
         for (name, v) in NAMES.into_iter().zip(m.values()) {
             finite(name, v)?;
         }

@@ -93,6 +93,9 @@ pub enum ControllerKind {
     /// The time-domain passivity approach on a position–force coupling
     /// ([`crate::passivity`], `[controller.tdpa]`).
     Tdpa,
+    /// Model-mediated teleoperation: the master touches a local model of the slave's
+    /// environment, estimated at the slave ([`crate::mmt`], `[controller.mmt]`).
+    Mmt,
     /// No controller: zero control torque on both sides, each plant on its own (the
     /// operator's hand and the wall still act on it), so its dynamics can be checked against
     /// another implementation by letting it move freely. Not one of the compared
@@ -103,13 +106,14 @@ pub enum ControllerKind {
 impl ControllerKind {
     /// Every controller, in the order the comparisons list them ([`ControllerKind::None`] is
     /// not one).
-    pub const ALL: [Self; 6] = [
+    pub const ALL: [Self; 7] = [
         Self::Acgt,
         Self::Ac,
         Self::Cac,
         Self::Pd,
         Self::Wave,
         Self::Tdpa,
+        Self::Mmt,
     ];
 
     /// What its samples carry besides the state.
@@ -117,6 +121,7 @@ impl ControllerKind {
         match self {
             Self::Wave => crate::msg::Layout::Wave,
             Self::Tdpa => crate::msg::Layout::Power,
+            Self::Mmt => crate::msg::Layout::Model,
             _ => crate::msg::Layout::State,
         }
     }
@@ -136,6 +141,7 @@ impl ControllerKind {
             Self::Pd => "pd",
             Self::Wave => "wave",
             Self::Tdpa => "tdpa",
+            Self::Mmt => "mmt",
             Self::None => "none",
         }
     }
@@ -237,6 +243,8 @@ pub struct ControllerConfig {
     pub wave: crate::passivity::WaveConfig,
     /// TDPA constants (`kind = "tdpa"`).
     pub tdpa: crate::passivity::TdpaConfig,
+    /// Model-mediated teleoperation constants (`kind = "mmt"`).
+    pub mmt: crate::mmt::MmtConfig,
 }
 
 /// The random stream θ̂0's perturbation draws from (`controller.theta0_scale`): apart from
@@ -350,7 +358,11 @@ impl ControllerConfig {
             Gain::Each(v) if c.kind != kind => v.len(),
             _ => joints,
         };
-        let (wave, tdpa) = (ControllerKind::Wave, ControllerKind::Tdpa);
+        let (wave, tdpa, mmt) = (
+            ControllerKind::Wave,
+            ControllerKind::Tdpa,
+            ControllerKind::Mmt,
+        );
         c.wave.b.check(
             "controller.wave.b",
             count(&c.wave.b, wave),
@@ -365,6 +377,9 @@ impl ControllerConfig {
             ("controller.tdpa.kd", &c.tdpa.kd, tdpa),
             ("controller.tdpa.drift_gain", &c.tdpa.drift_gain, tdpa),
             ("controller.tdpa.drift_damping", &c.tdpa.drift_damping, tdpa),
+            ("controller.mmt.kp", &c.mmt.kp, mmt),
+            ("controller.mmt.kd", &c.mmt.kd, mmt),
+            ("controller.mmt.master_damping", &c.mmt.master_damping, mmt),
         ] {
             g.check(key, count(g, kind), "joint", non_negative, NON_NEG)?;
         }
@@ -378,7 +393,7 @@ impl ControllerConfig {
                 return Err((key, format!("expected a non-negative number, got {v}")));
             }
         }
-        Ok(())
+        c.mmt.validate()
     }
 }
 
@@ -404,6 +419,7 @@ impl Default for ControllerConfig {
             cac_kappa: 1.0,
             wave: crate::passivity::WaveConfig::default(),
             tdpa: crate::passivity::TdpaConfig::default(),
+            mmt: crate::mmt::MmtConfig::default(),
         }
     }
 }

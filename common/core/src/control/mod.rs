@@ -206,6 +206,7 @@ where
             ControllerKind::Pd
             | ControllerKind::Wave
             | ControllerKind::Tdpa
+            | ControllerKind::Mmt
             | ControllerKind::None => {}
             ControllerKind::Ac => {
                 let g = ybar.tr_mul(&s);

@@ -18,7 +18,7 @@ from . import wire
 from .log import two_link_columns
 
 #: Controller kind → sample layout (docs/wire-format.md).
-LAYOUTS = {"acgt": 0, "ac": 0, "cac": 0, "pd": 0, "none": 0, "wave": 1, "tdpa": 2}
+LAYOUTS = {"acgt": 0, "ac": 0, "cac": 0, "pd": 0, "none": 0, "wave": 1, "tdpa": 2, "mmt": 3}
 
 
 class ScenarioError(ValueError):

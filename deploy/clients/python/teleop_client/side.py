@@ -978,7 +978,7 @@ def _check_common(role: str, run_id: str, clock: str, scn: Scenario) -> None:
     if scn.layout != 0:
         raise TeleopError(
             f"controller `{scn.controller}` exchanges layout-{scn.layout} samples "
-            f"({'wave variables' if scn.layout == 1 else 'TDPA power samples'}); this library plays only "
+            f"({ {1: 'wave variables', 2: 'TDPA power samples', 3: 'environment models'}[scn.layout]}); this library plays only "
             "layout 0, the State sample (controllers acgt, ac, cac, pd, none)"
         )
 

@@ -86,7 +86,7 @@ pub(super) fn write_join(
         steps: scn.steps(),
         joints: arm.joints(),
         layout: scn.controller.kind.layout().to_u16(),
-        columns: arm.columns(),
+        columns: arm.log_layout(scn.has_model_columns()).names(),
     };
     let path = out.join(JOIN_FILE);
     let json = serde_json::to_vec_pretty(&join)?;

@@ -194,11 +194,7 @@ impl Feed {
     /// `epoch + t`).
     pub fn new(ctx: &Arc<Context>, scn: &Scenario, epoch_unix_ns: u64) -> Result<Self> {
         let arm = scn.arm()?;
-        let cols = Columns {
-            n: arm.joints(),
-            p: arm.params(),
-            planar: arm.planar(),
-        };
+        let cols = arm.log_layout(scn.has_model_columns());
         let theta = arm.theta();
         let wall = scn.slave.wall.clone();
         let plane_at = match (wall.point_m, wall.normal) {
