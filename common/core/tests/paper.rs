@@ -193,6 +193,7 @@ fn controller_kind_names_are_the_documented_ones() {
         ("pd", ControllerKind::Pd),
         ("wave", ControllerKind::Wave),
         ("tdpa", ControllerKind::Tdpa),
+        ("mmt", ControllerKind::Mmt),
     ] {
         assert_eq!(want.name(), k);
         assert_eq!(
@@ -241,4 +242,46 @@ fn the_passivity_based_channels_generate_no_energy_and_bare_tdpa_runs_away() {
     assert!(bare.channel_energy_j.unwrap() > 1e4, "{bare:?}");
     assert!(bare.tracking_rms_deg.unwrap() > 100.0, "{bare:?}");
     assert_eq!(bare.pc_dissipated_j, Some(0.0));
+}
+
+#[test]
+fn mmt_presses_the_wall_as_hard_at_2_s_as_without_delay() {
+    // Model-mediated teleoperation on the paper's contact task: the operator touches the
+    // slave's estimate, so the contact force does not grow with the delay (88.1 N at 0,
+    // 0.5 and 2 s measured; ACGT's does: 56, 89 and 102 N), and the slave's estimate of
+    // the frictionless wall is exact (the simulator's force sensor is).
+    let sets = |d: &'static str| ["controller.kind=mmt", d];
+    let at = |d| metrics("paper-contact-delay", &sets(d));
+    let (m0, m2) = (at("channel.delay_ms=0"), at("channel.delay_ms=2000"));
+    for m in [&m0, &m2] {
+        assert!(m.model_at_s.is_some(), "{m:?}");
+        assert!(m.model_position_error_m.unwrap() < 1e-6, "{m:?}");
+        assert!(m.model_stiffness_error.unwrap() < 1e-4, "{m:?}");
+        // The slave presses on the wall with what the operator felt, T later.
+        let f = m.force_tracking_rms_n.unwrap();
+        assert!(f < 0.3 * m.peak_contact_force_n, "{m:?}");
+    }
+    let (p0, p2) = (m0.peak_contact_force_n, m2.peak_contact_force_n);
+    assert!(p0 > 20.0, "{m0:?}");
+    assert!((p2 - p0).abs() < 0.05 * p0, "peak {p0} N without delay, {p2} N at 2 s");
+    // The slave reaches the wall about the delay later.
+    let (w0, w2) = (m0.wall_reached_s.unwrap(), m2.wall_reached_s.unwrap());
+    assert!((w2 - w0 - 2.0).abs() < 0.3, "wall reached at {w0} s and {w2} s");
+    let acgt = |d| metrics("paper-contact-delay", &[d]).peak_contact_force_n;
+    assert!(acgt("channel.delay_ms=500") > 1.3 * acgt("channel.delay_ms=0"));
+}
+
+#[test]
+fn mmt_free_motion_is_position_tracking_and_meets_the_gain_rule() {
+    // No wall, no model: the slave tracks the master, which nobody pulls back (shipped
+    // gains kp = 200, kd = 80: settle(2°) 1.364 s, settle(0.2°) 2.049 s measured).
+    let m = metrics("paper-free", &["controller.kind=mmt"]);
+    assert!(m.settle_2deg_s.unwrap() <= 1.5, "{m:?}");
+    assert!(m.settle_0_2deg_s.unwrap() <= 2.5, "{m:?}");
+    assert_eq!(m.model_at_s, None);
+    assert_eq!(m.wall_reached_s, None);
+    // The master's log shows no model: wall_k is 0 on every row.
+    let out = sim::run(&scenario("paper-free", &["controller.kind=mmt"])).expect("run");
+    let k = out.master.log.column("wall_k").expect("an mmt log has wall_k");
+    assert!(k.iter().all(|v| *v == 0.0));
 }
