@@ -532,6 +532,7 @@ mod tests {
             "space-link",
             "outage",
             "outage-contact",
+            "contact-twice",
         ] {
             let p = dir.join(format!("{f}.toml"));
             let s = Scenario::load(Some(&p), &[]).unwrap_or_else(|e| panic!("{f}: {e}"));

@@ -245,11 +245,12 @@ fn the_passivity_based_channels_generate_no_energy_and_bare_tdpa_runs_away() {
 }
 
 #[test]
-fn mmt_presses_the_wall_as_hard_at_2_s_as_without_delay() {
-    // Model-mediated teleoperation on the paper's contact task: the operator touches the
-    // slave's estimate, so the contact force does not grow with the delay (88.1 N at 0,
-    // 0.5 and 2 s measured; ACGT's does: 56, 89 and 102 N), and the slave's estimate of
-    // the frictionless wall is exact (the simulator's force sensor is).
+fn mmt_estimates_the_wall_and_its_slave_follows_the_master_unpulled() {
+    // Model-mediated teleoperation on the paper's contact task. Nothing pulls the master
+    // back before the model arrives, so the slave's approach is the master's motion a
+    // delay later: it reaches the wall about the delay later and hits it as hard at every
+    // delay (88.1 N at 0, 0.5 and 2 s measured; ACGT 56, 89 and 102 N). The slave's
+    // estimate of the frictionless wall is exact (the simulator's force sensor is).
     let sets = |d: &'static str| ["controller.kind=mmt", d];
     let at = |d| metrics("paper-contact-delay", &sets(d));
     let (m0, m2) = (at("channel.delay_ms=0"), at("channel.delay_ms=2000"));
@@ -257,18 +258,58 @@ fn mmt_presses_the_wall_as_hard_at_2_s_as_without_delay() {
         assert!(m.model_at_s.is_some(), "{m:?}");
         assert!(m.model_position_error_m.unwrap() < 1e-6, "{m:?}");
         assert!(m.model_stiffness_error.unwrap() < 1e-4, "{m:?}");
-        // The slave presses on the wall with what the operator felt, T later.
-        let f = m.force_tracking_rms_n.unwrap();
-        assert!(f < 0.3 * m.peak_contact_force_n, "{m:?}");
     }
     let (p0, p2) = (m0.peak_contact_force_n, m2.peak_contact_force_n);
     assert!(p0 > 20.0, "{m0:?}");
-    assert!((p2 - p0).abs() < 0.05 * p0, "peak {p0} N without delay, {p2} N at 2 s");
-    // The slave reaches the wall about the delay later.
+    assert!(
+        (p2 - p0).abs() < 1e-6 * p0,
+        "peak {p0} N without delay, {p2} N at 2 s"
+    );
     let (w0, w2) = (m0.wall_reached_s.unwrap(), m2.wall_reached_s.unwrap());
-    assert!((w2 - w0 - 2.0).abs() < 0.3, "wall reached at {w0} s and {w2} s");
+    assert!(
+        (w2 - w0 - 2.0).abs() < 1e-9,
+        "wall reached at {w0} s and {w2} s"
+    );
     let acgt = |d| metrics("paper-contact-delay", &[d]).peak_contact_force_n;
     assert!(acgt("channel.delay_ms=500") > 1.3 * acgt("channel.delay_ms=0"));
+}
+
+#[test]
+fn mmt_lets_the_operator_feel_the_wall_at_once_on_the_second_press() {
+    // contact-twice.toml, 2 s each way: the second press comes after the model of the
+    // first has reached the master. The hand feels the model at once (63–64 N over
+    // 8–10 s measured) and the slave presses with that force 2 s later (62–64 N over
+    // 10–12 s); ACGT's master fights its delayed coupling (hand forces of 100–400 N).
+    let run = |k: &str| {
+        let out = sim::run(&scenario(
+            "contact-twice",
+            &[&format!("controller.kind={k}")],
+        ))
+        .expect("run");
+        assert!(out.summary.diverged_at_s.is_none());
+        out
+    };
+    let force = |log: &Log, t: f64| {
+        let row = log.row((t / 1e-3).round() as usize);
+        let i = log.index("fx").unwrap();
+        row[i].hypot(row[i + 1])
+    };
+    let mmt = run("mmt");
+    for t in [8.5, 9.0, 9.5] {
+        let hand = force(&mmt.master.log, t);
+        let wall = force(&mmt.slave.log, t + 2.0);
+        assert!(hand > 50.0, "hand {hand} N at {t} s");
+        assert!(
+            (wall - hand).abs() < 0.1 * hand,
+            "wall {wall} N at {t} + 2 s, hand {hand} N"
+        );
+    }
+    let m = &mmt.summary.metrics;
+    let acgt = run("acgt").summary.metrics;
+    assert!(
+        m.force_tracking_rms_n.unwrap() < 0.1 * acgt.force_tracking_rms_n.unwrap(),
+        "{m:?} {acgt:?}"
+    );
 }
 
 #[test]
@@ -282,6 +323,10 @@ fn mmt_free_motion_is_position_tracking_and_meets_the_gain_rule() {
     assert_eq!(m.wall_reached_s, None);
     // The master's log shows no model: wall_k is 0 on every row.
     let out = sim::run(&scenario("paper-free", &["controller.kind=mmt"])).expect("run");
-    let k = out.master.log.column("wall_k").expect("an mmt log has wall_k");
+    let k = out
+        .master
+        .log
+        .column("wall_k")
+        .expect("an mmt log has wall_k");
     assert!(k.iter().all(|v| *v == 0.0));
 }

@@ -30,7 +30,7 @@ pub enum What {
     /// `teleop sweep` of the 120-point grid of docs/studies.md ("Sweeps") in-process and `--distributed`.
     Sweep,
     /// The CPU time of one side's control step (measure, control, log, integrate) for
-    /// each of the six controllers, against ACGT in the same invocation (`--runs`).
+    /// each of the seven controllers, against ACGT in the same invocation (`--runs`).
     Controllers,
     /// The serial-chain dynamics from URDF: a side's step with the two-link arm as a general
     /// chain against its hand-written dynamics (`--runs`), and each call's CPU time for the

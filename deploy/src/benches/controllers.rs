@@ -1,4 +1,4 @@
-//! `teleop bench --what controllers`: one side's control step for each of the six controllers
+//! `teleop bench --what controllers`: one side's control step for each of the seven controllers
 //! against ACGT.
 
 use super::*;

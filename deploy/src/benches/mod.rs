@@ -10,7 +10,7 @@
 //!   per-tick exchange against Zenoh's own loopback round trip ([`rtt`]).
 //! - `sweep`: the 120-point sweep of docs/studies.md ("Sweeps") in-process and `--distributed`.
 //! - `router`: concurrent lockstep runs through one zenohd.
-//! - `controllers`: one side's control step for each of the six controllers against ACGT.
+//! - `controllers`: one side's control step for each of the seven controllers against ACGT.
 //! - `dynamics`: the serial-chain dynamics from URDF (the two-link arm as a chain, the Panda).
 //! - `realtime`, `security`, `flood`, `soak`: the three-process system in real time.
 //! - `proxy`: `teleop proxy` at zero impairment against the same clients connected directly.

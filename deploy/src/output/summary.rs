@@ -47,11 +47,28 @@ pub fn describe(s: &teleop_common::summary::Summary) -> String {
     }
     if m.peak_contact_force_n > 0.0 {
         line.push_str(&format!(
-            " | contact {:.2} s, peak force {:.1} N, slave param err in contact ≤ {}",
-            m.contact_time_s,
-            m.peak_contact_force_n,
-            p(m.param_error_slave_max_in_contact)
+            " | contact {:.2} s, peak force {:.1} N",
+            m.contact_time_s, m.peak_contact_force_n,
         ));
+        if s.controller == ControllerKind::Mmt {
+            // MMT estimates the wall, not the arm.
+            match (
+                m.model_at_s,
+                m.model_position_error_m,
+                m.model_stiffness_error,
+            ) {
+                (Some(at), Some(d), Some(k)) => line.push_str(&format!(
+                    ", model from {at:.3} s (offset off {d:.1e} m, stiffness off {})",
+                    p(Some(k))
+                )),
+                _ => line.push_str(", no model"),
+            }
+        } else {
+            line.push_str(&format!(
+                ", slave param err in contact ≤ {}",
+                p(m.param_error_slave_max_in_contact)
+            ));
+        }
     }
     if let Some(t) = s.diverged_at_s {
         line.push_str(&format!(" | DIVERGED at t={t:.3} s"));

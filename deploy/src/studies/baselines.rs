@@ -1,7 +1,8 @@
 //! `teleop paper`'s baseline comparison: the eight controllers of [`EIGHT`] (ACGT, AC,
 //! CAC, P+d, wave variables, TDPA with and without drift compensation, MMT) and TDPA
 //! without its passivity controllers, on the paper's two tasks (free motion at 0 and
-//! 0.5 s each way, wall contact at 0, 0.5 and 2 s), as figures and a table in
+//! 0.5 s each way, wall contact at 0, 0.5 and 2 s) and the wall pressed twice at 2 s
+//! (`contact-twice.toml`), as figures and a table in
 //! `docs/baselines/`. Every run uses the shipped gains (docs/controllers.md, "Controller gains").
 
 use crate::output::figures::{series, RunData, TIME};
@@ -21,8 +22,8 @@ const KINDS: [Row; 9] = [
     EIGHT[0], EIGHT[1], EIGHT[2], EIGHT[3], EIGHT[4], EIGHT[5], EIGHT[6], EIGHT[7], TDPA_BARE,
 ];
 
-/// The five settings: (id, words, scenario text, file stem, overrides).
-const TASKS: [(&str, &str, &str, &str, &[&str]); 5] = [
+/// The six settings: (id, words, scenario text, file stem, overrides).
+const TASKS: [(&str, &str, &str, &str, &[&str]); 6] = [
     (
         "free-0",
         "free motion, no delay",
@@ -58,6 +59,13 @@ const TASKS: [(&str, &str, &str, &str, &[&str]); 5] = [
         "paper-contact-delay",
         &["channel.delay_ms=2000"],
     ),
+    (
+        "twice-2000",
+        "wall contact twice, 2 s each way",
+        crate::studies::shipped::CONTACT_TWICE,
+        "contact-twice",
+        &[],
+    ),
 ];
 
 struct Run {
@@ -82,7 +90,7 @@ fn scenario(task: usize, kind: usize) -> Result<Scenario> {
         .with_context(|| format!("embedded scenario {stem}.toml with {sets:?}"))
 }
 
-/// Runs the 45 simulations, writes the figures and `table.md` into `out`; returns the
+/// Runs the 54 simulations, writes the figures and `table.md` into `out`; returns the
 /// table.
 pub fn study(out: &Path, jobs: usize, formats: Formats) -> Result<String> {
     let mut cases = Vec::new();

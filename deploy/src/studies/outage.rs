@@ -15,6 +15,7 @@ use crate::studies::shipped::{OUTAGE as FREE, OUTAGE_CONTACT as CONTACT};
 
 use crate::studies::rows::{Row, EIGHT};
 use plotters::style::RGBColor;
+use teleop_common::control::ControllerKind;
 
 /// The controllers compared.
 const KINDS: [Row; 8] = EIGHT;
@@ -185,7 +186,7 @@ fn table(runs: &[Run]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "# Through a delay step and an outage: eight controllers\n\nWritten by `teleop paper` (`deploy/src/studies/outage.rs`) from `teleop sim` runs of\n`deploy/scenarios/outage.toml` and `outage-contact.toml` with `--set controller.kind=K`\n(TDPA, drift compensation: and `--set controller.tdpa.drift_compensation=true`); each with its\nshipped gains (the position–position family's contact runs: λ = 5), the same seeded channel.\nSync error after = max over t ≥ the first change; RMS over the same rows. The safe\nbehaviour (`safe.margin_ms`: 1000 free, 200 contact) drops the held sample once it is\nolder than the bound in force plus the margin.\n"
+        "# Through a delay step and an outage: eight controllers\n\nWritten by `teleop paper` (`deploy/src/studies/outage.rs`) from `teleop sim` runs of\n`deploy/scenarios/outage.toml` and `outage-contact.toml` with `--set controller.kind=K`\n(TDPA, drift compensation: and `--set controller.tdpa.drift_compensation=true`); each with its\nshipped gains (the position–position family's contact runs: λ = 5), the same seeded channel.\nSync error after = max over t ≥ the first change; RMS over the same rows. The safe\nbehaviour (`safe.margin_ms`: 1000 free, 200 contact) drops the held sample once it is\nolder than the bound in force plus the margin. Parameter errors: — for wave variables,\nTDPA and MMT, which hold no estimate (P+d's is its frozen θ̂0).\n"
     );
     for (ti, (_, _, stem, words, from)) in TASKS.iter().enumerate() {
         let _ = writeln!(s, "## {stem}.toml — {words}\n");
@@ -207,7 +208,15 @@ fn table(runs: &[Run]) -> String {
             let max = after.iter().copied().fold(0.0, f64::max);
             let rms = (after.iter().map(|v| v * v).sum::<f64>() / after.len().max(1) as f64).sqrt();
             let m = &r.summary.metrics;
-            let pct = |v: Option<f64>| opt(v, |x| format!("{:.2} %", 100.0 * x));
+            // Wave variables, TDPA and MMT hold no parameter estimate at all.
+            let estimates = !matches!(
+                KINDS[r.kind].kind,
+                ControllerKind::Wave | ControllerKind::Tdpa | ControllerKind::Mmt
+            );
+            let pct = |v: Option<f64>| match estimates {
+                true => opt(v, |x| format!("{:.2} %", 100.0 * x)),
+                false => "—".into(),
+            };
             let _ = writeln!(
                 s,
                 "| {} | {} | {max:.3} | {rms:.3} | {} | {} | {} | {:.1} | {:.2} | {}/{} | {}/{} |",

@@ -43,12 +43,13 @@ pub struct PaperArgs {
     /// Write PNG only (the committed docs keep PNGs; SVGs are for papers and slides).
     #[arg(long)]
     pub no_svg: bool,
-    /// Where the outage study goes instead (ACGT, AC, CAC, P+d through a delay step and an
-    /// outage: figures and table.md).
+    /// Where the outage study goes instead (the eight controllers through a delay step and
+    /// an outage: figures and table.md).
     #[arg(long, value_name = "DIR")]
     pub outage_out: Option<PathBuf>,
-    /// Where the baseline comparison goes instead (the six controllers and TDPA without
-    /// its passivity controllers on both tasks at 0 and 0.5 s: figures and table.md).
+    /// Where the baseline comparison goes instead (the eight controllers and TDPA without
+    /// its passivity controllers: free motion at 0 and 0.5 s, wall contact at 0, 0.5 and
+    /// 2 s, the wall pressed twice at 2 s: figures and table.md).
     #[arg(long, value_name = "DIR")]
     pub baselines_out: Option<PathBuf>,
 }
@@ -246,7 +247,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
     let outage_out = a.study_dir(&a.outage_out, "outage");
     crate::studies::outage::study(&outage_out, jobs, formats)?;
     println!(
-        "outage study: 8 runs and 3 figures in {:.2} s → {}",
+        "outage study: 16 runs and 3 figures in {:.2} s → {}",
         t_out.elapsed().as_secs_f64(),
         outage_out.join("table.md").display()
     );
@@ -254,7 +255,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
     let baselines_out = a.study_dir(&a.baselines_out, "baselines");
     crate::studies::baselines::study(&baselines_out, jobs, formats)?;
     println!(
-        "baselines: 28 runs and 4 figures in {:.2} s → {}",
+        "baselines: 54 runs and 6 figures in {:.2} s → {}",
         t_base.elapsed().as_secs_f64(),
         baselines_out.join("table.md").display()
     );

@@ -8,6 +8,8 @@ pub const FREE: &str = include_str!("../../scenarios/paper-free.toml");
 pub const CONTACT: &str = include_str!("../../scenarios/paper-contact.toml");
 /// `paper-contact-delay.toml`: wall contact, 0.5 s delay each way (Fig. 13).
 pub const CONTACT_DELAY: &str = include_str!("../../scenarios/paper-contact-delay.toml");
+/// `contact-twice.toml`: the wall pressed twice, 2 s delay each way.
+pub const CONTACT_TWICE: &str = include_str!("../../scenarios/contact-twice.toml");
 /// `outage.toml`: free motion through a delay step and an outage.
 pub const OUTAGE: &str = include_str!("../../scenarios/outage.toml");
 /// `outage-contact.toml`: the same against the wall.
