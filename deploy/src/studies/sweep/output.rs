@@ -15,7 +15,7 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-const CSV_METRICS: [&str; 29] = [
+const CSV_METRICS: [&str; 32] = [
     "scenario",
     "controller",
     "settle_2deg_s",
@@ -37,6 +37,9 @@ const CSV_METRICS: [&str; 29] = [
     "port_energy_slave_j",
     "channel_energy_j",
     "pc_dissipated_j",
+    "wall_reached_s",
+    "model_position_error_m",
+    "model_stiffness_error",
     "lost_to_slave",
     "lost_to_master",
     "did_not_settle",
@@ -107,6 +110,9 @@ pub(super) fn results_csv(
                     opt(m.port_energy_slave_j),
                     opt(m.channel_energy_j),
                     opt(m.pc_dissipated_j),
+                    opt(m.wall_reached_s),
+                    opt(m.model_position_error_m),
+                    opt(m.model_stiffness_error),
                     s.channel_to_slave.lost.to_string(),
                     s.channel_to_master.lost.to_string(),
                     (m.settle_0_2deg_s.is_none()).to_string(),
