@@ -451,7 +451,7 @@ while time.time() < start + 1.0:
     time.sleep(0.001)
 for i in range(100):
     k = int((time.time() - start) / 1e-3)
-    pub.put(struct.pack("<HHQdH4d", 6, 1, k, k * 1e-3 + 0.01, 2, 0.1, 0.2, 0.0, 0.0))
+    pub.put(struct.pack("<HHQdH4d", 7, 1, k, k * 1e-3 + 0.01, 2, 0.1, 0.2, 0.0, 0.0))
     time.sleep(0.002)
 print("sent 100", flush=True)
 s.close()
