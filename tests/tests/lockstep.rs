@@ -272,6 +272,38 @@ fn the_passivity_based_controllers_are_the_same_in_lockstep_and_sim() {
 }
 
 #[test]
+fn model_mediated_teleoperation_is_the_same_in_lockstep_and_sim() {
+    // MMT (kind 10 on the wire, layout 3 in the batches, six model values whatever the
+    // joint count) against the wall at 0.5 s through 5 ms normal jitter and 20 % loss: the
+    // slave's model reaches the master through the emulator as in `teleop sim`, and both
+    // logs carry the model columns.
+    let (sim, up) = up_equals_sim_at(
+        &scenario("paper-contact-delay"),
+        "mmt",
+        &[
+            "duration_s=4",
+            "controller.kind=\"mmt\"",
+            "channel.loss_p=0.2",
+            "channel.jitter.kind=\"normal\"",
+            "channel.jitter.ms=5",
+        ],
+    );
+    for dir in [&sim, &up] {
+        let s = json(&dir.join("summary.json"));
+        for side in ["master_rx", "slave_rx"] {
+            assert_eq!(s[side]["wrong_layout"], 0, "{s}");
+            assert!(s[side]["accepted"].as_u64() > Some(0), "{s}");
+        }
+        let m = &s["metrics"];
+        assert!(m["model_at_s"].as_f64().is_some(), "{m}");
+        // The master renders what it received: its log's stiffness becomes the slave's.
+        let master = Log::read(&dir.join("master.csv")).expect("log");
+        let k = master.column("wall_k").expect("wall_k");
+        assert!(k.iter().any(|v| *v > 0.0), "the model reached the master");
+    }
+}
+
+#[test]
 fn no_controller_is_the_same_in_lockstep_and_sim_and_applies_no_torque() {
     // `controller.kind = "none"`: each plant on its own, against the wall at 0.5 s.
     let (sim, up) = up_equals_sim_at(

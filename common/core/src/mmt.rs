@@ -407,6 +407,27 @@ mod tests {
     }
 
     #[test]
+    fn bad_constants_are_errors_that_name_their_key() {
+        let bad = |f: &dyn Fn(&mut MmtConfig)| {
+            let mut c = MmtConfig::default();
+            f(&mut c);
+            c.validate().expect_err("refused").0
+        };
+        assert_eq!(bad(&|c| c.forgetting = 0.0), "controller.mmt.forgetting");
+        assert_eq!(bad(&|c| c.forgetting = 1.5), "controller.mmt.forgetting");
+        assert_eq!(
+            bad(&|c| c.contact_threshold_n = f64::NAN),
+            "controller.mmt.contact_threshold_n"
+        );
+        assert_eq!(
+            bad(&|c| c.surface_speed_m_s = 0.0),
+            "controller.mmt.surface_speed_m_s"
+        );
+        assert_eq!(bad(&|c| c.min_samples = 0), "controller.mmt.min_samples");
+        assert!(MmtConfig::default().validate().is_ok());
+    }
+
+    #[test]
     fn the_master_never_feels_a_step_when_a_model_arrives() {
         let mut master = MmtMaster::new(&MmtConfig::default(), 2, 1e-3);
         let target = Model {
