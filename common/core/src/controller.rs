@@ -237,6 +237,54 @@ where
     }
 }
 
+/// An MMT end's output: its torque and the model its sample carries.
+#[inline]
+fn model_output<N: Dim, P: Dim>((tau, model): (JVec<N>, Model)) -> StepOutput<N, P>
+where
+    DefaultAllocator: ArmDims<N, P>,
+{
+    StepOutput {
+        tau,
+        theta_hat: None,
+        port: Some(Port::Model(model)),
+    }
+}
+
+impl<M: RobotModel> Controller<M> for MmtMaster
+where
+    DefaultAllocator: ArmDims<M::N, M::P>,
+{
+    #[inline]
+    fn step(&mut self, model: &M, input: &StepInput<'_, M::N>) -> StepOutput<M::N, M::P> {
+        model_output(MmtMaster::step(
+            self,
+            model,
+            input.q,
+            input.dq,
+            input.remote,
+        ))
+    }
+
+    fn environment(&self) -> Option<Model> {
+        Some(self.rendered())
+    }
+}
+
+impl<M: RobotModel> Controller<M> for MmtSlave
+where
+    DefaultAllocator: ArmDims<M::N, M::P>,
+{
+    #[inline]
+    fn step(&mut self, model: &M, input: &StepInput<'_, M::N>) -> StepOutput<M::N, M::P> {
+        let out = MmtSlave::step(self, model, input.q, input.dq, input.force, input.remote);
+        model_output(out)
+    }
+
+    fn environment(&self) -> Option<Model> {
+        Some(self.estimator.model())
+    }
+}
+
 /// `controller.kind = "none"`: zero torque, nothing estimated, nothing sent besides the
 /// state.
 #[derive(Debug, Clone, Copy, Default)]

@@ -23,9 +23,8 @@
 //! the master feeds nothing back but the model.
 
 use crate::control::Gain;
-use crate::controller::{Controller, StepInput, StepOutput};
 use crate::model::{ArmDims, JVec, RobotModel};
-use crate::msg::{Model, Port};
+use crate::msg::{Model, Port, StateSample};
 use nalgebra::{DefaultAllocator, Matrix3, Vector3, U1};
 use serde::{Deserialize, Serialize};
 
@@ -257,31 +256,31 @@ impl MmtMaster {
     }
 }
 
-impl<M: RobotModel> Controller<M> for MmtMaster
-where
-    DefaultAllocator: ArmDims<M::N, M::P>,
-{
-    fn step(&mut self, model: &M, input: &StepInput<'_, M::N>) -> StepOutput<M::N, M::P> {
-        let (p, v, j) = tip_state(model, input.q, input.dq);
-        if let Some(Port::Model(m)) = input.remote.map(|r| r.port) {
+impl MmtMaster {
+    /// One step at `q`, `dq` with the remote sample `remote`: the torque, and the plane
+    /// rendered (what this step's sample carries).
+    pub fn step<M: RobotModel>(
+        &mut self,
+        model: &M,
+        q: &JVec<M::N>,
+        dq: &JVec<M::N>,
+        remote: Option<&StateSample>,
+    ) -> (JVec<M::N>, Model)
+    where
+        DefaultAllocator: ArmDims<M::N, M::P>,
+    {
+        let (p, v, j) = tip_state(model, q, dq);
+        if let Some(Port::Model(m)) = remote.map(|r| r.port) {
             if usable(&m) {
                 self.follow(&m, &p);
             }
         }
         let f = model_force(&self.rendered, &p, &v);
-        let mut tau = model.gravity(input.q) + model.tip_torque(&j, &f);
+        let mut tau = model.gravity(q) + model.tip_torque(&j, &f);
         for (i, t) in tau.iter_mut().enumerate() {
-            *t -= self.damping[i] * input.dq[i];
+            *t -= self.damping[i] * dq[i];
         }
-        StepOutput {
-            tau,
-            theta_hat: None,
-            port: Some(Port::Model(self.rendered)),
-        }
-    }
-
-    fn environment(&self) -> Option<Model> {
-        Some(self.rendered)
+        (tau, self.rendered)
     }
 }
 
@@ -307,22 +306,30 @@ impl MmtSlave {
     }
 }
 
-impl<M: RobotModel> Controller<M> for MmtSlave
-where
-    DefaultAllocator: ArmDims<M::N, M::P>,
-{
-    fn step(&mut self, model: &M, input: &StepInput<'_, M::N>) -> StepOutput<M::N, M::P> {
+impl MmtSlave {
+    /// One step at `q`, `dq` with the tip force sensor reading `force` and the remote
+    /// sample `remote`: the torque, and the estimate (what this step's sample carries).
+    pub fn step<M: RobotModel>(
+        &mut self,
+        model: &M,
+        q: &JVec<M::N>,
+        dq: &JVec<M::N>,
+        force: &Vector3<f64>,
+        remote: Option<&StateSample>,
+    ) -> (JVec<M::N>, Model)
+    where
+        DefaultAllocator: ArmDims<M::N, M::P>,
+    {
         let n = model.joints();
-        let (p, v, j) = tip_state(model, input.q, input.dq);
-        self.estimator.observe(&p, &v, input.force);
-        let mut tau = model.gravity(input.q);
-        match input.remote {
+        let (p, v, j) = tip_state(model, q, dq);
+        self.estimator.observe(&p, &v, force);
+        let mut tau = model.gravity(q);
+        match remote {
             Some(r) => {
                 let qm = JVec::<M::N>::from_fn_generic(n, U1, |i, _| r.q[i]);
                 let dqm = JVec::<M::N>::from_fn_generic(n, U1, |i, _| r.dq[i]);
                 for i in 0..tau.len() {
-                    tau[i] +=
-                        self.kp[i] * (qm[i] - input.q[i]) + self.kd[i] * (dqm[i] - input.dq[i]);
+                    tau[i] += self.kp[i] * (qm[i] - q[i]) + self.kd[i] * (dqm[i] - dq[i]);
                 }
                 if let (true, Port::Model(m)) = (self.feedforward, r.port) {
                     let (pm, vm, _) = tip_state(model, &qm, &dqm);
@@ -332,19 +339,11 @@ where
             }
             None => {
                 for i in 0..tau.len() {
-                    tau[i] -= self.kd[i] * input.dq[i];
+                    tau[i] -= self.kd[i] * dq[i];
                 }
             }
         }
-        StepOutput {
-            tau,
-            theta_hat: None,
-            port: Some(Port::Model(self.estimator.model())),
-        }
-    }
-
-    fn environment(&self) -> Option<Model> {
-        Some(self.estimator.model())
+        (tau, self.estimator.model())
     }
 }
 
