@@ -32,6 +32,7 @@ pub mod channel;
 pub mod codec;
 pub mod control;
 pub mod controller;
+pub mod gain;
 pub mod keys;
 pub mod linalg;
 pub mod log;

@@ -22,7 +22,7 @@
 //! `master_damping`; nothing is adapted. No loop closes through the delay in free motion:
 //! the master feeds nothing back but the model.
 
-use crate::control::Gain;
+use crate::gain::Gain;
 use crate::model::{ArmDims, JVec, RobotModel};
 use crate::msg::{Model, Port, StateSample};
 use nalgebra::{DefaultAllocator, Matrix3, Vector3, U1};

@@ -30,7 +30,7 @@
 //! was given. For runs it is computed from the logs, for every controller
 //! ([`crate::metrics`]); the tests here keep their own per port.
 
-use crate::control::Gain;
+use crate::gain::Gain;
 use crate::msg::Joints;
 pub use crate::msg::{Power, Wave};
 use serde::{Deserialize, Serialize};
