@@ -138,6 +138,8 @@ pub struct PlaneEstimator {
     theta: Vector3<f64>,
     p: Matrix3<f64>,
     samples: u32,
+    /// The estimate as of the last sample taken ([`PlaneEstimator::model`]).
+    current: Model,
 }
 
 impl PlaneEstimator {
@@ -152,6 +154,7 @@ impl PlaneEstimator {
             theta: Vector3::zeros(),
             p: Matrix3::from_diagonal(&Vector3::new(1e4, 1e12, 1e8)),
             samples: 0,
+            current: Model::NONE,
         }
     }
 
@@ -179,11 +182,17 @@ impl PlaneEstimator {
         let p = (self.p - gain * pphi.transpose()) / self.forgetting;
         self.p = (p + p.transpose()) * 0.5;
         self.samples += 1;
+        self.current = self.estimate();
     }
 
     /// The estimate, or [`Model::NONE`] before `min_samples` contact samples or while the
-    /// stiffness estimate is not positive.
+    /// stiffness estimate is not positive (it changes only when a contact sample is taken).
     pub fn model(&self) -> Model {
+        self.current
+    }
+
+    /// [`PlaneEstimator::model`] from the state.
+    fn estimate(&self) -> Model {
         let (Some(c), k) = (self.c, self.theta[1]) else {
             return Model::NONE;
         };
