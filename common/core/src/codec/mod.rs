@@ -439,3 +439,6 @@ pub fn fingerprint(scenario_toml: &str) -> u64 {
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+mod port_tests;
