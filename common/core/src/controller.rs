@@ -12,8 +12,7 @@
 use crate::control::{Bilateral, ControllerKind, Input};
 use crate::mmt::{MmtMaster, MmtSlave};
 use crate::model::{ArmDims, JVec, PVec, RobotModel};
-use crate::msg::Model;
-use crate::msg::{Joints, Port, Power, StateSample, Wave};
+use crate::msg::{Joints, Model, Port, Power, StateSample, Wave};
 use crate::passivity::{TdpaMaster, TdpaSlave, WaveMaster, WaveOutput, WaveSlave};
 use crate::scenario::Scenario;
 use crate::who::Role;

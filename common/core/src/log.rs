@@ -19,6 +19,15 @@ pub const COLUMNS: [&str; 24] = [
 /// N/m, 0 while there is no model; damping, N·s/m).
 pub const MODEL_COLUMNS: [&str; 3] = ["wall_d", "wall_k", "wall_b"];
 
+/// Whether a log with these column names ends with [`MODEL_COLUMNS`] (an `mmt` run's).
+pub fn has_model_columns<S: AsRef<str>>(header: &[S]) -> bool {
+    header.len() >= MODEL_COLUMNS.len()
+        && header[header.len() - MODEL_COLUMNS.len()..]
+            .iter()
+            .map(AsRef::as_ref)
+            .eq(MODEL_COLUMNS)
+}
+
 /// Errors reading a log back.
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
@@ -127,9 +136,7 @@ impl Columns {
                 .count()
         };
         let planar = !header.iter().any(|h| h.as_ref() == "z");
-        let model = header
-            .last()
-            .is_some_and(|h| h.as_ref() == MODEL_COLUMNS[2]);
+        let model = has_model_columns(header);
         let c = Self {
             n: count("q"),
             p: count("theta"),

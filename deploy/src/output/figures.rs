@@ -320,11 +320,7 @@ impl RunData {
         let Setting { arm, wall, spec } = setting;
         // The logs' columns are the arm's (a log of another arm is an error naming both),
         // with an `mmt` run's model columns after them.
-        let model = master
-            .header()
-            .last()
-            .is_some_and(|h| h == teleop_common::log::MODEL_COLUMNS[2]);
-        let cols = arm.log_layout(model);
+        let cols = arm.log_layout(teleop_common::log::has_model_columns(master.header()));
         let m = ArmLog::from_log(master, teleop_shell::rundir::MASTER_CSV, cols)?;
         let s = ArmLog::from_log(slave, teleop_shell::rundir::SLAVE_CSV, cols)?;
         // Every column there is not enough: a log of another arm (a Panda's beside the

@@ -24,11 +24,11 @@ pub struct MetricsAcc {
     pmax: Option<f64>,
     along: Option<f64>,
     spec: MetricsSpec,
-    /// The master's last `lag_rows + 1` positions and the slave's last `back_rows + 1`
-    /// contact forces (fx, fy), oldest first (with `force_forward`: the master's last
-    /// `lag_rows + 1` hand forces instead).
+    /// The master's last `lag_rows + 1` positions, and the delayed side's forces of the
+    /// force tracking error, oldest first: the slave's last `back_rows + 1` contact forces
+    /// (fx, fy), or with `force_forward` the master's last `lag_rows + 1` hand forces.
     master_q: std::collections::VecDeque<Vec<f64>>,
-    slave_f: std::collections::VecDeque<Vec<f64>>,
+    delayed_f: std::collections::VecDeque<Vec<f64>>,
     /// The slave's model (d, k, b) at its last row that had one.
     model_last: Option<[f64; 3]>,
     tracking_rows: u64,
@@ -60,7 +60,7 @@ impl MetricsAcc {
             pmax: None,
             along: None,
             master_q: std::collections::VecDeque::with_capacity(spec.lag_rows + 1),
-            slave_f: std::collections::VecDeque::with_capacity(
+            delayed_f: std::collections::VecDeque::with_capacity(
                 if spec.force_forward {
                     spec.lag_rows
                 } else {
@@ -115,16 +115,16 @@ impl MetricsAcc {
             } else {
                 (self.spec.back_rows, sf, slave, hf, master)
             };
-            let mut old = if self.slave_f.len() > lag {
-                self.slave_f.pop_front().unwrap_or_default()
+            let mut old = if self.delayed_f.len() > lag {
+                self.delayed_f.pop_front().unwrap_or_default()
             } else {
                 Vec::with_capacity(delayed.len())
             };
             old.clear();
             old.extend(delayed.iter().map(|&c| delayed_row[c]));
-            self.slave_f.push_back(old);
-            if self.slave_f.len() == lag + 1 {
-                if let Some(old) = self.slave_f.front() {
+            self.delayed_f.push_back(old);
+            if self.delayed_f.len() == lag + 1 {
+                if let Some(old) = self.delayed_f.front() {
                     let fe_mag = if self.spec.force_forward {
                         let mag2: f64 = now.iter().map(|&c| now_row[c] * now_row[c]).sum();
                         mag2.sqrt()
