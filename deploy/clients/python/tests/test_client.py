@@ -169,3 +169,22 @@ class Rules(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+class Layouts(unittest.TestCase):
+    def test_a_run_of_another_layout_is_refused_by_name(self):
+        from teleop_client import scenario, side
+
+        here = os.path.dirname(os.path.abspath(__file__))
+        src = os.path.join(here, "..", "..", "..", "scenarios", "paper-free.toml")
+        text = open(src).read()
+        for kind, layout, words in [("wave", 1, "wave variables"), ("tdpa", 2, "TDPA power"), ("mmt", 3, "environment models")]:
+            with tempfile.TemporaryDirectory() as d:
+                p = os.path.join(d, "s.toml")
+                with open(p, "w") as f:
+                    f.write(f'controller = {{ kind = "{kind}" }}\n' + text)
+                scn = scenario.load(p)
+                self.assertEqual(scn.layout, layout)
+                with self.assertRaises(side.TeleopError) as e:
+                    side._check_common("master", "run-1", "sim", scn)
+                self.assertIn(words, str(e.exception))
