@@ -445,7 +445,10 @@ def on_control(sample):
             epoch.append(e); got.set()
 sub = s.declare_subscriber(f"teleop/{run}/control", on_control)
 pub = s.declare_publisher(f"teleop/{run}/state/master")
-assert got.wait(30), "no start"
+print("subscribed", flush=True)
+if not got.wait(30):
+    print("no start", file=sys.stderr, flush=True)
+    os._exit(3)
 start = epoch[0] / 1e9
 while time.time() < start + 1.0:
     time.sleep(0.001)
@@ -464,6 +467,9 @@ os._exit(0)  # not the interpreter's exit, which may wait on the Zenoh runtime's
         Path::new(j["zenoh_config"].as_str().expect("a string")),
         j["run_id"].as_str().expect("a string"),
     );
+    // The run's start is one message on `control`: the rogue must listen before the
+    // master that completes the run joins (its own start-up may take longer under load).
+    r.wait_for_stdout("subscribed", LIMIT);
     let mut py = example(
         &dir,
         "pd",
