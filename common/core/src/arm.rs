@@ -328,8 +328,8 @@ impl Arm {
         }
     }
 
-    /// The log's columns for this arm, without a model's ([`Scenario::log_columns`] says
-    /// whether a run's logs have them).
+    /// The log's columns for this arm, without a model's (a run's logs:
+    /// `arm.log_layout(scn.has_model_columns())`).
     pub fn columns(&self) -> Vec<String> {
         crate::log::arm_columns(self.joints(), self.params(), self.planar())
     }
@@ -346,11 +346,6 @@ impl Arm {
 }
 
 impl Scenario {
-    /// The layout of this run's logs: its arm's columns, and the model's for `mmt`.
-    pub fn log_columns(&self) -> Result<crate::log::Columns, ScenarioError> {
-        Ok(self.arm()?.log_layout(self.has_model_columns()))
-    }
-
     /// Whether this run's logs have [`crate::log::MODEL_COLUMNS`] (an `mmt` run).
     pub fn has_model_columns(&self) -> bool {
         self.controller.kind == crate::control::ControllerKind::Mmt
