@@ -101,7 +101,8 @@ impl Progress {
                         print(now);
                         last = Some(now);
                     }
-                    std::thread::sleep(Duration::from_millis(20));
+                    // Woken at once by the drop: a finished run does not wait out the nap.
+                    std::thread::park_timeout(Duration::from_millis(20));
                 }
             })
             .ok();
@@ -118,6 +119,7 @@ impl Drop for Progress {
     fn drop(&mut self) {
         self.stop.store(true, std::sync::atomic::Ordering::Release);
         if let Some(t) = self.thread.take() {
+            t.thread().unpark();
             let _ = t.join();
         }
     }

@@ -106,80 +106,90 @@ pub fn metrics(
     })
 }
 
-/// The metrics from both `<role>.rows` files.
+/// The metrics from both `<role>.rows` files, read row by row through small buffers: read
+/// whole, the two copies' fresh pages cost more than the metrics (measured: half of
+/// `teleop up`'s own CPU time after the processes ended).
 fn from_rows(
     paths: &[PathBuf; 2],
     theta: Vec<f64>,
     until_rows: u64,
     spec: MetricsSpec,
 ) -> Result<(Metrics, u64), ShellError> {
-    let read = |p: &PathBuf| -> Result<Rows, ShellError> {
-        let bytes = std::fs::read(p).map_err(|source| ShellError::Io {
-            path: p.clone(),
-            source,
-        })?;
-        Rows::parse(bytes, &p.display().to_string())
-    };
-    let (m, s) = (read(&paths[0])?, read(&paths[1])?);
+    let (mut m, mut s) = (RowsReader::open(&paths[0])?, RowsReader::open(&paths[1])?);
     let mut acc = MetricsAcc::new(theta, m.columns()?, s.columns()?, spec);
     let (mut mr, mut sr) = (Vec::new(), Vec::new());
-    let n = (m.rows() as u64).min(s.rows() as u64).min(until_rows);
-    for i in 0..n as usize {
-        m.row(i, &mut mr);
-        s.row(i, &mut sr);
+    let n = m.rows.min(s.rows).min(until_rows);
+    for _ in 0..n {
+        m.next_row(&mut mr)?;
+        s.next_row(&mut sr)?;
         acc.push(&mr, &sr);
     }
     Ok((acc.finish(), acc.rows()))
 }
 
-/// A `<role>.rows` file read whole.
-struct Rows {
+/// A `<role>.rows` file, read one row at a time.
+struct RowsReader {
+    r: std::io::BufReader<std::fs::File>,
     header: Vec<String>,
-    path: String,
-    body: Vec<u8>,
-    start: usize,
+    path: PathBuf,
+    rows: u64,
+    bytes: Vec<u8>,
 }
 
-impl Rows {
-    fn parse(body: Vec<u8>, path: &str) -> Result<Self, ShellError> {
-        let bad = |m: &str| ShellError::Internal(format!("{path}: {m}"));
-        let end = body
-            .iter()
-            .position(|&b| b == b'\n')
-            .ok_or_else(|| bad("no header line"))?;
-        let header = std::str::from_utf8(&body[..end])
+impl RowsReader {
+    fn open(path: &Path) -> Result<Self, ShellError> {
+        use std::io::BufRead;
+        let io = |source| ShellError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let bad = |m: &str| ShellError::Internal(format!("{}: {m}", path.display()));
+        let f = std::fs::File::open(path).map_err(io)?;
+        let len = f.metadata().map_err(io)?.len();
+        let mut r = std::io::BufReader::with_capacity(1 << 16, f);
+        let mut line = Vec::new();
+        r.read_until(b'\n', &mut line).map_err(io)?;
+        if line.pop() != Some(b'\n') {
+            return Err(bad("no header line"));
+        }
+        let header = std::str::from_utf8(&line)
             .map_err(|_| bad("the header line is not text"))?
             .split(',')
             .map(str::to_string)
             .collect::<Vec<_>>();
-        if header.is_empty() || !(body.len() - end - 1).is_multiple_of(8 * header.len()) {
+        let row_bytes = 8 * header.len() as u64;
+        let body = len.saturating_sub(line.len() as u64 + 1);
+        if header.is_empty() || !body.is_multiple_of(row_bytes) {
             return Err(bad("not a whole number of rows"));
         }
         Ok(Self {
+            r,
+            rows: body / row_bytes,
+            bytes: vec![0; 8 * header.len()],
             header,
-            path: path.to_string(),
-            body,
-            start: end + 1,
+            path: path.to_path_buf(),
         })
     }
 
     fn columns(&self) -> Result<Columns, ShellError> {
-        Ok(Columns::of(&self.header, &self.path)?)
+        Ok(Columns::of(&self.header, &self.path.display().to_string())?)
     }
 
-    fn rows(&self) -> usize {
-        (self.body.len() - self.start) / (8 * self.header.len())
-    }
-
-    fn row(&self, i: usize, out: &mut Vec<f64>) {
-        let w = 8 * self.header.len();
-        let from = self.start + i * w;
+    fn next_row(&mut self, out: &mut Vec<f64>) -> Result<(), ShellError> {
+        use std::io::Read;
+        self.r
+            .read_exact(&mut self.bytes)
+            .map_err(|source| ShellError::Io {
+                path: self.path.clone(),
+                source,
+            })?;
         out.clear();
-        out.extend(self.body[from..from + w].chunks_exact(8).map(|b| {
+        out.extend(self.bytes.chunks_exact(8).map(|b| {
             let mut a = [0u8; 8];
             a.copy_from_slice(b);
             f64::from_le_bytes(a)
         }));
+        Ok(())
     }
 }
 
