@@ -119,12 +119,18 @@ pub async fn run(
     // Realtime: each side's samples are judged in the callback into a FIFO (`ingress`);
     // lockstep: every message, in order, through the queue.
     let joints = run.scenario.joints()?;
+    // Lockstep takes no sample through an inlet (only their zero counters reach the
+    // report): a queue of one, not thousands of slots to fault in before the sides can join.
+    let capacity = match run.clock {
+        ClockKind::Realtime => INLET_CAPACITY,
+        ClockKind::Sim => 1,
+    };
     let inlet = || {
         Arc::new(Inlet::new(
             run.scenario.dt_s,
             run.scenario.controller.kind.layout(),
             joints,
-            Handover::Fifo(INLET_CAPACITY),
+            Handover::Fifo(capacity),
         ))
     };
     let inlets = [inlet(), inlet()];

@@ -348,7 +348,8 @@ impl CsvWriter {
         let thread = std::thread::Builder::new()
             .name("log-writer".into())
             .spawn(move || -> std::io::Result<u64> {
-                let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
+                // `out` already gathers 32 KiB per write: no second buffer to copy through.
+                let mut w = f;
                 let mut out = Vec::with_capacity(1 << 16);
                 out.extend_from_slice(header.as_bytes());
                 out.push(b'\n');
