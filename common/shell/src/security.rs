@@ -390,16 +390,6 @@ pub fn config_of(kit: &Kit, who: Identity, dictionary: &Path) -> Value {
         "scouting": { "multicast": { "enabled": false }, "gossip": { "autoconnect": [] } },
         "transport": transport,
     });
-    if process {
-        // Our processes' sessions open without waiting for their links and the peers'
-        // first declarations: each waits for what it needs itself (presence, matching).
-        // Zenoh's wait cost a round trip at every start and, now and then, ran out its
-        // whole 500 ms scouting delay ("Scouting delay elapsed before start conditions
-        // are met": the gossip's word on a link can come before its connector knows the
-        // peer, which then never counts as met). A stock client's configuration
-        // (observer, operator) keeps Zenoh's default.
-        c["open"] = json!({ "return_conditions": { "connect_scouted": false } });
-    }
     if listens {
         let by = match kit.auth {
             Auth::UsrPwd(_) => SubjectBy::Username,

@@ -98,8 +98,6 @@ fn insecure_defaults(who: Participant) -> Result<zenoh::Config, ShellError> {
     // connects to nobody, so the sides never link to each other.
     set(&mut c, "scouting/multicast/enabled", "false")?;
     set(&mut c, "scouting/gossip/autoconnect", "[]")?;
-    // Open without waiting for the links (see `security::config_of`).
-    set(&mut c, "open/return_conditions/connect_scouted", "false")?;
     // The stock transport (no `lowlatency`, QoS on), which a stock Zenoh client or
     // zenohd also speaks: a link whose ends disagree on it loses the stream silently.
     set_tx_queue(&mut c)?;
