@@ -107,8 +107,8 @@ pub fn metrics(
 }
 
 /// The metrics from both `<role>.rows` files, read row by row through small buffers: read
-/// whole, the two copies' fresh pages cost more than the metrics (measured: half of
-/// `teleop up`'s own CPU time after the processes ended).
+/// whole, the two copies' fresh pages cost more than the metrics (measured: 45 % of
+/// `teleop up`'s own CPU samples were in reading them).
 fn from_rows(
     paths: &[PathBuf; 2],
     theta: Vec<f64>,
