@@ -3,6 +3,9 @@
 
 use super::*;
 
+/// Pings of the round trip measured before each per-tick run.
+const PAIRED_PINGS: usize = 1000;
+
 /// `teleop bench` figure: lockstep three-process runs of a scenario (default paper-free)
 /// with the lookahead and with the per-tick exchange (`--lookahead-ticks 0`), against the
 /// whole `teleop sim` process in the same invocation; best and median of `runs`, whether
@@ -46,8 +49,20 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
         let mut identical = true;
         let mut ahead = Vec::new();
         let mut times: Vec<[teleop_shell::report::LockstepTime; 3]> = Vec::new();
+        // Per tick: Zenoh's round trip measured just before each run, so a machine whose
+        // speed drifts over the invocation (here by up to 2× within minutes) is compared
+        // with itself.
+        let mut paired: Vec<(f64, f64)> = Vec::new();
         for _ in 0..runs {
-            walls.push(time_process(up(&out)?)?);
+            let rtt_before = match limit {
+                Some(0) => Some(super::rtt::round_trips(PAIRED_PINGS)?),
+                _ => None,
+            };
+            let wall = time_process(up(&out)?)?;
+            walls.push(wall);
+            if let Some(r) = rtt_before {
+                paired.push((wall / loaded.steps() as f64 * 1e6, r[r.len() / 2]));
+            }
             let s: teleop_shell::report::RunSummary = serde_json::from_str(
                 &std::fs::read_to_string(out.join(teleop_shell::rundir::SUMMARY_JSON))
                     .context("reading the run's summary.json")?,
@@ -81,6 +96,22 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
             la.batches,
             la.ticks
         );
+        if !paired.is_empty() {
+            let mut ratios: Vec<f64> = paired.iter().map(|(t, r)| t / r).collect();
+            let (rb, rm) = best_median(&mut ratios);
+            let list = |f: fn(&(f64, f64)) -> f64| {
+                paired
+                    .iter()
+                    .map(|p| format!("{:.1}", f(p)))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            println!(
+                "    per tick against Zenoh's round trip measured just before each run ({PAIRED_PINGS} pings, median): best {rb:.2}×, median {rm:.2}× (µs per tick {}; round trips {})",
+                list(|p| p.0),
+                list(|p| p.1)
+            );
+        }
         for (i, who) in ["master", "slave", "emulator"].iter().enumerate() {
             let part = |f: fn(&teleop_shell::report::LockstepTime) -> f64| {
                 let mut v: Vec<f64> = times.iter().map(|t| f(&t[i]) * 1e3).collect();
