@@ -110,11 +110,25 @@ fn sim(dir: &Path, out: &Path, sets: &[&str]) {
 
 #[test]
 fn a_replayed_master_drives_the_slave_to_teleop_sims_bytes_in_lockstep() {
-    let dir = out_dir("ext-replay");
+    replayed_master("ext-replay", &[]);
+}
+
+#[test]
+fn a_replayed_master_over_the_low_latency_transport_loads_it_from_the_kit() {
+    // The stock Python Zenoh loads the kit's configuration as it is, low-latency
+    // transport included, and the bytes are teleop sim's.
+    replayed_master("ext-replay-ll", &["--transport", "lowlatency"]);
+}
+
+/// A master replaying teleop sim's master.csv in lockstep, `up_args` given to `teleop up`.
+fn replayed_master(tag: &str, up_args: &[&str]) {
+    let dir = out_dir(tag);
     let rec = dir.join("rec");
     sim(&dir, &rec, &["duration_s=3"]);
     let out = dir.join("run");
-    let (mut up, join) = up_external(&dir, &out, "sim", &["--set", "duration_s=3"]);
+    let mut a = vec!["--set", "duration_s=3"];
+    a.extend_from_slice(up_args);
+    let (mut up, join) = up_external(&dir, &out, "sim", &a);
     let mut py = example(
         &dir,
         "replay",

@@ -38,6 +38,16 @@ fn up_equals_sim(name: &str) {
 
 /// [`up_equals_sim`] for any scenario file and overrides; returns the two run directories.
 fn up_equals_sim_at(path: &Path, tag: &str, sets: &[&str]) -> (PathBuf, PathBuf) {
+    up_equals_sim_with(path, tag, sets, &[])
+}
+
+/// [`up_equals_sim_at`] with more options for `teleop up` (`up_args`).
+fn up_equals_sim_with(
+    path: &Path,
+    tag: &str,
+    sets: &[&str],
+    up_args: &[&str],
+) -> (PathBuf, PathBuf) {
     let dir = out_dir(&format!("lockstep-{tag}"));
     let scn = path.display().to_string();
     let (sim, up) = (dir.join("sim"), dir.join("up"));
@@ -62,6 +72,7 @@ fn up_equals_sim_at(path: &Path, tag: &str, sets: &[&str]) -> (PathBuf, PathBuf)
         &up.display().to_string(),
     ]);
     a.extend(args(&set));
+    a.extend(args(up_args));
     teleop(&a, &dir, "up", LIMIT);
     assert_same_bytes(&sim, &up);
     let (s, u) = (
@@ -184,6 +195,88 @@ set = { delay_trace = "", delay_ms = 0.0 }
     assert_eq!(s["channel_changes"].as_array().map(Vec::len), Some(3));
     assert!(s["channel_to_master"]["outage"].as_u64() > Some(0));
     assert!(s["channel_to_master"]["lost"].as_u64() > Some(0));
+}
+
+#[test]
+fn the_low_latency_transport_gives_the_same_bytes_and_is_refused_where_it_cannot_serve() {
+    // Zero delay (one round trip per tick) and the default 0.5 s, over the kit's
+    // low-latency transport: every configuration of the kit says it, and the logs and
+    // metrics are teleop sim's.
+    for (tag, sets) in [
+        ("ll-zero-delay", &["duration_s=2", "channel.delay_ms=0"][..]),
+        ("ll-paper-free", &["duration_s=2"][..]),
+    ] {
+        let (_, up) = up_equals_sim_with(
+            &scenario("paper-free"),
+            tag,
+            sets,
+            &["--transport", "lowlatency"],
+        );
+        for who in ["master", "slave", "emulator", "observer", "operator"] {
+            let f = up.join("zenoh").join(format!("{who}.json5"));
+            let text =
+                std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            let c: serde_json::Value = json5_value(&text);
+            assert_eq!(
+                c["transport"]["unicast"]["lowlatency"],
+                true,
+                "{}",
+                f.display()
+            );
+            assert_eq!(
+                c["transport"]["unicast"]["qos"]["enabled"],
+                false,
+                "{}",
+                f.display()
+            );
+        }
+    }
+    // The stock kit says nothing of it.
+    let (_, up) = up_equals_sim_at(&scenario("paper-free"), "stock-kit", &["duration_s=1"]);
+    let text = std::fs::read_to_string(up.join("zenoh/master.json5")).expect("master.json5");
+    assert!(
+        json5_value(&text)["transport"]["unicast"].is_null(),
+        "{text}"
+    );
+    // Realtime (a control loop must never wait on a write) and --insecure (no kit to
+    // write it into) are refused before anything starts.
+    let dir = out_dir("lockstep-ll-refused");
+    for (extra, needle) in [
+        (
+            &["--clock", "realtime"][..],
+            "is for lockstep runs (--clock sim)",
+        ),
+        (
+            &["--clock", "sim", "--insecure"][..],
+            "which --insecure runs do without",
+        ),
+    ] {
+        let mut a = args(&["up", "--transport", "lowlatency", "--out"]);
+        a.push(dir.join("up").display().to_string());
+        a.extend(args(extra));
+        let out = std::process::Command::new(teleop_tests::bin_dir().join("teleop"))
+            .args(&a)
+            .current_dir(&dir)
+            .output()
+            .expect("teleop up");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{a:?} was accepted");
+        assert!(err.contains(needle), "{a:?}: {err}");
+        assert!(
+            !dir.join("up/zenoh").exists(),
+            "{a:?} wrote a kit before refusing"
+        );
+    }
+}
+
+/// A kit's configuration file (a comment line, then JSON).
+fn json5_value(text: &str) -> serde_json::Value {
+    let body: String = text
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("//"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    serde_json::from_str(&body).unwrap_or_else(|e| panic!("{e}: {text}"))
 }
 
 #[test]

@@ -323,6 +323,8 @@ pub struct Kit {
     pub auth: Auth,
     /// Who listens.
     pub topology: Topology,
+    /// The transport every configuration of the kit speaks (the router's too).
+    pub transport: crate::transport::Transport,
 }
 
 fn path_str(p: &Path) -> String {
@@ -352,6 +354,9 @@ pub fn config_of(kit: &Kit, who: Identity, dictionary: &Path) -> Value {
     let mut transport = json!({
         "link": { "tx": { "queue": { "size": { "real_time": crate::transport::TX_QUEUE_REAL_TIME } } } },
     });
+    if let Some(u) = kit.transport.unicast() {
+        transport["unicast"] = u;
+    }
     match &kit.auth {
         Auth::UsrPwd(c) => {
             let mut u = json!({ "user": who.as_str(), "password": c.password(who) });
@@ -754,6 +759,7 @@ mod tests {
             endpoint: "tcp/127.0.0.1:7447".into(),
             auth: Auth::UsrPwd(Credentials::generate().expect("random")),
             topology,
+            transport: crate::transport::Transport::Stock,
         }
     }
 
@@ -790,6 +796,25 @@ mod tests {
             assert!(v["transport"]["unicast"].is_null(), "{v}");
             let c = zenoh_config(&v);
             assert_eq!(check_secure(&c), Ok(()), "{who:?} with TLS");
+        }
+    }
+
+    #[test]
+    fn a_low_latency_kit_says_so_everywhere_and_stays_secure() {
+        let dict = Path::new("/nonexistent/dictionary.txt");
+        for topology in [Topology::Peer, Topology::Router] {
+            let k = Kit {
+                transport: crate::transport::Transport::LowLatency,
+                ..kit(topology)
+            };
+            let mut all: Vec<Value> = IDENTITIES.iter().map(|w| config_of(&k, *w, dict)).collect();
+            all.push(router_config(&k, dict));
+            for v in all {
+                assert_eq!(v["transport"]["unicast"]["lowlatency"], true, "{v}");
+                assert_eq!(v["transport"]["unicast"]["qos"]["enabled"], false, "{v}");
+                let c = zenoh_config(&v);
+                assert_eq!(check_secure(&c), Ok(()), "{topology:?}");
+            }
         }
     }
 

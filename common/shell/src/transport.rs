@@ -8,3 +8,32 @@
 /// 10 of 6000 in a 6 s run, measured. With 16, none in 10 runs. Local to each process:
 /// nothing on the wire changes.
 pub const TX_QUEUE_REAL_TIME: usize = 16;
+
+/// The Zenoh transport a run's kit writes into every configuration of it.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Transport {
+    /// Zenoh's stock transport (QoS on), which stock clients and `zenohd` speak too.
+    #[default]
+    Stock,
+    /// Zenoh's low-latency transport (`transport.unicast.lowlatency`, QoS off): a put is
+    /// written to the link from the putting thread instead of waking a transmission task,
+    /// which shortens every hop of a lockstep exchange. Every end of a link must say the
+    /// same (a link whose ends disagree loses the stream silently), and writes block the
+    /// putting thread, so only lockstep runs, whose every message is waited for anyway,
+    /// use it.
+    #[value(name = "lowlatency")]
+    LowLatency,
+}
+
+impl Transport {
+    /// What the kit adds under `transport.unicast`, if anything.
+    pub fn unicast(self) -> Option<serde_json::Value> {
+        match self {
+            Transport::Stock => None,
+            Transport::LowLatency => Some(serde_json::json!({
+                "lowlatency": true,
+                "qos": { "enabled": false },
+            })),
+        }
+    }
+}

@@ -2,6 +2,7 @@
 //! the lookahead against whole `teleop sim` processes.
 
 use super::*;
+use teleop_shell::transport::Transport;
 
 /// Pings of the round trip measured before each per-tick run.
 const PAIRED_PINGS: usize = 1000;
@@ -30,16 +31,28 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
         sim_med * 1e3
     );
     let out = tmp.join("up");
-    // Median whole-run walls: with the lookahead, then per tick.
+    // Median whole-run walls: with the lookahead, then per tick (stock transport).
     let mut per_run: Vec<f64> = Vec::new();
-    for (label, limit) in [
-        ("lookahead", None),
-        ("per-tick exchange (--lookahead-ticks 0)", Some(0)),
+    for (label, limit, transport) in [
+        ("lookahead", None, Transport::Stock),
+        (
+            "per-tick exchange (--lookahead-ticks 0)",
+            Some(0),
+            Transport::Stock,
+        ),
+        (
+            "per-tick exchange, low-latency transport (--lookahead-ticks 0 --transport lowlatency)",
+            Some(0),
+            Transport::LowLatency,
+        ),
     ] {
         let up = |out: &Path| -> Result<Command> {
             let mut c = teleop_cmd(&["up", "--clock", "sim"], scn, out)?;
             if let Some(n) = limit {
                 c.args(["--lookahead-ticks", &n.to_string()]);
+            }
+            if transport == Transport::LowLatency {
+                c.args(["--transport", "lowlatency"]);
             }
             Ok(c)
         };
@@ -49,13 +62,13 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
         let mut identical = true;
         let mut ahead = Vec::new();
         let mut times: Vec<[teleop_shell::report::LockstepTime; 3]> = Vec::new();
-        // Per tick: Zenoh's round trip measured just before each run, so a machine whose
-        // speed drifts over the invocation (here by up to 2× within minutes) is compared
-        // with itself.
+        // Per tick: Zenoh's round trip measured just before each run, both ends with the
+        // run's transport, so a machine whose speed drifts over the invocation (here by up
+        // to 2× within minutes) is compared with itself.
         let mut paired: Vec<(f64, f64)> = Vec::new();
         for _ in 0..runs {
             let rtt_before = match limit {
-                Some(0) => Some(super::rtt::round_trips(PAIRED_PINGS)?),
+                Some(0) => Some(super::rtt::round_trips(PAIRED_PINGS, transport)?),
                 _ => None,
             };
             let wall = time_process(up(&out)?)?;
@@ -107,7 +120,11 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
                     .join(", ")
             };
             println!(
-                "    per tick against Zenoh's round trip measured just before each run ({PAIRED_PINGS} pings, median): best {rb:.2}×, median {rm:.2}× (µs per tick {}; round trips {})",
+                "    per tick against Zenoh's round trip measured just before each run ({PAIRED_PINGS} pings, median; {} transport at both ends): best {rb:.2}×, median {rm:.2}× (µs per tick {}; round trips {})",
+                match transport {
+                    Transport::Stock => "stock",
+                    Transport::LowLatency => "low-latency",
+                },
                 list(|p| p.0),
                 list(|p| p.1)
             );
@@ -145,6 +162,7 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
             &run_id,
             &format!("tcp/127.0.0.1:{port}"),
             false,
+            Transport::Stock,
         )?;
         let out = tmp.join(format!("hand-{r}"));
         let t0 = Instant::now();
@@ -192,14 +210,14 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
     );
     // The floor of the per-tick exchange: one Zenoh round trip per tick (a side's sample
     // to the emulator, the emulator's answer back; both sides wait in parallel).
-    let rtt = super::rtt::round_trips(5000)?;
+    let rtt = super::rtt::round_trips(5000, Transport::Stock)?;
     let q = |p: f64| rtt[((rtt.len() - 1) as f64 * p).round() as usize];
     let ticks = loaded.steps() as f64;
-    if let [with, per_tick] = per_run[..] {
+    if let [with, per_tick, ..] = per_run[..] {
         let exchange_us = (per_tick - with) / ticks * 1e6;
         let whole_us = per_tick / ticks * 1e6;
         println!(
-            "  Zenoh's own loopback round trip (two processes, this run's kit and publisher settings, 5000 pings of {} bytes, pong answering in its callback): min {:.1} µs, median {:.1} µs, p99 {:.1} µs; the per-tick exchange costs {:.1} µs per tick beyond the lookahead run ({:.2}× the median round trip; {:.1} µs per tick for the whole per-tick run, {:.2}×)",
+            "  Zenoh's own loopback round trip (two processes, this run's kit and publisher settings, stock transport, 5000 pings of {} bytes, pong answering in its callback): min {:.1} µs, median {:.1} µs, p99 {:.1} µs; the per-tick exchange (stock) costs {:.1} µs per tick beyond the lookahead run ({:.2}× the median round trip; {:.1} µs per tick for the whole per-tick run, {:.2}×)",
             super::rtt::PAYLOAD,
             rtt[0],
             q(0.5),

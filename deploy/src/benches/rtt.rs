@@ -14,6 +14,7 @@ use teleop_common::who::{Participant, Role};
 use teleop_shell::security::{config_file, Identity};
 use teleop_shell::session::{self, Delivery};
 use teleop_shell::shutdown::Shutdown;
+use teleop_shell::transport::Transport;
 use zenoh::Wait;
 
 /// The payload of each ping: a two-joint lockstep `State` message's size.
@@ -65,8 +66,8 @@ pub fn pong(a: PongArgs) -> Result<()> {
     })
 }
 
-/// Round trips of `n` pings after a warm-up, in µs (sorted).
-pub(super) fn round_trips(n: usize) -> Result<Vec<f64>> {
+/// Round trips of `n` pings after a warm-up, in µs (sorted), both ends with `transport`.
+pub(super) fn round_trips(n: usize, transport: Transport) -> Result<Vec<f64>> {
     let warm = 200usize;
     let exe = std::env::current_exe().context("locating the teleop executable")?;
     let tmp = super::scratch_dir("rtt");
@@ -77,6 +78,7 @@ pub(super) fn round_trips(n: usize) -> Result<Vec<f64>> {
         &run_id,
         &format!("tcp/127.0.0.1:{port}"),
         false,
+        transport,
     )?;
     let mut child = Command::new(exe)
         .arg("zenoh-pong")

@@ -1,9 +1,11 @@
-//! `teleop bench --what sweep`: the 120-point sweep in-process and `--distributed`.
+//! `teleop bench --what sweep`: the 120-point sweep in-process and `--distributed`, with
+//! the stock and the low-latency transport.
 
 use super::*;
 
 /// `teleop bench --what sweep`: the 120-point sweep of docs/studies.md ("Sweeps") (6 controllers × 5 delays × 4
-/// loss rates of paper-free) in-process and `--distributed`, in one invocation.
+/// loss rates of paper-free) in-process, `--distributed` and `--distributed --transport
+/// lowlatency`, in one invocation.
 pub(super) fn bench_sweep() -> Result<()> {
     let exe = std::env::current_exe().context("locating the teleop executable")?;
     let ws = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
@@ -18,27 +20,31 @@ pub(super) fn bench_sweep() -> Result<()> {
     ];
     println!("teleop sweep, the 120 points of docs/studies.md (paper-free 10 s each):");
     let mut walls = Vec::new();
-    for (label, extra) in [
-        ("in-process", None),
-        ("--distributed", Some("--distributed")),
-    ] {
+    let variants: [(&str, &str, &[&str]); 3] = [
+        ("in-process", "in-process", &[]),
+        ("--distributed", "distributed", &["--distributed"]),
+        (
+            "--distributed --transport lowlatency",
+            "distributed-lowlatency",
+            &["--distributed", "--transport", "lowlatency"],
+        ),
+    ];
+    for (label, dir, extra) in variants {
         let mut c = Command::new(&exe);
         c.arg("sweep")
             .arg("--scenario")
             .arg(ws.join("deploy/scenarios/paper-free.toml"))
             .args(grid)
             .arg("--out")
-            .arg(tmp.join(label.trim_start_matches('-')))
+            .arg(tmp.join(dir))
+            .args(extra)
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null());
-        if let Some(e) = extra {
-            c.arg(e);
-        }
         let w = time_process(c)?;
         walls.push(w);
         println!(
-            "  {label:<14} wall {w:.2} s{}",
-            if walls.len() == 2 {
+            "  {label:<36} wall {w:.2} s{}",
+            if walls.len() > 1 {
                 format!(" ({:.1}× in-process)", w / walls[0])
             } else {
                 String::new()
@@ -65,11 +71,14 @@ pub(super) fn bench_sweep() -> Result<()> {
             })
             .collect()
     };
-    let same = strip(read("in-process")?) == strip(read("distributed")?);
-    println!(
-        "  results.csv equal but run times and point directories: {}",
-        if same { "yes" } else { "NO" }
-    );
+    let base = strip(read("in-process")?);
+    for (label, dir, _) in &variants[1..] {
+        let same = strip(read(dir)?) == base;
+        println!(
+            "  results.csv of {label} equal to in-process's but run times and point directories: {}",
+            if same { "yes" } else { "NO" }
+        );
+    }
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }

@@ -68,6 +68,7 @@ impl KitArgs {
             } else {
                 Topology::Peer
             },
+            transport: teleop_shell::transport::Transport::Stock,
         })
     }
 }

@@ -23,6 +23,7 @@ use teleop_shell::security::{
     config_file, private_dir, write_kit, Auth, CertFiles, Credentials, Identity, Kit, Topology,
 };
 use teleop_shell::shutdown::Shutdown;
+pub use teleop_shell::transport::Transport;
 mod external;
 mod print;
 mod programs;
@@ -93,6 +94,12 @@ pub struct UpArgs {
     /// and waits for it up to --start-timeout-s.
     #[arg(long, value_name = "master|slave", value_parser = ["master", "slave"])]
     pub external: Option<String>,
+    /// Zenoh transport of the run's kit, every process's and client's configuration:
+    /// `stock` (Zenoh's default, which stock clients speak) or `lowlatency` (lockstep only:
+    /// each put is written from the putting thread; a foreign client must load the kit's
+    /// configuration as it is). docs/distributed.md, "Transport".
+    #[arg(long, value_enum, default_value_t = Transport::Stock)]
+    pub transport: Transport,
 }
 
 impl Default for UpArgs {
@@ -114,6 +121,7 @@ impl Default for UpArgs {
             view_port: 8765,
             record: None,
             external: None,
+            transport: Transport::Stock,
         }
     }
 }
@@ -193,6 +201,18 @@ fn terminate(procs: &mut [Proc]) {
 pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     let t_launch = Instant::now();
     let phase = |what: &str| tracing::debug!(ms = t_launch.elapsed().as_secs_f64() * 1e3, "{what}");
+    if a.transport == Transport::LowLatency && a.clock != ClockArg::Sim {
+        bail!(
+            "--transport lowlatency is for lockstep runs (--clock sim): its writes block the \
+             putting thread, which a realtime control loop must never wait on"
+        );
+    }
+    if a.transport == Transport::LowLatency && a.insecure {
+        bail!(
+            "--transport lowlatency is written into the run's kit, which --insecure runs do \
+             without: drop one of the two"
+        );
+    }
     let scn = a.scn.load()?;
     let dir = find_programs()?;
     let shutdown = Shutdown::on_signals_in_thread().context("installing signal handlers")?;
@@ -220,7 +240,13 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     let kit_dir = if a.insecure {
         None
     } else {
-        Some(write_run_kit(&zenoh_dir, &run_id, &endpoint, a.tls)?)
+        Some(write_run_kit(
+            &zenoh_dir,
+            &run_id,
+            &endpoint,
+            a.tls,
+            a.transport,
+        )?)
     };
     // The processes write into a staging directory; its files replace the previous
     // run's only once the run is combined (`rundir`).

@@ -59,7 +59,13 @@ pub(crate) fn find_programs() -> Result<PathBuf> {
 /// Writes a run's security kit into `dir` (peer topology, the ACL for `run_id`): TLS
 /// certificates and configurations, or fresh user/password credentials. Returns `dir`
 /// made absolute.
-pub fn write_run_kit(dir: &Path, run_id: &str, endpoint: &str, tls: bool) -> Result<PathBuf> {
+pub fn write_run_kit(
+    dir: &Path,
+    run_id: &str,
+    endpoint: &str,
+    tls: bool,
+    transport: Transport,
+) -> Result<PathBuf> {
     let auth = if tls {
         private_dir(dir)?;
         let dir = std::fs::canonicalize(dir)?;
@@ -73,6 +79,7 @@ pub fn write_run_kit(dir: &Path, run_id: &str, endpoint: &str, tls: bool) -> Res
         endpoint: endpoint.to_string(),
         auth,
         topology: Topology::Peer,
+        transport,
     };
     write_kit(dir, &kit)
         .with_context(|| format!("writing the run's credentials into {}", dir.display()))

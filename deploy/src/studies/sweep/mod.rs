@@ -56,6 +56,11 @@ pub struct SweepArgs {
     /// (`teleop up --clock sim --out OUT/points/N`) instead of in-process.
     #[arg(long)]
     pub distributed: bool,
+    /// `--distributed`: the Zenoh transport of every point's run (`teleop up
+    /// --transport`); `lowlatency` makes the one-round-trip-per-tick points faster. The
+    /// results are the same either way.
+    #[arg(long, value_enum, default_value_t = teleop_shell::transport::Transport::Stock, requires = "distributed")]
+    pub transport: teleop_shell::transport::Transport,
     /// Keep every point's run directory (logs, summary) under OUT/points/ (in-process
     /// runs otherwise keep only their metrics: 80 points of logs are half a gigabyte).
     #[arg(long)]
@@ -315,7 +320,9 @@ pub fn run(a: SweepArgs) -> Result<()> {
             let dir = a.out.join("points").join(format!("{:04}", p.index));
             let t0 = Instant::now();
             let summary = match &exe {
-                Some(exe) => run_distributed(exe, a.scn.scenario.as_deref(), &p.sets, &dir),
+                Some(exe) => {
+                    run_distributed(exe, a.scn.scenario.as_deref(), &p.sets, &dir, a.transport)
+                }
                 None => run_in_process(scn, a.keep_logs.then_some(dir.as_path())),
             };
             summary
@@ -520,6 +527,8 @@ fn merge(m: &MergeArgs) -> Result<()> {
         jobs: Some(first.jobs),
         out: m.out.clone(),
         distributed: first.distributed,
+        // Only the merge's outputs are written; no point runs again.
+        transport: Default::default(),
         keep_logs: first.dirs,
         metric,
         shard: None,

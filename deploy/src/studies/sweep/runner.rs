@@ -22,6 +22,7 @@ pub(super) fn run_distributed(
     scenario: Option<&Path>,
     sets: &[String],
     dir: &Path,
+    transport: teleop_shell::transport::Transport,
 ) -> Result<Summary> {
     let mut cmd = std::process::Command::new(exe);
     cmd.arg("up");
@@ -32,6 +33,9 @@ pub(super) fn run_distributed(
         cmd.arg("--set").arg(s);
     }
     cmd.arg("--out").arg(dir).arg("--clock").arg("sim");
+    if transport == teleop_shell::transport::Transport::LowLatency {
+        cmd.args(["--transport", "lowlatency"]);
+    }
     cmd.stdin(std::process::Stdio::null());
     let out = cmd
         .output()
