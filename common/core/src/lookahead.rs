@@ -23,7 +23,7 @@
 
 use crate::channel::Delivery;
 use crate::channel::Network;
-use crate::codec::{Steps, MAX_MESSAGE_BYTES};
+use crate::codec::{Steps, SEND_MESSAGE_BYTES};
 use crate::msg::{Layout, StateSample};
 use crate::scenario::Scenario;
 use crate::sim::SimError;
@@ -235,7 +235,7 @@ impl Lookahead {
 }
 
 /// Packs tick orders (consecutive ticks) into [`Steps`] messages of at most
-/// [`MAX_MESSAGE_BYTES`], numbered from `*next_order` on (which it advances), each saying
+/// [`SEND_MESSAGE_BYTES`], numbered from `*next_order` on (which it advances), each saying
 /// the receiver's samples taken so far (`received`). A tick with more deliveries than one
 /// message holds goes out as messages of 0 ticks carrying its first deliveries, then one
 /// that runs it.
@@ -273,7 +273,7 @@ pub fn pack(
         let nb = usize::from(o.bound_s.is_some());
         let fits = |m: &Steps, nd: usize| {
             Steps::bytes(layout, joints, m.bounds.len() + nb, m.deliveries.len() + nd)
-                <= MAX_MESSAGE_BYTES
+                <= SEND_MESSAGE_BYTES
         };
         if cur.as_ref().is_some_and(|m| !fits(m, o.deliveries.len())) {
             flush(&mut cur, &mut out);
@@ -289,9 +289,9 @@ pub fn pack(
             joints,
             m.bounds.len(),
             m.deliveries.len() + rest.len(),
-        ) > MAX_MESSAGE_BYTES
+        ) > SEND_MESSAGE_BYTES
         {
-            let room = (MAX_MESSAGE_BYTES
+            let room = (SEND_MESSAGE_BYTES
                 - Steps::bytes(layout, joints, m.bounds.len(), m.deliveries.len()))
                 / crate::codec::delivery_bytes(layout, joints);
             let (now, later) = rest.split_at(room.min(rest.len()));
@@ -513,7 +513,7 @@ mod tests {
         let mut back = Vec::new();
         for m in msgs {
             let b = crate::codec::encode_steps(&m).unwrap();
-            assert!(b.len() <= MAX_MESSAGE_BYTES);
+            assert!(b.len() <= SEND_MESSAGE_BYTES);
             let crate::codec::Message::Steps(m) = crate::codec::decode(&b).unwrap() else {
                 panic!("not a Steps")
             };

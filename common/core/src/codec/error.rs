@@ -39,7 +39,8 @@ pub enum CodecError {
         /// Received length.
         got: usize,
     },
-    /// Larger than [`MAX_MESSAGE_BYTES`].
+    /// Larger than [`MAX_MESSAGE_BYTES`] (decoding) or [`super::SEND_MESSAGE_BYTES`]
+    /// (encoding).
     #[error("message of {got} bytes exceeds the {limit}-byte limit")]
     TooLarge {
         /// Its size.

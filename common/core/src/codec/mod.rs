@@ -54,10 +54,16 @@ use wire::{count_at, de, joints_at, layout_at};
 /// do not depend on the joint count.
 pub const VERSION: u16 = 7;
 
-/// Largest message accepted or produced, bytes: bounds what a hostile length prefix can
-/// make the decoder allocate, and keeps every message inside one Zenoh batch (64 KiB), so
-/// none is fragmented.
+/// Largest message accepted, bytes: bounds what a hostile length prefix can make the
+/// decoder allocate.
 pub const MAX_MESSAGE_BYTES: usize = 60 * 1024;
+
+/// Largest message produced, bytes: inside one batch of any Zenoh TCP or TLS link, so none
+/// is fragmented. A link's batch is the largest multiple of half its TCP maximum segment
+/// that stays under 64 KiB, so never less than 32,747 bytes (49,152 measured on loopback);
+/// Zenoh's low-latency transport does not fragment, and its receiving end closes the link
+/// on a bigger batch. The rest of the batch holds Zenoh's own header and the key.
+pub const SEND_MESSAGE_BYTES: usize = 30 * 1024;
 
 /// Bytes of the common header.
 pub const HEADER_BYTES: usize = 20;
@@ -99,9 +105,9 @@ pub const fn delivery_bytes(layout: Layout, joints: usize) -> usize {
 }
 
 /// Most samples of `layout` and `joints` joints one [`Message::States`] can carry within
-/// [`MAX_MESSAGE_BYTES`].
+/// [`SEND_MESSAGE_BYTES`].
 pub const fn max_samples(layout: Layout, joints: usize) -> usize {
-    (MAX_MESSAGE_BYTES - STATES_BASE_BYTES) / sample_bytes(layout, joints)
+    (SEND_MESSAGE_BYTES - STATES_BASE_BYTES) / sample_bytes(layout, joints)
 }
 /// Bytes of a [`Message::RunInfo`].
 pub const RUN_INFO_BYTES: usize = HEADER_BYTES + 34;
@@ -114,12 +120,12 @@ pub const ROWS_BASE_BYTES: usize = HEADER_BYTES + 16;
 /// Most columns a [`Rows`] message's log may have (an arm of [`MAX_JOINTS`] joints with 10
 /// parameters per joint has 146).
 pub const MAX_COLUMNS: usize = 256;
-/// Most log rows of `columns` columns one [`Rows`] message holds (the paper's arm's 24:
-/// 319).
+/// Most log rows of `columns` columns one [`Rows`] message holds within
+/// [`SEND_MESSAGE_BYTES`] (the paper's arm's 24: 159).
 pub const fn max_rows(columns: usize) -> usize {
-    (MAX_MESSAGE_BYTES - ROWS_BASE_BYTES) / (8 * columns)
+    (SEND_MESSAGE_BYTES - ROWS_BASE_BYTES) / (8 * columns)
 }
-/// Most log rows of the paper's arm one [`Rows`] message holds (319).
+/// Most log rows of the paper's arm one [`Rows`] message holds (159).
 pub const MAX_ROWS: usize = max_rows(crate::log::COLUMNS.len());
 
 /// What a message is; the u16 at offset 2.

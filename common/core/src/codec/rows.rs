@@ -2,7 +2,7 @@
 
 use super::error::{finite, CodecError};
 use super::wire::{header, ser};
-use super::{max_rows, Header, Kind, MAX_COLUMNS, MAX_MESSAGE_BYTES, ROWS_BASE_BYTES};
+use super::{max_rows, Header, Kind, MAX_COLUMNS, ROWS_BASE_BYTES, SEND_MESSAGE_BYTES};
 use serde::{Deserialize, Serialize};
 
 /// Side → observers, on `teleop/<run>/log/<role>`: consecutive rows of the side's log,
@@ -55,7 +55,7 @@ pub fn encode_rows(m: &Rows) -> Result<Vec<u8>, CodecError> {
     if m.values.len() > max_rows(w) * w {
         return Err(CodecError::TooLarge {
             got: ROWS_BASE_BYTES + 8 * m.values.len(),
-            limit: MAX_MESSAGE_BYTES,
+            limit: SEND_MESSAGE_BYTES,
         });
     }
     if !m.values.len().is_multiple_of(w) {
@@ -130,6 +130,6 @@ mod tests {
             values: vec![0.0; max_rows(w) * w],
             ..m
         };
-        assert!(encode_rows(&most).expect("the largest fits").len() <= MAX_MESSAGE_BYTES);
+        assert!(encode_rows(&most).expect("the largest fits").len() <= SEND_MESSAGE_BYTES);
     }
 }

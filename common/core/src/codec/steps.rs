@@ -5,7 +5,7 @@ use super::error::CodecError;
 use super::wire::{de, header, ser, wire_sample, with_joints, Arr, PortWire, WireSample};
 use super::wire::{WireModel, WirePower, WireWave};
 use super::{
-    delivery_bytes, max_samples, sample_bytes, Header, Kind, MAX_MESSAGE_BYTES, STATES_BASE_BYTES,
+    delivery_bytes, max_samples, sample_bytes, Header, Kind, SEND_MESSAGE_BYTES, STATES_BASE_BYTES,
     STEPS_BASE_BYTES, TICK_BOUND_BYTES,
 };
 use crate::msg::{Layout, StateSample};
@@ -111,13 +111,13 @@ fn steps_wire<P: PortWire<A>, A: Arr>(m: &Steps) -> Result<Vec<u8>, CodecError> 
 }
 
 /// Encodes a batch of step orders ([`Steps::bytes`] bytes). Fails when that is more than
-/// [`MAX_MESSAGE_BYTES`], or when a delivery is not of the message's layout.
+/// [`SEND_MESSAGE_BYTES`], or when a delivery is not of the message's layout.
 pub fn encode_steps(m: &Steps) -> Result<Vec<u8>, CodecError> {
     let got = Steps::bytes(m.layout, m.joints, m.bounds.len(), m.deliveries.len());
-    if got > MAX_MESSAGE_BYTES {
+    if got > SEND_MESSAGE_BYTES {
         return Err(CodecError::TooLarge {
             got,
-            limit: MAX_MESSAGE_BYTES,
+            limit: SEND_MESSAGE_BYTES,
         });
     }
     with_joints!(m.joints, |A| match m.layout {
@@ -149,7 +149,7 @@ pub fn encode_states(m: &States) -> Result<Vec<u8>, CodecError> {
     if m.samples.len() > max_samples(m.layout, m.joints.max(1)) {
         return Err(CodecError::TooLarge {
             got: STATES_BASE_BYTES + m.samples.len() * sample_bytes(m.layout, m.joints),
-            limit: MAX_MESSAGE_BYTES,
+            limit: SEND_MESSAGE_BYTES,
         });
     }
     with_joints!(m.joints, |A| match m.layout {
@@ -231,8 +231,21 @@ mod tests {
                 Err(CodecError::TooLarge { .. })
             ));
             let b = encode_states(&many(most)).expect("the largest batch fits");
-            assert!(b.len() <= MAX_MESSAGE_BYTES);
+            assert!(b.len() <= SEND_MESSAGE_BYTES);
             assert_eq!(decode(&b), Ok(Message::States(many(most))));
+            // A foreign sender's bigger batch, up to what a decoder accepts, still decodes.
+            let accepted =
+                (crate::codec::MAX_MESSAGE_BYTES - STATES_BASE_BYTES) / sample_bytes(layout, 2);
+            assert!(accepted > most);
+            let big = match layout {
+                Layout::State => states_wire::<(), [f64; 2]>(&many(accepted)),
+                Layout::Wave => states_wire::<WireWave<[f64; 2]>, [f64; 2]>(&many(accepted)),
+                Layout::Power => states_wire::<WirePower<[f64; 2]>, [f64; 2]>(&many(accepted)),
+                Layout::Model => states_wire::<WireModel, [f64; 2]>(&many(accepted)),
+            }
+            .expect("encodes");
+            assert!(big.len() > SEND_MESSAGE_BYTES && big.len() <= crate::codec::MAX_MESSAGE_BYTES);
+            assert_eq!(decode(&big), Ok(Message::States(many(accepted))));
             let steps = |n: usize| Steps {
                 k: 0,
                 t_s: 0.0,
@@ -244,7 +257,7 @@ mod tests {
                 bounds: vec![],
                 deliveries: vec![(0, d); n],
             };
-            let fits = (MAX_MESSAGE_BYTES - STEPS_BASE_BYTES) / delivery_bytes(layout, 2);
+            let fits = (SEND_MESSAGE_BYTES - STEPS_BASE_BYTES) / delivery_bytes(layout, 2);
             assert!(encode_steps(&steps(fits)).is_ok());
             assert!(matches!(
                 encode_steps(&steps(fits + 1)),

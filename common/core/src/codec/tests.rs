@@ -452,7 +452,7 @@ proptest! {
     #[test]
     fn every_message_round_trips(m in arb_message()) {
         let b = encode(&m).expect("encodes");
-        prop_assert!(b.len() <= MAX_MESSAGE_BYTES);
+        prop_assert!(b.len() <= SEND_MESSAGE_BYTES);
         let back = decode(&b).expect("decodes");
         // Bitwise comparison of floats, so -0.0 and 0.0 are told apart.
         prop_assert_eq!(format!("{back:?}"), format!("{m:?}"));

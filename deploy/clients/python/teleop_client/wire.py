@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 
 VERSION = 7
 HEADER_BYTES = 20
-MAX_MESSAGE_BYTES = 60 * 1024
+MAX_MESSAGE_BYTES = 60 * 1024  # the largest message a decoder accepts
+SEND_MESSAGE_BYTES = 30 * 1024  # the largest one sent: inside one batch of any Zenoh link
 MAX_JOINTS = 8
 
 KIND_STATE = 1
@@ -95,8 +96,8 @@ def delivery_bytes(layout: int, joints: int) -> int:
 
 
 def max_samples(layout: int, joints: int) -> int:
-    """Most samples one ``States`` message holds."""
-    return (MAX_MESSAGE_BYTES - STATES_BASE_BYTES) // sample_bytes(layout, joints)
+    """Most samples one ``States`` message sent holds."""
+    return (SEND_MESSAGE_BYTES - STATES_BASE_BYTES) // sample_bytes(layout, joints)
 
 
 @dataclass(frozen=True)
@@ -240,7 +241,7 @@ def encode_steps(m: Steps) -> bytes:
         vals = list(s.q) + list(s.dq) + [v for a in s.port for v in a]
         parts.append(struct.pack(f"<QQd{len(vals)}d", k, s.seq, s.t_s, *vals))
     out = b"".join(parts)
-    if len(out) > MAX_MESSAGE_BYTES:
+    if len(out) > SEND_MESSAGE_BYTES:
         raise CodecError("Steps message over the size limit")
     return out
 
