@@ -26,6 +26,14 @@ pub enum Transport {
 }
 
 impl Transport {
+    /// The option's value naming it (`--transport NAME`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Transport::Stock => "stock",
+            Transport::LowLatency => "lowlatency",
+        }
+    }
+
     /// What the kit adds under `transport.unicast`, if anything.
     pub fn unicast(self) -> Option<serde_json::Value> {
         match self {
@@ -34,6 +42,20 @@ impl Transport {
                 "lowlatency": true,
                 "qos": { "enabled": false },
             })),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Transport;
+    use clap::ValueEnum;
+
+    #[test]
+    fn each_name_is_the_options_value() {
+        for t in Transport::value_variants() {
+            let v = t.to_possible_value().expect("a value");
+            assert_eq!(v.get_name(), t.name());
         }
     }
 }

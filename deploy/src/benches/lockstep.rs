@@ -51,9 +51,7 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
             if let Some(n) = limit {
                 c.args(["--lookahead-ticks", &n.to_string()]);
             }
-            if transport == Transport::LowLatency {
-                c.args(["--transport", "lowlatency"]);
-            }
+            c.args(["--transport", transport.name()]);
             Ok(c)
         };
         // The whole `teleop up` process: start-up, the run, and the summary it writes.
@@ -121,10 +119,7 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
             };
             println!(
                 "    per tick against Zenoh's round trip measured just before each run ({PAIRED_PINGS} pings, median; {} transport at both ends): best {rb:.2}×, median {rm:.2}× (µs per tick {}; round trips {})",
-                match transport {
-                    Transport::Stock => "stock",
-                    Transport::LowLatency => "low-latency",
-                },
+                transport.name(),
                 list(|p| p.0),
                 list(|p| p.1)
             );

@@ -23,7 +23,7 @@ use teleop_shell::security::{
     config_file, private_dir, write_kit, Auth, CertFiles, Credentials, Identity, Kit, Topology,
 };
 use teleop_shell::shutdown::Shutdown;
-pub use teleop_shell::transport::Transport;
+use teleop_shell::transport::Transport;
 mod external;
 mod print;
 mod programs;

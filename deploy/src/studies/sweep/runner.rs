@@ -33,9 +33,7 @@ pub(super) fn run_distributed(
         cmd.arg("--set").arg(s);
     }
     cmd.arg("--out").arg(dir).arg("--clock").arg("sim");
-    if transport == teleop_shell::transport::Transport::LowLatency {
-        cmd.args(["--transport", "lowlatency"]);
-    }
+    cmd.args(["--transport", transport.name()]);
     cmd.stdin(std::process::Stdio::null());
     let out = cmd
         .output()
