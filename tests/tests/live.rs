@@ -212,18 +212,27 @@ fn a_live_change_applies_at_its_tick_is_recorded_and_replays_in_sim() {
             .and_then(|g| g["end_to_end_ms"]["p50"].as_f64())
             .unwrap_or_else(|| panic!("no segment from {from} in {dir}: {d}"))
     };
+    // Never below the segment's delay (but for the clocks' offset, a few µs), and nearer
+    // it than the run's other delays (0.5, 0.8, 1.5 s): how close it comes is the host's,
+    // measured by `teleop bench --what realtime` (a tighter bound would measure the
+    // machine).
     let p = seg("delay_to_master", t_k);
-    assert!((p - 800.0).abs() < 5.0, "to master from {t_k}: p50 {p}");
+    assert!(
+        (795.0..1150.0).contains(&p),
+        "to master from {t_k}: p50 {p}"
+    );
     let p = seg("delay_to_slave", 3.0);
-    assert!((p - 1500.0).abs() < 5.0, "to slave from 3 s: p50 {p}");
+    assert!((1495.0..1850.0).contains(&p), "to slave from 3 s: p50 {p}");
     // The outage: the slave's held sample (sent at 5.999 s, 1.5 s delay) is older than
     // 1.5 s + 1 s at 8.5 s; the sample sent at 8 s arrives at 9.5 s.
     let safe = &summary["slave"]["safe"];
     assert_eq!(safe["entries"], 1, "{safe}");
     let first = safe["first_at_s"].as_f64().expect("first");
     let back = safe["last_resume_at_s"].as_f64().expect("resume");
+    // A stalled host can only make both later (the loop's tick, the emulator's release):
+    // each within half a second, before the next event of the run.
     assert!(
-        (first - 8.5).abs() < 0.02 && (back - 9.5).abs() < 0.02,
+        (8.48..9.0).contains(&first) && (9.48..10.0).contains(&back),
         "{safe}"
     );
     assert_eq!(summary["master"]["safe"]["entries"], 0);

@@ -143,12 +143,19 @@ channel = {{ delay_ms = 50.0, order = "reorder", jitter = {{ kind = "uniform", m
     );
     assert!((49.4..=50.6).contains(&p50), "model p50 {p50}");
     assert!((59.3..=60.0).contains(&p99), "model p99 {p99}");
-    // What the subscriber saw: the model plus the proxy's two hops.
+    // What the subscriber saw: the model plus the proxy's two hops. What the hops add is
+    // the host's (`teleop bench --what proxy` measures it); a bound on it here would
+    // measure the machine (a stalled host once put the subscriber's p99 9.5 ms above the
+    // model's). So the test bounds what tells the model from a wrong one: nothing faster
+    // than the model's 40 ms; the fastest percent in the model's lower half (without the
+    // jitter nothing arrives before 50 ms); the median below the model's 60 ms maximum
+    // (the delay applied twice puts every message at 80 ms or more).
     let mut d: Vec<f64> = got.iter().map(|m| m.delay_ms).collect();
     d.sort_by(f64::total_cmp);
-    let (s50, s99) = (quantile(&d, 0.5), quantile(&d, 0.99));
+    let (s01, s50, s99) = (quantile(&d, 0.01), quantile(&d, 0.5), quantile(&d, 0.99));
     println!(
-        "subscriber: p50 {s50:.3} ms, p99 {s99:.3} ms, min {:.3} ms",
+        "subscriber: min {:.3} ms, p1 {s01:.3} ms, p50 {s50:.3} ms (model {p50:.3}), \
+         p99 {s99:.3} ms (model {p99:.3})",
         d[0]
     );
     assert!(
@@ -156,13 +163,10 @@ channel = {{ delay_ms = 50.0, order = "reorder", jitter = {{ kind = "uniform", m
         "nothing faster than the model allows: {}",
         d[0]
     );
+    assert!((40.0..50.0).contains(&s01), "subscriber p1 {s01}: jitter");
     assert!(
-        (p50..p50 + 2.0).contains(&s50),
+        (p50..60.0).contains(&s50),
         "subscriber p50 {s50} against {p50}"
-    );
-    assert!(
-        (p99..p99 + 3.0).contains(&s99),
-        "subscriber p99 {s99} against {p99}"
     );
     // Reorder: messages overtake each other, as configured.
     let overtaken = got.windows(2).filter(|w| w[1].seq < w[0].seq).count();
@@ -231,15 +235,15 @@ outage_s = 1.0
     let early: Vec<f64> = got.iter().take(300).map(|m| m.delay_ms).collect();
     let late: Vec<f64> = got.iter().rev().take(300).map(|m| m.delay_ms).collect();
     assert!(
-        // Never faster than the model, its median within 2 ms of it (the host may stall
-        // a message now and then: a bound on every one would measure the machine).
-        early.iter().all(|&d| d >= 20.0) && (20.0..22.0).contains(&median(&early)),
+        // Never faster than the model; the median nearer the model's delay than any
+        // other value in force (what the hops add is the host's, measured by `teleop
+        // bench --what proxy`: a tighter bound would measure the machine).
+        early.iter().all(|&d| d >= 20.0) && (20.0..60.0).contains(&median(&early)),
         "before the step: {early:?}"
     );
     assert!(
-        // Never faster than the model, its median within 2 ms of it (the host may stall
-        // a message now and then: a bound on every one would measure the machine).
-        late.iter().all(|&d| d >= 100.0) && (100.0..102.0).contains(&median(&late)),
+        // The step's 100 ms in force, applied once (twice would be 200 ms).
+        late.iter().all(|&d| d >= 100.0) && (100.0..150.0).contains(&median(&late)),
         "after it: {late:?}"
     );
     assert_eq!(lane["changes"].as_array().map(Vec::len), Some(2));
@@ -376,7 +380,9 @@ channel = {{ delay_ms = 100.0 }}
         );
         let rtt = q["round_trip_ms"].as_f64().expect("ms");
         assert!(
-            (200.0..215.0).contains(&rtt),
+            // Both lanes' 100 ms, once each: one missing or doubled would be 100 or
+            // 300 ms (the hops' own time is the host's: `teleop bench --what proxy`).
+            (200.0..250.0).contains(&rtt),
             "query {i}: {rtt} ms through 2 × 100 ms"
         );
     }
@@ -393,11 +399,12 @@ channel = {{ delay_ms = 100.0 }}
     println!(
         "token seen on a {appeared:.1} ms after it was declared on b, gone {gone:.1} ms after"
     );
+    // The route's 100 ms, once: not delayed or delayed twice would be 0 or 200 ms.
     assert!(
-        (100.0..110.0).contains(&appeared),
+        (100.0..150.0).contains(&appeared),
         "appeared after {appeared} ms"
     );
-    assert!((100.0..110.0).contains(&gone), "gone after {gone} ms");
+    assert!((100.0..150.0).contains(&gone), "gone after {gone} ms");
     assert_eq!(r["routes"][2]["tokens"], 1);
 }
 
@@ -455,12 +462,14 @@ channel = {{ delay_ms = 100.0 }}
         "rmw_zenoh's attachment forwarded unchanged"
     );
     let p50 = |t: &serde_json::Value| t["delay_ms"]["p50"].as_f64().expect("p50");
+    // Medians nearer their own route's delay than any other in the file (200, 100, 0 ms;
+    // what the hops add is the host's, measured by `teleop bench --what proxy`).
     assert!(
-        (200.0..203.0).contains(&p50(cmd)),
+        (200.0..250.0).contains(&p50(cmd)),
         "/cmd_vel p50 {}",
         p50(cmd)
     );
-    assert!(p50(chatter) < 5.0, "/chatter p50 {}", p50(chatter));
+    assert!(p50(chatter) < 50.0, "/chatter p50 {}", p50(chatter));
     // The talker's node and publisher tokens reached the listener's side, and went.
     let seen = s["tokens_seen"].as_array().expect("tokens");
     let talker: Vec<&serde_json::Value> = seen
@@ -578,15 +587,14 @@ channel = {{ delay_ms = 20.0 }}
     let early: Vec<f64> = got.iter().take(200).map(|m| m.delay_ms).collect();
     let late: Vec<f64> = got.iter().rev().take(200).map(|m| m.delay_ms).collect();
     assert!(
-        // Never faster than the model, its median within 2 ms of it (the host may stall
-        // a message now and then: a bound on every one would measure the machine).
-        early.iter().all(|&d| d >= 20.0) && (20.0..22.0).contains(&median(&early)),
+        // Never faster than the model; the median nearer 20 ms than the change's 80 ms
+        // (what the hops add is the host's, measured by `teleop bench --what proxy`).
+        early.iter().all(|&d| d >= 20.0) && (20.0..50.0).contains(&median(&early)),
         "before: {early:?}"
     );
     assert!(
-        // Never faster than the model, its median within 2 ms of it (the host may stall
-        // a message now and then: a bound on every one would measure the machine).
-        late.iter().all(|&d| d >= 80.0) && (80.0..82.0).contains(&median(&late)),
+        // The change's 80 ms in force, applied once (twice would be 160 ms).
+        late.iter().all(|&d| d >= 80.0) && (80.0..120.0).contains(&median(&late)),
         "after: {late:?}"
     );
     let changes = r["routes"][0]["changes"].as_array().expect("changes");

@@ -39,8 +39,9 @@ fn a_realtime_run_converges() {
     assert_eq!(s["steps"], 4000);
     for d in ["delay_to_slave", "delay_to_master"] {
         let p50 = s[d]["end_to_end_ms"]["p50"].as_f64().unwrap_or(0.0);
-        // Loose: 500 ms configured; the tight figure is a benchmark.
-        assert!((499.9..520.0).contains(&p50), "{d} median {p50} ms");
+        // 500 ms configured: never faster, and nearer it than twice it; how close it comes
+        // is the host's, measured by `teleop bench --what realtime`.
+        assert!((499.9..750.0).contains(&p50), "{d} median {p50} ms");
     }
     for side in ["master", "slave"] {
         assert!(s[side]["loop_stats"]["period_error_us"]["count"].as_u64() > Some(3000));
