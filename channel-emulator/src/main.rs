@@ -28,6 +28,7 @@ async fn run(args: EmulatorArgs) -> anyhow::Result<()> {
     let session = teleop_shell::session::open(
         &args.common.zenoh,
         Participant::Emulator,
+        cfg.run.clock,
         cfg.run.start_timeout,
         &shutdown,
     )

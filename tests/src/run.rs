@@ -67,6 +67,13 @@ impl RunArgs {
         self
     }
 
+    /// The same run over Zenoh's low-latency transport: a fresh kit from `teleop creds
+    /// --transport lowlatency`.
+    pub fn low_latency(mut self) -> Self {
+        self.kit = Some(self.write_kit(&["--transport", "lowlatency"]));
+        self
+    }
+
     /// The same run with every process a client of the router at `endpoint`
     /// (`teleop creds --router`; the router's configuration is `kit/router.json5`).
     pub fn through_router(mut self, endpoint: String) -> Self {

@@ -269,6 +269,49 @@ fn the_low_latency_transport_gives_the_same_bytes_and_is_refused_where_it_cannot
     }
 }
 
+/// A kit made by hand (`teleop creds --transport lowlatency`) for processes started by hand:
+/// a lockstep run over it gives `teleop sim`'s bytes; each process on the realtime clock
+/// refuses it before it opens a session.
+#[test]
+fn a_hand_made_low_latency_kit_serves_lockstep_and_each_process_refuses_it_in_realtime() {
+    let dir = out_dir("lockstep-ll-creds");
+    let run = RunArgs::new("paper-free", &["duration_s=1"], "sim", &dir.join("up")).low_latency();
+    let kit = run.kit.clone().expect("a kit");
+    let text = std::fs::read_to_string(kit.join("master.json5")).expect("master.json5");
+    assert_eq!(
+        json5_value(&text)["transport"]["unicast"]["lowlatency"],
+        true,
+        "{text}"
+    );
+    let mut emulator = run.emulator("emulator");
+    let mut master = run.side("master", &[]);
+    let mut slave = run.side("slave", &[]);
+    for p in [&mut emulator, &mut master, &mut slave] {
+        p.expect_success(LIMIT);
+    }
+    assert_same_bytes(&sim_of(&dir, &["duration_s=1"]), &run.out);
+    let mut realtime = run.clone();
+    realtime.clock = "realtime";
+    realtime.out = dir.join("realtime");
+    std::fs::create_dir_all(&realtime.out).expect("the realtime run's directory");
+    for (who, mut p) in [
+        ("emulator", realtime.emulator("emulator-rt")),
+        ("master", realtime.side("master", &[])),
+        ("slave", realtime.side("slave", &[])),
+    ] {
+        let st = p.wait(LIMIT);
+        let err = p.stderr_text();
+        assert!(
+            !st.success(),
+            "the {who} ran realtime over the low-latency transport"
+        );
+        assert!(
+            err.contains("low-latency transport") && err.contains("realtime loop"),
+            "{who}: {err}"
+        );
+    }
+}
+
 /// A kit's configuration file (a comment line, then JSON).
 fn json5_value(text: &str) -> serde_json::Value {
     let body: String = text

@@ -44,6 +44,7 @@ where
     let session = crate::session::open(
         &args.common.zenoh,
         Participant::from(role),
+        cfg.run.clock,
         cfg.run.start_timeout,
         &shutdown,
     )

@@ -117,15 +117,42 @@ fn insecure_defaults(who: Participant) -> Result<zenoh::Config, ShellError> {
     Ok(c)
 }
 
-/// Opens the session of `who`, within `limit` and unless `shutdown` is asked for first
-/// (see [`open_config`]).
+/// Refuses Zenoh's low-latency transport (`transport.unicast.lowlatency: true`) for a
+/// process on the realtime clock: its writes block the putting thread, and a 1 kHz control
+/// loop must never wait on the network (docs/distributed.md, "Transport"). `teleop up`
+/// refuses the combination before it starts anything; this catches a kit made by hand
+/// (`teleop creds --transport lowlatency`) used for a realtime run.
+pub fn refuse_blocking_transport(
+    c: &zenoh::Config,
+    clock: teleop_common::codec::ClockKind,
+    who: Participant,
+) -> Result<(), ShellError> {
+    let low_latency = c
+        .get_json("transport/unicast/lowlatency")
+        .is_ok_and(|v| v.trim() == "true");
+    if low_latency && clock == teleop_common::codec::ClockKind::Realtime {
+        return Err(ShellError::Arg {
+            name: "--zenoh-config",
+            message: format!(
+                "the Zenoh configuration asks for the low-latency transport (transport.unicast.lowlatency: true), which is for lockstep runs (--clock sim): its writes block the putting thread, which the {}'s realtime loop must never wait on. Use a stock kit (`teleop creds` without --transport) for a realtime run",
+                who.as_str()
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Opens the session of `who`, a process on `clock`, within `limit` and unless `shutdown`
+/// is asked for first (see [`open_config`]).
 pub async fn open(
     z: &ZenohArgs,
     who: Participant,
+    clock: teleop_common::codec::ClockKind,
     limit: std::time::Duration,
     shutdown: &crate::shutdown::Shutdown,
 ) -> Result<Session, ShellError> {
     let c = zenoh_config(z, who)?;
+    refuse_blocking_transport(&c, clock, who)?;
     // A client whose router refuses the connection fails at once (Zenoh's
     // `connect.exit_on_failure`): it tries again until the start timeout, so the processes
     // and the router can start in any order. A peer keeps trying by itself.

@@ -19,6 +19,7 @@ use teleop_shell::security::{
     private_dir, write_kit, write_private, Auth, CertFiles, Credentials, Identity, Kit, Topology,
     IDENTITIES,
 };
+use teleop_shell::transport::Transport;
 
 /// Options both commands share.
 #[derive(clap::Args, Debug, Clone)]
@@ -38,6 +39,11 @@ pub struct KitArgs {
     /// Every process is a client of a zenohd router: also write router.json5.
     #[arg(long)]
     pub router: bool,
+    /// The Zenoh transport every configuration speaks: `stock` (Zenoh's default, which
+    /// stock clients speak) or `lowlatency` (lockstep runs only: a process on the realtime
+    /// clock refuses it; see docs/distributed.md, "Transport").
+    #[arg(long, value_enum, default_value_t = Transport::Stock)]
+    pub transport: Transport,
 }
 
 /// `teleop certs` options.
@@ -68,7 +74,7 @@ impl KitArgs {
             } else {
                 Topology::Peer
             },
-            transport: teleop_shell::transport::Transport::Stock,
+            transport: self.transport,
         })
     }
 }
@@ -108,6 +114,11 @@ fn print_kit(dir: &Path, kit: &Kit) {
     }
     if kit.topology == Topology::Router {
         println!("  {}/router.json5 (zenohd -c)", dir.display());
+    }
+    if kit.transport == Transport::LowLatency {
+        println!(
+            "the configurations speak Zenoh's low-latency transport: lockstep runs (--clock sim) only, and every client must load one of these files"
+        );
     }
     println!("start each process with --zenoh-config <its file>; hand observers observer.json5");
 }
