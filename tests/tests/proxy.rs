@@ -406,6 +406,8 @@ channel = {{ delay_ms = 100.0 }}
     );
     assert!((100.0..150.0).contains(&gone), "gone after {gone} ms");
     assert_eq!(r["routes"][2]["tokens"], 1);
+    // The token came and went: the proxy follows none of its own any more.
+    assert_eq!(r["own_tokens_tracked"], serde_json::json!([0, 0]), "{r}");
 }
 
 #[test]
@@ -506,6 +508,7 @@ channel = {{ delay_ms = 100.0 }}
         .map(|l| l["tokens"].as_u64().expect("tokens"))
         .sum();
     assert_eq!(graph, 6);
+    assert_eq!(r["own_tokens_tracked"], serde_json::json!([0, 0]), "{r}");
 }
 
 #[test]

@@ -88,9 +88,35 @@ pub(super) struct Lane {
     lateness: Hist,
 }
 
-/// The keys of the tokens the proxy itself declared, per side: its own liveliness
-/// subscriber on that side ignores them (no echo).
-pub(super) type Declared = Arc<Mutex<[HashSet<String>; 2]>>;
+/// The keys of the tokens the proxy itself declared, per side, each with the number of
+/// echoes still to come (one when it declares a token, one when it drops it): its own
+/// liveliness subscriber on that side ignores them (no echo) and forgets a key once its
+/// last echo came, so the map holds only the tokens alive or going, however many come
+/// and go in a long run ([`own_echo`]).
+pub(super) type Declared = Arc<Mutex<[HashMap<String, u32>; 2]>>;
+
+/// Whether a liveliness sample of `key` on side `side` is the echo of a token the proxy
+/// declared or dropped there itself; counts it off.
+pub(super) fn own_echo(declared: &Declared, side: usize, key: &str) -> bool {
+    let Ok(mut d) = declared.lock() else {
+        return false;
+    };
+    let Some(n) = d[side].get_mut(key) else {
+        return false;
+    };
+    *n = n.saturating_sub(1);
+    if *n == 0 {
+        d[side].remove(key);
+    }
+    true
+}
+
+/// Expects one more echo of `key` on side `side`.
+fn expect_echo(declared: &Declared, side: usize, key: &str) {
+    if let Ok(mut d) = declared.lock() {
+        *d[side].entry(key.to_string()).or_insert(0) += 1;
+    }
+}
 
 pub(super) struct Forwarder<'a> {
     pub proxy: &'a Proxy,
@@ -315,9 +341,7 @@ impl Forwarder<'_> {
                 let c = e.remove();
                 let name = c.key.to_string();
                 if c.alive {
-                    if let Ok(mut d) = self.declared.lock() {
-                        d[c.to].insert(name.clone());
-                    }
+                    expect_echo(&self.declared, c.to, &name);
                     let origin = self
                         .seen
                         .lock()
@@ -339,14 +363,22 @@ impl Forwarder<'_> {
                                 lanes[li].counts.tokens += 1;
                             }
                         }
-                        Err(_) => match c.lane {
-                            Some(li) => lanes[li].counts.put_errors += 1,
-                            None => unmatched[1 - c.to].put_errors += 1,
-                        },
+                        Err(_) => {
+                            // No token, no echo.
+                            own_echo(&self.declared, c.to, &name);
+                            match c.lane {
+                                Some(li) => lanes[li].counts.put_errors += 1,
+                                None => unmatched[1 - c.to].put_errors += 1,
+                            }
+                        }
                     }
                 } else {
-                    // Dropping the token undeclares it.
-                    held.remove(&(c.to, name));
+                    // Dropping the token undeclares it: its echo is ours too.
+                    let key = (c.to, name);
+                    if held.contains_key(&key) {
+                        expect_echo(&self.declared, c.to, &key.1);
+                    }
+                    held.remove(&key);
                 }
             }
             let next = lanes
@@ -535,6 +567,10 @@ impl Forwarder<'_> {
             unmatched_a_to_b: unmatched[0],
             unmatched_b_to_a: unmatched[1],
             queue_overflow: self.overflow.load(Ordering::Relaxed),
+            own_tokens_tracked: self
+                .declared
+                .lock()
+                .map_or([0, 0], |d| [d[0].len() as u64, d[1].len() as u64]),
         })
     }
 

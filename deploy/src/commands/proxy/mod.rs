@@ -127,6 +127,9 @@ struct ProxyReport {
     unmatched_b_to_a: UnmatchedCounts,
     /// Messages lost because the forwarding thread's queue was full.
     queue_overflow: u64,
+    /// Keys of the proxy's own tokens it still follows, on sides a and b: the ones alive,
+    /// or dropped and their echo not yet seen.
+    own_tokens_tracked: [u64; 2],
     /// `--record`: the passages written to the MCAP file.
     #[serde(skip_serializing_if = "Option::is_none")]
     recorded: Option<u64>,
@@ -416,11 +419,7 @@ fn declare_side(
             .history(true)
             .callback(move |sample| {
                 let k = sample.key_expr().clone().into_owned();
-                let ours = declared
-                    .lock()
-                    .map(|d| d[i].contains(k.as_str()))
-                    .unwrap_or(false);
-                if !ours {
+                if !forward::own_echo(&declared, i, k.as_str()) {
                     send(Event::Token(i, at(), k, sample.kind() == SampleKind::Put));
                 }
             })
