@@ -23,12 +23,12 @@
 //!   `.../channel/config` shows it) apply through [`Network::apply_due`] at their ticks;
 //!   each side gets the bound of its incoming direction for the safe behaviour (lockstep:
 //!   in the step orders, at its tick; realtime: as a `Bound` message at once and every
-//!   [`BOUND_REPEAT`]). A live change applies in lockstep at
+//!   `BOUND_REPEAT`). A live change applies in lockstep at
 //!   [`Lookahead::live_tick`], the first tick nothing was issued or pushed for.
 //!
 //! It writes `channel.json` ([`EmulatorReport`]) when it ends.
 //!
-//! Files: this one sets the run up and holds [`Emulator`]'s state, its start, stop and
+//! Files: this one sets the run up and holds `Emulator`'s state, its start, stop and
 //! report; `lockstep.rs` and `realtime.rs` are the two clocks' loops; `release.rs` is what
 //! goes out in real time (each delivery at its time, the bounds, their counts);
 //! `control.rs` answers the live-control queries; `start.rs` waits for the sides and

@@ -180,7 +180,7 @@ where
 {
     /// Builds `role`'s side of `scn` with `model` as its arm's dynamics (and its
     /// controller's model). The scenario's joint-indexed keys must have the model's joint
-    /// count ([`Scenario::validate_arm`]).
+    /// count ([`Scenario::validate`]).
     pub fn with_model(scn: &Scenario, role: Role, model: M) -> Self {
         let n = model.joints();
         let (q0, dq0, world) = match role {

@@ -37,7 +37,7 @@ pub struct PaperArgs {
     /// Runs at once (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Also write every run directory (logs for `teleop report`) under DIR/<run id>.
+    /// Also write every run directory (logs for `teleop report`) under `DIR/<run id>`.
     #[arg(long, value_name = "DIR")]
     pub runs: Option<PathBuf>,
     /// Write PNG only (the committed docs keep PNGs; SVGs are for papers and slides).

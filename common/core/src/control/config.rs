@@ -185,7 +185,7 @@ pub const THETA0_STREAM: u64 = 0x7e7a_0001;
 impl ControllerConfig {
     /// θ̂0 for an arm whose true parameters are `theta`: `theta0` as given, or, with
     /// `theta0_scale` s, θ_i (1 + s u_i) with u_i uniform in [−1, 1] drawn from the
-    /// scenario `seed` ([`THETA0_STREAM`]); both sides draw the same.
+    /// scenario `seed` (`THETA0_STREAM`); both sides draw the same.
     pub fn theta0_for<P: Dim>(&self, theta: &OVector<f64, P>, seed: u64) -> OVector<f64, P>
     where
         DefaultAllocator: Allocator<P>,

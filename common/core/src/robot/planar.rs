@@ -1,5 +1,5 @@
 //! A two-joint [`Chain`] as the plant of today's planar runs: [`PlanarChain`] gives the
-//! per-tick core ([`crate::side::Side::with_plant`]) the chain's own M(q), C(q, q̇), g(q),
+//! per-tick core ([`crate::side::Side::with_model`]) the chain's own M(q), C(q, q̇), g(q),
 //! damping, tip position and Jacobian (in the base's x-y plane) through
 //! [`RobotModel`], while the controllers keep the two-link regressor and θ of
 //! [`TwoLink`] (the paper's parameterisation, which the chain's base parameters do not
