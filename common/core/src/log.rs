@@ -619,6 +619,75 @@ mod tests {
     }
 
     #[test]
+    fn the_formatter_writes_what_appending_each_text_writes() {
+        // The text of every value appended as it is, with no shortcut for +0.0: the
+        // formatter's own shortcut must write zmij's text, whole or in chunks.
+        fn reference(data: &[f64], width: usize) -> Vec<u8> {
+            let mut out = Vec::new();
+            for row in data.chunks_exact(width.max(1)) {
+                for (j, v) in row.iter().enumerate() {
+                    if j > 0 {
+                        out.push(b',');
+                    }
+                    let text = if v.is_nan() {
+                        "NaN".to_string()
+                    } else if v.is_finite() {
+                        zmij::Buffer::new().format_finite(*v).to_string()
+                    } else if *v > 0.0 {
+                        "inf".to_string()
+                    } else {
+                        "-inf".to_string()
+                    };
+                    out.extend_from_slice(text.as_bytes());
+                }
+                out.push(b'\n');
+            }
+            out
+        }
+        let mut rng = crate::rng::Rng::new(11);
+        let mut values = vec![
+            0.0,
+            -0.0,
+            1.5,
+            -1.5,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MIN,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            5e-324,
+            -2.2250738585072014e-308,
+            123456789012345680.0,
+            1e21,
+            1e-7,
+            0.1,
+            1.0 / 3.0,
+        ];
+        for _ in 0..20_000 {
+            let e = (rng.uniform() * 80.0 - 40.0).round();
+            let sign = if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
+            values.push(sign * rng.uniform() * 10f64.powf(e));
+            values.push(f64::from_bits(rng.next_u64()));
+        }
+        for width in [1, 2, 3, 24, 97] {
+            let n = values.len() / width * width;
+            let mut got = b"header\n".to_vec();
+            format_rows(&values[..n], width, &mut got);
+            let mut want = b"header\n".to_vec();
+            want.extend(reference(&values[..n], width));
+            assert!(got == want, "width {width}: the texts differ");
+            // Row by row into one buffer: the same bytes.
+            let mut chunked = b"header\n".to_vec();
+            for chunk in values[..n].chunks(width * 7) {
+                format_rows(chunk, width, &mut chunked);
+            }
+            assert!(chunked == want, "width {width}: in chunks");
+        }
+    }
+
+    #[test]
     fn the_comma_search_finds_what_a_byte_scan_finds() {
         let mut rng = crate::rng::Rng::new(7);
         for _ in 0..20_000 {
