@@ -28,7 +28,7 @@ mod run;
 mod slurm;
 mod wait;
 pub use clients::{node_modules, python, readme_snippet, NODE_PACKAGES, PYTHON_PACKAGES};
-pub use process::{assert_no_panic, children_of, is_running, teleop, Proc};
+pub use process::{assert_no_panic, children_of, is_running, teleop, teleop_refused, Proc};
 pub use router::{zenohd, Host, Hosts, ZENOHD_VERSION};
 pub use run::{assert_safe_and_resumed, json, last_rows_synchronised, RunArgs};
 pub use slurm::{Cluster, NODE_CPUS, SLURM_PACKAGES};

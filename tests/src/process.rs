@@ -215,6 +215,15 @@ pub fn teleop(args: &[String], dir: &Path, name: &str, limit: Duration) -> Strin
     p.stdout_text()
 }
 
+/// Runs `teleop` with `args`, expecting it to refuse (a failure exit) within `limit`;
+/// returns its stderr.
+pub fn teleop_refused(args: &[String], dir: &Path, name: &str, limit: Duration) -> String {
+    let mut p = Proc::spawn(name, "teleop", args, dir);
+    let status = p.wait(limit);
+    assert!(!status.success(), "teleop {args:?} was accepted");
+    p.stderr_text()
+}
+
 /// Asserts that no process wrote a panic message.
 pub fn assert_no_panic(procs: &[&Proc]) {
     for p in procs {

@@ -254,13 +254,7 @@ fn the_low_latency_transport_gives_the_same_bytes_and_is_refused_where_it_cannot
         let mut a = args(&["up", "--transport", "lowlatency", "--out"]);
         a.push(dir.join("up").display().to_string());
         a.extend(args(extra));
-        let out = std::process::Command::new(teleop_tests::bin_dir().join("teleop"))
-            .args(&a)
-            .current_dir(&dir)
-            .output()
-            .expect("teleop up");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{a:?} was accepted");
+        let err = teleop_tests::teleop_refused(&a, &dir, "up-refused", LIMIT);
         assert!(err.contains(needle), "{a:?}: {err}");
         assert!(
             !dir.join("up/zenoh").exists(),

@@ -303,13 +303,8 @@ fn a_bad_proxy_file_names_its_key() {
     ] {
         let file = dir.join("bad.toml");
         std::fs::write(&file, format!("{body}{sides}")).expect("file");
-        let o = Command::new(teleop_tests::bin_dir().join("teleop"))
-            .args(["proxy", "--check", "--config"])
-            .arg(&file)
-            .output()
-            .expect("teleop proxy");
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert!(!o.status.success(), "{body} was accepted");
+        let a = ["proxy", "--check", "--config", &file.display().to_string()].map(String::from);
+        let err = teleop_tests::teleop_refused(&a, &dir, "proxy-check", LIMIT);
         assert!(err.contains(needle), "{body}: the error should name {needle}: {err}");
         assert!(!err.contains("panicked"), "{err}");
     }
