@@ -13,8 +13,8 @@ use serde::{Deserialize, Serialize};
 
 /// The matrix shapes a model of `N` joints and `P` parameters needs: one bound
 /// (`DefaultAllocator: ArmDims<N, P>`) for all of them. `N` and `P` are nalgebra
-/// dimensions: fixed ([`U2`](type@U2), [`U3`](type@U3): the paper's arm, on the stack) or known at run time
-/// ([`nalgebra::Dyn`]: an arm from URDF).
+/// dimensions: fixed ([`U2`](type@U2), [`U3`](type@U3): the paper's arm, on the stack)
+/// or known at run time ([`nalgebra::Dyn`]: an arm from URDF).
 pub trait ArmDims<N: Dim, P: Dim>:
     Allocator<N>
     + Allocator<N, N>

@@ -146,14 +146,19 @@ pub enum RateMode {
     /// Sample and hold, the space-link behaviour. Slot boundaries lie at `n · period`
     /// (`n >= 0`) since the run's start; at each boundary `T` the newest message pushed
     /// at a time `<= T` that has not departed yet departs at `T`. Older pending messages
-    /// are superseded and counted in [`ChannelStats::dropped_rate`](crate::channel::ChannelStats::dropped_rate); if nothing new was
+    /// are superseded and counted in [`ChannelStats::dropped_rate`]; if nothing new was
     /// pushed, nothing departs. A message pushed at exactly `T` makes that slot unless
-    /// the slot was already processed by a [`Impairment::poll`](crate::channel::Impairment::poll) at `T` before the push.
+    /// the slot was already processed by a [`Impairment::poll`] at `T` before the push.
+    ///
+    /// [`ChannelStats::dropped_rate`]: crate::channel::ChannelStats::dropped_rate
+    /// [`Impairment::poll`]: crate::channel::Impairment::poll
     #[default]
     Latest,
     /// A message departs at once if at least one period has passed since the last
     /// departure (the first always departs); otherwise it is dropped and counted in
-    /// [`ChannelStats::dropped_rate`](crate::channel::ChannelStats::dropped_rate).
+    /// [`ChannelStats::dropped_rate`].
+    ///
+    /// [`ChannelStats::dropped_rate`]: crate::channel::ChannelStats::dropped_rate
     Drop,
 }
 

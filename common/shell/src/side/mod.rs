@@ -1,4 +1,4 @@
-//! One side (master or slave) as a process: the same [`Side`](teleop_common::side::Side) as `teleop sim`, driven
+//! One side (master or slave) as a process: the same [`Side`] as `teleop sim`, driven
 //! by the emulator's batches of step orders (lockstep, [`codec::Steps`], answered with
 //! batches of samples, [`codec::States`]; see [`teleop_common::lookahead`]) or by its own
 //! 1 kHz loop (realtime).
@@ -14,7 +14,7 @@
 //! (the newest valid one), so its cost does not depend on the traffic. Lockstep reads
 //! every message in order from the queue of [`Events`].
 //!
-//! Safe behaviour: the rule of [`teleop_common::safe`] runs inside [`Side`](teleop_common::side::Side) in both clocks,
+//! Safe behaviour: the rule of [`teleop_common::safe`] runs inside [`Side`] in both clocks,
 //! on the bounds the emulator sends (in lockstep inside the step orders, applied at their
 //! tick before its deliveries, so the bytes equal `teleop sim`'s; in real time as
 //! [`codec::Bound`] messages on the inbox key, at the start, at every change and once a
@@ -25,6 +25,8 @@
 //! and the log and report at the end in `step_loop`; the two clocks' loops in `lockstep`
 //! and `realtime`; the realtime publisher thread in `outbox` and the end-to-end delays in
 //! `e2e`; the log rows for observers in `log_tap`.
+//!
+//! [`Side`]: teleop_common::side::Side
 
 mod e2e;
 mod lockstep;

@@ -373,12 +373,12 @@ impl Forwarder<'_> {
                         }
                     }
                 } else {
-                    // Dropping the token undeclares it: its echo is ours too.
-                    let key = (c.to, name);
-                    if held.contains_key(&key) {
-                        expect_echo(&self.declared, c.to, &key.1);
+                    // Dropping the token undeclares it: its echo, which may come before
+                    // the drop returns, is ours too.
+                    if let Some(t) = held.remove(&(c.to, name.clone())) {
+                        expect_echo(&self.declared, c.to, &name);
+                        drop(t);
                     }
-                    held.remove(&key);
                 }
             }
             let next = lanes
