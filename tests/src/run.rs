@@ -70,7 +70,8 @@ impl RunArgs {
     /// The same run over Zenoh's low-latency transport: a fresh kit from `teleop creds
     /// --transport lowlatency`.
     pub fn low_latency(mut self) -> Self {
-        self.kit = Some(self.write_kit(&["--transport", "lowlatency"]));
+        let name = teleop_shell::transport::Transport::LowLatency.name();
+        self.kit = Some(self.write_kit(&["--transport", name]));
         self
     }
 

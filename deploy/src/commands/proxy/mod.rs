@@ -1,7 +1,7 @@
 //! `teleop proxy --config proxy.toml`: the channel emulator's impairments for any Zenoh
 //! traffic. The proxy joins two Zenoh sides, `a` and `b`, that cannot see each other, and
 //! forwards between them what its routes match (puts and deletes: payload, encoding,
-//! attachment), each route through its own seeded [`Impairment`](teleop_common::channel::Impairment) (the very model of
+//! attachment), each route through its own seeded [`Impairment`] (the very model of
 //! `[channel.to_slave]`) with its schedule; unmatched traffic passes unimpaired or is
 //! dropped. It runs in real time until Ctrl-C or `--duration-s`, then writes `proxy.json`.
 //!
@@ -9,6 +9,8 @@
 //! takes back what it put itself) hands what arrives to one forwarding thread through a
 //! bounded queue (overflow counted); that thread owns every route's impairment, pushes
 //! arrivals, and puts each delivery on the other side at its time (sleep, then poll).
+//!
+//! [`Impairment`]: teleop_common::channel::Impairment
 
 mod config;
 mod control;
