@@ -87,6 +87,37 @@ pub fn exit(code: std::process::ExitCode) -> ! {
     })
 }
 
+/// Blocks until this process's child `pid` has ended, without reaping it: the child's
+/// `try_wait` still returns its status afterwards. A launcher waits for a wake-up from
+/// this (one thread per child) instead of polling its children.
+pub fn wait_exited(pid: u32) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        use rustix::process::{waitid, Pid, WaitId, WaitIdOptions};
+        let pid = i32::try_from(pid)
+            .ok()
+            .and_then(Pid::from_raw)
+            .ok_or_else(|| std::io::Error::other(format!("not a process id: {pid}")))?;
+        loop {
+            match waitid(
+                WaitId::Pid(pid),
+                WaitIdOptions::EXITED | WaitIdOptions::NOWAIT,
+            ) {
+                Ok(_) => return Ok(()),
+                Err(rustix::io::Errno::INTR) => continue,
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        Err(std::io::Error::other(
+            "waiting without reaping needs a unix system",
+        ))
+    }
+}
+
 /// `--exit-with-parent PID`: asks the kernel for SIGTERM (which [`Shutdown`] handles) when
 /// our parent exits, and ends at once if `PID` is already gone (it died before the ask).
 pub fn exit_with_parent(pid: Option<u32>, shutdown: &Shutdown) -> anyhow::Result<()> {

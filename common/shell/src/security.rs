@@ -388,7 +388,7 @@ pub fn config_of(kit: &Kit, who: Identity, dictionary: &Path) -> Value {
         "listen": { "endpoints": listen },
         "connect": {
             "endpoints": connect,
-            "retry": { "period_init_ms": 5, "period_max_ms": 500, "period_increase_factor": 2 },
+            "retry": { "period_init_ms": 1, "period_max_ms": 500, "period_increase_factor": 2 },
         },
         // Explicit endpoints only; gossip connects to nobody, so the sides never link to
         // each other (everything goes through the emulator).
@@ -797,6 +797,81 @@ mod tests {
             let c = zenoh_config(&v);
             assert_eq!(check_secure(&c), Ok(()), "{who:?} with TLS");
         }
+    }
+
+    /// Every file a kit holds reads as Zenoh's own reader reads it; other JSON5 too, and a
+    /// bad file gets Zenoh's error.
+    #[test]
+    fn configuration_files_read_as_zenohs_reader_reads_them() {
+        let dir = std::env::temp_dir().join(format!("teleop-read-config-{}", std::process::id()));
+        let as_zenoh = |p: &Path, json: bool| {
+            let text = std::fs::read_to_string(p).expect("read");
+            assert_eq!(
+                crate::session::plain_json_config(&text).is_some(),
+                json,
+                "{}: read as JSON",
+                p.display()
+            );
+            let ours = crate::session::read_config_file(p).expect("our reader");
+            let theirs = zenoh::Config::from_file(p).expect("zenoh's reader");
+            assert_eq!(
+                serde_json::to_value(&*ours).expect("serialisable"),
+                serde_json::to_value(&*theirs).expect("serialisable"),
+                "{}",
+                p.display()
+            );
+        };
+        let tls = Kit {
+            endpoint: "tls/127.0.0.1:7447".into(),
+            auth: Auth::Tls(CertFiles {
+                dir: "/certs".into(),
+            }),
+            ..kit(Topology::Peer)
+        };
+        let low = Kit {
+            transport: crate::transport::Transport::LowLatency,
+            ..kit(Topology::Router)
+        };
+        for k in [kit(Topology::Peer), kit(Topology::Router), tls, low] {
+            let _ = std::fs::remove_dir_all(&dir);
+            let d = write_kit(&dir, &k).expect("kit");
+            let mut files = 0;
+            for e in std::fs::read_dir(&d).expect("kit dir") {
+                let p = e.expect("entry").path();
+                if p.extension().is_some_and(|x| x == "json5") {
+                    as_zenoh(&p, true);
+                    files += 1;
+                }
+            }
+            assert!(files >= IDENTITIES.len(), "{files} files");
+        }
+        // JSON5 proper (comments inside, unquoted keys, a trailing comma): Zenoh's reader.
+        let p = dir.join("hand.json5");
+        std::fs::write(
+            &p,
+            "// by hand\n{ mode: 'peer', /* inside */ listen: { endpoints: ['tcp/127.0.0.1:7447',] } }\n",
+        )
+        .expect("write");
+        as_zenoh(&p, false);
+        // Plain JSON with a comment line, as a kit writes it, and a `.json` name.
+        let p = dir.join("plain.json");
+        std::fs::write(&p, "// a\n  // b\n{\"mode\": \"client\"}").expect("write");
+        as_zenoh(&p, true);
+        for (name, text) in [
+            ("broken.json5", "{\"mode\": "),
+            ("invalid.json5", "{\"mode\": \"nobody\"}"),
+            ("empty.json5", ""),
+            ("named.txt", "{\"mode\": \"peer\"}"),
+        ] {
+            let p = dir.join(name);
+            std::fs::write(&p, text).expect("write");
+            let ours = crate::session::read_config_file(&p)
+                .expect_err(name)
+                .to_string();
+            let theirs = zenoh::Config::from_file(&p).expect_err(name).to_string();
+            assert!(ours.contains(&theirs), "{name}: {ours} / {theirs}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -36,13 +36,50 @@ fn set(c: &mut zenoh::Config, key: &str, json5: &str) -> Result<(), ShellError> 
         .map_err(|e| ShellError::Zenoh(format!("config {key} = {json5}: {e}")))
 }
 
+/// Reads a Zenoh configuration file as `zenoh::Config::from_file` does. A `.json5` or
+/// `.json` file that is plain JSON after its leading `//` comment lines (what `teleop
+/// creds` and `teleop certs` write) is read with a JSON parser: Zenoh's JSON5 reader took
+/// about 1.5 ms for the emulator's 12 KB access-control list, on the path every run
+/// starts on, and JSON is JSON5. Any other file, one that names plugins (whose external
+/// configuration files only Zenoh's reader loads) and one Zenoh finds invalid go through
+/// `from_file`, so the errors are Zenoh's.
+pub fn read_config_file(p: &std::path::Path) -> Result<zenoh::Config, ShellError> {
+    let json_named = p
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e == "json5" || e == "json");
+    if json_named {
+        if let Some(c) = std::fs::read_to_string(p)
+            .ok()
+            .and_then(|t| plain_json_config(&t))
+        {
+            return Ok(c);
+        }
+    }
+    zenoh::Config::from_file(p)
+        .map_err(|e| ShellError::Zenoh(format!("reading {}: {e}", p.display())))
+}
+
+/// [`read_config_file`]'s JSON path: the configuration in `text` if it is plain JSON after
+/// its leading `//` comment lines, names no plugins and is valid; None otherwise.
+pub fn plain_json_config(text: &str) -> Option<zenoh::Config> {
+    let mut body = text.trim_start();
+    while body.starts_with("//") {
+        body = body.split_once('\n').map_or("", |(_, r)| r).trim_start();
+    }
+    let v = serde_json::from_str::<serde_json::Value>(body).ok()?;
+    if !v.is_object() || v.get("plugins").is_some() {
+        return None;
+    }
+    zenoh::Config::from_deserializer(v).ok()
+}
+
 /// The Zenoh configuration of `who`: the file if given (which must be secure unless
 /// `--insecure`), else, with `--insecure` only, the router-less defaults; then
 /// `--listen`/`--connect` on top.
 pub fn zenoh_config(z: &ZenohArgs, who: Participant) -> Result<zenoh::Config, ShellError> {
     let mut c = match &z.zenoh_config {
-        Some(p) => zenoh::Config::from_file(p)
-            .map_err(|e| ShellError::Zenoh(format!("reading {}: {e}", p.display())))?,
+        Some(p) => read_config_file(p)?,
         None if !z.insecure => {
             return Err(ShellError::Arg {
                 name: "--zenoh-config",
@@ -106,7 +143,7 @@ fn insecure_defaults(who: Participant) -> Result<zenoh::Config, ShellError> {
     set(
         &mut c,
         "connect/retry",
-        "{ period_init_ms: 5, period_max_ms: 500, period_increase_factor: 2 }",
+        "{ period_init_ms: 1, period_max_ms: 500, period_increase_factor: 2 }",
     )?;
     let (listen, connect) = match who {
         Participant::Emulator => (vec![DEFAULT_ENDPOINT.to_string()], vec![]),

@@ -34,6 +34,10 @@ pub(crate) use programs::find_programs;
 pub use programs::{free_port, write_run_kit};
 use view::{end_view, start_view};
 
+/// How long the wait for the processes sleeps at most between looks at the shutdown flag
+/// and the progress line; a process's exit wakes it at once.
+const WAIT_SLICE: Duration = Duration::from_millis(20);
+
 /// `teleop up --scenario FILE [--set ...] --out DIR --clock sim|realtime [--run-id ID]`
 #[derive(clap::Args, Debug, Clone)]
 pub struct UpArgs {
@@ -331,6 +335,8 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     phase("credentials and staging written");
     let started = Instant::now();
     let mut procs: Vec<Proc> = Vec::new();
+    // Each process's waiter wakes the loop below at its exit (see `wait_exited`).
+    let (exited_tx, exited) = std::sync::mpsc::channel::<()>();
     let mut view: Option<Child> = None;
     for (who, program) in PROGRAMS {
         if foreign.is_some_and(|r| Participant::from(r) == who) {
@@ -368,6 +374,13 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
                 return Err(e).with_context(|| format!("starting {program}"));
             }
         };
+        let (pid, tx) = (child.id(), exited_tx.clone());
+        std::thread::spawn(move || {
+            // An error (no such child) means there is nothing to wait for: wake the loop,
+            // whose `try_wait` tells.
+            let _ = teleop_shell::process::wait_exited(pid);
+            let _ = tx.send(());
+        });
         let seen = Arc::new(Mutex::new(Seen::default()));
         if let Some(stdout) = child.stdout.take() {
             let (seen, mut file) = (seen.clone(), file);
@@ -427,12 +440,15 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     let mut next_line = Instant::now() + Duration::from_secs(1);
     let mut failed = false;
     let mut forwarded = false;
-    while procs.iter().any(|p| p.status.is_none()) {
+    loop {
         for p in procs.iter_mut().filter(|p| p.status.is_none()) {
             p.status = p.child.try_wait().context("waiting for a process")?;
             if p.status.is_some_and(|s| !s.success()) {
                 failed = true;
             }
+        }
+        if procs.iter().all(|p| p.status.is_some()) {
+            break;
         }
         if failed || started.elapsed() > limit {
             terminate(&mut procs);
@@ -452,8 +468,9 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
             next_line += Duration::from_secs(1);
             print_progress(&procs, started, scn.dt_s);
         }
-        // Short, so the end of a fast run is seen at once (a lockstep run takes tens of ms).
-        std::thread::sleep(Duration::from_millis(2));
+        // Woken by a waiter as soon as a process ends (a lockstep run takes tens of ms);
+        // otherwise often enough to see a shutdown request and print the progress line.
+        let _ = exited.recv_timeout(WAIT_SLICE);
     }
     let own_report = match foreign {
         Some(r) => external::await_report(staging.dir(), r, &scn, failed)?,
