@@ -37,7 +37,7 @@ impl Emulator {
         // last step orders are known to have arrived before this session closes.
         let mut done = [false; 2];
         let mut finished_at: Option<Instant> = None;
-        let mut orders = Vec::new();
+        let mut orders = lookahead::Ticks::default();
         loop {
             if self.la.all_issued() {
                 if done == [true, true] {
@@ -170,7 +170,6 @@ impl Emulator {
                 Event::Presence(..) => {}
             }
             for r in 0..2 {
-                orders.clear();
                 let t0 = Instant::now();
                 let issued = self.la.issue(r, MAX_BATCH_TICKS, &mut orders);
                 let mut t = LockstepTime::lap(&mut self.lockstep_time.work_s, t0);

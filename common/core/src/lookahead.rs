@@ -183,27 +183,30 @@ impl Lookahead {
         h.max(p).min(self.steps)
     }
 
-    /// Issues side `r` every tick it can be issued now, at most `max` of them, appending
-    /// them to `out`; returns how many.
-    pub fn issue(&mut self, r: usize, max: u64, out: &mut Vec<TickOrder>) -> u64 {
+    /// Issues side `r` every tick it can be issued now, at most `max` of them, into `out`
+    /// (replacing what it held); returns how many.
+    pub fn issue(&mut self, r: usize, max: u64, out: &mut Ticks) -> u64 {
         let h = self.horizon(r).min(self.issued[r].saturating_add(max));
         let from = 1 - r;
         let d = Role::of_index(r).incoming();
         let p = self.pushed[from];
         let input = p.checked_sub(1).map(|k| k.saturating_mul(self.dt_ns));
         let n = h.saturating_sub(self.issued[r]);
+        out.first = self.issued[r];
+        out.n = n;
+        out.bounds.clear();
+        out.deliveries.clear();
         for k in self.issued[r]..h {
             let now = k.saturating_mul(self.dt_ns);
-            let bound_s = self.net.bound_update(d, now).map(|b| b.0);
+            if let Some(b) = self.net.bound_update(d, now) {
+                out.bounds.push((k, b.0));
+            }
             self.scratch.clear();
             self.net
                 .direction_mut(d)
                 .poll_ahead(input, now, &mut self.scratch);
-            out.push(TickOrder {
-                k,
-                bound_s,
-                deliveries: self.scratch.iter().map(|d| d.payload).collect(),
-            });
+            out.deliveries
+                .extend(self.scratch.iter().map(|d| (k, d.payload)));
         }
         if n > 0 {
             self.stats.batches += 1;
@@ -234,13 +237,13 @@ impl Lookahead {
     }
 }
 
-/// Packs tick orders (consecutive ticks) into [`Steps`] messages of at most
+/// Packs the ticks issued ([`Lookahead::issue`]) into [`Steps`] messages of at most
 /// [`SEND_MESSAGE_BYTES`], numbered from `*next_order` on (which it advances), each saying
 /// the receiver's samples taken so far (`received`). A tick with more deliveries than one
 /// message holds goes out as messages of 0 ticks carrying its first deliveries, then one
 /// that runs it.
 pub fn pack(
-    orders: &[TickOrder],
+    ticks: &Ticks,
     dt_s: f64,
     layout: Layout,
     joints: usize,
@@ -269,20 +272,20 @@ pub fn pack(
         *order += 1;
         m
     };
-    for o in orders {
-        let nb = usize::from(o.bound_s.is_some());
+    for (k, bound_s, deliveries) in ticks.iter() {
+        let nb = usize::from(bound_s.is_some());
         let fits = |m: &Steps, nd: usize| {
             Steps::bytes(layout, joints, m.bounds.len() + nb, m.deliveries.len() + nd)
                 <= SEND_MESSAGE_BYTES
         };
-        if cur.as_ref().is_some_and(|m| !fits(m, o.deliveries.len())) {
+        if cur.as_ref().is_some_and(|m| !fits(m, deliveries.len())) {
             flush(&mut cur, &mut out);
         }
-        let mut m = cur.take().unwrap_or_else(|| fresh(o.k, next_order));
-        if let Some(b) = o.bound_s {
-            m.bounds.push((o.k, b));
+        let mut m = cur.take().unwrap_or_else(|| fresh(k, next_order));
+        if let Some(b) = bound_s {
+            m.bounds.push((k, b));
         }
-        let mut rest = &o.deliveries[..];
+        let mut rest = deliveries;
         // One tick alone too large: its deliveries go ahead in messages of 0 ticks.
         while Steps::bytes(
             layout,
@@ -295,12 +298,12 @@ pub fn pack(
                 - Steps::bytes(layout, joints, m.bounds.len(), m.deliveries.len()))
                 / crate::codec::delivery_bytes(layout, joints);
             let (now, later) = rest.split_at(room.min(rest.len()));
-            m.deliveries.extend(now.iter().map(|d| (o.k, *d)));
+            m.deliveries.extend_from_slice(now);
             rest = later;
             out.push(m);
-            m = fresh(o.k, next_order);
+            m = fresh(k, next_order);
         }
-        m.deliveries.extend(rest.iter().map(|d| (o.k, *d)));
+        m.deliveries.extend_from_slice(rest);
         m.ticks += 1;
         cur = Some(m);
     }
@@ -308,11 +311,126 @@ pub fn pack(
     out
 }
 
+/// The ticks a side is to run ([`Taken::Run`]): `len` consecutive ticks from `first`, with
+/// the bounds and deliveries of each in tick order, kept as they came in the messages (no
+/// allocation per tick).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Ticks {
+    first: u64,
+    n: u64,
+    bounds: Vec<(u64, f64)>,
+    deliveries: Vec<(u64, StateSample)>,
+}
+
+impl Ticks {
+    /// The first tick.
+    pub fn first(&self) -> u64 {
+        self.first
+    }
+
+    /// How many ticks.
+    pub fn len(&self) -> u64 {
+        self.n
+    }
+
+    /// No tick to run (a message of 0 ticks).
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Each tick in order: its index, the incoming bound it sets (the last one given for
+    /// it) and its deliveries in delivery order. Bounds and deliveries outside the ticks,
+    /// which [`crate::codec::decode`] refuses, are passed over.
+    pub fn iter(&self) -> TickIter<'_> {
+        TickIter {
+            t: self,
+            k: self.first,
+            b: 0,
+            d: 0,
+        }
+    }
+
+    /// Consecutive tick orders in this form (None if they are not consecutive).
+    pub fn from_orders(orders: &[TickOrder]) -> Option<Self> {
+        let first = orders.first().map_or(0, |o| o.k);
+        let mut t = Ticks {
+            first,
+            ..Ticks::default()
+        };
+        for (i, o) in orders.iter().enumerate() {
+            if o.k != first.checked_add(i as u64)? {
+                return None;
+            }
+            if let Some(b) = o.bound_s {
+                t.bounds.push((o.k, b));
+            }
+            t.deliveries.extend(o.deliveries.iter().map(|d| (o.k, *d)));
+        }
+        t.n = orders.len() as u64;
+        Some(t)
+    }
+
+    /// The same as one [`TickOrder`] per tick.
+    pub fn orders(&self) -> Vec<TickOrder> {
+        self.iter()
+            .map(|(k, bound_s, d)| TickOrder {
+                k,
+                bound_s,
+                deliveries: d.iter().map(|(_, s)| *s).collect(),
+            })
+            .collect()
+    }
+}
+
+/// [`Ticks::iter`].
+#[derive(Debug)]
+pub struct TickIter<'a> {
+    t: &'a Ticks,
+    k: u64,
+    b: usize,
+    d: usize,
+}
+
+impl<'a> Iterator for TickIter<'a> {
+    type Item = (u64, Option<f64>, &'a [(u64, StateSample)]);
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.k >= self.t.first.saturating_add(self.t.n) {
+            return None;
+        }
+        let k = self.k;
+        self.k += 1;
+        let mut bound = None;
+        while let Some(&(at, b)) = self.t.bounds.get(self.b) {
+            if at > k {
+                break;
+            }
+            if at == k {
+                bound = Some(b);
+            }
+            self.b += 1;
+        }
+        while self.t.deliveries.get(self.d).is_some_and(|(at, _)| *at < k) {
+            self.d += 1;
+        }
+        let start = self.d;
+        while self
+            .t
+            .deliveries
+            .get(self.d)
+            .is_some_and(|(at, _)| *at == k)
+        {
+            self.d += 1;
+        }
+        Some((k, bound, &self.t.deliveries[start..self.d]))
+    }
+}
+
 /// What a side makes of a [`Steps`] message ([`Intake::take`]).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Taken {
     /// The next message: run these ticks, in order (none for a message of 0 ticks).
-    Run(Vec<TickOrder>),
+    Run(Ticks),
     /// A copy of one taken before (the emulator sends again after a silence).
     Copy,
     /// Orders are missing before it (one was lost): dropped; the emulator sends them all
@@ -349,26 +467,29 @@ impl Intake {
             return Taken::WrongTick;
         }
         self.next_order += 1;
-        self.bounds.extend(m.bounds);
-        self.deliveries.extend(m.deliveries);
+        // What a message of 0 ticks carried comes first (the same tick, in order).
+        if self.bounds.is_empty() {
+            self.bounds = m.bounds;
+        } else {
+            self.bounds.extend(m.bounds);
+        }
+        if self.deliveries.is_empty() {
+            self.deliveries = m.deliveries;
+        } else {
+            self.deliveries.extend(m.deliveries);
+        }
         if m.ticks == 0 {
-            return Taken::Run(Vec::new());
+            return Taken::Run(Ticks {
+                first: m.k,
+                ..Ticks::default()
+            });
         }
-        let mut out: Vec<TickOrder> = (m.k..m.k + m.ticks)
-            .map(|k| TickOrder {
-                k,
-                bound_s: None,
-                deliveries: Vec::new(),
-            })
-            .collect();
-        for (k, b) in self.bounds.drain(..) {
-            // A later bound of the same tick replaces an earlier one (none is sent).
-            out[(k - m.k) as usize].bound_s = Some(b);
-        }
-        for (k, d) in self.deliveries.drain(..) {
-            out[(k - m.k) as usize].deliveries.push(d);
-        }
-        Taken::Run(out)
+        Taken::Run(Ticks {
+            first: m.k,
+            n: m.ticks,
+            bounds: std::mem::take(&mut self.bounds),
+            deliveries: std::mem::take(&mut self.deliveries),
+        })
     }
 }
 
@@ -413,7 +534,7 @@ mod tests {
         let mut outbox: [Vec<StateSample>; 2] = [vec![sides[0].sample()], vec![sides[1].sample()]];
         let mut rng = Rng::derive(seed, 7);
         let mut turns = 0u64;
-        let mut orders = Vec::new();
+        let mut orders = Ticks::default();
         while !(la.all_issued() && inbox.iter().all(Vec::is_empty)) {
             turns += 1;
             assert!(turns < 10 * scn.steps() + 100, "no progress");
@@ -438,7 +559,6 @@ mod tests {
                 }
             }
             for (r, q) in inbox.iter_mut().enumerate() {
-                orders.clear();
                 la.issue(r, 1 + (rng.uniform() * 700.0) as u64, &mut orders);
                 for m in pack(
                     &orders,
@@ -460,7 +580,7 @@ mod tests {
                 let Taken::Run(ticks) = intake[i].take(m, side.step_index()) else {
                     panic!("a message out of order")
                 };
-                for o in ticks {
+                for o in ticks.orders() {
                     assert_eq!(o.k, side.step_index());
                     if let Some(b) = o.bound_s {
                         side.incoming_bound(side.time(), b);
@@ -492,6 +612,35 @@ mod tests {
     }
 
     #[test]
+    fn ticks_give_each_tick_its_bound_and_deliveries() {
+        let d = |seq| StateSample::state(seq, 0.0, [0.0; 2], [0.0; 2]);
+        let t = Ticks {
+            first: 10,
+            n: 4,
+            bounds: vec![(10, 0.5), (12, 0.25), (12, 0.125)],
+            deliveries: vec![(10, d(1)), (10, d(2)), (13, d(3))],
+        };
+        assert_eq!((t.first(), t.len(), t.is_empty()), (10, 4, false));
+        let got: Vec<(u64, Option<f64>, Vec<u64>)> = t
+            .iter()
+            .map(|(k, b, ds)| (k, b, ds.iter().map(|(_, s)| s.seq).collect()))
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                (10, Some(0.5), vec![1, 2]),
+                (11, None, vec![]),
+                // A later bound of the same tick replaces an earlier one.
+                (12, Some(0.125), vec![]),
+                (13, None, vec![3]),
+            ]
+        );
+        assert_eq!(t.orders().len(), 4);
+        assert!(Ticks::default().is_empty());
+        assert_eq!(Ticks::default().iter().count(), 0);
+    }
+
+    #[test]
     fn packed_orders_come_back_whole_even_past_one_message() {
         let d = StateSample::state(1, 0.001, [0.5; 2], [0.25; 2]);
         let mut orders: Vec<TickOrder> = (10..2010)
@@ -504,7 +653,9 @@ mod tests {
         // A tick with 3000 deliveries: three messages' worth.
         orders[5].deliveries = (0..3000).map(|i| StateSample { seq: i, ..d }).collect();
         let mut order = 4;
-        let msgs = pack(&orders, 0.001, Layout::State, 2, &mut order, 77);
+        let ticks = Ticks::from_orders(&orders).unwrap();
+        assert_eq!(ticks.orders(), orders);
+        let msgs = pack(&ticks, 0.001, Layout::State, 2, &mut order, 77);
         assert!(msgs.len() >= 5, "{}", msgs.len());
         let mut intake = Intake {
             next_order: 4,
@@ -520,7 +671,7 @@ mod tests {
             assert_eq!(m.received, 77);
             let next = back.last().map_or(10, |o: &TickOrder| o.k + 1);
             match intake.take(m.clone(), next) {
-                Taken::Run(v) => back.extend(v),
+                Taken::Run(v) => back.extend(v.orders()),
                 other => panic!("{other:?}"),
             }
             // A copy is told apart and changes nothing.

@@ -135,11 +135,11 @@ impl SideLoop {
             };
             unacked.retain(|s| s.seq >= received);
             let fresh = unacked.len();
-            for o in &ticks {
-                if let Some(b) = o.bound_s {
+            for (_, bound, deliveries) in ticks.iter() {
+                if let Some(b) = bound {
                     self.side.incoming_bound(self.side.time(), b);
                 }
-                for d in &o.deliveries {
+                for (_, d) in deliveries {
                     self.side.receive(d);
                 }
                 self.side.step();
@@ -150,7 +150,7 @@ impl SideLoop {
             if ticks.is_empty() {
                 continue;
             }
-            tracing::trace!(k = ticks[0].k, ticks = ticks.len(), "steps");
+            tracing::trace!(k = ticks.first(), ticks = ticks.len(), "steps");
             if let Err(e) = self.publish_samples(&unacked[fresh..], intake.orders(), &mut time) {
                 break Err(e);
             }
