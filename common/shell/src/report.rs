@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use teleop_common::channel::ChannelStats;
 use teleop_common::codec::ClockKind;
+use teleop_common::metrics::Metrics;
 use teleop_common::scenario::Scenario;
 use teleop_common::side::RxStats;
 use teleop_common::stats::Quantiles;
@@ -474,14 +475,28 @@ pub fn departures(seen: &[crate::session::Absence], epoch_unix_ns: u64) -> Vec<D
 /// Reads the three processes' outputs in `dir` and writes `summary.json` and
 /// `scenario.toml` there.
 pub fn combine(dir: &Path, scn: &Scenario) -> Result<RunSummary, ShellError> {
+    combine_with(dir, scn, None)
+}
+
+/// [`combine`], given the metrics of every row pair already
+/// ([`crate::summary_rows::EarlyMetrics`]: computed while the processes were ending): used
+/// if they took no more rows than the run's valid ones, as [`crate::summary_rows::metrics`]
+/// would then compute the same.
+pub fn combine_with(
+    dir: &Path,
+    scn: &Scenario,
+    early: Option<(Metrics, u64)>,
+) -> Result<RunSummary, ShellError> {
     let master: SideReport = read_json(&dir.join(json_name(Role::Master)))?;
     let slave: SideReport = read_json(&dir.join(json_name(Role::Slave)))?;
     let emulator: EmulatorReport = read_json(&dir.join(EMULATOR_JSON))?;
     let theta = scn.arm()?.theta();
     let (why_incomplete, valid_rows) = validity(scn, &master, &slave, &emulator);
     let spec = teleop_common::metrics::MetricsSpec::of(scn);
-    let (metrics, metrics_rows) =
-        crate::summary_rows::metrics(dir, theta.clone(), valid_rows, spec)?;
+    let (metrics, metrics_rows) = match early {
+        Some((m, rows)) if rows <= valid_rows => (m, rows),
+        _ => crate::summary_rows::metrics(dir, theta.clone(), valid_rows, spec)?,
+    };
     let summary = Summary::new(
         scn,
         RunFacts {

@@ -106,6 +106,46 @@ pub fn metrics(
     })
 }
 
+/// The metrics of every row pair of a lockstep run, computed on a thread of their own as
+/// soon as both `<role>.rows` are in place (each side renames its copy into place at its
+/// last row), while the processes are still closing their sessions and ending: off the
+/// path from the last exit to the summary. [`crate::report::combine_with`] takes them.
+#[derive(Debug)]
+pub struct EarlyMetrics {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    handle: std::thread::JoinHandle<Option<(Metrics, u64)>>,
+}
+
+impl EarlyMetrics {
+    /// Looks for both copies in `dir` every millisecond until they are there (then
+    /// computes) or [`EarlyMetrics::take`] is called.
+    pub fn start(dir: &Path, theta: Vec<f64>, spec: MetricsSpec) -> std::io::Result<Self> {
+        use std::sync::atomic::Ordering;
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let paths = [Role::Master, Role::Slave].map(|r| dir.join(rows_name(r)));
+        let (dir, flag) = (dir.to_path_buf(), stop.clone());
+        let handle = std::thread::Builder::new()
+            .name("early-metrics".into())
+            .spawn(move || {
+                while !flag.load(Ordering::Relaxed) {
+                    if paths.iter().all(|p| p.is_file()) {
+                        return metrics(&dir, theta, u64::MAX, spec).ok();
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                }
+                None
+            })?;
+        Ok(Self { stop, handle })
+    }
+
+    /// The metrics, if both copies were there before this call (waiting for a computation
+    /// under way); None otherwise, and the copies are left to [`metrics`].
+    pub fn take(self) -> Option<(Metrics, u64)> {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.handle.join().ok().flatten()
+    }
+}
+
 /// The metrics from both `<role>.rows` files, read row by row through small buffers: read
 /// whole, the two copies' fresh pages cost more than the metrics (measured: 45 % of
 /// `teleop up`'s own CPU samples were in reading them).
@@ -269,6 +309,45 @@ fn from_csv(
 mod tests {
     use super::*;
     use teleop_common::scenario::Scenario;
+
+    #[test]
+    fn early_metrics_equal_the_summarys_and_wait_for_both_copies() {
+        let d = std::env::temp_dir().join(format!("teleop-early-metrics-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).expect("dir");
+        let scn = Scenario::load(None, &["duration_s=1".into()]).expect("scenario");
+        let run = teleop_common::sim::run(&scn).expect("run");
+        let (theta, spec) = (scn.arm().expect("arm").theta(), MetricsSpec::of(&scn));
+        assert_eq!(run.master.log.rows(), 1000);
+        let write = |role: Role, log: &teleop_common::log::Log| {
+            let mut f = RowsFile::create(&d.join(rows_name(role)), log.header()).expect("rows");
+            (0..log.rows()).for_each(|i| f.row(log.row(i)));
+            f.finish();
+        };
+        // Taken before both copies are there: none, and the copies stay for the summary.
+        let early = EarlyMetrics::start(&d, theta.clone(), spec.clone()).expect("thread");
+        write(Role::Master, &run.master.log);
+        assert_eq!(early.take().map(|m| m.1), None);
+        assert!(d.join(rows_name(Role::Master)).is_file());
+        // Both there: the metrics of every row pair, as the summary computes them.
+        let early = EarlyMetrics::start(&d, theta.clone(), spec.clone()).expect("thread");
+        write(Role::Slave, &run.slave.log);
+        let json = |m: &Metrics| serde_json::to_string(m).expect("json");
+        // Once the thread has read (and removed) the copies; bounded, a failure says so.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+        while d.join(rows_name(Role::Slave)).is_file() {
+            assert!(std::time::Instant::now() < deadline, "never computed");
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        let (m, rows) = early.take().expect("computed");
+        assert_eq!(rows, 1000);
+        assert_eq!(json(&m), json(&run.summary.metrics));
+        assert!(
+            !d.join(rows_name(Role::Master)).exists(),
+            "read and removed"
+        );
+        let _ = std::fs::remove_dir_all(&d);
+    }
 
     #[test]
     fn the_rows_files_give_the_metrics_of_the_csv_logs_bit_for_bit() {

@@ -15,6 +15,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use teleop_common::keys::RunId;
+use teleop_common::metrics::MetricsSpec;
 use teleop_common::who::Participant;
 use teleop_shell::args::ClockArg;
 use teleop_shell::report::{LinkStats, RunSummary, SideReport};
@@ -23,6 +24,7 @@ use teleop_shell::security::{
     config_file, private_dir, write_kit, Auth, CertFiles, Credentials, Identity, Kit, Topology,
 };
 use teleop_shell::shutdown::Shutdown;
+use teleop_shell::summary_rows::EarlyMetrics;
 use teleop_shell::transport::Transport;
 mod external;
 mod print;
@@ -333,6 +335,18 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
         external::print_join(r, &join, a);
     }
     phase("credentials and staging written");
+    // A lockstep run's metrics are computed as soon as both sides' rows are written.
+    let early = if a.clock == ClockArg::Sim && foreign.is_none() {
+        match EarlyMetrics::start(staging.dir(), scn.arm()?.theta(), MetricsSpec::of(&scn)) {
+            Ok(e) => Some(e),
+            Err(e) => {
+                tracing::debug!(error = %e, "no early metrics: the summary computes them");
+                None
+            }
+        }
+    } else {
+        None
+    };
     let started = Instant::now();
     let mut procs: Vec<Proc> = Vec::new();
     // Each process's waiter wakes the loop below at its exit (see `wait_exited`).
@@ -480,7 +494,8 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     phase("every process ended");
     // What the processes wrote, combined even after a failure when enough is there;
     // before the view ends, so a recording attaches the summary.
-    let combined = teleop_shell::report::combine(staging.dir(), &scn);
+    let early = early.and_then(EarlyMetrics::take);
+    let combined = teleop_shell::report::combine_with(staging.dir(), &scn, early);
     // The view ends by itself after the emulator's final status.
     let view_failed = view.map(|c| end_view(c, &logs)).and_then(|r| r.err());
     let bad: Vec<String> = procs
