@@ -445,8 +445,8 @@ pub enum Taken {
 #[derive(Debug, Default)]
 pub struct Intake {
     next_order: u64,
-    bounds: Vec<(u64, f64)>,
-    deliveries: Vec<(u64, StateSample)>,
+    /// What messages of 0 ticks carried for the tick the next one runs.
+    carried: Ticks,
 }
 
 impl Intake {
@@ -468,15 +468,16 @@ impl Intake {
         }
         self.next_order += 1;
         // What a message of 0 ticks carried comes first (the same tick, in order).
-        if self.bounds.is_empty() {
-            self.bounds = m.bounds;
+        let c = &mut self.carried;
+        if c.bounds.is_empty() {
+            c.bounds = m.bounds;
         } else {
-            self.bounds.extend(m.bounds);
+            c.bounds.extend(m.bounds);
         }
-        if self.deliveries.is_empty() {
-            self.deliveries = m.deliveries;
+        if c.deliveries.is_empty() {
+            c.deliveries = m.deliveries;
         } else {
-            self.deliveries.extend(m.deliveries);
+            c.deliveries.extend(m.deliveries);
         }
         if m.ticks == 0 {
             return Taken::Run(Ticks {
@@ -484,12 +485,9 @@ impl Intake {
                 ..Ticks::default()
             });
         }
-        Taken::Run(Ticks {
-            first: m.k,
-            n: m.ticks,
-            bounds: std::mem::take(&mut self.bounds),
-            deliveries: std::mem::take(&mut self.deliveries),
-        })
+        let mut run = std::mem::take(c);
+        (run.first, run.n) = (m.k, m.ticks);
+        Taken::Run(run)
     }
 }
 
