@@ -388,7 +388,7 @@ pub fn config_of(kit: &Kit, who: Identity, dictionary: &Path) -> Value {
         "listen": { "endpoints": listen },
         "connect": {
             "endpoints": connect,
-            "retry": { "period_init_ms": 1, "period_max_ms": 500, "period_increase_factor": 2 },
+            "retry": crate::transport::connect_retry(),
         },
         // Explicit endpoints only; gossip connects to nobody, so the sides never link to
         // each other (everything goes through the emulator).

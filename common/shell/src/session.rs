@@ -62,7 +62,7 @@ pub fn read_config_file(p: &std::path::Path) -> Result<zenoh::Config, ShellError
 
 /// [`read_config_file`]'s JSON path: the configuration in `text` if it is plain JSON after
 /// its leading `//` comment lines, names no plugins and is valid; None otherwise.
-pub fn plain_json_config(text: &str) -> Option<zenoh::Config> {
+pub(crate) fn plain_json_config(text: &str) -> Option<zenoh::Config> {
     let mut body = text.trim_start();
     while body.starts_with("//") {
         body = body.split_once('\n').map_or("", |(_, r)| r).trim_start();
@@ -138,12 +138,10 @@ fn insecure_defaults(who: Participant) -> Result<zenoh::Config, ShellError> {
     // The stock transport (no `lowlatency`, QoS on), which a stock Zenoh client or
     // zenohd also speaks: a link whose ends disagree on it loses the stream silently.
     set_tx_queue(&mut c)?;
-    // Reconnect fast when the emulator comes back; the first retries come quickly, so a
-    // side started a moment before its emulator listens joins within milliseconds.
     set(
         &mut c,
         "connect/retry",
-        "{ period_init_ms: 1, period_max_ms: 500, period_increase_factor: 2 }",
+        &crate::transport::connect_retry().to_string(),
     )?;
     let (listen, connect) = match who {
         Participant::Emulator => (vec![DEFAULT_ENDPOINT.to_string()], vec![]),

@@ -9,6 +9,13 @@
 /// nothing on the wire changes.
 pub const TX_QUEUE_REAL_TIME: usize = 16;
 
+/// `connect.retry` of every configuration of ours: reconnect fast when the peer comes
+/// back, and try again 1, 3, 7 ms after a first refusal, so a side started a moment before
+/// its emulator listens joins within milliseconds.
+pub fn connect_retry() -> serde_json::Value {
+    serde_json::json!({ "period_init_ms": 1, "period_max_ms": 500, "period_increase_factor": 2 })
+}
+
 /// The Zenoh transport a run's kit writes into every configuration of it.
 #[derive(clap::ValueEnum, Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum Transport {
