@@ -41,12 +41,32 @@ where
     DefaultAllocator: ArmDims<M::N, M::P>,
     F: Fn(f64, &JVec<M::N>, &JVec<M::N>) -> JVec<M::N>,
 {
+    let a1 = model.forward_dynamics(&x.q, &x.dq, &(tau + ext(t, &x.q, &x.dq)));
+    rk4_step_from(model, x, t, dt, tau, ext, a1)
+}
+
+/// [`rk4_step`] with its first stage's derivative `a1` already known: q̈ at `x`, `t` under
+/// `tau + ext(t, q, q̇)`, exactly as [`RobotModel::forward_dynamics`] gives it (a control
+/// step has just computed it for its log, [`crate::side::Side::step`]).
+pub fn rk4_step_from<M, F>(
+    model: &M,
+    x: &ArmState<M::N>,
+    t: f64,
+    dt: f64,
+    tau: &JVec<M::N>,
+    ext: &F,
+    a1: JVec<M::N>,
+) -> ArmState<M::N>
+where
+    M: RobotModel,
+    DefaultAllocator: ArmDims<M::N, M::P>,
+    F: Fn(f64, &JVec<M::N>, &JVec<M::N>) -> JVec<M::N>,
+{
     let f = |t: f64, q: &JVec<M::N>, dq: &JVec<M::N>| {
         model.forward_dynamics(q, dq, &(tau + ext(t, q, dq)))
     };
     let h2 = 0.5 * dt;
     let (q0, v0) = (&x.q, &x.dq);
-    let a1 = f(t, q0, v0);
     let (q2, v2) = (q0 + v0 * h2, v0 + &a1 * h2);
     let a2 = f(t + h2, &q2, &v2);
     let (q3, v3) = (q0 + &v2 * h2, v0 + &a2 * h2);
@@ -75,10 +95,34 @@ where
     DefaultAllocator: ArmDims<M::N, M::P>,
     F: Fn(f64, &JVec<M::N>, &JVec<M::N>) -> JVec<M::N>,
 {
+    let a0 = model.forward_dynamics(&x.q, &x.dq, &(tau + ext(t, &x.q, &x.dq)));
+    integrate_from(model, x, t, dt, substeps, tau, ext, a0)
+}
+
+/// [`integrate`] with q̈ at the start (`x`, `t`) already known as `a0`, exactly as
+/// [`RobotModel::forward_dynamics`] gives it under `tau + ext(t, q, q̇)`: the first RK4
+/// stage takes it instead of computing it again. The result is bit for bit
+/// [`integrate`]'s.
+#[allow(clippy::too_many_arguments)]
+pub fn integrate_from<M, F>(
+    model: &M,
+    x: &ArmState<M::N>,
+    t: f64,
+    dt: f64,
+    substeps: u32,
+    tau: &JVec<M::N>,
+    ext: &F,
+    a0: JVec<M::N>,
+) -> ArmState<M::N>
+where
+    M: RobotModel,
+    DefaultAllocator: ArmDims<M::N, M::P>,
+    F: Fn(f64, &JVec<M::N>, &JVec<M::N>) -> JVec<M::N>,
+{
     let n = substeps.max(1);
     let h = dt / f64::from(n);
-    let mut y = x.clone();
-    for i in 0..n {
+    let mut y = rk4_step_from(model, x, t, h, tau, ext, a0);
+    for i in 1..n {
         y = rk4_step(model, &y, t + f64::from(i) * h, h, tau, ext);
     }
     y

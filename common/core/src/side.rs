@@ -12,7 +12,7 @@ use crate::controller::{Controller, SideController, StepInput};
 use crate::log::Log;
 use crate::model::{ArmDims, JVec, PVec, RobotModel, TwoLink};
 use crate::msg::{Joints, Layout, Port, StateSample};
-use crate::plant::{integrate, ArmState};
+use crate::plant::{integrate_from, ArmState};
 use crate::safe::{SafeAction, SafeRule, SafeStats};
 use crate::scenario::{BeforeFirstSample, Scenario};
 use crate::who::Role;
@@ -392,7 +392,9 @@ where
         }
         self.log.push(row);
         let ext = |t: f64, q: &JVec<M::N>, dq: &JVec<M::N>| world.torque(model, t, q, dq);
-        let next = integrate(model, &self.x, t, self.dt, self.substeps, &tau, &ext);
+        // The first RK4 stage is q̈ at (t, q, q̇) under τ + τ_ext: the ddq just logged.
+        let a0 = ddq.clone();
+        let next = integrate_from(model, &self.x, t, self.dt, self.substeps, &tau, &ext, a0);
         if self.diverged_at.is_none()
             && !(next.q.iter().chain(next.dq.iter()).all(|v| v.is_finite()))
         {
