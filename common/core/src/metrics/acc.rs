@@ -41,6 +41,10 @@ pub struct MetricsAcc {
     port_sum: [f64; 2],
     /// The last e_pc of each side.
     e_pc: [f64; 2],
+    /// θ̂ of each side (master, slave) at the last row at or before 2 s, and at the last
+    /// row: their errors are computed once, by [`MetricsAcc::finish`].
+    theta_at_2s: Option<[Vec<f64>; 2]>,
+    theta_end: [Vec<f64>; 2],
     m: Metrics,
 }
 
@@ -77,6 +81,8 @@ impl MetricsAcc {
             force_sq: 0.0,
             port_sum: [0.0; 2],
             e_pc: [0.0; 2],
+            theta_at_2s: None,
+            theta_end: [Vec::new(), Vec::new()],
             m: Metrics::default(),
         }
     }
@@ -168,6 +174,13 @@ impl MetricsAcc {
             .error(c.theta.iter().map(|&k| row[k]), &self.theta)
     }
 
+    /// The parameter error of θ̂ as taken from a row.
+    fn theta_error(&self, theta: &[f64]) -> f64 {
+        self.spec
+            .param_norm
+            .error(theta.iter().copied(), &self.theta)
+    }
+
     /// Takes row k of both logs.
     pub fn push(&mut self, master: &[f64], slave: &[f64]) {
         let (mc, sc) = (&self.mc, &self.sc);
@@ -189,20 +202,24 @@ impl MetricsAcc {
                 *settle = None;
             }
         }
-        let pm = self.param_error(master, mc);
-        let ps = self.param_error(slave, sc);
+        // θ̂ kept, its error computed once at the end: the same function of the same
+        // values as computing it on every row.
+        let keep = |into: &mut [Vec<f64>; 2]| {
+            for (v, (row, c)) in into.iter_mut().zip([(master, mc), (slave, sc)]) {
+                v.clear();
+                v.extend(c.theta.iter().map(|&k| row[k]));
+            }
+        };
+        if t <= 2.0 + 1e-12 {
+            keep(self.theta_at_2s.get_or_insert_with(Default::default));
+        }
+        keep(&mut self.theta_end);
         let m = &mut self.m;
         if t <= 1.8 + 1e-12 {
             m.sync_error_at_1_8s_deg = Some(err);
         }
-        if t <= 2.0 + 1e-12 {
-            m.param_error_master_at_2s = Some(pm);
-            m.param_error_slave_at_2s = Some(ps);
-        }
         m.sync_error_end_deg = Some(err);
         m.sync_error_max_deg = m.sync_error_max_deg.max(err);
-        m.param_error_master_end = Some(pm);
-        m.param_error_slave_end = Some(ps);
         if let (Some((ps_cols, fs)), Some((pm_cols, _))) = (&sc.contact, &mc.contact) {
             let f = match fs.as_slice() {
                 [fx, fy] => slave[*fx].hypot(slave[*fy]),
@@ -212,6 +229,7 @@ impl MetricsAcc {
             if f > 0.0 {
                 m.wall_reached_s.get_or_insert(t);
                 self.contact_rows += 1;
+                let ps = self.param_error(slave, sc);
                 self.pmax = Some(self.pmax.map_or(ps, |p| p.max(ps)));
                 let d = match (self.spec.wall_normal, pm_cols.len()) {
                     // In space: the part of p_m − p_s along the plane.
@@ -241,6 +259,14 @@ impl MetricsAcc {
     /// The metrics of the rows taken.
     pub fn finish(&self) -> Metrics {
         let mut m = self.m.clone();
+        if let Some([tm, ts]) = &self.theta_at_2s {
+            m.param_error_master_at_2s = Some(self.theta_error(tm));
+            m.param_error_slave_at_2s = Some(self.theta_error(ts));
+        }
+        if self.rows > 0 {
+            m.param_error_master_end = Some(self.theta_error(&self.theta_end[0]));
+            m.param_error_slave_end = Some(self.theta_error(&self.theta_end[1]));
+        }
         m.settle_2deg_s = self.settle_2;
         m.settle_0_2deg_s = self.settle_0_2;
         let dt = match (self.t_first, self.t_second) {
