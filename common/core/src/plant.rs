@@ -26,6 +26,24 @@ where
 {
 }
 
+/// q̈ at `t`, `q`, `q̇` under the held control torque `tau` and the external torque
+/// `ext(t, q, q̇)`: the derivative every RK4 stage evaluates.
+fn acceleration<M, F>(
+    model: &M,
+    tau: &JVec<M::N>,
+    ext: &F,
+    t: f64,
+    q: &JVec<M::N>,
+    dq: &JVec<M::N>,
+) -> JVec<M::N>
+where
+    M: RobotModel,
+    DefaultAllocator: ArmDims<M::N, M::P>,
+    F: Fn(f64, &JVec<M::N>, &JVec<M::N>) -> JVec<M::N>,
+{
+    model.forward_dynamics(q, dq, &(tau + ext(t, q, dq)))
+}
+
 /// One classical RK4 step of length `dt` from `x` at time `t`, with the control torque
 /// `tau` held and the external torque `ext(t, q, q̇)` evaluated at each stage.
 pub fn rk4_step<M, F>(
@@ -41,14 +59,13 @@ where
     DefaultAllocator: ArmDims<M::N, M::P>,
     F: Fn(f64, &JVec<M::N>, &JVec<M::N>) -> JVec<M::N>,
 {
-    let a1 = model.forward_dynamics(&x.q, &x.dq, &(tau + ext(t, &x.q, &x.dq)));
+    let a1 = acceleration(model, tau, ext, t, &x.q, &x.dq);
     rk4_step_from(model, x, t, dt, tau, ext, a1)
 }
 
-/// [`rk4_step`] with its first stage's derivative `a1` already known: q̈ at `x`, `t` under
-/// `tau + ext(t, q, q̇)`, exactly as [`RobotModel::forward_dynamics`] gives it (a control
-/// step has just computed it for its log, [`crate::side::Side::step`]).
-pub fn rk4_step_from<M, F>(
+/// [`rk4_step`] with its first stage's derivative `a1` already known (the `acceleration`
+/// at `x`, `t`).
+fn rk4_step_from<M, F>(
     model: &M,
     x: &ArmState<M::N>,
     t: f64,
@@ -62,9 +79,7 @@ where
     DefaultAllocator: ArmDims<M::N, M::P>,
     F: Fn(f64, &JVec<M::N>, &JVec<M::N>) -> JVec<M::N>,
 {
-    let f = |t: f64, q: &JVec<M::N>, dq: &JVec<M::N>| {
-        model.forward_dynamics(q, dq, &(tau + ext(t, q, dq)))
-    };
+    let f = |t: f64, q: &JVec<M::N>, dq: &JVec<M::N>| acceleration(model, tau, ext, t, q, dq);
     let h2 = 0.5 * dt;
     let (q0, v0) = (&x.q, &x.dq);
     let (q2, v2) = (q0 + v0 * h2, v0 + &a1 * h2);
@@ -95,7 +110,7 @@ where
     DefaultAllocator: ArmDims<M::N, M::P>,
     F: Fn(f64, &JVec<M::N>, &JVec<M::N>) -> JVec<M::N>,
 {
-    let a0 = model.forward_dynamics(&x.q, &x.dq, &(tau + ext(t, &x.q, &x.dq)));
+    let a0 = acceleration(model, tau, ext, t, &x.q, &x.dq);
     integrate_from(model, x, t, dt, substeps, tau, ext, a0)
 }
 
@@ -174,6 +189,36 @@ mod tests {
         let order = (e1 / e2).log2();
         // Pre-asymptotic at coarse steps (4.5 at 16 vs 32 steps); at 64 vs 128 it is 4.3.
         assert!(order > 3.6 && order < 4.4, "observed order {order}");
+    }
+
+    #[test]
+    fn integrating_from_a_known_first_stage_is_integrating() {
+        // What Side::step hands over: q̈ from the model at the start, under τ + ext(t, q, q̇).
+        let arm = TwoLink::paper();
+        let x = ArmState {
+            q: Vector2::new(0.3, -1.1),
+            dq: Vector2::new(-0.7, 2.4),
+        };
+        let tau = Vector2::new(1.5, -0.25);
+        let ext = |t: f64, q: &Vector2<f64>, dq: &Vector2<f64>| {
+            Vector2::new((3.0 * t).sin() - q[1], 0.2 * dq[0] * q[0])
+        };
+        for (t, substeps) in [(0.0, 1), (0.731, 1), (2.5, 4)] {
+            let a0 = arm.forward_dynamics(&x.q, &x.dq, &(tau + ext(t, &x.q, &x.dq)));
+            let from = integrate_from(&arm, &x, t, 1e-3, substeps, &tau, &ext, a0);
+            let whole = integrate(&arm, &x, t, 1e-3, substeps, &tau, &ext);
+            for (a, b) in from
+                .q
+                .iter()
+                .chain(&from.dq)
+                .zip(whole.q.iter().chain(&whole.dq))
+            {
+                assert_eq!(a.to_bits(), b.to_bits(), "t {t}, {substeps} substeps");
+            }
+        }
+        // A wrong first stage shows.
+        let wrong = integrate_from(&arm, &x, 0.0, 1e-3, 1, &tau, &ext, Vector2::zeros());
+        assert_ne!(wrong, integrate(&arm, &x, 0.0, 1e-3, 1, &tau, &ext));
     }
 
     #[test]

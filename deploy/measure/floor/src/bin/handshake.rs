@@ -25,19 +25,31 @@ fn main() {
         .wait()
         .expect("liveliness subscriber");
     let t = Duration::from_secs(10);
+    // The subscriber first, then the token: a peer that sees the token can put.
+    let (sub_key, token_key) = if role == "emulator" {
+        (
+            format!("teleop/{run}/state/*"),
+            format!("teleop/{run}/alive/emulator"),
+        )
+    } else {
+        (
+            format!("teleop/{run}/inbox/{role}"),
+            format!("teleop/{run}/alive/{role}"),
+        )
+    };
+    let _sub = session
+        .declare_subscriber(sub_key)
+        .callback(move |s| {
+            let _ = tx.send(s.key_expr().as_str().to_string());
+        })
+        .wait()
+        .expect("subscriber");
+    let _tok = session
+        .liveliness()
+        .declare_token(token_key)
+        .wait()
+        .expect("token");
     if role == "emulator" {
-        let _sub = session
-            .declare_subscriber(format!("teleop/{run}/state/*"))
-            .callback(move |s| {
-                let _ = tx.send(s.key_expr().as_str().to_string());
-            })
-            .wait()
-            .expect("subscriber");
-        let _tok = session
-            .liveliness()
-            .declare_token(format!("teleop/{run}/alive/emulator"))
-            .wait()
-            .expect("token");
         for _ in 0..2 {
             let k = rx.recv_timeout(t).expect("a side's state");
             let side = k.rsplit('/').next().expect("role").to_string();
@@ -47,18 +59,6 @@ fn main() {
                 .expect("put");
         }
     } else {
-        let _sub = session
-            .declare_subscriber(format!("teleop/{run}/inbox/{role}"))
-            .callback(move |s| {
-                let _ = tx.send(s.key_expr().as_str().to_string());
-            })
-            .wait()
-            .expect("subscriber");
-        let _tok = session
-            .liveliness()
-            .declare_token(format!("teleop/{run}/alive/{role}"))
-            .wait()
-            .expect("token");
         while !lrx
             .recv_timeout(t)
             .expect("the emulator")
