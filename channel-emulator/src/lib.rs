@@ -7,9 +7,10 @@
 //! - **Lockstep** (`--clock sim`): the emulator drives the run through
 //!   [`Lookahead`]: each side's samples go into its direction in order as they come, and
 //!   each side is issued every tick the channel's smallest delay allows (with its bound
-//!   and deliveries), packed into `Steps` messages; the side runs them and answers with
-//!   its samples in a `States` message. With a bound of 0 this is one round trip per
-//!   tick. The logs equal `teleop sim`'s.
+//!   and deliveries), packed into `Steps` messages; the side runs them (and any others
+//!   already waiting) and answers with its samples in a `States` message. With a bound of
+//!   0 a side's tick j waits for the other's sample j, which exists after the other's tick
+//!   j − 1: the sides settle at about two ticks per round trip. The logs equal `teleop sim`'s.
 //! - **Realtime**: it announces a start epoch (UNIX ns, `--start-lead-ms` ahead), stamps
 //!   each arriving sample with its arrival time since the epoch (the Zenoh callback judges
 //!   it, [`teleop_shell::ingress`]: only samples newer than every one before from that

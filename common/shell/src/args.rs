@@ -124,7 +124,8 @@ pub struct EmulatorArgs {
     pub start_lead_ms: f64,
     /// Lockstep: issue each side at most this many ticks ahead of the other side's newest
     /// sample (default: as far as the channel's smallest delay allows; 0: the per-tick
-    /// exchange, one round trip per tick). The logs are the same either way.
+    /// exchange, a side's tick j waiting for the other's sample j). The logs are the same
+    /// either way.
     #[arg(long, value_name = "TICKS")]
     pub lookahead_ticks: Option<u64>,
     /// A side played by a foreign process (docs/external.md): recorded in

@@ -203,7 +203,7 @@ pub(super) fn bench_lockstep(scn: &ScenarioArgs, runs: usize) -> Result<()> {
         med / sim_med,
         if identical { "yes" } else { "NO" }
     );
-    // The floor of the per-tick exchange: one Zenoh round trip per tick (a side's sample
+    // The measure of the per-tick exchange: one Zenoh round trip (a side's sample
     // to the emulator, the emulator's answer back; both sides wait in parallel).
     let rtt = super::rtt::round_trips(5000, Transport::Stock)?;
     let q = |p: f64| rtt[((rtt.len() - 1) as f64 * p).round() as usize];

@@ -77,8 +77,9 @@ pub struct UpArgs {
     #[arg(long)]
     pub port: Option<u16>,
     /// Lockstep: issue each side at most this many ticks ahead of the other's newest
-    /// sample (default: as far as the channel's smallest delay allows; 0: one round trip
-    /// per tick). The logs are the same either way.
+    /// sample (default: as far as the channel's smallest delay allows; 0: the per-tick
+    /// exchange, a side's tick j waiting for the other's sample j). The logs are the same
+    /// either way.
     #[arg(long, value_name = "TICKS")]
     pub lookahead_ticks: Option<u64>,
     /// Also start the live view (`teleop view`, read-only, as the observer identity) and

@@ -7,6 +7,7 @@ use crate::protocol::{count_rejection, LOCKSTEP_RESEND};
 use crate::report::LockstepTime;
 use crate::session::{self, put, Event};
 use crate::ShellError;
+use std::collections::VecDeque;
 use std::sync::mpsc::RecvTimeoutError;
 use std::time::Instant;
 use teleop_common::codec::{self, Message};
@@ -43,6 +44,61 @@ impl SideLoop {
         Ok(())
     }
 
+    /// Takes one message from the emulator: a step order is run (its ticks stepped and
+    /// logged, their samples added to `unacked`); anything else is counted. Whether ticks
+    /// were run. `t1` is when the message was taken.
+    fn run_order(
+        &mut self,
+        bytes: &[u8],
+        intake: &mut Intake,
+        unacked: &mut Vec<StateSample>,
+        time: &mut LockstepTime,
+        t1: Instant,
+    ) -> bool {
+        time.messages_in += 1;
+        let decoded = codec::decode(bytes);
+        let t2 = LockstepTime::lap(&mut time.decode_s, t1);
+        let m = match decoded {
+            Ok(Message::Steps(m)) => m,
+            Ok(_) => {
+                self.link.wrong_kind += 1;
+                return false;
+            }
+            Err(e) => {
+                count_rejection(self.side.rx_mut(), &e);
+                return false;
+            }
+        };
+        let received = m.received;
+        let taken = intake.take(m, self.side.step_index());
+        let t3 = LockstepTime::lap(&mut time.decode_s, t2);
+        let ticks = match taken {
+            Taken::Run(ticks) => ticks,
+            Taken::Copy | Taken::Gap | Taken::WrongTick => {
+                self.link.unexpected_steps += 1;
+                return false;
+            }
+        };
+        unacked.retain(|s| s.seq >= received);
+        for (_, bound, deliveries) in ticks.iter() {
+            if let Some(b) = bound {
+                self.side.incoming_bound(self.side.time(), b);
+            }
+            for (_, d) in deliveries {
+                self.side.receive(d);
+            }
+            self.side.step();
+            self.log_row(true);
+            unacked.push(self.side.sample());
+        }
+        LockstepTime::lap(&mut time.work_s, t3);
+        if ticks.is_empty() {
+            return false;
+        }
+        tracing::trace!(k = ticks.first(), ticks = ticks.len(), "steps");
+        true
+    }
+
     pub(super) fn lockstep(&mut self) -> Result<(), ShellError> {
         let steps = self.cfg.run.scenario.steps();
         let mut progress = Progress::new(self.name(), steps, self.cfg.run.scenario.dt_s);
@@ -54,8 +110,8 @@ impl SideLoop {
         self.publish_samples(&unacked, 0, &mut time)?;
         let mut last = Instant::now();
         let mut resent_at = Instant::now();
-        let pending = std::mem::take(&mut self.pending);
-        let mut pending = pending.into_iter();
+        // Events taken before the loop, then any the loop looked at and left for later.
+        let mut pending: VecDeque<Event> = std::mem::take(&mut self.pending).into();
         let result = loop {
             if self.side.step_index() >= steps {
                 break Ok(());
@@ -69,7 +125,7 @@ impl SideLoop {
             }
             let t0 = Instant::now();
             let next = pending
-                .next()
+                .pop_front()
                 .map(Ok)
                 .unwrap_or_else(|| session::recv_spinning(&self.events.rx, LOCKSTEP_SPIN, SLICE));
             let t1 = LockstepTime::lap(&mut time.wait_s, t0);
@@ -96,11 +152,8 @@ impl SideLoop {
                     break Err(ShellError::Internal("event queue closed".into()))
                 }
             };
-            let decoded = match ev {
-                Event::Data { bytes, .. } => {
-                    time.messages_in += 1;
-                    codec::decode(&bytes)
-                }
+            let bytes = match ev {
+                Event::Data { bytes, .. } => bytes,
                 Event::Presence(Participant::Emulator, false) => {
                     // Nothing can drive the run any more: end now, not at the stall timeout.
                     break Err(ShellError::Lost(format!(
@@ -111,47 +164,42 @@ impl SideLoop {
                 }
                 Event::Presence(..) => continue,
             };
-            let t2 = LockstepTime::lap(&mut time.decode_s, t1);
-            let m = match decoded {
-                Ok(Message::Steps(m)) => m,
-                Ok(_) => {
-                    self.link.wrong_kind += 1;
-                    continue;
-                }
-                Err(e) => {
-                    count_rejection(self.side.rx_mut(), &e);
-                    continue;
-                }
-            };
-            let received = m.received;
-            let taken = intake.take(m, self.side.step_index());
-            let t3 = LockstepTime::lap(&mut time.decode_s, t2);
-            let ticks = match taken {
-                Taken::Run(ticks) => ticks,
-                Taken::Copy | Taken::Gap | Taken::WrongTick => {
-                    self.link.unexpected_steps += 1;
-                    continue;
-                }
-            };
-            unacked.retain(|s| s.seq >= received);
-            let fresh = unacked.len();
-            for (_, bound, deliveries) in ticks.iter() {
-                if let Some(b) = bound {
-                    self.side.incoming_bound(self.side.time(), b);
-                }
-                for (_, d) in deliveries {
-                    self.side.receive(d);
-                }
-                self.side.step();
-                self.log_row(true);
-                unacked.push(self.side.sample());
-            }
-            LockstepTime::lap(&mut time.work_s, t3);
-            if ticks.is_empty() {
+            let fresh = self.side.step_index() + 1;
+            if !self.run_order(&bytes, &mut intake, &mut unacked, &mut time, t1) {
                 continue;
             }
-            tracing::trace!(k = ticks.first(), ticks = ticks.len(), "steps");
-            if let Err(e) = self.publish_samples(&unacked[fresh..], intake.orders(), &mut time) {
+            // Orders that came while this one ran are run before the samples go out, so
+            // their samples travel together: the emulator, which issues as soon as a side's
+            // samples free ticks, would otherwise answer each small message with a small
+            // order of its own, and the run would keep two rounds where one does.
+            while self.side.step_index() < steps {
+                let ev = match pending.pop_front() {
+                    Some(e) => e,
+                    None => match self.events.rx.try_recv() {
+                        Ok(e) => e,
+                        Err(_) => break,
+                    },
+                };
+                match ev {
+                    Event::Data { bytes, .. } => {
+                        self.run_order(
+                            &bytes,
+                            &mut intake,
+                            &mut unacked,
+                            &mut time,
+                            Instant::now(),
+                        );
+                    }
+                    other => {
+                        pending.push_front(other);
+                        break;
+                    }
+                }
+            }
+            // The samples of the ticks run since `fresh` − 1 (the acknowledgements of the
+            // orders may have dropped older ones from the front).
+            let from = unacked.partition_point(|s| s.seq < fresh);
+            if let Err(e) = self.publish_samples(&unacked[from..], intake.orders(), &mut time) {
                 break Err(e);
             }
             last = Instant::now();
