@@ -655,3 +655,46 @@ fn the_panda_is_the_same_in_lockstep_and_sim_for_every_kind_of_sample() {
         }
     }
 }
+
+/// Zenoh 1.10.2's `open` of a side waited out its whole scouting delay (500 ms) in about
+/// one run in a hundred: the emulator's DeclareFinal could be routed before the side's
+/// connector recorded the emulator's id, and the start condition was then never met
+/// (vendor/zenoh). Counted over many short runs, where it would show.
+#[test]
+fn sides_open_their_sessions_without_waiting_out_the_scouting_delay() {
+    const RUNS: usize = 40;
+    let dir = out_dir("lockstep-open");
+    let mut waited = Vec::new();
+    for i in 0..RUNS {
+        let out = dir.join(format!("run-{i}"));
+        let st = std::process::Command::new(teleop_tests::bin_dir().join("teleop"))
+            .args([
+                "up",
+                "--clock",
+                "sim",
+                "--quiet",
+                "--set",
+                "duration_s=0.01",
+                "--out",
+            ])
+            .arg(&out)
+            // Zenoh's warning is what is counted: not to be filtered away.
+            .env("RUST_LOG", "warn")
+            .stdout(std::process::Stdio::null())
+            .status()
+            .expect("starting teleop up");
+        assert!(st.success(), "run {i} failed: see {}", out.display());
+        for who in ["master", "slave", "emulator"] {
+            let log = std::fs::read_to_string(out.join("logs").join(format!("{who}.log")))
+                .expect("a process log");
+            if log.contains("Scouting delay elapsed") {
+                waited.push(format!("run {i}: {who}"));
+            }
+        }
+    }
+    assert!(
+        waited.is_empty(),
+        "sessions that waited out the scouting delay: {waited:?} (logs in {})",
+        dir.display()
+    );
+}
