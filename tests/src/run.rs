@@ -118,8 +118,14 @@ impl RunArgs {
 
     /// Starts the emulator (listening on the run's endpoint).
     pub fn emulator(&self, name: &str) -> Proc {
+        self.emulator_with(name, &[])
+    }
+
+    /// [`RunArgs::emulator`] plus `extra` args.
+    pub fn emulator_with(&self, name: &str, extra: &[String]) -> Proc {
         let mut a = self.common();
         a.extend(self.zenoh_args("emulator", true));
+        a.extend(extra.iter().cloned());
         Proc::spawn(name, "teleop-channel-emulator", &a, &self.out)
     }
 

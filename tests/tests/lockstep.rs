@@ -698,3 +698,60 @@ fn sides_open_their_sessions_without_waiting_out_the_scouting_delay() {
         dir.display()
     );
 }
+
+/// A lockstep process frozen mid-run (SIGSTOP, 300 ms, SIGCONT): after 100 ms of silence
+/// the others send again what was not acknowledged (`LOCKSTEP_RESEND`), a frozen side
+/// wakes to its order and the copies of it waiting together (the coalescing of `114fd01`
+/// against the resend path), and the copies change nothing: the logs are still `teleop
+/// sim`'s bytes. The per-tick exchange (`--lookahead-ticks 0`) makes
+/// the run last long enough to freeze it mid-way; the stop's length is the one fixed time.
+#[test]
+fn a_frozen_lockstep_process_is_sent_its_samples_again_and_the_logs_do_not_change() {
+    let dir = out_dir("lockstep-frozen");
+    let sim = dir.join("sim");
+    let mut a = args(&["sim", "-q", "--out", &sim.display().to_string()]);
+    a.extend(args(&[
+        "--scenario",
+        &scenario("paper-free").display().to_string(),
+    ]));
+    teleop(&a, &dir, "sim", LIMIT);
+    for who in ["master", "slave", "emulator"] {
+        let run = RunArgs::new("paper-free", &[], "sim", &dir.join(who));
+        let per_tick = args(&["--lookahead-ticks", "0"]);
+        let mut emulator = run.emulator_with("emulator", &per_tick);
+        let mut master = run.side("master", &[]);
+        let mut slave = run.side("slave", &[]);
+        let (frozen, watched) = match who {
+            "master" => (&master, &mut slave),
+            "slave" => (&slave, &mut master),
+            _ => (&emulator, &mut master),
+        };
+        // 1 s of the 10 s run's simulated time: well under way, far from its end.
+        watched.wait_for_run_time(if who == "master" { "slave" } else { "master" }, 1.0, LIMIT);
+        frozen.signal("STOP");
+        std::thread::sleep(Duration::from_millis(300));
+        frozen.signal("CONT");
+        for p in [&mut emulator, &mut master, &mut slave] {
+            p.expect_success(LIMIT);
+        }
+        assert_same_bytes(&sim, &run.out);
+        let resent = |f: &str| {
+            json(&run.out.join(f))["link"]["resent"]
+                .as_u64()
+                .unwrap_or(0)
+        };
+        let (m, s, e) = (
+            resent("master.json"),
+            resent("slave.json"),
+            resent("channel.json"),
+        );
+        println!("{who} frozen: resent by master {m}, slave {s}, emulator {e}");
+        for f in ["master.json", "slave.json", "channel.json"] {
+            println!("  {f}: {}", json(&run.out.join(f))["link"]);
+        }
+        assert!(
+            m + s + e > 0,
+            "{who} frozen for 300 ms, and nothing was sent again"
+        );
+    }
+}
