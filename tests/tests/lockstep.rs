@@ -703,8 +703,8 @@ fn sides_open_their_sessions_without_waiting_out_the_scouting_delay() {
 /// the others send again what was not acknowledged (`LOCKSTEP_RESEND`), a frozen side
 /// wakes to its order and the copies of it waiting together (the coalescing of `114fd01`
 /// against the resend path), and the copies change nothing: the logs are still `teleop
-/// sim`'s bytes. The per-tick exchange (`--lookahead-ticks 0`) makes
-/// the run last long enough to freeze it mid-way; the stop's length is the one fixed time.
+/// sim`'s bytes. The per-tick exchange (`--lookahead-ticks 0`) makes the run last long
+/// enough to freeze it mid-way; the stop's length is the one fixed time.
 #[test]
 fn a_frozen_lockstep_process_is_sent_its_samples_again_and_the_logs_do_not_change() {
     let dir = out_dir("lockstep-frozen");
@@ -721,13 +721,13 @@ fn a_frozen_lockstep_process_is_sent_its_samples_again_and_the_logs_do_not_chang
         let mut emulator = run.emulator_with("emulator", &per_tick);
         let mut master = run.side("master", &[]);
         let mut slave = run.side("slave", &[]);
-        let (frozen, watched) = match who {
-            "master" => (&master, &mut slave),
-            "slave" => (&slave, &mut master),
-            _ => (&emulator, &mut master),
+        let (frozen, watched, name) = match who {
+            "master" => (&master, &mut slave, "slave"),
+            "slave" => (&slave, &mut master, "master"),
+            _ => (&emulator, &mut master, "master"),
         };
         // 1 s of the 10 s run's simulated time: well under way, far from its end.
-        watched.wait_for_run_time(if who == "master" { "slave" } else { "master" }, 1.0, LIMIT);
+        watched.wait_for_run_time(name, 1.0, LIMIT);
         frozen.signal("STOP");
         std::thread::sleep(Duration::from_millis(300));
         frozen.signal("CONT");
