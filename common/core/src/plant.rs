@@ -60,7 +60,7 @@ where
     F: Fn(f64, &JVec<M::N>, &JVec<M::N>) -> JVec<M::N>,
 {
     let a1 = acceleration(model, tau, ext, t, &x.q, &x.dq);
-    rk4_step_from(model, x, t, dt, tau, ext, a1)
+    rk4_step_from(model, x, t, dt, tau, ext, &a1)
 }
 
 /// [`rk4_step`] with its first stage's derivative `a1` already known (the `acceleration`
@@ -72,7 +72,7 @@ fn rk4_step_from<M, F>(
     dt: f64,
     tau: &JVec<M::N>,
     ext: &F,
-    a1: JVec<M::N>,
+    a1: &JVec<M::N>,
 ) -> ArmState<M::N>
 where
     M: RobotModel,
@@ -82,7 +82,7 @@ where
     let f = |t: f64, q: &JVec<M::N>, dq: &JVec<M::N>| acceleration(model, tau, ext, t, q, dq);
     let h2 = 0.5 * dt;
     let (q0, v0) = (&x.q, &x.dq);
-    let (q2, v2) = (q0 + v0 * h2, v0 + &a1 * h2);
+    let (q2, v2) = (q0 + v0 * h2, v0 + a1 * h2);
     let a2 = f(t + h2, &q2, &v2);
     let (q3, v3) = (q0 + &v2 * h2, v0 + &a2 * h2);
     let a3 = f(t + h2, &q3, &v3);
@@ -111,7 +111,7 @@ where
     F: Fn(f64, &JVec<M::N>, &JVec<M::N>) -> JVec<M::N>,
 {
     let a0 = acceleration(model, tau, ext, t, &x.q, &x.dq);
-    integrate_from(model, x, t, dt, substeps, tau, ext, a0)
+    integrate_from(model, x, t, dt, substeps, tau, ext, &a0)
 }
 
 /// [`integrate`] with q̈ at the start (`x`, `t`) already known as `a0`, exactly as
@@ -127,7 +127,7 @@ pub fn integrate_from<M, F>(
     substeps: u32,
     tau: &JVec<M::N>,
     ext: &F,
-    a0: JVec<M::N>,
+    a0: &JVec<M::N>,
 ) -> ArmState<M::N>
 where
     M: RobotModel,
@@ -205,7 +205,7 @@ mod tests {
         };
         for (t, substeps) in [(0.0, 1), (0.731, 1), (2.5, 4)] {
             let a0 = arm.forward_dynamics(&x.q, &x.dq, &(tau + ext(t, &x.q, &x.dq)));
-            let from = integrate_from(&arm, &x, t, 1e-3, substeps, &tau, &ext, a0);
+            let from = integrate_from(&arm, &x, t, 1e-3, substeps, &tau, &ext, &a0);
             let whole = integrate(&arm, &x, t, 1e-3, substeps, &tau, &ext);
             for (a, b) in from
                 .q
@@ -217,7 +217,7 @@ mod tests {
             }
         }
         // A wrong first stage shows.
-        let wrong = integrate_from(&arm, &x, 0.0, 1e-3, 1, &tau, &ext, Vector2::zeros());
+        let wrong = integrate_from(&arm, &x, 0.0, 1e-3, 1, &tau, &ext, &Vector2::zeros());
         assert_ne!(wrong, integrate(&arm, &x, 0.0, 1e-3, 1, &tau, &ext));
     }
 

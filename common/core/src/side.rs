@@ -393,8 +393,7 @@ where
         self.log.push(row);
         let ext = |t: f64, q: &JVec<M::N>, dq: &JVec<M::N>| world.torque(model, t, q, dq);
         // The first RK4 stage is q̈ at (t, q, q̇) under τ + τ_ext: the ddq just logged.
-        let a0 = ddq.clone();
-        let next = integrate_from(model, &self.x, t, self.dt, self.substeps, &tau, &ext, a0);
+        let next = integrate_from(model, &self.x, t, self.dt, self.substeps, &tau, &ext, &ddq);
         if self.diverged_at.is_none()
             && !(next.q.iter().chain(next.dq.iter()).all(|v| v.is_finite()))
         {
