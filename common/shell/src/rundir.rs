@@ -92,7 +92,7 @@ pub fn partial_name(path: &Path) -> PathBuf {
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = partial_name(path);
     std::fs::write(&tmp, bytes)?;
-    std::fs::rename(&tmp, path)
+    replace(&tmp, path)
 }
 
 /// A staging directory for a run's files.
@@ -167,18 +167,18 @@ impl Staging {
     }
 }
 
-/// Puts `new` in place of `to` atomically: an old `to` is swapped into `new`'s place
-/// (renameat2's `RENAME_EXCHANGE`), to go with the staging directory, rather than
-/// replaced by rename(2). Replacing makes ext4 (by default, `auto_da_alloc`) allocate
-/// the new file's blocks and start writing it out inside the call: measured about 3 ms
-/// for one 1.2 MB log here, 12 ms of a lockstep `teleop up` over an earlier run's
-/// directory. Where `to` is no file (none, or a directory: rename(2) refuses as before),
-/// or the file system cannot exchange, rename(2).
-fn replace(new: &Path, to: &Path) -> std::io::Result<()> {
+/// Puts `new` in place of `to` atomically, as rename(2) does; an old `to` is swapped
+/// into `new`'s place (renameat2's `RENAME_EXCHANGE`) and removed there. Renaming over
+/// it makes ext4 (by default, `auto_da_alloc`) allocate the new file's blocks and start
+/// writing it out inside the call: measured about 3 ms for one 1.2 MB log here, 12 ms
+/// of a lockstep `teleop up` over an earlier run's directory. Where `to` is no file
+/// (none, or a directory, which rename(2) refuses as before) or the file system cannot
+/// exchange, rename(2).
+pub fn replace(new: &Path, to: &Path) -> std::io::Result<()> {
     use rustix::fs::{renameat_with, RenameFlags, CWD};
     let old_file = std::fs::symlink_metadata(to).is_ok_and(|m| !m.is_dir());
     if old_file && renameat_with(CWD, new, CWD, to, RenameFlags::EXCHANGE).is_ok() {
-        return Ok(());
+        return std::fs::remove_file(new);
     }
     std::fs::rename(new, to)
 }
@@ -462,7 +462,7 @@ impl CsvWriter {
             Some(Err(_)) => return Err(std::io::Error::other("the log writer thread panicked")),
             None => 0,
         };
-        std::fs::rename(&self.tmp, &self.path)?;
+        replace(&self.tmp, &self.path)?;
         Ok(rows)
     }
 }
@@ -592,6 +592,14 @@ mod tests {
         assert_eq!(w.finish().expect("finish"), 40_000);
         let log = Log::read(&p).expect("read");
         assert_eq!(log.rows(), 40_000);
+        // Over an earlier log (swapped in, the old one removed): the new rows, nothing left.
+        let mut w = CsvWriter::create(&p, &columns).expect("writer");
+        w.push_waiting(&[1.0; COLUMNS.len()]);
+        assert_eq!(Log::read(&p).expect("the old log meanwhile").rows(), 40_000);
+        assert_eq!(w.finish().expect("finish"), 1);
+        assert_eq!(Log::read(&p).expect("read").rows(), 1);
+        let names: Vec<_> = std::fs::read_dir(&d).expect("dir").flatten().collect();
+        assert_eq!(names.len(), 1, "{names:?}");
         let _ = std::fs::remove_dir_all(&d);
     }
 }

@@ -76,7 +76,7 @@ impl RowTap for RowsFile {
         let Some(mut w) = self.w.take() else { return };
         let r = w
             .flush()
-            .and_then(|()| std::fs::rename(&self.tmp, &self.path));
+            .and_then(|()| crate::rundir::replace(&self.tmp, &self.path));
         if let Err(e) = r {
             self.fail(&e);
         }
