@@ -665,6 +665,23 @@ mod tests {
             0.1,
             1.0 / 3.0,
         ];
+        // Texts of every length zmij writes, 3 to 24 bytes.
+        for k in 0..53 {
+            values.push(1.0 + 0.5f64.powi(k));
+            values.push(-(0.5f64.powi(k)));
+        }
+        for e in (-1074..1024).step_by(7) {
+            values.push(2f64.powi(e));
+        }
+        values.extend([
+            1.0, 12.0, 123.0, 1234.0, 12345.0, 1e5, 1e6, 1e16, 1e17, -1.0,
+        ]);
+        let lengths: std::collections::BTreeSet<usize> = values
+            .iter()
+            .filter(|v| v.is_finite())
+            .map(|v| zmij::Buffer::new().format_finite(*v).len())
+            .collect();
+        assert_eq!(lengths, (3..=24).collect(), "every text length is tried");
         for _ in 0..20_000 {
             let e = (rng.uniform() * 80.0 - 40.0).round();
             let sign = if rng.uniform() < 0.5 { -1.0 } else { 1.0 };

@@ -18,6 +18,17 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use teleop_common::log::format_rows;
+/// Lowers the calling thread's scheduling weight (nice 10; on Linux a thread's own): a
+/// log writer only has to keep up over the run, and on a machine with fewer cores than
+/// busy threads it should not take a core from a step loop or its Zenoh threads. Best
+/// effort: a system that refuses leaves the thread as it was.
+pub fn background_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        let _ = rustix::process::setpriority_process(None, 10);
+    }
+}
+
 #[cfg(test)]
 use teleop_common::log::{Log, COLUMNS};
 use teleop_common::scenario::Scenario;
@@ -149,8 +160,15 @@ impl Staging {
             .map(|e| e.map(|e| e.file_name()))
             .collect::<std::io::Result<Vec<_>>>()?;
         let mut staged = Vec::new();
+        // The earlier run's files swapped into the staging directory: removed once every
+        // new file is in place, two at a time (freeing a log's blocks takes about a
+        // millisecond, on tmpfs and on ext4 alike).
+        let mut old = Vec::new();
         for name in names {
-            replace(&self.stage.join(&name), &self.target.join(&name))?;
+            let new = self.stage.join(&name);
+            if exchange(&new, &self.target.join(&name))? {
+                old.push(new);
+            }
             staged.push(name.to_string_lossy().into_owned());
         }
         for f in RUN_FILES {
@@ -163,8 +181,30 @@ impl Staging {
             }
         }
         self.committed = true;
+        remove_files(old)?;
         std::fs::remove_dir_all(&self.stage)
     }
+}
+
+/// Removes `files`, over two threads when there are two or more: the largest first,
+/// taken in turn, so the two logs go to different threads.
+fn remove_files(mut files: Vec<PathBuf>) -> std::io::Result<()> {
+    let remove = |v: &[PathBuf]| v.iter().try_for_each(std::fs::remove_file);
+    if files.len() < 2 {
+        return remove(&files);
+    }
+    files.sort_by_cached_key(|f| std::cmp::Reverse(std::fs::metadata(f).map_or(0, |m| m.len())));
+    let (mine, theirs): (Vec<_>, Vec<_>) = (0..files.len()).partition(|i| i % 2 == 0);
+    let pick = |ix: Vec<usize>| ix.into_iter().map(|i| files[i].clone()).collect::<Vec<_>>();
+    let (mine, theirs) = (pick(mine), pick(theirs));
+    std::thread::scope(|sc| {
+        let other = sc.spawn(|| remove(&theirs));
+        let here = remove(&mine);
+        other
+            .join()
+            .unwrap_or_else(|_| Err(std::io::Error::other("a removing thread panicked")))
+            .and(here)
+    })
 }
 
 /// Puts `new` in place of `to` atomically, as rename(2) does; an old `to` is swapped
@@ -175,12 +215,21 @@ impl Staging {
 /// (none, or a directory, which rename(2) refuses as before) or the file system cannot
 /// exchange, rename(2).
 pub fn replace(new: &Path, to: &Path) -> std::io::Result<()> {
+    if exchange(new, to)? {
+        std::fs::remove_file(new)?;
+    }
+    Ok(())
+}
+
+/// [`replace`] but for the removal: true when an old `to` was swapped into `new`'s place
+/// (left for the caller to remove), false when `new` was renamed to `to`.
+fn exchange(new: &Path, to: &Path) -> std::io::Result<bool> {
     use rustix::fs::{renameat_with, RenameFlags, CWD};
     let old_file = std::fs::symlink_metadata(to).is_ok_and(|m| !m.is_dir());
     if old_file && renameat_with(CWD, new, CWD, to, RenameFlags::EXCHANGE).is_ok() {
-        return std::fs::remove_file(new);
+        return Ok(true);
     }
-    std::fs::rename(new, to)
+    std::fs::rename(new, to).map(|()| false)
 }
 
 impl Drop for Staging {
@@ -364,6 +413,7 @@ impl CsvWriter {
         let thread = std::thread::Builder::new()
             .name("log-writer".into())
             .spawn(move || -> std::io::Result<u64> {
+                background_priority();
                 // `out` already gathers 32 KiB per write: no second buffer to copy through.
                 let mut w = f;
                 let mut out = Vec::with_capacity(1 << 16);
