@@ -86,6 +86,10 @@ const MAX_BATCH_TICKS: u64 = 1000;
 /// subscribes (their last log rows reach it through the emulator).
 const OBSERVER_LINGER: Duration = Duration::from_secs(2);
 
+/// Lockstep, without an observer: how long after the run the emulator waits for teleop's
+/// own sides to leave (they close within milliseconds of their last step).
+const SIDES_LINGER: Duration = Duration::from_millis(500);
+
 /// Realtime: how long after the run the emulator waits for the sides' last samples, to
 /// count them (`rx.after_end`).
 const AFTER_END_WAIT: Duration = Duration::from_millis(50);
@@ -264,15 +268,31 @@ pub async fn run(
     tracing::debug!("report written");
     // With an observer (`teleop view`) connected through us, stay until the sides have
     // gone: their last log rows, published as they finish, travel through this process.
-    if session::matches(&emu.status) {
-        let until = Instant::now() + OBSERVER_LINGER;
-        while Instant::now() < until
-            && [Participant::Master, Participant::Slave]
-                .iter()
-                .any(|p| emu.events.is_present(*p))
-        {
-            std::thread::sleep(Duration::from_millis(2));
-        }
+    // After a lockstep run stay as well until teleop's own sides have gone, a shorter
+    // while: a session that closed first sends them reconnecting to its port while they
+    // finish their logs and close.
+    let (linger, poll, wait_for) = if session::matches(&emu.status) {
+        (
+            OBSERVER_LINGER,
+            Duration::from_millis(2),
+            vec![Role::Master, Role::Slave],
+        )
+    } else if run.clock == ClockKind::Sim && result.is_ok() {
+        let own = [Role::Master, Role::Slave]
+            .into_iter()
+            .filter(|r| !cfg.external.contains(r))
+            .collect();
+        (SIDES_LINGER, Duration::from_micros(200), own)
+    } else {
+        (Duration::ZERO, Duration::ZERO, Vec::new())
+    };
+    let until = Instant::now() + linger;
+    while Instant::now() < until
+        && wait_for
+            .iter()
+            .any(|r| emu.events.is_present(Participant::from(*r)))
+    {
+        std::thread::sleep(poll);
     }
     result?;
     Ok(report)
