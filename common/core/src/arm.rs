@@ -11,11 +11,11 @@
 
 use std::path::PathBuf;
 
-use nalgebra::{DMatrix, DVector, DefaultAllocator, Dyn, Matrix3xX, Vector3};
+use nalgebra::{DMatrix, DVector, Dyn, Matrix3xX, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::log::Log;
-use crate::model::{ArmDims, RobotModel, TwoLink, TwoLinkParams};
+use crate::model::{RobotModel, TwoLink, TwoLinkParams};
 use crate::msg::{Layout, StateSample};
 use crate::robot::{Chain, STANDARD_GRAVITY};
 use crate::safe::SafeStats;
@@ -480,22 +480,6 @@ impl AnySide {
     /// [`Side::theta`].
     pub fn theta(&self) -> Vec<f64> {
         each!(self, s => s.theta())
-    }
-}
-
-impl<M: RobotModel> From<Side<M>> for crate::sim::Finished
-where
-    DefaultAllocator: ArmDims<M::N, M::P>,
-{
-    fn from(s: Side<M>) -> Self {
-        Self {
-            role: s.role,
-            safe: s.safe(),
-            theta: s.theta(),
-            rx: s.rx,
-            diverged_at: s.diverged_at,
-            log: s.log,
-        }
     }
 }
 

@@ -414,3 +414,36 @@ where
         self.x.q.len()
     }
 }
+
+/// What is left of a side when its run is over.
+#[derive(Debug, Clone)]
+pub struct Finished {
+    /// Master or slave.
+    pub role: crate::who::Role,
+    /// Its log (empty when the run streamed it out).
+    pub log: Log,
+    /// Reception counters.
+    pub rx: RxStats,
+    /// Time of the first non-finite state, if the plant diverged.
+    pub diverged_at: Option<f64>,
+    /// The safe behaviour's counts.
+    pub safe: SafeStats,
+    /// The arm's true parameters.
+    pub theta: Vec<f64>,
+}
+
+impl<M: RobotModel> From<Side<M>> for Finished
+where
+    DefaultAllocator: ArmDims<M::N, M::P>,
+{
+    fn from(s: Side<M>) -> Self {
+        Self {
+            role: s.role,
+            safe: s.safe(),
+            theta: s.theta(),
+            rx: s.rx,
+            diverged_at: s.diverged_at,
+            log: s.log,
+        }
+    }
+}

@@ -13,13 +13,10 @@
 
 use crate::arm::Arm;
 use crate::channel::{Delivery, Network, NetworkError};
-use crate::log::Log;
 use crate::metrics::{Columns, MetricsAcc};
 use crate::model::{ArmDims, RobotModel};
 use crate::msg::StateSample;
-use crate::safe::SafeStats;
 use crate::scenario::{Scenario, ScenarioError};
-use crate::side::RxStats;
 use crate::side::{Side, CHUNK_ROWS};
 use crate::summary::{safe_end, RunFacts, Summary};
 use crate::who::Role;
@@ -44,22 +41,7 @@ pub enum SimError {
     },
 }
 
-/// What is left of a side when its run is over.
-#[derive(Debug, Clone)]
-pub struct Finished {
-    /// Master or slave.
-    pub role: crate::who::Role,
-    /// Its log (empty when the run streamed it out).
-    pub log: Log,
-    /// Reception counters.
-    pub rx: RxStats,
-    /// Time of the first non-finite state, if the plant diverged.
-    pub diverged_at: Option<f64>,
-    /// The safe behaviour's counts.
-    pub safe: SafeStats,
-    /// The arm's true parameters.
-    pub theta: Vec<f64>,
-}
+pub use crate::side::Finished;
 
 /// A finished in-process run.
 #[derive(Debug)]

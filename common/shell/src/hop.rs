@@ -2,7 +2,6 @@
 //! sent is taken, refused, late for the run, dropped at its sender, or missing in transit
 //! (`summary.json`'s `hop_from_master`, `hop_from_slave`).
 
-use crate::report::SideReport;
 use serde::{Deserialize, Serialize};
 use teleop_common::side::RxStats;
 
@@ -27,11 +26,6 @@ pub struct HopAccount {
 }
 
 impl HopAccount {
-    /// The account of `side`'s samples by what the emulator received from it (`rx`).
-    pub fn of(side: &SideReport, rx: &RxStats) -> Self {
-        Self::new(side.steps, side.link.send_superseded, rx)
-    }
-
     /// The account of `sent` samples, `superseded_at_sender` of them dropped at the sender,
     /// by what the emulator received (`rx`).
     pub fn new(sent: u64, superseded_at_sender: u64, rx: &RxStats) -> Self {

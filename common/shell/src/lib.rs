@@ -10,8 +10,8 @@
 //!   side's clock offset to the emulator, measured NTP-style;
 //! - [`deadlines`]: the realtime loop's deadline accounting, a state machine over given
 //!   times; [`ingress`]: what a side's or the emulator's Zenoh callback admits;
-//! - [`report`]: the per-process reports and `summary.json`; [`rundir`]: the run
-//!   directory's files;
+//! - [`report`]: the per-process reports and `summary.json`; [`combine`]: `summary.json`
+//!   made from them; [`rundir`]: the run directory's files;
 //! - [`transport`]: transport settings every configuration of ours carries;
 //! - [`progress`]: the `progress` line a process prints and `teleop up` reads;
 //! - [`protocol`]: what the sides and the emulator share of the run protocol;
@@ -27,6 +27,7 @@ pub mod burst;
 mod caveats;
 pub mod clock;
 pub mod clocksync;
+pub mod combine;
 pub mod deadlines;
 pub mod hop;
 pub mod ingress;

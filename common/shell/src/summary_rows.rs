@@ -109,7 +109,7 @@ pub fn metrics(
 /// The metrics of every row pair of a lockstep run, computed on a thread of their own as
 /// soon as both `<role>.rows` are in place (each side renames its copy into place at its
 /// last row), while the processes are still closing their sessions and ending: off the
-/// path from the last exit to the summary. [`crate::report::combine_with`] takes them.
+/// path from the last exit to the summary. [`crate::combine::combine_with`] takes them.
 #[derive(Debug)]
 pub struct EarlyMetrics {
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,

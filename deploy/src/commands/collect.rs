@@ -1,7 +1,7 @@
 //! `teleop collect --out DIR SRC...`: one run directory from the per-process outputs of a
 //! run started by hand (one directory per host, copied back by whatever the user uses),
 //! with the `summary.json`, `scenario.toml` and console summary `teleop up` writes, by
-//! the same code ([`teleop_shell::report::combine`], [`crate::commands::up::print_summary`]).
+//! the same code ([`teleop_shell::combine::combine`], [`crate::commands::up::print_summary`]).
 //!
 //! Each of `master.csv`, `master.json`, `slave.csv`, `slave.json` and `channel.json` must
 //! be in exactly one SRC (or in several with the same bytes); `view.json` is taken along
@@ -179,7 +179,7 @@ pub fn collect(a: &CollectArgs) -> Result<teleop_shell::report::RunSummary> {
         std::fs::copy(p, staging.path(name))
             .with_context(|| format!("copying {} into {}", p.display(), a.out.display()))?;
     }
-    let summary = teleop_shell::report::combine(staging.dir(), &scn)
+    let summary = teleop_shell::combine::combine(staging.dir(), &scn)
         .with_context(|| format!("combining the outputs in {}", staging.dir().display()))?;
     staging
         .commit()

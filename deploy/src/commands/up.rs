@@ -496,7 +496,7 @@ pub fn launch(a: &UpArgs) -> Result<(RunSummary, Duration)> {
     // What the processes wrote, combined even after a failure when enough is there;
     // before the view ends, so a recording attaches the summary.
     let early = early.and_then(EarlyMetrics::take);
-    let combined = teleop_shell::report::combine_with(staging.dir(), &scn, early);
+    let combined = teleop_shell::combine::combine_with(staging.dir(), &scn, early);
     // The view ends by itself after the emulator's final status.
     let view_failed = view.map(|c| end_view(c, &logs)).and_then(|r| r.err());
     let bad: Vec<String> = procs

@@ -15,7 +15,7 @@
 //!   lost, never reordered, so the other side's discovery sees the same graph, late.
 
 use super::config::{Proxy, RouteDirection, Unmatched};
-use super::send::{answer, describe, put, size};
+use super::send::{answer, describe, put, size, Carried, Data};
 use super::{AppliedChange, LaneCounts, LaneReport, ProxyReport, UnmatchedCounts};
 use anyhow::Result;
 use std::collections::{BTreeMap, HashMap, HashSet};
@@ -25,28 +25,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use teleop_common::channel::{Delivery, Impairment};
 use teleop_common::stats::Hist;
-use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::key_expr::KeyExpr;
 use zenoh::liveliness::LivelinessToken;
-use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::{ConsolidationMode, Query, QueryTarget, Reply};
-use zenoh::sample::{Locality, SampleKind, SourceInfo};
+use zenoh::sample::{Locality, SourceInfo};
 use zenoh::{Session, Wait};
-
-/// A put or a delete.
-#[derive(Debug, Clone)]
-pub(super) struct Data {
-    pub key: KeyExpr<'static>,
-    pub kind: SampleKind,
-    pub payload: ZBytes,
-    pub encoding: Encoding,
-    pub attachment: Option<ZBytes>,
-    /// The source info it came with; when it goes, the loop guard's stamp.
-    pub source: Option<SourceInfo>,
-    /// Its quality of service and timestamp, forwarded as they came.
-    pub qos: (CongestionControl, Priority, bool),
-    pub timestamp: Option<zenoh::time::Timestamp>,
-}
 
 /// How long a forwarded query waits for its replies on the other side. The querier's own
 /// timeout is not on the wire, and rmw_zenoh's service clients never time out (an
@@ -65,15 +48,6 @@ pub(super) enum Event {
     Reply(usize, u64, Query, Reply),
     /// A live-control query (`PREFIX/ROUTE/channel/config|set`).
     Control(Query),
-}
-
-/// What a lane's impairments carry.
-#[derive(Clone)]
-pub(super) enum Carried {
-    Data(Data),
-    /// A query and the loop guard's stamp it goes with.
-    Query(Query, SourceInfo),
-    Reply(Query, Reply),
 }
 
 /// One route's one direction.

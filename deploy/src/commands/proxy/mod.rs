@@ -22,7 +22,8 @@ mod send;
 
 use anyhow::{Context, Result};
 use config::{Proxy, Unmatched};
-use forward::{Data, Declared, Event, Forwarder};
+use forward::{Declared, Event, Forwarder};
+use send::Data;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -1,10 +1,37 @@
-//! What the forwarding thread sends: puts and deletes on the other side, answers to the
-//! original queries, and what the recording says of each.
+//! What the forwarding thread carries and sends: the puts, deletes, queries and replies
+//! its lanes carry, putting them on the other side, answering the original queries, and
+//! what the recording says of each.
 
-use super::forward::{Carried, Data};
+use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::key_expr::KeyExpr;
+use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::{Query, Reply};
-use zenoh::sample::SampleKind;
+use zenoh::sample::{SampleKind, SourceInfo};
 use zenoh::{Session, Wait};
+
+/// A put or a delete.
+#[derive(Debug, Clone)]
+pub(super) struct Data {
+    pub key: KeyExpr<'static>,
+    pub kind: SampleKind,
+    pub payload: ZBytes,
+    pub encoding: Encoding,
+    pub attachment: Option<ZBytes>,
+    /// The source info it came with; when it goes, the loop guard's stamp.
+    pub source: Option<SourceInfo>,
+    /// Its quality of service and timestamp, forwarded as they came.
+    pub qos: (CongestionControl, Priority, bool),
+    pub timestamp: Option<zenoh::time::Timestamp>,
+}
+
+/// What a lane's impairments carry.
+#[derive(Clone)]
+pub(super) enum Carried {
+    Data(Data),
+    /// A query and the loop guard's stamp it goes with.
+    Query(Query, SourceInfo),
+    Reply(Query, Reply),
+}
 
 /// Payload and attachment bytes of a put or a delete.
 pub(super) fn size(m: &Data) -> u64 {
