@@ -419,7 +419,7 @@ where
 #[derive(Debug, Clone)]
 pub struct Finished {
     /// Master or slave.
-    pub role: crate::who::Role,
+    pub role: Role,
     /// Its log (empty when the run streamed it out).
     pub log: Log,
     /// Reception counters.

@@ -18,17 +18,6 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use teleop_common::log::format_rows;
-/// Lowers the calling thread's scheduling weight (nice 10; on Linux a thread's own): a
-/// log writer only has to keep up over the run, and on a machine with fewer cores than
-/// busy threads it should not take a core from a step loop or its Zenoh threads. Best
-/// effort: a system that refuses leaves the thread as it was.
-pub fn background_priority() {
-    #[cfg(target_os = "linux")]
-    {
-        let _ = rustix::process::setpriority_process(None, 10);
-    }
-}
-
 #[cfg(test)]
 use teleop_common::log::{Log, COLUMNS};
 use teleop_common::scenario::Scenario;
@@ -189,14 +178,12 @@ impl Staging {
 /// Removes `files`, over two threads when there are two or more: the largest first,
 /// taken in turn, so the two logs go to different threads.
 fn remove_files(mut files: Vec<PathBuf>) -> std::io::Result<()> {
-    let remove = |v: &[PathBuf]| v.iter().try_for_each(std::fs::remove_file);
-    if files.len() < 2 {
-        return remove(&files);
-    }
     files.sort_by_cached_key(|f| std::cmp::Reverse(std::fs::metadata(f).map_or(0, |m| m.len())));
-    let (mine, theirs): (Vec<_>, Vec<_>) = (0..files.len()).partition(|i| i % 2 == 0);
-    let pick = |ix: Vec<usize>| ix.into_iter().map(|i| files[i].clone()).collect::<Vec<_>>();
-    let (mine, theirs) = (pick(mine), pick(theirs));
+    let (mine, theirs): (Vec<_>, Vec<_>) = files.iter().enumerate().partition(|(i, _)| i % 2 == 0);
+    let remove = |v: &[(usize, &PathBuf)]| v.iter().try_for_each(|(_, f)| std::fs::remove_file(f));
+    if theirs.is_empty() {
+        return remove(&mine);
+    }
     std::thread::scope(|sc| {
         let other = sc.spawn(|| remove(&theirs));
         let here = remove(&mine);
@@ -370,6 +357,17 @@ impl RowTap for Vec<Box<dyn RowTap>> {
     }
     fn finish(&mut self) {
         self.iter_mut().for_each(|t| t.finish());
+    }
+}
+
+/// Lowers the calling thread's scheduling weight (nice 10; on Linux a thread's own): a
+/// log writer only has to keep up over the run, and on a machine with fewer cores than
+/// busy threads it should not take a core from a step loop or its Zenoh threads. Best
+/// effort: a system that refuses leaves the thread as it was.
+fn background_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        let _ = rustix::process::setpriority_process(None, 10);
     }
 }
 
