@@ -82,6 +82,15 @@ const SLICE: Duration = Duration::from_millis(50);
 /// when its deliveries need it).
 const MAX_BATCH_TICKS: u64 = 1000;
 
+/// Lockstep: a side issued ticks whose samples have not come back, this many or more, is
+/// issued no more until they have (its ticks run since then are issued together). Topped
+/// up while it runs, a side runs both orders before it answers: its peer, which waits for
+/// those samples, then idles meanwhile, and the two sides take turns instead of running
+/// side by side (paper-free, 0.5 s each way: turns of about 1000 ticks each instead of
+/// rounds of 500 together). Below it (short delays, the per-tick exchange) a side is
+/// topped up at once, so it does not wait a round trip for its next tick.
+const HOLD_BACKLOG_TICKS: u64 = 100;
+
 /// After the run, how long the emulator waits for the sides to leave when an observer
 /// subscribes (their last log rows reach it through the emulator).
 const OBSERVER_LINGER: Duration = Duration::from_secs(2);

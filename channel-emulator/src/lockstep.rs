@@ -170,6 +170,12 @@ impl Emulator {
                 Event::Presence(..) => {}
             }
             for r in 0..2 {
+                // A side with many ticks still to run is topped up when its samples are in
+                // (see `HOLD_BACKLOG_TICKS`).
+                let backlog = (self.la.issued(r) + 1).saturating_sub(self.la.pushed(r));
+                if backlog >= HOLD_BACKLOG_TICKS {
+                    continue;
+                }
                 let t0 = Instant::now();
                 let issued = self.la.issue(r, MAX_BATCH_TICKS, &mut orders);
                 let mut t = LockstepTime::lap(&mut self.lockstep_time.work_s, t0);
