@@ -3,10 +3,10 @@
 //! Unknown keys and bad values are errors that name the dotted key and what was expected.
 //! Defaults live in the `Default` impls of the embedded types (one place each).
 
-use crate::arm::RobotConfig;
 use crate::channel::schedule::ScheduleEntry;
 use crate::channel::ChannelConfig;
 use crate::control::ControllerConfig;
+use crate::robot::RobotConfig;
 use crate::safe::SafeConfig;
 use crate::world::{Operator, Wall};
 use serde::{Deserialize, Serialize};

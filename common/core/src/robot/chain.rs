@@ -2,7 +2,7 @@
 
 use nalgebra::{DVector, Vector3, Vector6};
 
-use super::regressor::BaseParameters;
+use super::base::BaseParameters;
 use super::spatial::{join, Inertial, Transform};
 
 /// Standard gravity in the base frame, m/s²: `[0, 0, −9.81]` (URDF has no gravity; base z up).
@@ -134,14 +134,6 @@ impl Chain {
     /// Gravity in the base frame, m/s² (default [`STANDARD_GRAVITY`]).
     pub fn gravity(&self) -> Vector3<f64> {
         self.gravity
-    }
-
-    /// The same chain under another gravity (base frame); the base parameters are
-    /// recomputed for it, since which parameters gravity reveals depends on its direction.
-    pub fn with_gravity(mut self, gravity: Vector3<f64>) -> Self {
-        self.gravity = gravity;
-        self.base_params = BaseParameters::compute(&self);
-        self
     }
 
     /// Viscous friction `D = diag(d)` per joint (from URDF `damping`), N·m·s/rad or N·s/m.

@@ -30,16 +30,19 @@
 //! `deploy/robots/check_pinocchio.py` on the data of [`check`] (see
 //! `deploy/robots/README.md`; the test command runs it: `tests/tests/dynamics.rs`).
 
+pub mod base;
 pub mod chain;
 pub mod check;
+pub mod config;
 pub mod dynamics;
 pub mod planar;
 pub mod regressor;
 pub mod spatial;
 pub mod urdf;
 
+pub use base::BaseParameters;
 pub use chain::{Chain, Joint, JointKind, JointLimits, STANDARD_GRAVITY};
-pub use regressor::BaseParameters;
+pub use config::RobotConfig;
 pub use spatial::{Inertial, Transform};
 pub use urdf::UrdfError;
 

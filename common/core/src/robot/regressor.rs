@@ -34,13 +34,12 @@
 
 use nalgebra::{DMatrix, DVector, SMatrix, Vector3, Vector6};
 
+use super::base::BaseParameters;
+pub use super::base::BASE_RTOL;
 use super::chain::{Chain, JointKind};
 use super::dynamics::Kinematics;
 use super::spatial::{cross_force_matrix, cross_motion, inertia_regressor, join};
 use crate::rng::Rng;
-
-/// Relative tolerance on `|R_kk| / |R_00|` for the rank of the stacked regressor.
-pub const BASE_RTOL: f64 = 1e-8;
 
 /// Random states the base parameters are computed from.
 pub const BASE_STATES: usize = 256;
@@ -51,6 +50,14 @@ pub const BASE_SEED: u64 = 0x0bad_5eed_0fba_5eed;
 type Block = SMatrix<f64, 6, 10>;
 
 impl Chain {
+    /// The same chain under another gravity (base frame); the base parameters are
+    /// recomputed for it, since which parameters gravity reveals depends on its direction.
+    pub fn with_gravity(mut self, gravity: Vector3<f64>) -> Self {
+        self.gravity = gravity;
+        self.base_params = base_parameters(&self);
+        self
+    }
+
     /// Assembles `Y[j, block i] = S_jᵀ A_i + Ṡ_jᵀ B_i` (`j ≤ i`), every vector in body `i`'s
     /// frame; `a` and `b` are in body frames.
     fn assemble(
@@ -182,131 +189,35 @@ impl Chain {
     }
 }
 
-/// The base-parameter reduction of a chain (see the module docs).
-#[derive(Debug, Clone, PartialEq)]
-pub struct BaseParameters {
-    columns: Vec<usize>,
-    map: DMatrix<f64>,
-    diag: Vec<f64>,
-}
-
-impl BaseParameters {
-    pub(crate) fn empty() -> Self {
-        Self {
-            columns: Vec::new(),
-            map: DMatrix::zeros(0, 0),
-            diag: Vec::new(),
-        }
-    }
-
-    pub(crate) fn compute(chain: &Chain) -> Self {
-        let n = chain.dof();
-        let p = 10 * n;
-        let mut rng = Rng::new(BASE_SEED);
-        let mut w = DMatrix::zeros(BASE_STATES * n, p);
-        for s in 0..BASE_STATES {
-            let q = DVector::from_iterator(
-                n,
-                chain.joints.iter().map(|j| {
-                    let u = rng.uniform();
-                    match j.kind {
-                        JointKind::Prismatic => {
-                            let (lo, hi) = (j.limits.lower, j.limits.upper);
-                            if lo.is_finite() && hi.is_finite() && hi > lo {
-                                lo + (hi - lo) * u
-                            } else {
-                                2.0 * u - 1.0
-                            }
+/// The base parameters of `chain` (see the module docs): its regressor stacked at
+/// [`BASE_STATES`] seeded states, reduced by [`BaseParameters::from_stacked`].
+pub(crate) fn base_parameters(chain: &Chain) -> BaseParameters {
+    let n = chain.dof();
+    let p = 10 * n;
+    let mut rng = Rng::new(BASE_SEED);
+    let mut w = DMatrix::zeros(BASE_STATES * n, p);
+    for s in 0..BASE_STATES {
+        let q = DVector::from_iterator(
+            n,
+            chain.joints.iter().map(|j| {
+                let u = rng.uniform();
+                match j.kind {
+                    JointKind::Prismatic => {
+                        let (lo, hi) = (j.limits.lower, j.limits.upper);
+                        if lo.is_finite() && hi.is_finite() && hi > lo {
+                            lo + (hi - lo) * u
+                        } else {
+                            2.0 * u - 1.0
                         }
-                        _ => std::f64::consts::PI * (2.0 * u - 1.0),
                     }
-                }),
-            );
-            let mut normal = || DVector::from_fn(n, |_, _| rng.normal());
-            let (dq, v, a) = (normal(), normal(), normal());
-            w.view_mut((s * n, 0), (n, p))
-                .copy_from(&chain.regressor(&q, &dq, &v, &a));
-        }
-        Self::from_stacked(w)
+                    _ => std::f64::consts::PI * (2.0 * u - 1.0),
+                }
+            }),
+        );
+        let mut normal = || DVector::from_fn(n, |_, _| rng.normal());
+        let (dq, v, a) = (normal(), normal(), normal());
+        w.view_mut((s * n, 0), (n, p))
+            .copy_from(&chain.regressor(&q, &dq, &v, &a));
     }
-
-    /// The reduction of a stacked regressor `w` (rows: states × joints, columns: θ).
-    pub(crate) fn from_stacked(mut w: DMatrix<f64>) -> Self {
-        let (rows, p) = w.shape();
-        let mut perm: Vec<usize> = (0..p).collect();
-        let mut diag = Vec::new();
-        for k in 0..rows.min(p) {
-            let norm2 = |w: &DMatrix<f64>, c: usize| w.view((k, c), (rows - k, 1)).norm_squared();
-            let piv = (k..p)
-                .max_by(|&x, &y| norm2(&w, x).total_cmp(&norm2(&w, y)))
-                .unwrap_or(k);
-            w.swap_columns(k, piv);
-            perm.swap(k, piv);
-            let x = w.view((k, k), (rows - k, 1)).into_owned();
-            let xn = x.norm();
-            if xn == 0.0 {
-                diag.push(0.0);
-                continue;
-            }
-            let alpha = if x[0] > 0.0 { -xn } else { xn };
-            let mut hv = x;
-            hv[0] -= alpha;
-            let hn2 = hv.norm_squared();
-            let mut sub = w.view_mut((k, k), (rows - k, p - k));
-            let proj = hv.transpose() * &sub;
-            sub -= &hv * proj * (2.0 / hn2);
-            diag.push(alpha.abs());
-        }
-        let r0 = diag.first().copied().unwrap_or(0.0);
-        let rank = diag.iter().take_while(|&&d| d > BASE_RTOL * r0).count();
-        let r1 = w.view((0, 0), (rank, rank)).upper_triangle();
-        let r2 = w.view((0, rank), (rank, p - rank)).into_owned();
-        let beta = r1
-            .solve_upper_triangular(&r2)
-            .unwrap_or_else(|| DMatrix::zeros(rank, p - rank));
-        let mut map = DMatrix::zeros(rank, p);
-        for c in 0..rank {
-            map[(c, perm[c])] = 1.0;
-        }
-        for c in rank..p {
-            for row in 0..rank {
-                map[(row, perm[c])] = beta[(row, c - rank)];
-            }
-        }
-        Self {
-            columns: perm[..rank].to_vec(),
-            map,
-            diag,
-        }
-    }
-
-    /// The number of base parameters.
-    pub fn rank(&self) -> usize {
-        self.columns.len()
-    }
-
-    /// The indices in θ of the parameters kept (θ_b's order).
-    pub fn columns(&self) -> &[usize] {
-        &self.columns
-    }
-
-    /// The `rank × 10N` matrix `K` with `θ_b = K θ`.
-    pub fn map(&self) -> &DMatrix<f64> {
-        &self.map
-    }
-
-    /// `|R_kk|` of the pivoted QR, in pivot order (the rank's evidence).
-    pub fn r_diagonal(&self) -> &[f64] {
-        &self.diag
-    }
-
-    /// `θ_b = K θ`.
-    pub fn theta_base(&self, theta: &DVector<f64>) -> DVector<f64> {
-        &self.map * theta
-    }
-
-    /// `Y_b`: the columns of `y` that are kept.
-    pub fn reduce(&self, y: &DMatrix<f64>) -> DMatrix<f64> {
-        y.select_columns(&self.columns)
-    }
+    BaseParameters::from_stacked(w)
 }

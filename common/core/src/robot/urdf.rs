@@ -34,8 +34,9 @@ use std::path::Path;
 
 use nalgebra::{Matrix3, Vector3};
 
+use super::base::BaseParameters;
 use super::chain::{Chain, Joint, JointKind, JointLimits, STANDARD_GRAVITY};
-use super::regressor::BaseParameters;
+use super::regressor::base_parameters;
 use super::spatial::{Inertial, Transform};
 
 /// Why a URDF could not be loaded as a chain.
@@ -502,7 +503,7 @@ fn build(robot: &urdf_rs::Robot, base: Option<&str>, tip: &str) -> Result<Chain,
         locked,
         base_params: BaseParameters::empty(),
     };
-    chain.base_params = BaseParameters::compute(&chain);
+    chain.base_params = base_parameters(&chain);
     Ok(chain)
 }
 
