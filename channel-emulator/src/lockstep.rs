@@ -172,8 +172,7 @@ impl Emulator {
             for r in 0..2 {
                 // A side with many ticks still to run is topped up when its samples are in
                 // (see `HOLD_BACKLOG_TICKS`).
-                let backlog = (self.la.issued(r) + 1).saturating_sub(self.la.pushed(r));
-                if backlog >= HOLD_BACKLOG_TICKS {
+                if self.la.unanswered(r) >= HOLD_BACKLOG_TICKS {
                     continue;
                 }
                 let t0 = Instant::now();

@@ -121,6 +121,12 @@ impl Lookahead {
         self.issued[i]
     }
 
+    /// Ticks issued to side `i` whose samples have not come back (its sample k exists once
+    /// it has run tick k − 1).
+    pub fn unanswered(&self, i: usize) -> u64 {
+        (self.issued[i] + 1).saturating_sub(self.pushed[i])
+    }
+
     /// The tick a live change queued now applies at: the first one for which nothing has
     /// been pushed or issued in either direction.
     pub fn live_tick(&self) -> u64 {

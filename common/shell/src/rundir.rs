@@ -179,14 +179,19 @@ impl Staging {
 /// taken in turn, so the two logs go to different threads.
 fn remove_files(mut files: Vec<PathBuf>) -> std::io::Result<()> {
     files.sort_by_cached_key(|f| std::cmp::Reverse(std::fs::metadata(f).map_or(0, |m| m.len())));
-    let (mine, theirs): (Vec<_>, Vec<_>) = files.iter().enumerate().partition(|(i, _)| i % 2 == 0);
-    let remove = |v: &[(usize, &PathBuf)]| v.iter().try_for_each(|(_, f)| std::fs::remove_file(f));
-    if theirs.is_empty() {
-        return remove(&mine);
+    let remove = |skip: usize| {
+        files
+            .iter()
+            .skip(skip)
+            .step_by(2)
+            .try_for_each(std::fs::remove_file)
+    };
+    if files.len() < 2 {
+        return remove(0);
     }
     std::thread::scope(|sc| {
-        let other = sc.spawn(|| remove(&theirs));
-        let here = remove(&mine);
+        let other = sc.spawn(|| remove(1));
+        let here = remove(0);
         other
             .join()
             .unwrap_or_else(|_| Err(std::io::Error::other("a removing thread panicked")))
